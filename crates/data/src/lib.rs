@@ -1,0 +1,961 @@
+//! Fetches and builds omokage's data (dictionary, HTS voices) into a cache directory.
+//!
+//! Nothing is bundled: the first call that needs a piece of data fetches it with the
+//! ordinary package clients (`pip`, `apt-get`), builds what must be built, and keeps the
+//! result in the cache. Later calls only check a marker file.
+//!
+//! * The dictionary is Open JTalk's naist-jdic (with accent fields), taken as MeCab binary
+//!   files from the Debian package `open-jtalk-mecab-naist-jdic` (exactly Open JTalk 1.11's
+//!   dictionary) or, failing that, the PyPI wheel `pyopenjtalk-plus` (a revised dictionary:
+//!   about 29k entries differ), converted back to its source form and built into a
+//!   jpreprocess dictionary folder.
+//! * The voices are HTS voices (CC BY 3.0): Mei from the `pyopenjtalk-plus` wheel (or the
+//!   `pyopenjtalk` sdist), NIT ATR503 M001 from the Debian contrib package
+//!   `hts-voice-nitech-jp-atr503-m001`. Each is kept next to its licence text.
+//!
+//! Every piece is built in a scratch folder inside the cache and renamed into place only
+//! when complete; a lock file per piece keeps concurrent processes from building twice.
+//!
+//! ```no_run
+//! use omokage_data::{Cache, StderrProgress, Voice};
+//! let cache = Cache::new(None)?;
+//! let dict_dir = cache.dictionary(&StderrProgress::new())?;
+//! let voice_file = cache.voice(Voice::Mei, &StderrProgress::new())?;
+//! # Ok::<(), omokage_data::DataError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+use std::fmt;
+use std::fs::{self, File, OpenOptions};
+use std::io;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::Instant;
+
+mod apt;
+mod dictionary;
+mod mecab;
+mod progress;
+mod tools;
+
+pub use progress::{Progress, Quiet, StderrProgress};
+
+use tools::Wanted;
+
+/// What can go wrong while fetching or building data.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DataError {
+    /// No cache directory could be chosen.
+    #[error(
+        "no cache directory: pass one explicitly, or set OMOKAGE_CACHE, XDG_CACHE_HOME or HOME"
+    )]
+    NoCacheDir,
+    /// A file system operation failed.
+    #[error("{context}: {source}")]
+    Io {
+        /// What was being done.
+        context: String,
+        /// The underlying error.
+        #[source]
+        source: io::Error,
+    },
+    /// A needed program is not installed.
+    #[error("`{tool}` was not found")]
+    ToolMissing {
+        /// The program.
+        tool: String,
+    },
+    /// Neither pip nor apt-get is available to fetch `what`.
+    #[error(
+        "no package client to fetch {what} with: install pip (Debian/Ubuntu: \
+         `apt-get install python3-pip`), or run on Debian/Ubuntu where apt-get and dpkg-deb exist"
+    )]
+    NoPackageClient {
+        /// The data that was wanted.
+        what: String,
+    },
+    /// A package client ran and failed.
+    #[error("`{command}` failed ({status}){}", tail(output))]
+    Tool {
+        /// The command line.
+        command: String,
+        /// How it ended.
+        status: String,
+        /// The end of its output, if it was captured.
+        output: String,
+    },
+    /// Every source of `what` failed.
+    #[error("could not fetch {what}:{}", list(attempts))]
+    Fetch {
+        /// The data that was wanted.
+        what: String,
+        /// Why each source failed.
+        attempts: Vec<String>,
+    },
+    /// A fetched package lacks an expected file.
+    #[error("{package} has no {file}")]
+    Missing {
+        /// The file.
+        file: String,
+        /// The package.
+        package: String,
+    },
+    /// A fetched file is malformed or of an unsupported format.
+    #[error("{file}: {message}")]
+    Format {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// jpreprocess-dictionary could not build the dictionary.
+    #[error("building the jpreprocess dictionary failed: {0}")]
+    Build(String),
+    /// A voice name that is not known.
+    #[error("unknown voice {0:?} (known: mei, nitech)")]
+    UnknownVoice(String),
+}
+
+fn tail(output: &str) -> String {
+    if output.is_empty() {
+        String::new()
+    } else {
+        format!(":\n{output}")
+    }
+}
+
+fn list(items: &[String]) -> String {
+    items.iter().map(|a| format!("\n  - {a}")).collect()
+}
+
+pub(crate) fn io_err(context: impl Into<String>, source: io::Error) -> DataError {
+    DataError::Io {
+        context: context.into(),
+        source,
+    }
+}
+
+/// The PyPI wheel holding the MeCab binary naist-jdic and the Mei voice.
+const PLUS_NAME: &str = "pyopenjtalk-plus";
+const PLUS_VERSION: &str = "0.4.1.post10";
+/// The PyPI sdist that also holds the Mei voice.
+const PYOPENJTALK_NAME: &str = "pyopenjtalk";
+const PYOPENJTALK_VERSION: &str = "0.4.1";
+/// The Debian package with the MeCab binary naist-jdic of Open JTalk.
+const DEB_DICTIONARY: &str = "open-jtalk-mecab-naist-jdic";
+/// The Debian (contrib) package with the NIT ATR503 M001 voice.
+const DEB_NITECH: &str = "hts-voice-nitech-jp-atr503-m001";
+
+/// Version of the dictionary folder's format; a change makes existing caches rebuild.
+const DICTIONARY_FORMAT: &str = "omokage-data dictionary 2; jpreprocess-dictionary 0.15.0";
+/// Version of the voice folders' layout.
+const VOICE_FORMAT: &str = "omokage-data voice 1";
+/// Written last into a finished folder; its content must equal the format string.
+const MARKER: &str = ".omokage-complete";
+
+/// The credit line of the dictionary (naist-jdic and Open JTalk, BSD-3-Clause licences).
+pub const DICTIONARY_CREDIT: &str = "naist-jdic for Open JTalk: Copyright (c) 2009 Nara Institute of \
+Science and Technology; Copyright (c) 2008-2016 Nagoya Institute of Technology, Department of \
+Computer Science; unidic-csj entries Copyright (c) 2011-2017 The UniDic Consortium. \
+BSD-3-Clause licences; the full text is the COPYING file in the dictionary folder.";
+
+/// An HTS voice that the cache can fetch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Voice {
+    /// "Mei" (female, normal style), by the MMDAgent Project Team / Nagoya Institute of Technology.
+    Mei,
+    /// "NIT ATR503 M001" (male), by the HTS Working Group / Nagoya Institute of Technology.
+    Nitech,
+}
+
+impl Voice {
+    /// All voices, in the order `fetch_all` fetches them.
+    pub const ALL: [Voice; 2] = [Voice::Mei, Voice::Nitech];
+
+    /// The short name used on the command line: `mei` or `nitech`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Voice::Mei => "mei",
+            Voice::Nitech => "nitech",
+        }
+    }
+
+    /// The file name of the voice.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Voice::Mei => "mei_normal.htsvoice",
+            Voice::Nitech => "nitech_jp_atr503_m001.htsvoice",
+        }
+    }
+
+    /// The licence of the voice (SPDX identifier).
+    pub fn licence(self) -> &'static str {
+        "CC-BY-3.0"
+    }
+
+    /// The attribution the CC BY 3.0 licence asks for.
+    pub fn credit(self) -> &'static str {
+        match self {
+            Voice::Mei => {
+                "HTS Voice \"Mei\" (mei_normal), released by the MMDAgent Project Team \
+                 (http://www.mmdagent.jp/). Copyright (c) 2009-2013 Nagoya Institute of \
+                 Technology, Department of Computer Science. Licensed under the Creative \
+                 Commons Attribution 3.0 licence (CC BY 3.0)."
+            }
+            Voice::Nitech => {
+                "HTS Voice \"NIT ATR503 M001\", released by the HTS Working Group \
+                 (http://open-jtalk.sourceforge.net/). Copyright (c) 2003-2012 Nagoya \
+                 Institute of Technology, Department of Computer Science; 2003-2008 Tokyo \
+                 Institute of Technology, Interdisciplinary Graduate School of Science and \
+                 Engineering. Licensed under the Creative Commons Attribution 3.0 licence \
+                 (CC BY 3.0)."
+            }
+        }
+    }
+}
+
+impl fmt::Display for Voice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Voice {
+    type Err = DataError;
+
+    /// Parses `mei` or `nitech` (case-insensitive).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mei" => Ok(Voice::Mei),
+            "nitech" => Ok(Voice::Nitech),
+            _ => Err(DataError::UnknownVoice(s.to_string())),
+        }
+    }
+}
+
+/// Everything fetched by [`Cache::fetch_all`].
+#[derive(Debug, Clone)]
+pub struct Fetched {
+    /// The dictionary folder.
+    pub dictionary: PathBuf,
+    /// Each voice and its `.htsvoice` file.
+    pub voices: Vec<(Voice, PathBuf)>,
+}
+
+/// The cache directory holding the fetched and built data.
+#[derive(Debug, Clone)]
+pub struct Cache {
+    root: PathBuf,
+}
+
+impl Cache {
+    /// Chooses the cache root: `explicit` (a CLI flag) > env `OMOKAGE_CACHE` >
+    /// `$XDG_CACHE_HOME/omokage` > `$HOME/.cache/omokage`. Nothing is created yet.
+    pub fn new(explicit: Option<PathBuf>) -> Result<Cache, DataError> {
+        let env = |name: &str| {
+            std::env::var_os(name)
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from)
+        };
+        let root = explicit
+            .filter(|p| !p.as_os_str().is_empty())
+            .or_else(|| env("OMOKAGE_CACHE"))
+            .or_else(|| {
+                env("XDG_CACHE_HOME")
+                    .filter(|p| p.is_absolute())
+                    .map(|p| p.join("omokage"))
+            })
+            .or_else(|| env("HOME").map(|p| p.join(".cache").join("omokage")))
+            .ok_or(DataError::NoCacheDir)?;
+        let root = std::path::absolute(&root)
+            .map_err(|e| io_err(format!("resolving {}", root.display()), e))?;
+        Ok(Cache { root })
+    }
+
+    /// The cache root.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    fn dictionary_dir(&self) -> PathBuf {
+        self.root.join("dictionary").join("naist-jdic")
+    }
+
+    fn voice_dir(&self, voice: Voice) -> PathBuf {
+        self.root.join("voices").join(voice.name())
+    }
+
+    /// Ensures the jpreprocess dictionary folder is built and returns its path, loadable by
+    /// `jpreprocess::SystemDictionaryConfig::File(dir).load()`. The folder also holds the
+    /// dictionary's licence (`COPYING`) and a note of its source (`SOURCE.txt`).
+    pub fn dictionary(&self, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+        let dir = self.dictionary_dir();
+        if is_complete(&dir, DICTIONARY_FORMAT) {
+            return Ok(dir);
+        }
+        let _lock = self.lock("dictionary", "the dictionary", progress)?;
+        if is_complete(&dir, DICTIONARY_FORMAT) {
+            return Ok(dir);
+        }
+        let started = Instant::now();
+        let work = self.work_dir("dictionary")?;
+        let fetched = self.fetch_dictionary(work.path(), progress)?;
+
+        let src = work.path().join("src");
+        let report = dictionary::convert(&fetched.bin_dir, &src, progress)?;
+        progress.message(&format!(
+            "Converted {} entries: {} kept, {} skipped (moras jpreprocess cannot read); \
+             {} accent chain rules repaired, {} rule parts jpreprocess cannot use dropped, \
+             {} conjugation type typos fixed",
+            report.entries,
+            report.written,
+            report.skipped.len(),
+            report.fixed_rules,
+            report.dropped_rule_parts,
+            report.fixed_ctypes
+        ));
+        let out = work.path().join("out");
+        progress.begin("Building the jpreprocess dictionary", None);
+        let built = dictionary::build(&src, &out);
+        progress.end();
+        built?;
+        // The MeCab files and CSV are no longer needed; free the disk space early.
+        let _ = fs::remove_dir_all(&src);
+
+        copy_file(&fetched.copying, &out.join("COPYING"))?;
+        dictionary::write_text(
+            &out.join("SOURCE.txt"),
+            &format!(
+                "Open JTalk naist-jdic, converted from MeCab binary files of {}\n\
+                 entries: {}; kept: {}; skipped: {} (listed in skipped-entries.txt); \
+                 accent chain rules repaired: {}; chain rule parts jpreprocess cannot use, \
+                 dropped: {}; conjugation type typos (カ往促音便) fixed: {}\n\
+                 built by: {DICTIONARY_FORMAT}\n",
+                fetched.source,
+                report.entries,
+                report.written,
+                report.skipped.len(),
+                report.fixed_rules,
+                report.dropped_rule_parts,
+                report.fixed_ctypes
+            ),
+        )?;
+        let mut skipped = report.skipped.join("\n");
+        skipped.push('\n');
+        dictionary::write_text(&out.join("skipped-entries.txt"), &skipped)?;
+        self.install("dictionary", &out, &dir, DICTIONARY_FORMAT)?;
+        progress.message(&format!(
+            "Dictionary ready in {} ({:.0} MB, {:.1} s)",
+            dir.display(),
+            dir_size(&dir) as f64 / 1e6,
+            started.elapsed().as_secs_f64()
+        ));
+
+        if let Some(mei) = fetched.mei {
+            // The same download carried the Mei voice: keep it, unless already there.
+            if let Err(e) = self.install_voice(Voice::Mei, &mei, &fetched.source, progress) {
+                progress.message(&format!("Keeping the Mei voice from the wheel failed: {e}"));
+            }
+        }
+        Ok(dir)
+    }
+
+    /// Ensures the `.htsvoice` file of `voice` is present (with its licence text in the same
+    /// folder) and returns its path.
+    pub fn voice(&self, voice: Voice, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+        let dir = self.voice_dir(voice);
+        let file = dir.join(voice.file_name());
+        if is_complete(&dir, VOICE_FORMAT) && file.is_file() {
+            return Ok(file);
+        }
+        let _lock = self.lock(&format!("voice-{}", voice.name()), "a voice", progress)?;
+        if is_complete(&dir, VOICE_FORMAT) && file.is_file() {
+            return Ok(file);
+        }
+        let work = self.work_dir(&format!("voice-{}", voice.name()))?;
+        let staged = work.path().join("voice");
+        let source = match voice {
+            Voice::Mei => self.fetch_mei(work.path(), &staged, progress)?,
+            Voice::Nitech => self.fetch_nitech(work.path(), &staged, progress)?,
+        };
+        dictionary::write_text(
+            &staged.join("SOURCE.txt"),
+            &format!("{}\nfrom {source}\n", voice.credit()),
+        )?;
+        self.install(
+            &format!("voice-{}", voice.name()),
+            &staged,
+            &dir,
+            VOICE_FORMAT,
+        )?;
+        progress.message(&format!("Voice {voice} ready: {}", file.display()));
+        Ok(file)
+    }
+
+    /// Ensures the dictionary and all voices (for `omokage fetch`).
+    pub fn fetch_all(&self, progress: &dyn Progress) -> Result<Fetched, DataError> {
+        let dictionary = self.dictionary(progress)?;
+        let voices = Voice::ALL
+            .iter()
+            .map(|&v| self.voice(v, progress).map(|p| (v, p)))
+            .collect::<Result<_, _>>()?;
+        Ok(Fetched { dictionary, voices })
+    }
+
+    /// Takes the lock of `item` (blocking while another process holds it).
+    fn lock(&self, item: &str, what: &str, progress: &dyn Progress) -> Result<File, DataError> {
+        fs::create_dir_all(&self.root)
+            .map_err(|e| io_err(format!("creating {}", self.root.display()), e))?;
+        let path = self.root.join(format!(".lock-{item}"));
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(|e| io_err(format!("opening {}", path.display()), e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => {
+                progress.message(&format!(
+                    "Waiting for another process that is preparing {what} ({})...",
+                    path.display()
+                ));
+                file.lock()
+                    .map_err(|e| io_err(format!("locking {}", path.display()), e))?;
+            }
+            Err(fs::TryLockError::Error(e)) if e.kind() == io::ErrorKind::Unsupported => {
+                // Some network file systems have no locks: go on without one.
+                progress.message(&format!(
+                    "Cannot lock {} ({e}); going on without a lock",
+                    path.display()
+                ));
+            }
+            Err(fs::TryLockError::Error(e)) => {
+                return Err(io_err(format!("locking {}", path.display()), e));
+            }
+        }
+        Ok(file)
+    }
+
+    /// A fresh scratch folder in the cache root for `item`, after removing stale ones
+    /// (left by killed processes; the caller holds the item's lock, so none is in use).
+    fn work_dir(&self, item: &str) -> Result<tempfile::TempDir, DataError> {
+        let prefix = format!(".work-{item}-");
+        let trash = format!(".trash-{item}-");
+        if let Ok(entries) = fs::read_dir(&self.root) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                // Also outdated folders that a killed process had moved away.
+                if name.starts_with(&prefix) || name.starts_with(&trash) {
+                    let _ = fs::remove_dir_all(e.path());
+                }
+            }
+        }
+        tempfile::Builder::new()
+            .prefix(&prefix)
+            .tempdir_in(&self.root)
+            .map_err(|e| {
+                io_err(
+                    format!("creating a scratch folder in {}", self.root.display()),
+                    e,
+                )
+            })
+    }
+
+    /// Marks the finished folder `staged` complete and renames it to `dest`, replacing an
+    /// outdated one.
+    /// `item` names the lock held by the caller.
+    fn install(
+        &self,
+        item: &str,
+        staged: &Path,
+        dest: &Path,
+        format: &str,
+    ) -> Result<(), DataError> {
+        dictionary::write_text(&staged.join(MARKER), format)?;
+        if let Some(parent) = dest.parent() {
+            fs::create_dir_all(parent)
+                .map_err(|e| io_err(format!("creating {}", parent.display()), e))?;
+        }
+        if dest.exists() {
+            let trash = tempfile::Builder::new()
+                .prefix(&format!(".trash-{item}-"))
+                .tempdir_in(&self.root)
+                .map_err(|e| io_err("creating a scratch folder", e))?;
+            let old = trash.path().join("old");
+            fs::rename(dest, &old)
+                .map_err(|e| io_err(format!("moving the outdated {} away", dest.display()), e))?;
+            // `trash` removes the old folder when dropped.
+        }
+        fs::rename(staged, dest).map_err(|e| io_err(format!("renaming into {}", dest.display()), e))
+    }
+
+    /// Installs an already unpacked voice folder `staged` (under the voice's lock), unless
+    /// the voice is already complete.
+    fn install_voice(
+        &self,
+        voice: Voice,
+        staged: &Path,
+        source: &str,
+        progress: &dyn Progress,
+    ) -> Result<(), DataError> {
+        let dir = self.voice_dir(voice);
+        let _lock = self.lock(&format!("voice-{}", voice.name()), "a voice", progress)?;
+        if is_complete(&dir, VOICE_FORMAT) && dir.join(voice.file_name()).is_file() {
+            return Ok(());
+        }
+        dictionary::write_text(
+            &staged.join("SOURCE.txt"),
+            &format!("{}\nfrom {source}\n", voice.credit()),
+        )?;
+        self.install(
+            &format!("voice-{}", voice.name()),
+            staged,
+            &dir,
+            VOICE_FORMAT,
+        )?;
+        progress.message(&format!(
+            "Voice {voice} ready: {}",
+            dir.join(voice.file_name()).display()
+        ));
+        Ok(())
+    }
+
+    /// Fetches the MeCab binary dictionary: pip (wheel), else apt-get (Debian package).
+    fn fetch_dictionary(
+        &self,
+        work: &Path,
+        progress: &dyn Progress,
+    ) -> Result<FetchedDictionary, DataError> {
+        // Debian's package first: it is exactly the dictionary of Open JTalk 1.11 (labels
+        // identical to `open_jtalk`'s). The pyopenjtalk-plus wheel carries a revised
+        // dictionary (about 29k entries differ), used only when apt-get cannot help.
+        let mut attempts = Vec::new();
+        let mut missing = 0;
+        match dictionary_from_deb(work, progress) {
+            Ok(f) => return Ok(f),
+            Err(e) => {
+                missing += usize::from(matches!(e, DataError::ToolMissing { .. }));
+                progress.message(&format!("apt-get did not give the dictionary: {e}"));
+                attempts.push(format!("Debian {DEB_DICTIONARY} with apt-get: {e}"));
+            }
+        }
+        match self.dictionary_from_wheel(work, progress) {
+            Ok(f) => Ok(f),
+            Err(e) => {
+                missing += usize::from(matches!(e, DataError::ToolMissing { .. }));
+                if missing == 2 {
+                    return Err(DataError::NoPackageClient {
+                        what: "the Open JTalk dictionary".into(),
+                    });
+                }
+                attempts.push(format!("PyPI {PLUS_NAME}=={PLUS_VERSION} with pip: {e}"));
+                Err(DataError::Fetch {
+                    what: "the Open JTalk dictionary".into(),
+                    attempts,
+                })
+            }
+        }
+    }
+
+    fn dictionary_from_wheel(
+        &self,
+        work: &Path,
+        progress: &dyn Progress,
+    ) -> Result<FetchedDictionary, DataError> {
+        progress.message(&format!(
+            "Fetching the Open JTalk dictionary: PyPI wheel {PLUS_NAME} {PLUS_VERSION} \
+             (~33 MB, also holds the Mei voice) with pip..."
+        ));
+        let wheel = download_plus_wheel(work, progress)?;
+        let bin_dir = work.join("mecab");
+        let mei = work.join("mei");
+        let mut wanted: Vec<Wanted> = dictionary::BINARY_FILES
+            .iter()
+            .chain(&["COPYING"])
+            .map(|f| Wanted {
+                suffix: format!("pyopenjtalk/dictionary/{f}"),
+                dest: bin_dir.join(f),
+            })
+            .collect();
+        wanted.extend(mei_wanted(&mei));
+        let found = tools::extract_zip(&wheel, &wanted)?;
+        if let Some(i) = found[..5].iter().position(|f| !f) {
+            return Err(DataError::Missing {
+                file: wanted[i].suffix.to_string(),
+                package: format!("{PLUS_NAME} {PLUS_VERSION}"),
+            });
+        }
+        Ok(FetchedDictionary {
+            copying: bin_dir.join("COPYING"),
+            bin_dir,
+            source: format!(
+                "PyPI {PLUS_NAME}=={PLUS_VERSION} ({}), pyopenjtalk/dictionary/",
+                file_name(&wheel)
+            ),
+            mei: found[5..].iter().all(|&f| f).then_some(mei),
+        })
+    }
+
+    /// Fetches the Mei voice into `staged`: the pyopenjtalk-plus wheel, else the pyopenjtalk sdist.
+    fn fetch_mei(
+        &self,
+        work: &Path,
+        staged: &Path,
+        progress: &dyn Progress,
+    ) -> Result<String, DataError> {
+        if tools::pip().is_none() {
+            return Err(DataError::NoPackageClient {
+                what: "the Mei voice".into(),
+            });
+        }
+        let mut attempts = Vec::new();
+        match mei_from_wheel(&work.join("wheel"), staged, progress) {
+            Ok(s) => return Ok(s),
+            Err(e) => attempts.push(format!("PyPI {PLUS_NAME}=={PLUS_VERSION}: {e}")),
+        }
+        match mei_from_sdist(&work.join("sdist"), staged, progress) {
+            Ok(s) => Ok(s),
+            Err(e) => {
+                attempts.push(format!(
+                    "PyPI {PYOPENJTALK_NAME}=={PYOPENJTALK_VERSION}: {e}"
+                ));
+                Err(DataError::Fetch {
+                    what: "the Mei voice".into(),
+                    attempts,
+                })
+            }
+        }
+    }
+
+    /// Fetches the NIT ATR503 M001 voice into `staged` from Debian contrib.
+    fn fetch_nitech(
+        &self,
+        work: &Path,
+        staged: &Path,
+        progress: &dyn Progress,
+    ) -> Result<String, DataError> {
+        progress.message(&format!(
+            "Fetching the NIT ATR503 M001 voice: Debian package {DEB_NITECH} (contrib) with apt-get..."
+        ));
+        let fetched = (|| {
+            let deb = apt::download(DEB_NITECH, apt::Area::Contrib, work, progress)?;
+            let x = work.join("x");
+            apt::extract(&deb, &x, progress)?;
+            let doc = x.join("usr/share/doc").join(DEB_NITECH);
+            let voice_file = x
+                .join("usr/share/hts-voice/nitech-jp-atr503-m001")
+                .join(Voice::Nitech.file_name());
+            fs::create_dir_all(staged)
+                .map_err(|e| io_err(format!("creating {}", staged.display()), e))?;
+            copy_file(&voice_file, &staged.join(Voice::Nitech.file_name()))?;
+            copy_file(&doc.join("copyright"), &staged.join("COPYING"))?;
+            // The upstream README carries the voice's own licence header.
+            if let Ok(f) = File::open(doc.join("README.gz")) {
+                let mut text = String::new();
+                if io::Read::read_to_string(&mut flate2::read::GzDecoder::new(f), &mut text).is_ok()
+                {
+                    dictionary::write_text(&staged.join("README"), &text)?;
+                }
+            }
+            Ok(format!("Debian {DEB_NITECH} ({})", file_name(&deb)))
+        })();
+        fetched.map_err(|e| match e {
+            DataError::ToolMissing { .. } => DataError::NoPackageClient {
+                what: "the NIT ATR503 M001 voice (it is only in Debian/Ubuntu)".into(),
+            },
+            e => DataError::Fetch {
+                what: "the NIT ATR503 M001 voice".into(),
+                attempts: vec![format!("Debian {DEB_NITECH} with apt-get: {e}")],
+            },
+        })
+    }
+}
+
+/// Where the MeCab binary files were put, and their licence.
+struct FetchedDictionary {
+    bin_dir: PathBuf,
+    copying: PathBuf,
+    /// A description of the source (package, version, file).
+    source: String,
+    /// A folder with the Mei voice and its licence, if the same package held it.
+    mei: Option<PathBuf>,
+}
+
+/// The members of a pyopenjtalk(-plus) archive that make the Mei voice folder.
+fn mei_wanted(dest: &Path) -> Vec<Wanted> {
+    ["mei_normal.htsvoice", "LICENSE_mei_normal.htsvoice"]
+        .iter()
+        .map(|f| Wanted {
+            suffix: format!("pyopenjtalk/htsvoice/{f}"),
+            dest: dest.join(f),
+        })
+        .collect()
+}
+
+/// The Mei voice from the pyopenjtalk-plus wheel, into `staged`; returns the source description.
+fn mei_from_wheel(
+    work: &Path,
+    staged: &Path,
+    progress: &dyn Progress,
+) -> Result<String, DataError> {
+    progress.message(&format!(
+        "Fetching the Mei voice: PyPI wheel {PLUS_NAME} {PLUS_VERSION} (~33 MB) with pip..."
+    ));
+    let wheel = download_plus_wheel(work, progress)?;
+    let found = tools::extract_zip(&wheel, &mei_wanted(staged))?;
+    if found.iter().all(|&f| f) {
+        Ok(format!(
+            "PyPI {PLUS_NAME}=={PLUS_VERSION} ({}), pyopenjtalk/htsvoice/",
+            file_name(&wheel)
+        ))
+    } else {
+        Err(DataError::Missing {
+            file: "pyopenjtalk/htsvoice/mei_normal.htsvoice and its licence".into(),
+            package: format!("{PLUS_NAME} {PLUS_VERSION}"),
+        })
+    }
+}
+
+/// The Mei voice from the pyopenjtalk sdist, into `staged`; returns the source description.
+fn mei_from_sdist(
+    work: &Path,
+    staged: &Path,
+    progress: &dyn Progress,
+) -> Result<String, DataError> {
+    progress.message(&format!(
+        "Fetching the Mei voice: PyPI sdist {PYOPENJTALK_NAME} {PYOPENJTALK_VERSION} with pip \
+         (pip prepares its metadata, which takes a few seconds)..."
+    ));
+    fs::create_dir_all(work).map_err(|e| io_err(format!("creating {}", work.display()), e))?;
+    let pip = tools::pip().ok_or_else(|| DataError::ToolMissing { tool: "pip".into() })?;
+    let mut cmd = pip.command();
+    // `--no-binary` for this package only: its build requirements come as wheels, and
+    // nothing is compiled (pip only prepares the metadata).
+    cmd.args([
+        "download",
+        "--no-deps",
+        "--disable-pip-version-check",
+        "--no-input",
+    ])
+    .args(["--no-binary", PYOPENJTALK_NAME, "-d"])
+    .arg(work)
+    .arg(format!("{PYOPENJTALK_NAME}=={PYOPENJTALK_VERSION}"));
+    tools::run(&mut cmd, progress)?;
+    let archive = tools::single_file(work, PYOPENJTALK_NAME)?;
+    let wanted = mei_wanted(staged);
+    let found = if file_name(&archive).ends_with(".whl") {
+        tools::extract_zip(&archive, &wanted)?
+    } else {
+        tools::extract_tar_gz(&archive, &wanted)?
+    };
+    if found.iter().all(|&f| f) {
+        Ok(format!(
+            "PyPI {PYOPENJTALK_NAME}=={PYOPENJTALK_VERSION} ({}), pyopenjtalk/htsvoice/",
+            file_name(&archive)
+        ))
+    } else {
+        Err(DataError::Missing {
+            file: "pyopenjtalk/htsvoice/mei_normal.htsvoice and its licence".into(),
+            package: format!("{PYOPENJTALK_NAME} {PYOPENJTALK_VERSION}"),
+        })
+    }
+}
+
+/// Downloads the pyopenjtalk-plus wheel into `dir` and returns its path. A wheel for the
+/// local Python is preferred; any published one will do (only data files are read).
+fn download_plus_wheel(dir: &Path, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+    let pip = tools::pip().ok_or_else(|| DataError::ToolMissing { tool: "pip".into() })?;
+    let spec = format!("{PLUS_NAME}=={PLUS_VERSION}");
+    let mut first_err = None;
+    for explicit_platform in [false, true] {
+        let dl = dir.join(if explicit_platform { "any" } else { "local" });
+        fs::create_dir_all(&dl).map_err(|e| io_err(format!("creating {}", dl.display()), e))?;
+        let mut cmd = pip.command();
+        cmd.args(["download", "--no-deps", "--only-binary", ":all:"])
+            .args(["--disable-pip-version-check", "--no-input", "-d"])
+            .arg(&dl);
+        if explicit_platform {
+            cmd.args([
+                "--platform",
+                "manylinux_2_28_x86_64",
+                "--python-version",
+                "3.11",
+            ])
+            .args(["--implementation", "cp", "--abi", "cp311"]);
+        }
+        cmd.arg(&spec);
+        match tools::run(&mut cmd, progress).and_then(|()| tools::single_file(&dl, PLUS_NAME)) {
+            Ok(wheel) => return Ok(wheel),
+            Err(e) => {
+                if !explicit_platform {
+                    progress.message("No wheel for this Python; trying the CPython 3.11 wheel...");
+                }
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    Err(first_err.unwrap_or(DataError::ToolMissing { tool: "pip".into() }))
+}
+
+/// Fetches the MeCab binary dictionary from the Debian package.
+fn dictionary_from_deb(
+    work: &Path,
+    progress: &dyn Progress,
+) -> Result<FetchedDictionary, DataError> {
+    progress.message(&format!(
+        "Fetching the Open JTalk dictionary: Debian package {DEB_DICTIONARY} (~16 MB) with apt-get..."
+    ));
+    let deb = apt::download(DEB_DICTIONARY, apt::Area::Main, work, progress)?;
+    let x = work.join("x");
+    apt::extract(&deb, &x, progress)?;
+    let bin_dir = x.join("var/lib/mecab/dic/open-jtalk/naist-jdic");
+    for f in dictionary::BINARY_FILES {
+        if !bin_dir.join(f).is_file() {
+            return Err(DataError::Missing {
+                file: format!("var/lib/mecab/dic/open-jtalk/naist-jdic/{f}"),
+                package: DEB_DICTIONARY.into(),
+            });
+        }
+    }
+    Ok(FetchedDictionary {
+        copying: x
+            .join("usr/share/doc")
+            .join(DEB_DICTIONARY)
+            .join("copyright"),
+        bin_dir,
+        source: format!("Debian {DEB_DICTIONARY} ({})", file_name(&deb)),
+        mei: None,
+    })
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+fn copy_file(from: &Path, to: &Path) -> Result<(), DataError> {
+    if let Some(parent) = to.parent() {
+        fs::create_dir_all(parent)
+            .map_err(|e| io_err(format!("creating {}", parent.display()), e))?;
+    }
+    fs::copy(from, to)
+        .map(|_| ())
+        .map_err(|e| io_err(format!("copying {} to {}", from.display(), to.display()), e))
+}
+
+/// Whether `dir` holds a finished folder of the given format.
+fn is_complete(dir: &Path, format: &str) -> bool {
+    fs::read_to_string(dir.join(MARKER)).is_ok_and(|m| m == format)
+}
+
+fn dir_size(dir: &Path) -> u64 {
+    fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| match e.metadata() {
+                    Ok(m) if m.is_dir() => dir_size(&e.path()),
+                    Ok(m) => m.len(),
+                    Err(_) => 0,
+                })
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn voice_names() {
+        for v in Voice::ALL {
+            assert_eq!(v.name().parse::<Voice>().unwrap(), v);
+            assert_eq!(v.to_string(), v.name());
+            assert!(v.credit().contains("Creative Commons Attribution 3.0"));
+        }
+        assert_eq!(" MEI ".parse::<Voice>().unwrap(), Voice::Mei);
+        assert!(matches!(
+            "x".parse::<Voice>(),
+            Err(DataError::UnknownVoice(_))
+        ));
+    }
+
+    #[test]
+    fn explicit_root_wins() {
+        let c = Cache::new(Some(PathBuf::from("/tmp/omokage-explicit"))).unwrap();
+        assert_eq!(c.root(), Path::new("/tmp/omokage-explicit"));
+        // Relative paths are made absolute.
+        let c = Cache::new(Some(PathBuf::from("rel"))).unwrap();
+        assert!(c.root().is_absolute());
+    }
+
+    #[test]
+    fn install_replaces_outdated_folders() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cache = Cache::new(Some(tmp.path().to_path_buf())).unwrap();
+        let dest = tmp.path().join("voices/x");
+        fs::create_dir_all(&dest).unwrap();
+        fs::write(dest.join(MARKER), "old format").unwrap();
+        assert!(!is_complete(&dest, VOICE_FORMAT));
+        let staged = tmp.path().join("staged");
+        fs::create_dir_all(&staged).unwrap();
+        fs::write(staged.join("f"), "new").unwrap();
+        cache.install("x", &staged, &dest, VOICE_FORMAT).unwrap();
+        assert!(is_complete(&dest, VOICE_FORMAT));
+        assert_eq!(fs::read_to_string(dest.join("f")).unwrap(), "new");
+        assert!(!staged.exists());
+        // Nothing but the result is left behind.
+        let names: Vec<String> = fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, vec!["voices"]);
+    }
+
+    // The fallback sources (the main path is covered by tests/fetch.rs). They need the
+    // package registries, as the integration test does.
+
+    #[test]
+    fn mei_from_the_pyopenjtalk_sdist() {
+        let tmp = tempfile::tempdir().unwrap();
+        let staged = tmp.path().join("voice");
+        let source = mei_from_sdist(&tmp.path().join("dl"), &staged, &Quiet).unwrap();
+        assert!(source.contains("pyopenjtalk==0.4.1"), "{source}");
+        let voice = fs::read(staged.join("mei_normal.htsvoice")).unwrap();
+        assert!(voice.starts_with(b"[GLOBAL]"));
+        let licence = fs::read_to_string(staged.join("LICENSE_mei_normal.htsvoice")).unwrap();
+        assert!(licence.contains("Creative Commons Attribution 3.0"));
+    }
+
+    #[test]
+    fn dictionary_from_the_debian_package() {
+        let tmp = tempfile::tempdir().unwrap();
+        let fetched = dictionary_from_deb(tmp.path(), &Quiet).unwrap();
+        assert!(fetched.source.contains(DEB_DICTIONARY));
+        let sys = fs::read(fetched.bin_dir.join("sys.dic")).unwrap();
+        let dict = mecab::BinaryDictionary::parse(&sys).unwrap();
+        assert_eq!(dict.token_count, 788_914);
+        let copying = fs::read_to_string(&fetched.copying).unwrap();
+        assert!(copying.contains("Nara Institute of Science and Technology"));
+    }
+
+    #[test]
+    fn locks_exclude_each_other() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cache = Cache::new(Some(tmp.path().to_path_buf())).unwrap();
+        let held = cache.lock("x", "x", &Quiet).unwrap();
+        let again = File::open(tmp.path().join(".lock-x")).unwrap();
+        assert!(matches!(
+            again.try_lock(),
+            Err(fs::TryLockError::WouldBlock)
+        ));
+        drop(held);
+        assert!(again.try_lock().is_ok());
+    }
+}

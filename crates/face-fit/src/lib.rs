@@ -1,0 +1,721 @@
+//! Deforming the generic head to a person from two photos (paper section 4.2, eq. 2-5).
+//!
+//! 1. Per photo, the generic model's feature points are projected onto the photo's plane
+//!    (front: xy, side: yz) and aligned to the marked points by a scale and a translation
+//!    (weak perspective, least squares). The marked points are mapped back into model units
+//!    with that alignment, so the fitted head keeps the generic model's overall size (photos
+//!    carry no absolute scale).
+//! 2. The feature points' displacements `U_fea^i` in that plane are interpolated to every
+//!    vertex with radial basis functions `f(r) = exp(-K r)` over 3D distances between
+//!    generic-model vertices: solve `U_fea^k = sum_i f(r_ik) u^i` (eq. 3, an m x m system),
+//!    then `U^j = sum_i f(r_ij) u^i` (eq. 2). See [`Rbf`].
+//! 3. Front gives `(x_front, y_front)`, side `(y_side, z_side)`; combined by eq. 5:
+//!    `x = x_front`, `y = (y_front + y_side) / 2`, `z = z_side`. With a front photo only,
+//!    `y = y_front` and z stays the generic model's.
+//!
+//! `K` defaults to [`DEFAULT_K_TIMES_HEAD_HEIGHT`] / head height (see [`default_k`]): the
+//! influence of a feature point falls to 1/e at about a sixth of the head's height
+//! (≈ 3.8 cm on the generic head), about the spacing of the feature points.
+//!
+//! Mouth shapes are deformed by the same displacement field: a shape's vertex at `p + d`
+//! (generic neutral `p`, generic delta `d`) goes to `p + d + U(p + d)`, so its fitted delta is
+//! `d + U(p + d) - U(p)` (the field evaluated at the shaped position; for a smooth field this
+//! is the delta carried through the field's local Jacobian).
+//!
+//! The side photo's reference is the subject's right profile with the face toward the
+//! image's right; a left profile (face toward the left) is detected from the nose tip and the
+//! back of the head and mirrored. Side points off the midline (the ear) are also applied to
+//! their mirror vertices, so both ears follow.
+
+use std::collections::{BTreeMap, HashSet};
+
+pub use omokage_generic_model::View;
+use omokage_generic_model::{GenericModel, MouthShape};
+
+/// `K * head height` of the default interpolation constant.
+pub const DEFAULT_K_TIMES_HEAD_HEIGHT: f64 = 6.0;
+/// Largest image side accepted in a points file, pixels.
+pub const MAX_IMAGE_SIDE: u32 = 65_535;
+/// Two marked points closer than this (pixels) are "coincident".
+pub const MIN_POINT_DISTANCE_PX: f64 = 0.5;
+/// Largest accepted condition number of the interpolation system.
+pub const MAX_CONDITION: f64 = 1e12;
+/// Largest accepted RMS residual of the scale + translation alignment, as a fraction of the
+/// RMS spread of the generic feature points: beyond it the points do not describe a face.
+pub const MAX_RELATIVE_ALIGNMENT_RESIDUAL: f64 = 0.35;
+
+/// Why a fit (or a points file) was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error("points file is not valid JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("points file: image size {0} x {1} is not in 1..={MAX_IMAGE_SIDE}")]
+    BadImageSize(u32, u32),
+    #[error("point {name} = ({x}, {y}) is not a finite pixel position")]
+    NotFinite { name: String, x: f64, y: f64 },
+    #[error("point {name} = ({x:.1}, {y:.1}) is outside the {w} x {h} image")]
+    OutsideImage {
+        name: String,
+        x: f64,
+        y: f64,
+        w: u32,
+        h: u32,
+    },
+    #[error("points {a} and {b} coincide (less than {MIN_POINT_DISTANCE_PX} px apart)")]
+    Coincident { a: String, b: String },
+    #[error("{view:?} points file lacks the point {name}")]
+    MissingPoint { view: View, name: String },
+    #[error("{view:?} points file has an unknown point {name}")]
+    UnknownPoint { view: View, name: String },
+    #[error("expected a {expected:?} points file, got {got:?}")]
+    WrongView { expected: View, got: View },
+    #[error("contradictory points: {0}")]
+    Contradictory(String),
+    #[error("generic feature points {a} and {b} coincide in 3D")]
+    CoincidentModelPoints { a: String, b: String },
+    #[error("the interpolation system is singular")]
+    Singular,
+    #[error("the interpolation system is ill-conditioned (condition number {0:.3e})")]
+    IllConditioned(f64),
+    #[error("K must be positive and finite, got {0}")]
+    BadK(f64),
+}
+
+/// A photo's marked feature points, as stored in a JSON points file:
+///
+/// ```json
+/// { "photo": "front.jpg", "image_size": [1024, 1024], "view": "front",
+///   "points": { "eye_l_outer": [612.0, 401.5], "nose_tip": [512.3, 520.0] } }
+/// ```
+///
+/// `points` maps feature-point names (see the generic model's `feature_points`) to pixel
+/// positions `[x, y]`: x to the right, y downward, (0, 0) the top-left corner of the image,
+/// pixel centres at half-integers. `view` is `"front"` or `"side"`. For a front photo the
+/// subject's left (`_l_` names) is on the image's right. Every point of the view is
+/// required.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointsFile {
+    /// The photo's file name (relative to the points file), for the caller; not read here.
+    pub photo: String,
+    /// `[width, height]` of the photo, pixels.
+    pub image_size: [u32; 2],
+    pub view: View,
+    pub points: BTreeMap<String, [f64; 2]>,
+}
+
+impl PointsFile {
+    /// Parses and validates (image size, finite points inside the image, no coincident
+    /// points) a points file.
+    pub fn from_json(text: &str) -> Result<Self, FitError> {
+        let p: PointsFile = serde_json::from_str(text)?;
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Pretty JSON of the file.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("points serialise")
+    }
+
+    /// Checks the image size, that every point is finite and inside the image, and that no
+    /// two points coincide.
+    pub fn validate(&self) -> Result<(), FitError> {
+        let [w, h] = self.image_size;
+        if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
+            return Err(FitError::BadImageSize(w, h));
+        }
+        for (name, &[x, y]) in &self.points {
+            if !x.is_finite() || !y.is_finite() {
+                return Err(FitError::NotFinite {
+                    name: name.clone(),
+                    x,
+                    y,
+                });
+            }
+            if x < 0.0 || y < 0.0 || x > w as f64 || y > h as f64 {
+                return Err(FitError::OutsideImage {
+                    name: name.clone(),
+                    x,
+                    y,
+                    w,
+                    h,
+                });
+            }
+        }
+        let pts: Vec<_> = self.points.iter().collect();
+        for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                let (a, pa) = pts[i];
+                let (b, pb) = pts[j];
+                if (pa[0] - pb[0]).hypot(pa[1] - pb[1]) < MIN_POINT_DISTANCE_PX {
+                    return Err(FitError::Coincident {
+                        a: a.clone(),
+                        b: b.clone(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Validates the file and checks that it has exactly the model's points of `view`.
+    pub fn validate_for(&self, model: &GenericModel, view: View) -> Result<(), FitError> {
+        if self.view != view {
+            return Err(FitError::WrongView {
+                expected: view,
+                got: self.view,
+            });
+        }
+        self.validate()?;
+        for f in model.feature_points_in(view) {
+            if !self.points.contains_key(&f.name) {
+                return Err(FitError::MissingPoint {
+                    view,
+                    name: f.name.clone(),
+                });
+            }
+        }
+        for name in self.points.keys() {
+            if !model.feature_point(name).is_some_and(|f| f.in_view(view)) {
+                return Err(FitError::UnknownPoint {
+                    view,
+                    name: name.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Options of [`fit`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// `K` of `f(r) = exp(-K r)`, per metre; `None` = [`default_k`].
+    pub k: Option<f64>,
+    /// Add an affine term in the view's plane to the interpolation (see [`Rbf`]); `false`
+    /// is the paper's pure eq. 2-3. Default `true`.
+    pub affine: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            k: None,
+            affine: true,
+        }
+    }
+}
+
+/// The default `K` for a model: [`DEFAULT_K_TIMES_HEAD_HEIGHT`] / head height (per metre).
+pub fn default_k(model: &GenericModel) -> f64 {
+    DEFAULT_K_TIMES_HEAD_HEIGHT / model.head_height as f64
+}
+
+/// The alignment and displacements found for one photo.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewFit {
+    pub view: View,
+    /// Pixels per metre of the weak-perspective alignment.
+    pub scale: f64,
+    /// Pixel position of the model plane's origin.
+    pub translation: [f64; 2],
+    /// The side photo showed the left profile and was mirrored.
+    pub mirrored: bool,
+    /// RMS distance (pixels) between the aligned generic points and the marked points.
+    pub rms_residual_px: f64,
+    /// Per feature point: `(vertex, displacement in the view's plane, metres)`; for the
+    /// front `(dx, dy)`, for the side `(dy, dz)`. Mirror vertices of side points included.
+    pub displacements: Vec<(u32, [f64; 2])>,
+    /// Condition number of the interpolation system.
+    pub condition: f64,
+}
+
+/// The person's head: the generic mesh (same topology, UVs, triangles) with new positions.
+#[derive(Debug, Clone)]
+pub struct FittedHead {
+    /// Metres, generic model's frame and overall size.
+    pub positions: Vec<[f32; 3]>,
+    /// The generic mouth shapes deformed by the same field (same vertices as the generic).
+    pub mouth_shapes: Vec<MouthShape>,
+    pub front: ViewFit,
+    pub side: Option<ViewFit>,
+    /// `K` used, per metre.
+    pub k: f64,
+}
+
+/// Radial basis interpolation with `f(r) = exp(-K r)` (paper eq. 2-4) of 2D values given
+/// at 3D centres, optionally with an affine term in a view's plane coordinates.
+///
+/// Without the affine term (`affine: None`) this is the paper's interpolation: solve
+/// `A u = U_fea` with `A_ik = f(r_ik)` (eq. 3), evaluate `sum_i f(r_i) u^i` (eq. 2). Far
+/// from every feature point that displacement decays to zero.
+///
+/// With `affine: Some(view)` the interpolant is `sum_i f(r_i) u^i + d_0 + d_1 a + d_2 b`
+/// where `(a, b)` are the point's coordinates in the view's plane, with the usual side
+/// conditions `sum_i u^i = 0`, `sum_i u^i a_i = 0`, `sum_i u^i b_i = 0`: an (m+3) x (m+3)
+/// system. It still reproduces the feature displacements exactly, and reproduces an
+/// affine reshaping of the plane (a wider or longer face) everywhere, the back of the head
+/// included, instead of letting it decay.
+#[derive(Debug, Clone)]
+pub struct Rbf {
+    centres: Vec<[f64; 3]>,
+    coefficients: Vec<[f64; 2]>,
+    affine: Option<(View, [[f64; 2]; 3])>,
+    k: f64,
+    condition: f64,
+}
+
+impl Rbf {
+    /// Solves for the coefficients so that the interpolant reproduces `values` at `centres`
+    /// exactly. Errors when two centres coincide (`names` label them), or the system is
+    /// singular or ill-conditioned.
+    pub fn new(
+        centres: Vec<[f64; 3]>,
+        values: &[[f64; 2]],
+        k: f64,
+        affine: Option<View>,
+        names: &[String],
+    ) -> Result<Self, FitError> {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(FitError::BadK(k));
+        }
+        let m = centres.len();
+        assert_eq!(values.len(), m);
+        let n = m + if affine.is_some() { 3 } else { 0 };
+        let mut a = vec![0.0; n * n];
+        for i in 0..m {
+            for j in 0..m {
+                let r = dist(centres[i], centres[j]);
+                if i != j && r < 1e-7 {
+                    let label = |n: usize| names.get(n).cloned().unwrap_or_else(|| n.to_string());
+                    return Err(FitError::CoincidentModelPoints {
+                        a: label(i),
+                        b: label(j),
+                    });
+                }
+                a[i * n + j] = (-k * r).exp();
+            }
+            if let Some(view) = affine {
+                let q = plane(view, centres[i]);
+                for (c, x) in [1.0, q[0], q[1]].into_iter().enumerate() {
+                    a[i * n + m + c] = x;
+                    a[(m + c) * n + i] = x;
+                }
+            }
+        }
+        let inv = invert(&a, n).ok_or(FitError::Singular)?;
+        let condition = norm1(&a, n) * norm1(&inv, n);
+        if !condition.is_finite() || condition > MAX_CONDITION {
+            return Err(FitError::IllConditioned(condition));
+        }
+        let mut sol = vec![[0.0; 2]; n];
+        for (i, row) in sol.iter_mut().enumerate() {
+            for (j, v) in values.iter().enumerate() {
+                row[0] += inv[i * n + j] * v[0];
+                row[1] += inv[i * n + j] * v[1];
+            }
+        }
+        if sol.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(FitError::Singular);
+        }
+        let affine = affine.map(|view| (view, [sol[m], sol[m + 1], sol[m + 2]]));
+        sol.truncate(m);
+        Ok(Rbf {
+            centres,
+            coefficients: sol,
+            affine,
+            k,
+            condition,
+        })
+    }
+
+    /// The interpolated value at `p` (eq. 2, plus the affine term if any).
+    pub fn eval(&self, p: [f64; 3]) -> [f64; 2] {
+        let mut out = [0.0; 2];
+        for (c, u) in self.centres.iter().zip(&self.coefficients) {
+            let w = (-self.k * dist(p, *c)).exp();
+            out[0] += w * u[0];
+            out[1] += w * u[1];
+        }
+        if let Some((view, d)) = &self.affine {
+            let q = plane(*view, p);
+            for (c, x) in [1.0, q[0], q[1]].into_iter().enumerate() {
+                out[0] += d[c][0] * x;
+                out[1] += d[c][1] * x;
+            }
+        }
+        out
+    }
+
+    /// 1-norm condition number of the system matrix.
+    pub fn condition(&self) -> f64 {
+        self.condition
+    }
+}
+
+/// Inverse by Gauss-Jordan elimination with partial pivoting; None if (numerically)
+/// singular.
+fn invert(a: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut m = a.to_vec();
+    let mut inv = vec![0.0; n * n];
+    for i in 0..n {
+        inv[i * n + i] = 1.0;
+    }
+    let scale = a.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+    for col in 0..n {
+        let piv =
+            (col..n).max_by(|&i, &j| m[i * n + col].abs().total_cmp(&m[j * n + col].abs()))?;
+        let pivot = m[piv * n + col].abs();
+        if pivot.is_nan() || pivot <= 1e-14 * scale {
+            return None;
+        }
+        if piv != col {
+            for j in 0..n {
+                m.swap(piv * n + j, col * n + j);
+                inv.swap(piv * n + j, col * n + j);
+            }
+        }
+        let d = m[col * n + col];
+        for j in 0..n {
+            m[col * n + j] /= d;
+            inv[col * n + j] /= d;
+        }
+        for i in 0..n {
+            if i != col {
+                let f = m[i * n + col];
+                if f != 0.0 {
+                    for j in 0..n {
+                        m[i * n + j] -= f * m[col * n + j];
+                        inv[i * n + j] -= f * inv[col * n + j];
+                    }
+                }
+            }
+        }
+    }
+    Some(inv)
+}
+
+fn norm1(a: &[f64], n: usize) -> f64 {
+    (0..n)
+        .map(|j| (0..n).map(|i| a[i * n + j].abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The model plane coordinates of a 3D point for a view: front (x, y), side (z, y).
+fn plane(view: View, p: [f64; 3]) -> [f64; 2] {
+    match view {
+        View::Front => [p[0], p[1]],
+        View::Side => [p[2], p[1]],
+    }
+}
+
+fn to_f64(p: [f32; 3]) -> [f64; 3] {
+    [p[0] as f64, p[1] as f64, p[2] as f64]
+}
+
+/// Pairs that must be ordered left/right in a front photo: (subject's left, right).
+const FRONT_LR_PAIRS: &[(&str, &str)] = &[
+    ("eye_l_outer", "eye_r_outer"),
+    ("eye_l_inner", "eye_r_inner"),
+    ("eye_l_outer", "eye_l_inner"),
+    ("eye_r_inner", "eye_r_outer"),
+    ("brow_l_outer", "brow_r_outer"),
+    ("mouth_l_corner", "mouth_r_corner"),
+    ("nose_l_wing", "nose_r_wing"),
+    ("cheekbone_l", "cheekbone_r"),
+    ("jaw_l_2", "jaw_r_2"),
+];
+/// Names that must be ordered from top to bottom (image y increasing).
+const FRONT_TOP_DOWN: &[&str] = &[
+    "brow_l_top",
+    "eye_l_inner",
+    "nose_tip",
+    "mouth_l_corner",
+    "chin",
+];
+const SIDE_TOP_DOWN: &[&str] = &[
+    "forehead",
+    "nasion",
+    "nose_tip",
+    "upper_lip",
+    "lower_lip",
+    "chin",
+];
+
+fn check_layout(points: &BTreeMap<String, [f64; 2]>, view: View) -> Result<(), FitError> {
+    let get = |n: &str| points.get(n).copied();
+    if view == View::Front {
+        for (l, r) in FRONT_LR_PAIRS {
+            if let (Some(a), Some(b)) = (get(l), get(r))
+                && a[0] <= b[0]
+            {
+                return Err(FitError::Contradictory(format!(
+                    "{l} is not to the right of {r} in the front photo (the subject's left \
+                     is on the image's right; is the photo mirrored?)"
+                )));
+            }
+        }
+    }
+    let order = if view == View::Front {
+        FRONT_TOP_DOWN
+    } else {
+        SIDE_TOP_DOWN
+    };
+    for w in order.windows(2) {
+        if let (Some(a), Some(b)) = (get(w[0]), get(w[1]))
+            && a[1] >= b[1]
+        {
+            return Err(FitError::Contradictory(format!(
+                "{} is not above {} in the {view:?} photo",
+                w[0], w[1]
+            )));
+        }
+    }
+    if view == View::Side
+        && let (Some(n), Some(t), Some(b)) = (get("nose_tip"), get("tragus"), get("back_of_head"))
+        && !(n[0] > t[0] && t[0] > b[0])
+    {
+        return Err(FitError::Contradictory(
+            "in the side photo the ear is not between the nose tip and the back of the head".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Aligns one photo's points and builds its interpolation.
+fn fit_view(
+    model: &GenericModel,
+    file: &PointsFile,
+    view: View,
+    k: f64,
+    affine: bool,
+) -> Result<(ViewFit, Rbf), FitError> {
+    file.validate_for(model, view)?;
+    let mut pts = file.points.clone();
+    let mut mirrored = false;
+    if view == View::Side {
+        let (n, b) = (pts["nose_tip"], pts["back_of_head"]);
+        if n[0] < b[0] {
+            mirrored = true;
+            let w = file.image_size[0] as f64;
+            for p in pts.values_mut() {
+                p[0] = w - p[0];
+            }
+        }
+    }
+    check_layout(&pts, view)?;
+    let fps: Vec<_> = model.feature_points_in(view).collect();
+    let m = fps.len();
+    // model plane coordinates with the plane's second axis pointing down like the image
+    let a: Vec<[f64; 2]> = fps
+        .iter()
+        .map(|f| {
+            let q = plane(view, to_f64(model.positions[f.vertex as usize]));
+            [q[0], -q[1]]
+        })
+        .collect();
+    let b: Vec<[f64; 2]> = fps.iter().map(|f| pts[&f.name]).collect();
+    let mean = |v: &[[f64; 2]]| {
+        let mut s = [0.0; 2];
+        for p in v {
+            s[0] += p[0];
+            s[1] += p[1];
+        }
+        [s[0] / v.len() as f64, s[1] / v.len() as f64]
+    };
+    let (ma, mb) = (mean(&a), mean(&b));
+    let (mut num, mut den) = (0.0, 0.0);
+    for (p, q) in a.iter().zip(&b) {
+        num += (p[0] - ma[0]) * (q[0] - mb[0]) + (p[1] - ma[1]) * (q[1] - mb[1]);
+        den += (p[0] - ma[0]).powi(2) + (p[1] - ma[1]).powi(2);
+    }
+    let s = num / den;
+    if !(s.is_finite() && s > 0.0) {
+        return Err(FitError::Contradictory(format!(
+            "the {view:?} points do not match the face's layout (alignment scale {s:.3})"
+        )));
+    }
+    let t = [mb[0] - s * ma[0], mb[1] - s * ma[1]];
+    let mut sq = 0.0;
+    for (p, q) in a.iter().zip(&b) {
+        sq += (s * p[0] + t[0] - q[0]).powi(2) + (s * p[1] + t[1] - q[1]).powi(2);
+    }
+    let rms = (sq / m as f64).sqrt();
+    let spread = (den / m as f64).sqrt() * s;
+    if rms > MAX_RELATIVE_ALIGNMENT_RESIDUAL * spread {
+        return Err(FitError::Contradictory(format!(
+            "the {view:?} points are far from any face layout (residual {rms:.1} px for a \
+             spread of {spread:.1} px)"
+        )));
+    }
+    // displacements in the model plane (second axis back to up)
+    let mut centres = Vec::new();
+    let mut values = Vec::new();
+    let mut names = Vec::new();
+    let mut displacements = Vec::new();
+    let mut used = HashSet::new();
+    for (i, f) in fps.iter().enumerate() {
+        let q = b[i];
+        let target = [(q[0] - t[0]) / s, -((q[1] - t[1]) / s)];
+        let d = [target[0] - a[i][0], target[1] + a[i][1]];
+        // plane -> (first, second) value layout: front (dx, dy), side (dy, dz)
+        let val = match view {
+            View::Front => [d[0], d[1]],
+            View::Side => [d[1], d[0]],
+        };
+        let mut push = |v: u32, names: &mut Vec<String>, label: String| {
+            if used.insert(v) {
+                centres.push(to_f64(model.positions[v as usize]));
+                values.push(val);
+                names.push(label);
+                displacements.push((v, val));
+            }
+        };
+        push(f.vertex, &mut names, f.name.clone());
+        if view == View::Side
+            && let Some(mv) = f.mirror_vertex
+        {
+            push(mv, &mut names, format!("{} (mirror)", f.name));
+        }
+    }
+    let rbf = Rbf::new(centres, &values, k, affine.then_some(view), &names)?;
+    Ok((
+        ViewFit {
+            view,
+            scale: s,
+            translation: t,
+            mirrored,
+            rms_residual_px: rms,
+            displacements,
+            condition: rbf.condition(),
+        },
+        rbf,
+    ))
+}
+
+/// The combined 3D displacement (eq. 5) of the front and side fields at `p`.
+fn field(front: &Rbf, side: Option<&Rbf>, p: [f64; 3]) -> [f64; 3] {
+    let f = front.eval(p);
+    match side {
+        Some(s) => {
+            let v = s.eval(p);
+            [f[0], (f[1] + v[0]) / 2.0, v[1]]
+        }
+        None => [f[0], f[1], 0.0],
+    }
+}
+
+/// Fits the generic model to a person's front photo points and, optionally, side photo
+/// points (see the crate documentation).
+pub fn fit(
+    model: &GenericModel,
+    front: &PointsFile,
+    side: Option<&PointsFile>,
+    options: &FitOptions,
+) -> Result<FittedHead, FitError> {
+    let k = options.k.unwrap_or_else(|| default_k(model));
+    if !(k.is_finite() && k > 0.0) {
+        return Err(FitError::BadK(k));
+    }
+    let (front_fit, front_rbf) = fit_view(model, front, View::Front, k, options.affine)?;
+    let side_fit = side
+        .map(|s| fit_view(model, s, View::Side, k, options.affine))
+        .transpose()?;
+    let side_rbf = side_fit.as_ref().map(|(_, r)| r);
+    let mut fields = Vec::with_capacity(model.positions.len());
+    let positions: Vec<[f32; 3]> = model
+        .positions
+        .iter()
+        .map(|&p| {
+            let p = to_f64(p);
+            let u = field(&front_rbf, side_rbf, p);
+            fields.push(u);
+            [
+                (p[0] + u[0]) as f32,
+                (p[1] + u[1]) as f32,
+                (p[2] + u[2]) as f32,
+            ]
+        })
+        .collect();
+    let mouth_shapes = model
+        .mouth_shapes
+        .iter()
+        .map(|shape| {
+            let deltas = shape
+                .deltas
+                .iter()
+                .map(|&(v, d)| {
+                    let p = to_f64(model.positions[v as usize]);
+                    let q = [p[0] + d[0] as f64, p[1] + d[1] as f64, p[2] + d[2] as f64];
+                    let uq = field(&front_rbf, side_rbf, q);
+                    let up = fields[v as usize];
+                    let nd = [
+                        d[0] as f64 + uq[0] - up[0],
+                        d[1] as f64 + uq[1] - up[1],
+                        d[2] as f64 + uq[2] - up[2],
+                    ];
+                    (v, [nd[0] as f32, nd[1] as f32, nd[2] as f32])
+                })
+                .collect();
+            MouthShape {
+                deltas,
+                ..shape.clone()
+            }
+        })
+        .collect();
+    if positions.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(FitError::Singular);
+    }
+    Ok(FittedHead {
+        positions,
+        mouth_shapes,
+        front: front_fit,
+        side: side_fit.map(|(f, _)| f),
+        k,
+    })
+}
+
+/// Projects model points to a photo for `view` with `scale` (pixels per metre) and
+/// `translation` (pixel position of the model origin): front `(s x + tx, -s y + ty)`,
+/// side (right profile) `(s z + tx, -s y + ty)`. Useful for making synthetic points files
+/// and for drawing the generic points over a photo.
+pub fn project(view: View, p: [f32; 3], scale: f64, translation: [f64; 2]) -> [f64; 2] {
+    let q = plane(view, to_f64(p));
+    [
+        scale * q[0] + translation[0],
+        -scale * q[1] + translation[1],
+    ]
+}
+
+/// A points file of the generic model's own feature points for `view`, projected with
+/// [`project`] from `positions` (e.g. the generic mesh, or a synthetic person with the same
+/// topology).
+pub fn synthetic_points(
+    model: &GenericModel,
+    positions: &[[f32; 3]],
+    view: View,
+    scale: f64,
+    translation: [f64; 2],
+    image_size: [u32; 2],
+) -> PointsFile {
+    let points = model
+        .feature_points_in(view)
+        .map(|f| {
+            (
+                f.name.clone(),
+                project(view, positions[f.vertex as usize], scale, translation),
+            )
+        })
+        .collect();
+    PointsFile {
+        photo: String::new(),
+        image_size,
+        view,
+        points,
+    }
+}

@@ -1,0 +1,140 @@
+#![allow(dead_code)]
+
+use omokage_face_fit::{PointsFile, View, synthetic_points};
+use omokage_generic_model::GenericModel;
+
+pub const IMAGE: [u32; 2] = [1024, 1024];
+/// Pixels per metre of the synthetic photos (the 23 cm head is about 450 px tall).
+pub const SCALE: f64 = 2000.0;
+
+/// A synthetic person from tests/fixtures/people.bin: name and per-vertex positions.
+pub struct Person {
+    pub name: String,
+    pub positions: Vec<[f32; 3]>,
+}
+
+pub fn people(model: &GenericModel) -> Vec<Person> {
+    let b: &[u8] = include_bytes!("../fixtures/people.bin");
+    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    assert_eq!(&b[0..4], b"OMGP");
+    let (np, nv) = (u32_at(4) as usize, u32_at(8) as usize);
+    assert_eq!(
+        nv,
+        model.positions.len(),
+        "fixture does not match the asset"
+    );
+    let mut o = 12;
+    let mut out = Vec::new();
+    for _ in 0..np {
+        let len = u32_at(o) as usize;
+        o += 4;
+        let name = String::from_utf8(b[o..o + len].to_vec()).unwrap();
+        o += len.div_ceil(4) * 4;
+        let mut positions = model.positions.clone();
+        for p in positions.iter_mut() {
+            for x in p.iter_mut() {
+                *x += f32::from_bits(u32_at(o));
+                o += 4;
+            }
+        }
+        out.push(Person { name, positions });
+    }
+    assert_eq!(o, b.len());
+    out
+}
+
+/// Front and side "photos" (points files) of a head with the model's topology.
+/// The photos are centred on the nose tip (front) and the tragus (side).
+pub fn photos(model: &GenericModel, positions: &[[f32; 3]]) -> (PointsFile, PointsFile) {
+    let at = |n: &str| positions[model.feature_point(n).unwrap().vertex as usize].map(|x| x as f64);
+    let (nose, ear) = (at("nose_tip"), at("tragus"));
+    let t_front = [500.0 - SCALE * nose[0], 540.0 + SCALE * nose[1]];
+    let s_side = SCALE * 0.9;
+    let t_side = [480.0 - s_side * ear[2], 520.0 + s_side * ear[1]];
+    let front = synthetic_points(model, positions, View::Front, SCALE, t_front, IMAGE);
+    let side = synthetic_points(model, positions, View::Side, s_side, t_side, IMAGE);
+    (front, side)
+}
+
+/// A small deterministic generator (xorshift64*).
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [-1, 1).
+    pub fn sym(&mut self) -> f64 {
+        2.0 * self.next_f64() - 1.0
+    }
+}
+
+/// Best uniform scale + translation of `a` onto `b` (least squares); returns mean distance.
+pub fn mean_distance_after_similarity(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+    let n = a.len() as f64;
+    let mut ma = [0.0; 3];
+    let mut mb = [0.0; 3];
+    for (p, q) in a.iter().zip(b) {
+        for k in 0..3 {
+            ma[k] += p[k] as f64 / n;
+            mb[k] += q[k] as f64 / n;
+        }
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    for (p, q) in a.iter().zip(b) {
+        for k in 0..3 {
+            num += (p[k] as f64 - ma[k]) * (q[k] as f64 - mb[k]);
+            den += (p[k] as f64 - ma[k]).powi(2);
+        }
+    }
+    let s = num / den;
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| {
+            (0..3)
+                .map(|k| (s * (p[k] as f64 - ma[k]) + mb[k] - q[k] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .sum::<f64>()
+        / n
+}
+
+/// A random plausible reshaping of a head: per-axis scaling by 5-10 % (either way) about the
+/// nose tip's height, plus smooth bumps of up to 4 mm with wavelengths of 10-20 cm.
+pub fn reshape(positions: &[[f32; 3]], rng: &mut Rng) -> Vec<[f32; 3]> {
+    let mut s = [0.0; 3];
+    for x in s.iter_mut() {
+        let mag = 0.05 + 0.05 * rng.next_f64();
+        *x = if rng.next_f64() < 0.5 {
+            1.0 + mag
+        } else {
+            1.0 - mag
+        };
+    }
+    let mut bumps = Vec::new();
+    for _ in 0..4 {
+        let amp = [rng.sym() * 0.004, rng.sym() * 0.004, rng.sym() * 0.004];
+        let freq = [rng.sym() * 60.0, rng.sym() * 60.0, rng.sym() * 60.0];
+        let phase = rng.sym() * std::f64::consts::PI;
+        bumps.push((amp, freq, phase));
+    }
+    positions
+        .iter()
+        .map(|p| {
+            let p64 = [p[0] as f64, p[1] as f64 + 0.04, p[2] as f64];
+            let mut q = [p64[0] * s[0], p64[1] * s[1] - 0.04, p64[2] * s[2]];
+            for (amp, freq, phase) in &bumps {
+                let arg = freq[0] * p64[0] + freq[1] * p64[1] + freq[2] * p64[2] + phase;
+                for k in 0..3 {
+                    q[k] += amp[k] * arg.sin();
+                }
+            }
+            [q[0] as f32, q[1] as f32, q[2] as f32]
+        })
+        .collect()
+}

@@ -1,0 +1,250 @@
+mod common;
+
+use common::{IMAGE, Rng, photos, reshape};
+use omokage_face_fit::{FitError, FitOptions, PointsFile, Rbf, View, default_k, fit};
+use omokage_generic_model::{GenericModel, triangle_normal};
+
+fn model() -> GenericModel {
+    GenericModel::load().unwrap()
+}
+
+#[test]
+fn interpolation_reproduces_feature_displacements_exactly() {
+    let m = model();
+    let mut rng = Rng(7);
+    for view in [View::Front, View::Side] {
+        let centres: Vec<[f64; 3]> = m
+            .feature_points_in(view)
+            .map(|f| m.positions[f.vertex as usize].map(|x| x as f64))
+            .collect();
+        let values: Vec<[f64; 2]> = centres
+            .iter()
+            .map(|_| [rng.sym() * 0.01, rng.sym() * 0.01])
+            .collect();
+        let names: Vec<String> = (0..centres.len()).map(|i| i.to_string()).collect();
+        let rbf = Rbf::new(centres.clone(), &values, default_k(&m), Some(view), &names).unwrap();
+        let worst = centres
+            .iter()
+            .zip(&values)
+            .map(|(c, v)| {
+                let e = rbf.eval(*c);
+                (e[0] - v[0]).abs().max((e[1] - v[1]).abs())
+            })
+            .fold(0.0, f64::max);
+        println!(
+            "{view:?}: {} centres, condition {:.1}, worst residual {worst:.2e} m",
+            centres.len(),
+            rbf.condition()
+        );
+        assert!(worst < 1e-9);
+    }
+    // and through a whole fit: the fitted feature vertices land on the marked points
+    let person = reshape(&m.positions, &mut Rng(11));
+    let (front, _) = photos(&m, &person);
+    let head = fit(&m, &front, None, &FitOptions::default()).unwrap();
+    let (s, t) = (head.front.scale, head.front.translation);
+    let mut worst = 0.0f64;
+    for f in m.feature_points_in(View::Front) {
+        let q = front.points[&f.name];
+        let target = [(q[0] - t[0]) / s, -(q[1] - t[1]) / s];
+        let p = head.positions[f.vertex as usize];
+        worst = worst
+            .max((p[0] as f64 - target[0]).abs())
+            .max((p[1] as f64 - target[1]).abs());
+    }
+    println!("front fit: worst feature residual {worst:.2e} m");
+    assert!(worst < 1e-6);
+}
+
+#[test]
+fn the_generic_model_fits_itself() {
+    let m = model();
+    let (front, side) = photos(&m, &m.positions);
+    let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let worst = head
+        .positions
+        .iter()
+        .zip(&m.positions)
+        .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-6, "{worst}");
+    assert!(head.front.rms_residual_px < 1e-6 && !head.side.as_ref().unwrap().mirrored);
+}
+
+#[test]
+fn a_front_photo_alone_keeps_the_generic_depth() {
+    let m = model();
+    let person = reshape(&m.positions, &mut Rng(3));
+    let (front, _) = photos(&m, &person);
+    let head = fit(&m, &front, None, &FitOptions::default()).unwrap();
+    for (a, b) in head.positions.iter().zip(&m.positions) {
+        assert_eq!(a[2], b[2]);
+    }
+    assert!(head.side.is_none());
+}
+
+fn flips(m: &GenericModel, p: &[[f32; 3]]) -> usize {
+    m.triangles
+        .iter()
+        .filter(|t| {
+            let a = triangle_normal(&m.positions, **t);
+            let b = triangle_normal(p, **t);
+            a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
+        })
+        .count()
+}
+
+#[test]
+fn plausible_fits_flip_no_triangle() {
+    let m = model();
+    let mut rng = Rng(0x5eed);
+    for i in 0..12 {
+        let person = reshape(&m.positions, &mut rng);
+        let (front, side) = photos(&m, &person);
+        let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+        let mut n = flips(&m, &head.positions);
+        for shape in &head.mouth_shapes {
+            let mut p = head.positions.clone();
+            shape.apply(&mut p, 1.0);
+            let mut g = m.positions.clone();
+            m.mouth_shape(&shape.name).unwrap().apply(&mut g, 1.0);
+            // compare with the generic shape: the fit must not flip what the shape has
+            n += m
+                .triangles
+                .iter()
+                .filter(|t| {
+                    let a = triangle_normal(&g, **t);
+                    let b = triangle_normal(&p, **t);
+                    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
+                })
+                .count();
+        }
+        println!(
+            "reshape {i}: {n} flipped triangles, front residual {:.1} px, side residual {:.1} px",
+            head.front.rms_residual_px,
+            head.side.as_ref().unwrap().rms_residual_px
+        );
+        assert_eq!(n, 0, "reshape {i}");
+    }
+}
+
+#[test]
+fn a_left_profile_is_mirrored() {
+    let m = model();
+    let person = reshape(&m.positions, &mut Rng(5));
+    let (front, side) = photos(&m, &person);
+    let mut left = side.clone();
+    for p in left.points.values_mut() {
+        p[0] = IMAGE[0] as f64 - p[0];
+    }
+    let a = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let b = fit(&m, &front, Some(&left), &FitOptions::default()).unwrap();
+    assert!(b.side.as_ref().unwrap().mirrored);
+    for (p, q) in a.positions.iter().zip(&b.positions) {
+        for k in 0..3 {
+            assert!((p[k] - q[k]).abs() < 1e-6);
+        }
+    }
+}
+
+fn err(front: &PointsFile, side: Option<&PointsFile>) -> FitError {
+    fit(&model(), front, side, &FitOptions::default()).unwrap_err()
+}
+
+#[test]
+fn bad_points_give_clear_errors() {
+    let m = model();
+    let (front, side) = photos(&m, &m.positions);
+    // mirrored front photo: left and right swapped
+    let mut mirrored = front.clone();
+    for p in mirrored.points.values_mut() {
+        p[0] = IMAGE[0] as f64 - p[0];
+    }
+    let e = err(&mirrored, None);
+    println!("{e}");
+    assert!(matches!(e, FitError::Contradictory(_)));
+    // upside down
+    let mut flipped = front.clone();
+    for p in flipped.points.values_mut() {
+        p[1] = IMAGE[1] as f64 - p[1];
+    }
+    assert!(matches!(err(&flipped, None), FitError::Contradictory(_)));
+    // a point thrown far away (but inside the image): still a plausible layout check
+    let mut wild = front.clone();
+    wild.points.insert("chin".into(), [1000.0, 20.0]);
+    let e = err(&wild, None);
+    println!("{e}");
+    assert!(matches!(e, FitError::Contradictory(_)));
+    // missing, unknown, coincident, outside
+    let mut missing = front.clone();
+    missing.points.remove("nose_tip");
+    assert!(matches!(err(&missing, None), FitError::MissingPoint { .. }));
+    let mut unknown = front.clone();
+    unknown.points.insert("nose_tipp".into(), [10.0, 10.0]);
+    assert!(matches!(err(&unknown, None), FitError::UnknownPoint { .. }));
+    let mut same = front.clone();
+    let p = same.points["eye_l_inner"];
+    same.points.insert("eye_l_outer".into(), [p[0] + 0.1, p[1]]);
+    let e = err(&same, None);
+    println!("{e}");
+    assert!(matches!(e, FitError::Coincident { .. }));
+    let mut outside = front.clone();
+    outside.points.insert("chin".into(), [512.0, 1500.0]);
+    assert!(matches!(err(&outside, None), FitError::OutsideImage { .. }));
+    let mut nan = front.clone();
+    nan.points.insert("chin".into(), [f64::NAN, 3.0]);
+    assert!(matches!(err(&nan, None), FitError::NotFinite { .. }));
+    // a side file given as front
+    assert!(matches!(err(&side, None), FitError::WrongView { .. }));
+    // side photo with the ear in front of the nose
+    let mut bad_side = side.clone();
+    let t = bad_side.points["tragus"];
+    bad_side
+        .points
+        .insert("tragus".into(), [t[0] + 200.0, t[1]]);
+    assert!(matches!(
+        err(&front, Some(&bad_side)),
+        FitError::Contradictory(_)
+    ));
+    // K
+    for k in [0.0, -1.0, f64::NAN] {
+        let e = fit(
+            &m,
+            &front,
+            None,
+            &FitOptions {
+                k: Some(k),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, FitError::BadK(_)));
+    }
+    // a tiny K makes the system numerically singular: an error, never NaNs
+    match fit(
+        &m,
+        &front,
+        None,
+        &FitOptions {
+            k: Some(1e-9),
+            ..Default::default()
+        },
+    ) {
+        Err(FitError::IllConditioned(_) | FitError::Singular) => {}
+        Err(e) => panic!("{e}"),
+        Ok(h) => assert!(h.positions.iter().flatten().all(|x| x.is_finite())),
+    }
+}
+
+#[test]
+fn coincident_model_points_are_refused() {
+    let e = Rbf::new(
+        vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+        &[[0.0, 0.0], [1.0, 0.0]],
+        40.0,
+        None,
+        &["a".into(), "b".into()],
+    )
+    .unwrap_err();
+    assert!(matches!(e, FitError::CoincidentModelPoints { .. }));
+}

@@ -1,0 +1,352 @@
+//! The engine: dictionary and voice loaded once, shared by every call (CLI or server).
+
+use std::path::Path;
+
+use omokage_accent::{FrontEnd, Sentence, SentenceKind, Text, Tone as AccentTone};
+use omokage_f0model::style::{BreathGroupShape, SentenceShape, Span, Style};
+use omokage_f0model::{LinguisticInput, Mora as ToneMora, Tone as F0Tone};
+use omokage_synth::{Plan, Voice};
+
+/// Why a call failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The text front end failed.
+    #[error(transparent)]
+    Text(#[from] omokage_accent::AccentError),
+    /// The F0 model rejected its input.
+    #[error("F0 model: {0}")]
+    F0(#[from] omokage_f0model::F0Error),
+    /// Synthesis failed.
+    #[error(transparent)]
+    Synth(#[from] omokage_synth::SynthError),
+    /// An option is out of range.
+    #[error("{0}")]
+    Option(String),
+}
+
+/// Options of one `say` call.
+#[derive(Debug, Clone)]
+pub struct SayOptions {
+    /// The speaking style (speaker constants and non-linguistic rules).
+    pub style: Style,
+    /// Speaking rate: 1.0 = the voice's own, 2.0 = twice as fast (0.25 to 4).
+    pub speed: f64,
+    /// Pitch shift in semitones applied to the whole F0 contour (-24 to 24).
+    pub pitch_shift_semitones: f64,
+}
+
+/// A phoneme with its time in the output, in seconds.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TimedPhoneme {
+    /// HTS phoneme symbol (`sil`, `pau`, `a`, `k`, ...).
+    pub symbol: String,
+    /// Start, seconds from the start of the audio.
+    pub start_s: f64,
+    /// End, seconds.
+    pub end_s: f64,
+    /// Index into [`Speech::moras`], `None` for silences.
+    pub mora: Option<usize>,
+}
+
+/// A mora with its time and tone in the output.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TimedMora {
+    /// Katakana reading.
+    pub kana: String,
+    /// `H` or `L`.
+    pub tone: char,
+    /// Start, seconds.
+    pub start_s: f64,
+    /// End, seconds.
+    pub end_s: f64,
+    /// Index of its sentence.
+    pub sentence: usize,
+}
+
+/// A planned utterance: every phoneme's time and the F0 contour are fixed, no audio yet.
+pub struct SpeechPlan {
+    sentences: Vec<(Plan, Vec<f64>)>,
+    /// Phoneme times over the whole text.
+    pub phonemes: Vec<TimedPhoneme>,
+    /// Mora times over the whole text.
+    pub moras: Vec<TimedMora>,
+    /// Model F0 per frame in Hz over the whole text, 0 on unvoiced frames.
+    pub f0_hz: Vec<f64>,
+    /// Frame period, seconds.
+    pub frame_s: f64,
+    /// Output sample rate, Hz.
+    pub sample_rate_hz: u32,
+}
+
+impl SpeechPlan {
+    /// Duration of the audio the plan will produce, in seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.f0_hz.len() as f64 * self.frame_s
+    }
+
+    /// The F0 the HTS voice itself would have used, per frame in Hz (0 on unvoiced frames):
+    /// a reference to compare styles against.
+    pub fn voice_f0_hz(&self) -> Vec<f64> {
+        self.sentences
+            .iter()
+            .flat_map(|(plan, _)| plan.hts_ln_f0.iter().map(|v| v.map_or(0.0, f64::exp)))
+            .collect()
+    }
+}
+
+/// Synthesized speech with its plan.
+pub struct Speech {
+    /// The plan it was made from (phoneme times, F0).
+    pub plan: SpeechPlan,
+    /// Mono samples in [-1, 1] at `plan.sample_rate_hz`.
+    pub samples: Vec<f32>,
+}
+
+/// The text front end and one voice, loaded once.
+pub struct Engine {
+    front: FrontEnd,
+    voice: Voice,
+}
+
+impl Engine {
+    /// Loads the dictionary folder and the `.htsvoice` file.
+    pub fn load(dictionary_dir: &Path, voice_file: &Path) -> Result<Engine, EngineError> {
+        Ok(Engine {
+            front: FrontEnd::load(dictionary_dir)?,
+            voice: Voice::load(voice_file)?,
+        })
+    }
+
+    /// Builds an engine from parts already loaded.
+    pub fn from_parts(front: FrontEnd, voice: Voice) -> Engine {
+        Engine { front, voice }
+    }
+
+    /// The text front end.
+    pub fn front_end(&self) -> &FrontEnd {
+        &self.front
+    }
+
+    /// The voice.
+    pub fn voice(&self) -> &Voice {
+        &self.voice
+    }
+
+    /// Analyses and plans a text: phoneme durations, mora times and the F0 contour of every
+    /// sentence, before any audio (the paper's plan-then-speak order).
+    pub fn plan(&self, text: &str, options: &SayOptions) -> Result<SpeechPlan, EngineError> {
+        check_options(options)?;
+        let analysed = self.front.analyze(text)?;
+        self.plan_text(&analysed, options)
+    }
+
+    /// Plans an analysed text (see [`Engine::plan`]).
+    pub fn plan_text(&self, text: &Text, options: &SayOptions) -> Result<SpeechPlan, EngineError> {
+        check_options(options)?;
+        let frame_s = self.voice.frame_s();
+        let shift = options.pitch_shift_semitones * std::f64::consts::LN_2 / 12.0;
+        let mut out = SpeechPlan {
+            sentences: Vec::with_capacity(text.sentences.len()),
+            phonemes: Vec::new(),
+            moras: Vec::new(),
+            f0_hz: Vec::new(),
+            frame_s,
+            sample_rate_hz: self.voice.sample_rate_hz(),
+        };
+        for (index, sentence) in text.sentences.iter().enumerate() {
+            let plan = self.voice.plan(sentence.labels(), options.speed)?;
+            let offset_s = out.f0_hz.len() as f64 * frame_s;
+            let timing = SentenceTiming::new(sentence, &plan, frame_s);
+            let ln_f0 = sentence_ln_f0(sentence, &timing, &plan, &options.style, shift)?;
+
+            let mora_base = out.moras.len();
+            for (m, mora) in sentence.moras.iter().enumerate() {
+                out.moras.push(TimedMora {
+                    kana: mora.kana.clone(),
+                    tone: mora.tone.letter(),
+                    start_s: offset_s + timing.mora[m].start_s,
+                    end_s: offset_s + timing.mora[m].end_s,
+                    sentence: index,
+                });
+            }
+            for (p, ph) in sentence.phonemes.iter().enumerate() {
+                out.phonemes.push(TimedPhoneme {
+                    symbol: ph.symbol.clone(),
+                    start_s: offset_s + timing.phoneme[p].start_s,
+                    end_s: offset_s + timing.phoneme[p].end_s,
+                    mora: ph.mora.map(|m| m + mora_base),
+                });
+            }
+            out.f0_hz.extend(
+                ln_f0
+                    .iter()
+                    .zip(&plan.voiced)
+                    .map(|(v, &voiced)| if voiced { v.exp() } else { 0.0 }),
+            );
+            out.sentences.push((plan, ln_f0));
+        }
+        Ok(out)
+    }
+
+    /// Vocodes a plan into audio.
+    pub fn speak(&self, plan: SpeechPlan) -> Result<Speech, EngineError> {
+        self.speak_with_progress(plan, &mut |_, _| {})
+    }
+
+    /// Vocodes a plan, calling `progress(done, total)` after each sentence.
+    pub fn speak_with_progress(
+        &self,
+        plan: SpeechPlan,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Speech, EngineError> {
+        let total = plan.sentences.len();
+        let mut samples = Vec::with_capacity(plan.f0_hz.len() * self.voice.frame_samples());
+        for (i, (sentence_plan, ln_f0)) in plan.sentences.iter().enumerate() {
+            samples.extend(self.voice.speak(sentence_plan, ln_f0)?);
+            progress(i + 1, total);
+        }
+        Ok(Speech { plan, samples })
+    }
+
+    /// Plans and speaks a text in one call.
+    pub fn say(&self, text: &str, options: &SayOptions) -> Result<Speech, EngineError> {
+        let plan = self.plan(text, options)?;
+        self.speak(plan)
+    }
+}
+
+impl SayOptions {
+    /// Checks the ranges of speed and pitch shift, and the style.
+    pub fn validate(&self) -> Result<(), EngineError> {
+        check_options(self)
+    }
+}
+
+fn check_options(options: &SayOptions) -> Result<(), EngineError> {
+    if !(0.25..=4.0).contains(&options.speed) {
+        return Err(EngineError::Option(format!(
+            "speed {} is out of range (0.25 to 4)",
+            options.speed
+        )));
+    }
+    if !(-24.0..=24.0).contains(&options.pitch_shift_semitones) {
+        return Err(EngineError::Option(format!(
+            "pitch shift {} semitones is out of range (-24 to 24)",
+            options.pitch_shift_semitones
+        )));
+    }
+    options.style.validate()?;
+    Ok(())
+}
+
+/// Start and end of one unit, seconds from the sentence start.
+#[derive(Debug, Clone, Copy)]
+struct Times {
+    start_s: f64,
+    end_s: f64,
+}
+
+/// Times of a sentence's phonemes and moras from the plan's phoneme durations.
+struct SentenceTiming {
+    phoneme: Vec<Times>,
+    mora: Vec<Times>,
+    frames: usize,
+}
+
+impl SentenceTiming {
+    fn new(sentence: &Sentence, plan: &Plan, frame_s: f64) -> SentenceTiming {
+        let mut t = 0usize;
+        let phoneme: Vec<Times> = plan
+            .phoneme_frames
+            .iter()
+            .map(|&n| {
+                let start = t;
+                t += n;
+                Times {
+                    start_s: start as f64 * frame_s,
+                    end_s: t as f64 * frame_s,
+                }
+            })
+            .collect();
+        let mora = sentence
+            .moras
+            .iter()
+            .map(|m| {
+                // Every mora has at least one phoneme (a vowel, N, cl, or a long-vowel copy).
+                let first = phoneme[m.phonemes.start];
+                let last = phoneme[m.phonemes.end.max(m.phonemes.start + 1) - 1];
+                Times {
+                    start_s: first.start_s,
+                    end_s: last.end_s,
+                }
+            })
+            .collect();
+        SentenceTiming {
+            phoneme,
+            mora,
+            frames: t,
+        }
+    }
+}
+
+/// Our model's log-F0 (natural log of Hz) for every frame of a planned sentence.
+fn sentence_ln_f0(
+    sentence: &Sentence,
+    timing: &SentenceTiming,
+    plan: &Plan,
+    style: &Style,
+    shift: f64,
+) -> Result<Vec<f64>, EngineError> {
+    let moras = sentence
+        .moras
+        .iter()
+        .zip(&timing.mora)
+        .map(|(m, t)| ToneMora {
+            start_s: t.start_s,
+            end_s: t.end_s,
+            tone: match m.tone {
+                AccentTone::High => F0Tone::High,
+                AccentTone::Low => F0Tone::Low,
+            },
+        })
+        .collect();
+    let linguistic = LinguisticInput::new(moras)?;
+    let span_of = |r: &std::ops::Range<usize>| -> Option<Span> {
+        if r.is_empty() {
+            return None;
+        }
+        Some(Span {
+            start_s: timing.mora[r.start].start_s,
+            end_s: timing.mora[r.end - 1].end_s,
+        })
+    };
+    let breath_groups = sentence
+        .breath_groups
+        .iter()
+        .filter_map(|bg| {
+            let aps: Vec<Span> = sentence.accent_phrases[bg.accent_phrases.clone()]
+                .iter()
+                .filter_map(|ap| span_of(&ap.moras))
+                .collect();
+            let span = Span {
+                start_s: aps.first()?.start_s,
+                end_s: aps.last()?.end_s,
+            };
+            Some(BreathGroupShape {
+                span,
+                accent_phrases: aps,
+            })
+        })
+        .collect();
+    let shape = SentenceShape {
+        breath_groups,
+        question: sentence.kind == SentenceKind::Question,
+        final_mora: span_of(&(sentence.moras.len() - 1..sentence.moras.len())),
+        n_frames: timing.frames,
+    };
+    let nonlinguistic = style.nonlinguistic.curve(&shape)?;
+    let contour =
+        omokage_f0model::generate(&style.speaker, &linguistic, &nonlinguistic, timing.frames)?;
+    debug_assert_eq!(contour.ln_f0.len(), plan.frames());
+    Ok(contour.ln_f0.iter().map(|v| v + shift).collect())
+}

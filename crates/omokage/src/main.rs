@@ -1,0 +1,283 @@
+//! The `omokage` command line.
+
+use std::io::{IsTerminal, Read};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use omokage::output::{check_writable, write_f0, write_timings, write_wav};
+use omokage::{Engine, SayOptions, styles};
+use omokage_accent::{FrontEnd, Text};
+use omokage_data::{Cache, Progress, Quiet, StderrProgress, Voice as VoiceId};
+use omokage_synth::Voice;
+
+/// Japanese speech in a person's speaking style, and (soon) their talking face.
+#[derive(Parser)]
+#[command(name = "omokage", version, about, long_about = None)]
+struct Cli {
+    /// Cache folder for the dictionary and voices [default: $OMOKAGE_CACHE, else
+    /// $XDG_CACHE_HOME/omokage, else ~/.cache/omokage].
+    #[arg(long, global = true, value_name = "DIR")]
+    cache_dir: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Speak Japanese text to a WAV file (48 kHz, 16-bit mono).
+    Say(SayArgs),
+    /// Show how a text is read: accent phrases and the High/Low of every mora.
+    Text(TextArgs),
+    /// Fetch and build the dictionary and voices now (otherwise done on first use).
+    Fetch {
+        /// Which voice to fetch besides the dictionary: mei, nitech or all.
+        #[arg(long, default_value = "all")]
+        voice: String,
+    },
+    /// Print a speaking style as TOML (a starting point for your own style file).
+    Style {
+        /// A preset name or a style file.
+        #[arg(default_value = "default")]
+        style: String,
+        /// The voice the style is set for.
+        #[arg(long, default_value = "mei")]
+        voice: String,
+    },
+}
+
+#[derive(Args)]
+struct InputArgs {
+    /// The text to speak. Omit it (or give "-") to read standard input.
+    text: Option<String>,
+    /// Read the text from a UTF-8 file.
+    #[arg(long, short = 'f', value_name = "FILE", conflicts_with = "text")]
+    file: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SayArgs {
+    #[command(flatten)]
+    input: InputArgs,
+    /// Output audio file (.wav).
+    #[arg(long, short = 'o', value_name = "FILE")]
+    output: PathBuf,
+    /// Also write every phoneme's time: HTK label (100 ns units), or JSON if FILE ends in .json.
+    #[arg(long, value_name = "FILE")]
+    timings: Option<PathBuf>,
+    /// Also write the model F0 per 5 ms frame as TSV (time_s, f0_hz; 0 when unvoiced).
+    #[arg(long, value_name = "FILE")]
+    f0: Option<PathBuf>,
+    /// Voice: mei (female) or nitech (male).
+    #[arg(long, default_value = "mei")]
+    voice: String,
+    /// Speaking rate: 1.0 is the voice's own, 1.5 is 50 % faster (0.25 to 4).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Shift the whole pitch contour, in semitones (-24 to 24).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pitch_shift: f64,
+    /// Speaking style: a preset (default) or a style TOML file (see `omokage style`).
+    #[arg(long, value_name = "NAME|FILE")]
+    style: Option<String>,
+}
+
+#[derive(Args)]
+struct TextArgs {
+    #[command(flatten)]
+    input: InputArgs,
+    /// Print JSON (sentences, accent phrases, words, moras, phonemes) instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("omokage: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let cache = Cache::new(cli.cache_dir.clone()).context("cannot use the cache folder")?;
+    let progress: Box<dyn Progress> = if cli.quiet {
+        Box::new(Quiet)
+    } else {
+        Box::new(StderrProgress::new())
+    };
+    let progress = progress.as_ref();
+    match cli.command {
+        Command::Say(args) => say(&cache, progress, cli.quiet, args),
+        Command::Text(args) => text(&cache, progress, args),
+        Command::Fetch { voice } => {
+            let voices = match voice.as_str() {
+                "all" => vec![VoiceId::Mei, VoiceId::Nitech],
+                v => vec![parse_voice(v)?],
+            };
+            let dict = cache.dictionary(progress)?;
+            if !cli.quiet {
+                eprintln!("dictionary: {}", dict.display());
+            }
+            for v in voices {
+                let path = cache.voice(v, progress)?;
+                if !cli.quiet {
+                    eprintln!("voice {}: {}", v.name(), path.display());
+                }
+            }
+            Ok(())
+        }
+        Command::Style { style, voice } => {
+            parse_voice(&voice)?;
+            print!(
+                "{}",
+                styles::to_toml(&styles::resolve(Some(&style), &voice)?)?
+            );
+            Ok(())
+        }
+    }
+}
+
+fn parse_voice(name: &str) -> Result<VoiceId> {
+    name.parse::<VoiceId>()
+        .map_err(|_| anyhow::anyhow!("unknown voice {name:?}: use mei or nitech"))
+}
+
+fn read_input(input: &InputArgs) -> Result<String> {
+    if let Some(path) = &input.file {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        return String::from_utf8(bytes)
+            .map_err(|_| anyhow::anyhow!("{} is not UTF-8 text", path.display()));
+    }
+    match input.text.as_deref() {
+        Some("-") | None => {
+            if input.text.is_none() && std::io::stdin().is_terminal() {
+                bail!("no text given: pass it as an argument, with --file, or on standard input");
+            }
+            let mut s = String::new();
+            std::io::stdin()
+                .read_to_string(&mut s)
+                .context("cannot read standard input as UTF-8 text")?;
+            Ok(s)
+        }
+        Some(t) => Ok(t.to_string()),
+    }
+}
+
+fn load_front_end(cache: &Cache, progress: &dyn Progress) -> Result<FrontEnd> {
+    let dict = cache.dictionary(progress)?;
+    FrontEnd::load(&dict).context("cannot load the dictionary (try removing the cache folder)")
+}
+
+fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Result<()> {
+    let started = Instant::now();
+    let voice_id = parse_voice(&args.voice)?;
+    let style = styles::resolve(args.style.as_deref(), voice_id.name())?;
+    let text = read_input(&args.input)?;
+    let ext = args
+        .output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() != Some("wav") {
+        bail!(
+            "cannot write {}: the output must be a .wav file",
+            args.output.display()
+        );
+    }
+    for path in [Some(&args.output), args.timings.as_ref(), args.f0.as_ref()]
+        .into_iter()
+        .flatten()
+    {
+        check_writable(path)?;
+    }
+    let options = SayOptions {
+        style,
+        speed: args.speed,
+        pitch_shift_semitones: args.pitch_shift,
+    };
+    options.validate()?;
+    let front = load_front_end(cache, progress)?;
+    let voice_path = cache.voice(voice_id, progress)?;
+    let voice = Voice::load(&voice_path)?;
+    let engine = Engine::from_parts(front, voice);
+
+    let analysed: Text = engine.front_end().analyze(&text)?;
+    let plan = engine.plan_text(&analysed, &options)?;
+    let total = analysed.sentences.len();
+    let show = !quiet && total > 1;
+    let speech = engine.speak_with_progress(plan, &mut |done, total| {
+        if show {
+            eprint!("\rspeaking: sentence {done}/{total}");
+        }
+    })?;
+    if show {
+        eprintln!();
+    }
+    write_wav(&args.output, &speech)?;
+    if let Some(path) = &args.timings {
+        write_timings(path, &speech.plan)?;
+    }
+    if let Some(path) = &args.f0 {
+        write_f0(path, &speech.plan)?;
+    }
+    if !quiet {
+        eprintln!(
+            "wrote {} ({:.2} s of speech, {} sentence{}, {:.2} s)",
+            args.output.display(),
+            speech.plan.duration_s(),
+            total,
+            if total == 1 { "" } else { "s" },
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+fn text(cache: &Cache, progress: &dyn Progress, args: TextArgs) -> Result<()> {
+    let input = read_input(&args.input)?;
+    let front = load_front_end(cache, progress)?;
+    let analysed = front.analyze(&input)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&analysed)?);
+        return Ok(());
+    }
+    for (i, s) in analysed.sentences.iter().enumerate() {
+        let kind = match s.kind {
+            omokage_accent::SentenceKind::Statement => "statement",
+            omokage_accent::SentenceKind::Question => "question",
+        };
+        println!("sentence {} ({kind}): {}", i + 1, s.text);
+        for (b, bg) in s.breath_groups.iter().enumerate() {
+            if b > 0 {
+                println!("  (pause)");
+            }
+            for ap in &s.accent_phrases[bg.accent_phrases.clone()] {
+                let moras = &s.moras[ap.moras.clone()];
+                let kana: Vec<&str> = moras.iter().map(|m| m.kana.as_str()).collect();
+                let tones: String = moras.iter().map(|m| m.tone.letter()).collect();
+                let words: Vec<&str> = s.words[ap.words.clone()]
+                    .iter()
+                    .map(|w| w.surface.as_str())
+                    .collect();
+                println!(
+                    "  {:<24} {:<10} accent {:<2} {}{}",
+                    kana.join(" "),
+                    tones,
+                    ap.accent,
+                    words.join("/"),
+                    if ap.interrogative { "  ?" } else { "" }
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,249 @@
+//! The command line end to end: outputs, timings, and clear errors on bad input.
+
+mod common;
+
+use std::path::Path;
+
+fn run(args: &[&str]) -> (bool, String) {
+    let out = common::bin().args(args).output().expect("run omokage");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn wav_duration_s(path: &Path) -> f64 {
+    let r = hound::WavReader::open(path).expect("wav");
+    r.duration() as f64 / r.spec().sample_rate as f64
+}
+
+#[test]
+fn say_writes_wav_and_timings_that_cover_it() {
+    let dir = tempdir("timings");
+    let wav = dir.join("out.wav");
+    let lab = dir.join("out.lab");
+    let json = dir.join("out.json");
+    let f0 = dir.join("out.tsv");
+    let text = "東京駅から新幹線に乗って、京都へ行きます。楽しみですか？";
+    for timings in [&lab, &json] {
+        let (ok, err) = run(&[
+            "say",
+            text,
+            "-o",
+            wav.to_str().unwrap(),
+            "--timings",
+            timings.to_str().unwrap(),
+            "--f0",
+            f0.to_str().unwrap(),
+        ]);
+        assert!(ok, "{err}");
+    }
+    let duration = wav_duration_s(&wav);
+    assert!(duration > 2.0, "{duration}");
+
+    // HTK label: contiguous, from 0 to the WAV's end within one 5 ms frame.
+    let lab_text = std::fs::read_to_string(&lab).unwrap();
+    let mut prev_end = 0u64;
+    let mut count = 0;
+    for line in lab_text.lines() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(f.len(), 3, "{line}");
+        let (start, end): (u64, u64) = (f[0].parse().unwrap(), f[1].parse().unwrap());
+        assert_eq!(start, prev_end, "gap before {line}");
+        assert!(end > start, "{line}");
+        prev_end = end;
+        count += 1;
+    }
+    assert!(count > 30);
+    let last_s = prev_end as f64 * 1e-7;
+    assert!(
+        (last_s - duration).abs() <= 0.005,
+        "labels end {last_s}, audio {duration}"
+    );
+
+    // JSON timings agree, and carry the moras with their tones.
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let phonemes = doc["phonemes"].as_array().unwrap();
+    assert_eq!(phonemes.len(), count);
+    let end = phonemes.last().unwrap()["end_s"].as_f64().unwrap();
+    assert!((end - duration).abs() <= 0.005);
+    assert!(
+        doc["moras"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|m| m["tone"] == "H" || m["tone"] == "L")
+    );
+
+    // F0 TSV: one row per 5 ms frame over the whole audio.
+    let rows = std::fs::read_to_string(&f0).unwrap().lines().count() - 1;
+    assert!(
+        ((rows as f64) * 0.005 - duration).abs() <= 0.005,
+        "{rows} rows"
+    );
+}
+
+#[test]
+fn text_from_stdin_and_file() {
+    let dir = tempdir("stdin");
+    let file = dir.join("in.txt");
+    std::fs::write(&file, "こんにちは。").unwrap();
+    let wav = dir.join("a.wav");
+    let (ok, err) = run(&[
+        "say",
+        "-f",
+        file.to_str().unwrap(),
+        "-o",
+        wav.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(wav_duration_s(&wav) > 0.5);
+
+    use std::io::Write;
+    let mut child = common::bin()
+        .args(["text", "--json"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all("橋を渡る。".as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["sentences"][0]["moras"][0]["kana"], "ハ");
+}
+
+fn assert_fails(args: &[&str], message: &str, output: &Path) {
+    let (ok, err) = run(args);
+    assert!(!ok, "{args:?} should fail");
+    assert!(
+        err.contains(message),
+        "{args:?}: stderr {err:?} lacks {message:?}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!output.exists(), "{} was written", output.display());
+    let leftovers: Vec<_> = std::fs::read_dir(output.parent().unwrap())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+#[test]
+fn bad_input_gives_clear_errors_and_no_output() {
+    let dir = tempdir("bad");
+    let wav = dir.join("out.wav");
+    let w = wav.to_str().unwrap();
+    assert_fails(&["say", "", "-o", w], "the text is empty", &wav);
+    assert_fails(
+        &["say", "・・・　「」", "-o", w],
+        "nothing in the text can be spoken",
+        &wav,
+    );
+    assert_fails(
+        &["say", "🙂🙂", "-o", w],
+        "nothing in the text can be spoken",
+        &wav,
+    );
+
+    let style = dir.join("bad.toml");
+    std::fs::write(&style, "[speaker]\nrise_rate = -3.0\n").unwrap();
+    assert_fails(
+        &[
+            "say",
+            "こんにちは",
+            "-o",
+            w,
+            "--style",
+            style.to_str().unwrap(),
+        ],
+        "rise_rate",
+        &wav,
+    );
+    std::fs::write(&style, "[speaker]\nloudness = 3\n").unwrap();
+    assert_fails(
+        &[
+            "say",
+            "こんにちは",
+            "-o",
+            w,
+            "--style",
+            style.to_str().unwrap(),
+        ],
+        "unknown field",
+        &wav,
+    );
+    assert_fails(
+        &["say", "こんにちは", "-o", w, "--style", "nosuchstyle"],
+        "unknown style",
+        &wav,
+    );
+    let missing = dir.join("no/such/dir/out.wav");
+    let (ok, err) = run(&["say", "こんにちは", "-o", missing.to_str().unwrap()]);
+    assert!(!ok && err.contains("does not exist"), "{err}");
+    assert_fails(
+        &["say", "こんにちは", "-o", dir.to_str().unwrap()],
+        "",
+        &wav,
+    );
+    assert_fails(
+        &["say", "こんにちは", "-o", w, "--speed", "0"],
+        "speed",
+        &wav,
+    );
+    assert_fails(
+        &["say", "こんにちは", "-o", w, "--voice", "alice"],
+        "unknown voice",
+        &wav,
+    );
+}
+
+#[test]
+fn very_long_text_is_spoken_sentence_by_sentence() {
+    let dir = tempdir("long");
+    let wav = dir.join("long.wav");
+    let file = dir.join("long.txt");
+    let sentence = "今日は朝から雨が降っていましたが、午後には晴れました。";
+    let text = sentence.repeat(10_000 / sentence.chars().count() + 1);
+    assert!(text.chars().count() >= 10_000);
+    std::fs::write(&file, &text).unwrap();
+    let (ok, err) = run(&[
+        "say",
+        "-q",
+        "-f",
+        file.to_str().unwrap(),
+        "-o",
+        wav.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(wav_duration_s(&wav) > 600.0);
+
+    let too_long = "あ".repeat(omokage_accent::MAX_TEXT_CHARS + 1);
+    std::fs::write(&file, &too_long).unwrap();
+    let out = dir.join("too_long.wav");
+    assert_fails(
+        &[
+            "say",
+            "-f",
+            file.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        "at most",
+        &out,
+    );
+}
+
+fn tempdir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("omokage-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}

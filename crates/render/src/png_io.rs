@@ -1,0 +1,172 @@
+//! PNG encoding and decoding (pure Rust `png` crate), atomic file writes.
+
+use std::io::{Cursor, Write};
+use std::path::Path;
+
+use crate::texture::Texture;
+use crate::{MAX_TEXTURE_SIZE, RenderError};
+
+fn check_rgba(width: u32, height: u32, rgba: &[u8]) -> Result<(), RenderError> {
+    if width == 0 || height == 0 {
+        return Err(RenderError::InvalidImageSize { width, height });
+    }
+    let expected = width as usize * height as usize * 4;
+    if rgba.len() != expected {
+        return Err(RenderError::RgbaSizeMismatch {
+            what: "image",
+            width,
+            height,
+            expected,
+            actual: rgba.len(),
+        });
+    }
+    Ok(())
+}
+
+/// Encodes `width x height` RGBA8 pixels (row-major from the top row) as a PNG file's bytes.
+pub fn encode_png(width: u32, height: u32, rgba: &[u8]) -> Result<Vec<u8>, RenderError> {
+    check_rgba(width, height, rgba)?;
+    let mut out = Vec::with_capacity(rgba.len() / 2 + 1024);
+    let mut enc = png::Encoder::new(&mut out, width, height);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    let mut w = enc
+        .write_header()
+        .map_err(|e| RenderError::Png(e.to_string()))?;
+    w.write_image_data(rgba)
+        .map_err(|e| RenderError::Png(e.to_string()))?;
+    w.finish().map_err(|e| RenderError::Png(e.to_string()))?;
+    Ok(out)
+}
+
+/// Writes RGBA8 pixels as a PNG file at `path`: to a temporary file in the same folder,
+/// then renamed into place, so `path` is never half-written.
+pub fn write_png(
+    path: impl AsRef<Path>,
+    width: u32,
+    height: u32,
+    rgba: &[u8],
+) -> Result<(), RenderError> {
+    let path = path.as_ref();
+    let bytes = encode_png(width, height, rgba)?;
+    let io = |source| RenderError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| io(std::io::Error::other("not a file path")))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
+    Ok(())
+}
+
+/// Decodes a PNG (any colour type and bit depth) into an RGBA8 texture (wrap: clamp).
+/// Images with a side above [`MAX_TEXTURE_SIZE`] are rejected before decoding.
+pub fn decode_png(bytes: &[u8]) -> Result<Texture, RenderError> {
+    let png_err = |e: png::DecodingError| RenderError::Png(e.to_string());
+    let mut dec = png::Decoder::new(Cursor::new(bytes));
+    dec.set_transformations(png::Transformations::normalize_to_color8());
+    dec.set_limits(png::Limits {
+        bytes: MAX_TEXTURE_SIZE as usize * MAX_TEXTURE_SIZE as usize * 4,
+    });
+    let mut reader = dec.read_info().map_err(png_err)?;
+    let (width, height) = {
+        let info = reader.info();
+        (info.width, info.height)
+    };
+    if width == 0 || height == 0 || width > MAX_TEXTURE_SIZE || height > MAX_TEXTURE_SIZE {
+        return Err(RenderError::InvalidTextureSize { width, height });
+    }
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| RenderError::Png("image too large".into()))?;
+    let mut buf = vec![0u8; size];
+    let info = reader.next_frame(&mut buf).map_err(png_err)?;
+    buf.truncate(info.buffer_size());
+    let n = width as usize * height as usize;
+    let rgba = match info.color_type {
+        png::ColorType::Rgba => buf,
+        png::ColorType::Rgb => buf
+            .chunks_exact(3)
+            .flat_map(|p| [p[0], p[1], p[2], 255])
+            .collect(),
+        png::ColorType::GrayscaleAlpha => buf
+            .chunks_exact(2)
+            .flat_map(|p| [p[0], p[0], p[0], p[1]])
+            .collect(),
+        png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g, 255]).collect(),
+        png::ColorType::Indexed => {
+            return Err(RenderError::Png("palette image was not expanded".into()));
+        }
+    };
+    if rgba.len() != n * 4 {
+        return Err(RenderError::Png(format!(
+            "decoded {} bytes for a {width}x{height} image",
+            rgba.len()
+        )));
+    }
+    Texture::new(width, height, rgba)
+}
+
+/// Reads a PNG file into an RGBA8 texture; see [`decode_png`].
+pub fn read_png(path: impl AsRef<Path>) -> Result<Texture, RenderError> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|source| RenderError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    decode_png(&bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_round_trip() {
+        let rgba: Vec<u8> = (0..3 * 2 * 4).map(|i| (i * 11) as u8).collect();
+        let bytes = encode_png(3, 2, &rgba).unwrap();
+        let t = decode_png(&bytes).unwrap();
+        assert_eq!((t.width(), t.height()), (3, 2));
+        assert_eq!(t.rgba(), &rgba[..]);
+        assert!(matches!(
+            encode_png(3, 2, &rgba[1..]),
+            Err(RenderError::RgbaSizeMismatch { .. })
+        ));
+        assert!(matches!(decode_png(b"not a png"), Err(RenderError::Png(_))));
+    }
+
+    #[test]
+    fn write_png_is_atomic_and_reports_bad_paths() {
+        let dir = std::env::temp_dir().join(format!("omokage-render-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.png");
+        write_png(&p, 1, 1, &[1, 2, 3, 4]).unwrap();
+        assert_eq!(read_png(&p).unwrap().rgba(), &[1, 2, 3, 4]);
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(leftovers.len(), 1, "{leftovers:?}");
+        let bad = dir.join("no-such-dir").join("b.png");
+        assert!(matches!(
+            write_png(&bad, 1, 1, &[0; 4]),
+            Err(RenderError::Io { .. })
+        ));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

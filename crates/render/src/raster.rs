@@ -1,0 +1,831 @@
+//! The renderer: vertex transform, clipping, triangle setup and the pixel loop.
+
+use crate::scene::{Background, Camera, Light, Mesh};
+use crate::texture::{ENCODE_SIZE, Sampler, Texture, encode, encode_lut, fmax};
+use crate::transform::{Mat4, apply4, cofactor3, cross3, mul, normalize3, sub3};
+use crate::{MAX_IMAGE_SIZE, RenderError};
+
+/// Sub-pixel precision of the rasterizer: vertex positions snap to 1/256 pixel.
+const SUBPIXEL_BITS: u32 = 8;
+const SUBPIXEL: i64 = 1 << SUBPIXEL_BITS;
+const HALF: i64 = SUBPIXEL / 2;
+/// Guard band: triangles are clipped to `|x|, |y| <= GUARD * w` in clip space (4x the
+/// visible half-extent), which keeps fixed-point edge functions far from overflow while
+/// leaving everything on screen untouched.
+const GUARD: f32 = 4.0;
+/// Bit for "this vertex has a non-finite clip-space position".
+const NONFINITE: u8 = 0x80;
+/// Number of interpolated attributes besides depth: u, v, nx, ny, nz.
+const NA: usize = 5;
+
+/// Per-call drawing options.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DrawOptions {
+    /// Skip triangles whose back faces the camera. When `false` back faces are drawn and
+    /// lit with their normal flipped (two-sided lighting). Default `true`.
+    pub cull_back_faces: bool,
+}
+
+impl Default for DrawOptions {
+    fn default() -> Self {
+        DrawOptions {
+            cull_back_faces: true,
+        }
+    }
+}
+
+/// Counts from one draw call.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DrawStats {
+    /// Triangles in the mesh.
+    pub triangles: usize,
+    /// Triangles entirely outside the view (or behind the near plane).
+    pub outside: usize,
+    /// Triangles that crossed the near plane or the guard band and were clipped.
+    pub clipped: usize,
+    /// Back-facing triangles skipped.
+    pub culled: usize,
+    /// Triangles skipped for non-finite vertex positions.
+    pub non_finite: usize,
+    /// Pixels written (passed the depth and alpha tests), counting overdraw.
+    pub pixels: usize,
+}
+
+#[derive(Clone, Copy, Default)]
+struct ClipVert {
+    c: [f32; 4],
+    a: [f32; NA],
+}
+
+#[derive(Clone, Copy, Default)]
+struct ScreenVert {
+    /// Fixed-point pixel coordinates (SUBPIXEL_BITS fraction).
+    x: i64,
+    y: i64,
+    /// z / w: depth key, grows with distance.
+    z: f32,
+    /// 1 / w.
+    iw: f32,
+    /// Attributes divided by w (perspective-correct interpolation).
+    a: [f32; NA],
+}
+
+#[derive(Clone, Copy, Default)]
+struct Vert {
+    clip: ClipVert,
+    out: u8,
+    screen: ScreenVert,
+}
+
+/// A reusable frame: RGBA colour and depth buffers of a fixed size.
+#[derive(Debug)]
+pub struct Renderer {
+    width: u32,
+    height: u32,
+    color: Vec<u8>,
+    depth: Vec<f32>,
+    verts: Vec<VertBox>,
+    normals: Vec<[f32; 3]>,
+    batch: Box<Batch>,
+}
+
+/// `Vert` behind a newtype so `Renderer` can derive `Debug` without printing buffers.
+#[derive(Clone, Copy, Default)]
+struct VertBox(Vert);
+
+impl std::fmt::Debug for VertBox {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Vert")
+    }
+}
+
+/// State shared by the triangles of one draw call.
+struct Ctx<'a> {
+    width: i64,
+    height: i64,
+    color: &'a mut [u8],
+    depth: &'a mut [f32],
+    light: [f32; 3],
+    diffuse: [f32; 3],
+    ambient: [f32; 3],
+    enc: &'a [u8; ENCODE_SIZE],
+    cull: bool,
+    mirrored: bool,
+    stats: DrawStats,
+    batch: &'a mut Batch,
+}
+
+impl Renderer {
+    /// A renderer for `width x height` pixels (each `1..=MAX_IMAGE_SIZE`), cleared to
+    /// opaque black.
+    pub fn new(width: u32, height: u32) -> Result<Self, RenderError> {
+        if width == 0 || height == 0 || width > MAX_IMAGE_SIZE || height > MAX_IMAGE_SIZE {
+            return Err(RenderError::InvalidImageSize { width, height });
+        }
+        let n = width as usize * height as usize;
+        let mut color = vec![0u8; n * 4];
+        for p in color.chunks_exact_mut(4) {
+            p[3] = 255;
+        }
+        Ok(Renderer {
+            width,
+            height,
+            color,
+            depth: vec![f32::INFINITY; n],
+            verts: Vec::new(),
+            normals: Vec::new(),
+            batch: Batch::new(),
+        })
+    }
+
+    /// Image width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Image height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The frame: `width * height` RGBA8 pixels (sRGB), row-major from the top row.
+    pub fn image(&self) -> &[u8] {
+        &self.color
+    }
+
+    /// The depth buffer, one value per pixel: `z / w` of the nearest surface (perspective:
+    /// `1 - near / distance`; orthographic: `distance - near`, model units), `+inf` where
+    /// nothing was drawn.
+    pub fn depth(&self) -> &[f32] {
+        &self.depth
+    }
+
+    /// Fills the image with the background and resets the depth buffer.
+    pub fn clear(&mut self, background: &Background) {
+        match background {
+            Background::Color(c) => {
+                for p in self.color.chunks_exact_mut(4) {
+                    p.copy_from_slice(c);
+                }
+            }
+            Background::Image(t) => {
+                if t.width() == self.width && t.height() == self.height {
+                    self.color.copy_from_slice(t.rgba());
+                } else {
+                    stretch(t, self.width, self.height, &mut self.color);
+                }
+            }
+        }
+        self.depth.fill(f32::INFINITY);
+    }
+
+    /// Draws `mesh` with one texture, back faces culled. `transform` is the model matrix
+    /// (model -> world, see [`crate::transform`]).
+    pub fn draw(
+        &mut self,
+        mesh: &Mesh,
+        texture: &Texture,
+        camera: &Camera,
+        light: &Light,
+        transform: Mat4,
+    ) -> Result<DrawStats, RenderError> {
+        self.draw_with(
+            mesh,
+            &[texture],
+            camera,
+            light,
+            transform,
+            &DrawOptions::default(),
+        )
+    }
+
+    /// Draws `mesh`; triangle `t` uses `textures[mesh.material[t]]` (`textures[0]` without
+    /// materials). Nothing is drawn if any input is invalid.
+    pub fn draw_with(
+        &mut self,
+        mesh: &Mesh,
+        textures: &[&Texture],
+        camera: &Camera,
+        light: &Light,
+        transform: Mat4,
+        options: &DrawOptions,
+    ) -> Result<DrawStats, RenderError> {
+        validate(mesh, textures)?;
+        let light_dir = light.unit_direction()?;
+        let vp = camera.view_projection(self.width as f32 / self.height as f32)?;
+        let mvp = mul(vp, transform);
+        let (cof, det) = cofactor3(&transform);
+        let sign = if det < 0.0 { -1.0 } else { 1.0 };
+
+        let n = mesh.positions.len();
+        if mesh.normals.is_none() {
+            smooth_normals(mesh, &mut self.normals);
+        }
+        let normals: &[[f32; 3]] = mesh.normals.unwrap_or(&self.normals);
+        self.verts.clear();
+        self.verts.resize(n, VertBox::default());
+        let (w, h) = (self.width as f32, self.height as f32);
+        for (i, vb) in self.verts.iter_mut().enumerate() {
+            let c = apply4(&mvp, mesh.positions[i]);
+            let nm = normals[i];
+            let nw = [
+                sign * (cof[0][0] * nm[0] + cof[0][1] * nm[1] + cof[0][2] * nm[2]),
+                sign * (cof[1][0] * nm[0] + cof[1][1] * nm[1] + cof[1][2] * nm[2]),
+                sign * (cof[2][0] * nm[0] + cof[2][1] * nm[1] + cof[2][2] * nm[2]),
+            ];
+            let nw = normalize3(nw).unwrap_or([0.0; 3]);
+            let uv = mesh.uvs[i];
+            let clip = ClipVert {
+                c,
+                a: [uv[0], uv[1], nw[0], nw[1], nw[2]],
+            };
+            let out = outcode(&c);
+            let screen = if out == 0 {
+                project(&clip, w, h)
+            } else {
+                ScreenVert::default()
+            };
+            vb.0 = Vert { clip, out, screen };
+        }
+
+        let enc = encode_lut();
+        let mut ctx = Ctx {
+            width: self.width as i64,
+            height: self.height as i64,
+            color: &mut self.color,
+            depth: &mut self.depth,
+            light: light_dir,
+            diffuse: light.diffuse,
+            ambient: light.ambient,
+            enc,
+            cull: options.cull_back_faces,
+            mirrored: det < 0.0,
+            stats: DrawStats {
+                triangles: mesh.triangles.len(),
+                ..DrawStats::default()
+            },
+            batch: &mut self.batch,
+        };
+        // Samplers are tiny; keep a small fixed set when there are few materials.
+        let samplers: Vec<Sampler> = textures.iter().map(|t| Sampler::new(t)).collect();
+        let verts = &self.verts;
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+                unsafe { triangles_avx2(&mut ctx, mesh, verts, &samplers, w, h) };
+            } else {
+                triangles_generic(&mut ctx, mesh, verts, &samplers, w, h);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        triangles_generic(&mut ctx, mesh, verts, &samplers, w, h);
+        Ok(ctx.stats)
+    }
+}
+
+/// The triangle loop: clipping, then rasterization. Compiled twice (below) so that CPUs
+/// with AVX2 and FMA get code that uses them.
+#[inline(always)]
+fn triangles(ctx: &mut Ctx, mesh: &Mesh, verts: &[VertBox], samplers: &[Sampler], w: f32, h: f32) {
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let m = mesh.material.map_or(0, |m| m[t] as usize);
+        let sampler = &samplers[m];
+        let v = [
+            &verts[tri[0] as usize].0,
+            &verts[tri[1] as usize].0,
+            &verts[tri[2] as usize].0,
+        ];
+        let any = v[0].out | v[1].out | v[2].out;
+        if any & NONFINITE != 0 {
+            ctx.stats.non_finite += 1;
+            continue;
+        }
+        if any == 0 {
+            raster_triangle(ctx, [v[0].screen, v[1].screen, v[2].screen], sampler);
+            continue;
+        }
+        if v[0].out & v[1].out & v[2].out != 0 {
+            ctx.stats.outside += 1;
+            continue;
+        }
+        ctx.stats.clipped += 1;
+        let mut poly = [ClipVert::default(); 12];
+        poly[0] = v[0].clip;
+        poly[1] = v[1].clip;
+        poly[2] = v[2].clip;
+        let count = clip_polygon(&mut poly, 3, any);
+        if count < 3 {
+            continue;
+        }
+        let s0 = project(&poly[0], w, h);
+        for k in 1..count - 1 {
+            let s1 = project(&poly[k], w, h);
+            let s2 = project(&poly[k + 1], w, h);
+            raster_triangle(ctx, [s0, s1, s2], sampler);
+        }
+    }
+}
+
+fn triangles_generic(
+    ctx: &mut Ctx,
+    mesh: &Mesh,
+    verts: &[VertBox],
+    samplers: &[Sampler],
+    w: f32,
+    h: f32,
+) {
+    triangles(ctx, mesh, verts, samplers, w, h);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn triangles_avx2(
+    ctx: &mut Ctx,
+    mesh: &Mesh,
+    verts: &[VertBox],
+    samplers: &[Sampler],
+    w: f32,
+    h: f32,
+) {
+    triangles(ctx, mesh, verts, samplers, w, h);
+}
+
+fn validate(mesh: &Mesh, textures: &[&Texture]) -> Result<(), RenderError> {
+    let n = mesh.positions.len();
+    if mesh.uvs.len() != n {
+        return Err(RenderError::AttributeLength {
+            attribute: "uvs",
+            expected: n,
+            actual: mesh.uvs.len(),
+        });
+    }
+    if let Some(normals) = mesh.normals
+        && normals.len() != n
+    {
+        return Err(RenderError::AttributeLength {
+            attribute: "normals",
+            expected: n,
+            actual: normals.len(),
+        });
+    }
+    if let Some(m) = mesh.material
+        && m.len() != mesh.triangles.len()
+    {
+        return Err(RenderError::AttributeLength {
+            attribute: "material",
+            expected: mesh.triangles.len(),
+            actual: m.len(),
+        });
+    }
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for &i in tri {
+            if i as usize >= n {
+                return Err(RenderError::IndexOutOfRange {
+                    triangle: t,
+                    index: i,
+                    vertices: n,
+                });
+            }
+        }
+        let m = mesh.material.map_or(0, |m| m[t]);
+        if m as usize >= textures.len() {
+            return Err(RenderError::MaterialOutOfRange {
+                triangle: t,
+                material: m,
+                textures: textures.len(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Area-weighted vertex normals (indices already validated); zero for unused vertices.
+fn smooth_normals(mesh: &Mesh, out: &mut Vec<[f32; 3]>) {
+    out.clear();
+    out.resize(mesh.positions.len(), [0.0; 3]);
+    for tri in mesh.triangles {
+        let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
+        let f = cross3(sub3(b, a), sub3(c, a));
+        if !f.iter().all(|x| x.is_finite()) {
+            continue;
+        }
+        for &i in tri {
+            let n = &mut out[i as usize];
+            n[0] += f[0];
+            n[1] += f[1];
+            n[2] += f[2];
+        }
+    }
+    for n in out.iter_mut() {
+        *n = normalize3(*n).unwrap_or([0.0; 3]);
+    }
+}
+
+/// Signed distance of clip-space point `c` to clipping plane `p` (>= 0 inside).
+#[inline(always)]
+fn plane_dist(p: u32, c: &[f32; 4]) -> f32 {
+    match p {
+        0 => c[2],
+        1 => GUARD * c[3] - c[0],
+        2 => GUARD * c[3] + c[0],
+        3 => GUARD * c[3] - c[1],
+        _ => GUARD * c[3] + c[1],
+    }
+}
+
+fn outcode(c: &[f32; 4]) -> u8 {
+    if !c.iter().all(|v| v.is_finite()) {
+        return NONFINITE;
+    }
+    let mut out = 0u8;
+    for p in 0..5 {
+        if plane_dist(p, c) < 0.0 {
+            out |= 1 << p;
+        }
+    }
+    out
+}
+
+/// Sutherland-Hodgman clipping of the convex polygon `poly[..count]` against the planes in
+/// `mask`, in place. Each plane adds at most one vertex: 3 + 5 <= 12.
+fn clip_polygon(poly: &mut [ClipVert; 12], mut count: usize, mask: u8) -> usize {
+    let mut tmp = [ClipVert::default(); 12];
+    for p in 0..5u32 {
+        if mask & (1 << p) == 0 {
+            continue;
+        }
+        let mut n = 0;
+        for i in 0..count {
+            let a = poly[i];
+            let b = poly[(i + 1) % count];
+            let da = plane_dist(p, &a.c);
+            let db = plane_dist(p, &b.c);
+            if da >= 0.0 {
+                tmp[n] = a;
+                n += 1;
+            }
+            if (da >= 0.0) != (db >= 0.0) {
+                let t = da / (da - db);
+                let mut v = ClipVert::default();
+                for k in 0..4 {
+                    v.c[k] = a.c[k] + (b.c[k] - a.c[k]) * t;
+                }
+                for k in 0..NA {
+                    v.a[k] = a.a[k] + (b.a[k] - a.a[k]) * t;
+                }
+                tmp[n] = v;
+                n += 1;
+            }
+        }
+        count = n;
+        poly[..n].copy_from_slice(&tmp[..n]);
+        if count < 3 {
+            return count;
+        }
+    }
+    count
+}
+
+/// Clip space -> screen (w > 0 inside the clip volume).
+#[inline]
+fn project(v: &ClipVert, w: f32, h: f32) -> ScreenVert {
+    let iw = 1.0 / v.c[3];
+    let sx = (v.c[0] * iw * 0.5 + 0.5) * w;
+    let sy = (0.5 - v.c[1] * iw * 0.5) * h;
+    let mut a = [0.0f32; NA];
+    for k in 0..NA {
+        a[k] = v.a[k] * iw;
+    }
+    ScreenVert {
+        x: (sx * SUBPIXEL as f32).round() as i64,
+        y: (sy * SUBPIXEL as f32).round() as i64,
+        z: v.c[2] * iw,
+        iw,
+        a,
+    }
+}
+
+/// Edge function setup for the directed edge `a -> b`:
+/// `E(p) = (b.x - a.x) (p.y - a.y) - (b.y - a.y) (p.x - a.x)`, positive inside a
+/// triangle of positive area. Returns (value at `(px, py)`, step per pixel in x, in y).
+/// Top-left rule: on an edge that is neither top nor left, `E = 0` is outside (bias -1).
+#[inline]
+fn edge(a: &ScreenVert, b: &ScreenVert, px: i64, py: i64) -> (i64, i64, i64) {
+    let dx = b.x - a.x;
+    let dy = b.y - a.y;
+    // With positive area (clockwise on a y-down screen) a top edge runs in +x with dy = 0
+    // and a left edge runs upward (dy < 0).
+    let top_left = dy < 0 || (dy == 0 && dx > 0);
+    let bias = if top_left { 0 } else { -1 };
+    let e = dx * (py - a.y) - dy * (px - a.x) + bias;
+    (e, -dy * SUBPIXEL, dx * SUBPIXEL)
+}
+
+#[inline(always)]
+fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
+    let [a, mut b, mut c] = s;
+    let mut area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    if area == 0 {
+        return;
+    }
+    // Counter-clockwise as seen (y up) is negative area on the y-down screen.
+    let front = (area < 0) != ctx.mirrored;
+    if !front && ctx.cull {
+        ctx.stats.culled += 1;
+        return;
+    }
+    if area < 0 {
+        std::mem::swap(&mut b, &mut c);
+        area = -area;
+    }
+    let l = if front {
+        ctx.light
+    } else {
+        [-ctx.light[0], -ctx.light[1], -ctx.light[2]]
+    };
+
+    // Pixel bounding box: pixel i is a candidate if its centre i*S + S/2 lies in [min, max].
+    let min_x = a.x.min(b.x).min(c.x);
+    let max_x = a.x.max(b.x).max(c.x);
+    let min_y = a.y.min(b.y).min(c.y);
+    let max_y = a.y.max(b.y).max(c.y);
+    let x0 = ((min_x - HALF + SUBPIXEL - 1) >> SUBPIXEL_BITS).max(0);
+    let x1 = ((max_x - HALF) >> SUBPIXEL_BITS).min(ctx.width - 1);
+    let y0 = ((min_y - HALF + SUBPIXEL - 1) >> SUBPIXEL_BITS).max(0);
+    let y1 = ((max_y - HALF) >> SUBPIXEL_BITS).min(ctx.height - 1);
+    if x0 > x1 || y0 > y1 {
+        return;
+    }
+    let px = x0 * SUBPIXEL + HALF;
+    let py = y0 * SUBPIXEL + HALF;
+    // Weight of a is the edge opposite it (b -> c), and so on.
+    let (mut r0, sx0, sy0) = edge(&b, &c, px, py);
+    let (mut r1, sx1, sy1) = edge(&c, &a, px, py);
+    let (mut r2, sx2, sy2) = edge(&a, &b, px, py);
+
+    // Attribute planes over the screen, in pixels: value at the first pixel centre and
+    // gradients. Index 0 = depth, 1 = 1/w, 2.. = attributes / w.
+    let sf = SUBPIXEL as f64;
+    let (xa, ya) = (a.x as f64 / sf, a.y as f64 / sf);
+    let (xb, yb) = (b.x as f64 / sf, b.y as f64 / sf);
+    let (xc, yc) = (c.x as f64 / sf, c.y as f64 / sf);
+    let area_px = area as f64 / (sf * sf);
+    let (ox, oy) = (x0 as f64 + 0.5 - xa, y0 as f64 + 0.5 - ya);
+    let vals = |v: &ScreenVert| {
+        let mut r = [0.0f64; NA + 2];
+        r[0] = v.z as f64;
+        r[1] = v.iw as f64;
+        for k in 0..NA {
+            r[k + 2] = v.a[k] as f64;
+        }
+        r
+    };
+    let (va, vb, vc) = (vals(&a), vals(&b), vals(&c));
+    let mut org = [0.0f32; NA + 2];
+    let mut ddx = [0.0f32; NA + 2];
+    let mut ddy = [0.0f32; NA + 2];
+    for k in 0..NA + 2 {
+        let d1 = vb[k] - va[k];
+        let d2 = vc[k] - va[k];
+        let gx = (d1 * (yc - ya) - d2 * (yb - ya)) / area_px;
+        let gy = (d2 * (xb - xa) - d1 * (xc - xa)) / area_px;
+        org[k] = (va[k] + gx * ox + gy * oy) as f32;
+        ddx[k] = gx as f32;
+        ddy[k] = gy as f32;
+    }
+
+    let wid = ctx.width as usize;
+    let shading = Shading {
+        l,
+        diffuse: ctx.diffuse,
+        ambient: ctx.ambient,
+        enc: ctx.enc,
+    };
+    let batch = &mut *ctx.batch;
+    let mut pixels = 0usize;
+    let cols = x1 - x0 + 1;
+    let steps = [sx0, sx1, sx2];
+    let mut hint = 0i64;
+    for j in y0..y1 + 1 {
+        let start = find_span_start([r0, r1, r2], steps, cols, hint);
+        r0 += sy0;
+        r1 += sy1;
+        r2 += sy2;
+        let Some((k0, [mut e0, mut e1, mut e2])) = start else {
+            continue;
+        };
+        hint = k0;
+        let fy = (j - y0) as f32;
+        let mut row = [0.0f32; NA + 2];
+        for k in 0..NA + 2 {
+            row[k] = org[k] + ddy[k] * fy;
+        }
+        let base = j as usize * wid + x0 as usize;
+        batch.n = 0;
+        // Pass 1: the covered pixels of the row that are nearer than what is there.
+        let mut k = k0;
+        while k < cols && (e0 | e1 | e2) >= 0 {
+            let fx = k as f32;
+            let idx = base + k as usize;
+            let z = row[0] + ddx[0] * fx;
+            let iw = row[1] + ddx[1] * fx;
+            if z < ctx.depth[idx] && iw > 0.0 {
+                let n = batch.n;
+                batch.idx[n] = idx;
+                batch.fx[n] = fx;
+                batch.z[n] = z;
+                batch.n = n + 1;
+                if n + 1 == CHUNK {
+                    pixels += shade(batch, &row, &ddx, sampler, &shading, ctx.color, ctx.depth);
+                    batch.n = 0;
+                }
+            }
+            e0 += sx0;
+            e1 += sx1;
+            e2 += sx2;
+            k += 1;
+        }
+        if batch.n > 0 {
+            pixels += shade(batch, &row, &ddx, sampler, &shading, ctx.color, ctx.depth);
+        }
+    }
+    ctx.stats.pixels += pixels;
+}
+
+/// The first covered column of a row (a convex span), searched from column `hint`: `e` are
+/// the three edge values at column 0, `s` their steps per column, `cols` the row length.
+/// Returns the column and the edge values there, or `None` for an empty row. Walking from
+/// the previous row's start costs about the edge slope per row instead of the bounding box.
+#[inline(always)]
+fn find_span_start(e: [i64; 3], s: [i64; 3], cols: i64, hint: i64) -> Option<(i64, [i64; 3])> {
+    let inside = |v: &[i64; 3]| (v[0] | v[1] | v[2]) >= 0;
+    let step = |v: &[i64; 3], d: i64| [v[0] + s[0] * d, v[1] + s[1] * d, v[2] + s[2] * d];
+    let mut k = hint.clamp(0, cols - 1);
+    let mut v = step(&e, k);
+    if !inside(&v) {
+        // Outside: an edge whose value grows to the right says the span is to the right.
+        let mut dir = 0i64;
+        loop {
+            let (mut left, mut right) = (false, false);
+            for q in 0..3 {
+                if v[q] < 0 {
+                    match s[q].signum() {
+                        1 => right = true,
+                        -1 => left = true,
+                        _ => return None,
+                    }
+                }
+            }
+            let d = match (left, right) {
+                (false, true) => 1,
+                (true, false) => -1,
+                _ => return None,
+            };
+            if dir != 0 && d != dir {
+                return None;
+            }
+            dir = d;
+            k += d;
+            if k < 0 || k >= cols {
+                return None;
+            }
+            v = step(&v, d);
+            if inside(&v) {
+                break;
+            }
+        }
+    }
+    // Inside: walk left to the first covered column.
+    while k > 0 {
+        let w = step(&v, -1);
+        if !inside(&w) {
+            break;
+        }
+        k -= 1;
+        v = w;
+    }
+    Some((k, v))
+}
+
+/// Pixels per shading batch.
+const CHUNK: usize = 64;
+
+/// Pixels of one row waiting to be shaded; kept by the renderer so nothing is allocated
+/// or zeroed per row or frame.
+struct Batch {
+    n: usize,
+    idx: [usize; CHUNK],
+    fx: [f32; CHUNK],
+    z: [f32; CHUNK],
+    uv: [[f32; 2]; CHUNK],
+    tex: [[f32; 4]; CHUNK],
+}
+
+impl std::fmt::Debug for Batch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Batch")
+    }
+}
+
+impl Batch {
+    fn new() -> Box<Self> {
+        Box::new(Batch {
+            n: 0,
+            idx: [0; CHUNK],
+            fx: [0.0; CHUNK],
+            z: [0.0; CHUNK],
+            uv: [[0.0; 2]; CHUNK],
+            tex: [[0.0; 4]; CHUNK],
+        })
+    }
+}
+
+struct Shading<'a> {
+    l: [f32; 3],
+    diffuse: [f32; 3],
+    ambient: [f32; 3],
+    enc: &'a [u8; ENCODE_SIZE],
+}
+
+/// Shades a batch in passes whose iterations are independent (texture coordinates, texture
+/// samples, lighting and output), so the CPU overlaps neighbouring pixels. Returns the
+/// number of pixels written.
+#[inline(always)]
+fn shade(
+    b: &mut Batch,
+    row: &[f32; NA + 2],
+    ddx: &[f32; NA + 2],
+    sampler: &Sampler,
+    sh: &Shading,
+    color: &mut [u8],
+    depth: &mut [f32],
+) -> usize {
+    let n = b.n.min(CHUNK);
+    for k in 0..n {
+        let f = b.fx[k];
+        let w = 1.0 / (row[1] + ddx[1] * f);
+        b.uv[k] = [(row[2] + ddx[2] * f) * w, (row[3] + ddx[3] * f) * w];
+    }
+    for k in 0..n {
+        b.tex[k] = sampler.sample(b.uv[k][0], b.uv[k][1]);
+    }
+    let [dr, dg, db] = sh.diffuse;
+    let [ar, ag, ab] = sh.ambient;
+    let l = sh.l;
+    let mut written = 0;
+    for k in 0..n {
+        let t = b.tex[k];
+        if t[3] < 0.5 {
+            continue;
+        }
+        let f = b.fx[k];
+        // The interpolated normal / w: only its direction matters.
+        let nx = row[4] + ddx[4] * f;
+        let ny = row[5] + ddx[5] * f;
+        let nz = row[6] + ddx[6] * f;
+        let n2 = nx * nx + ny * ny + nz * nz;
+        let ndl = fmax(
+            (nx * l[0] + ny * l[1] + nz * l[2]) * (1.0 / (n2 + 1e-30).sqrt()),
+            0.0,
+        );
+        let idx = b.idx[k];
+        let p = &mut color[idx * 4..idx * 4 + 4];
+        p[0] = encode(sh.enc, t[0] * (ar + dr * ndl));
+        p[1] = encode(sh.enc, t[1] * (ag + dg * ndl));
+        p[2] = encode(sh.enc, t[2] * (ab + db * ndl));
+        p[3] = 255;
+        depth[idx] = b.z[k];
+        written += 1;
+    }
+    written
+}
+
+/// Bilinear stretch of a texture to `w x h`, in sRGB bytes.
+fn stretch(t: &Texture, w: u32, h: u32, out: &mut [u8]) {
+    let (tw, th) = (t.width() as usize, t.height() as usize);
+    let sx = tw as f32 / w as f32;
+    let sy = th as f32 / h as f32;
+    let rgba = t.rgba();
+    for j in 0..h as usize {
+        let y = ((j as f32 + 0.5) * sy - 0.5).clamp(0.0, (th - 1) as f32);
+        let y0 = y as usize;
+        let y1 = (y0 + 1).min(th - 1);
+        let fy = y - y0 as f32;
+        for i in 0..w as usize {
+            let x = ((i as f32 + 0.5) * sx - 0.5).clamp(0.0, (tw - 1) as f32);
+            let x0 = x as usize;
+            let x1 = (x0 + 1).min(tw - 1);
+            let fx = x - x0 as f32;
+            let o = (j * w as usize + i) * 4;
+            for k in 0..4 {
+                let p = |xx: usize, yy: usize| rgba[(yy * tw + xx) * 4 + k] as f32;
+                let top = p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx;
+                let bot = p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx;
+                out[o + k] = (top * (1.0 - fy) + bot * fy + 0.5) as u8;
+            }
+        }
+    }
+}

@@ -1,0 +1,904 @@
+//! Measured properties of the rasterizer: texel-exact mapping, perspective correctness,
+//! depth, near-plane clipping, Lambert shading, the top-left fill rule, errors.
+
+use omokage_render::{
+    Background, Camera, DrawOptions, Light, Mesh, RenderError, Renderer, Texture, Wrap,
+    linear_to_srgb8, srgb8_to_linear, transform,
+};
+
+const BG: [u8; 4] = [1, 2, 3, 255];
+
+/// An orthographic camera for a `w x h` image under which model `(x, y)` lands on pixel
+/// coordinates `(x + w/2, h/2 - y)`: one model unit per pixel.
+fn pixel_camera(w: u32, h: u32) -> Camera {
+    let _ = w;
+    Camera::orthographic([0.0, 0.0, 10.0], [0.0; 3], [0.0, 1.0, 0.0], h as f32)
+}
+
+/// Pixel coordinates -> model position under [`pixel_camera`].
+fn at(w: u32, h: u32, px: f32, py: f32, z: f32) -> [f32; 3] {
+    [px - w as f32 / 2.0, h as f32 / 2.0 - py, z]
+}
+
+/// Unlit: the output is the texture itself.
+fn unlit() -> Light {
+    Light::new([0.0, 0.0, 1.0], 0.0, 1.0)
+}
+
+fn no_cull() -> DrawOptions {
+    DrawOptions {
+        cull_back_faces: false,
+    }
+}
+
+fn pixel(r: &Renderer, x: u32, y: u32) -> [u8; 4] {
+    let i = ((y * r.width() + x) * 4) as usize;
+    r.image()[i..i + 4].try_into().unwrap()
+}
+
+/// A UV sphere of radius 1 (same as the bench).
+/// Positions, texture coordinates, triangles.
+type MeshData = (Vec<[f32; 3]>, Vec<[f32; 2]>, Vec<[u32; 3]>);
+
+fn sphere(stacks: u32, slices: u32) -> MeshData {
+    let mut pos = Vec::new();
+    let mut uv = Vec::new();
+    for s in 0..=stacks {
+        let theta = std::f32::consts::PI * s as f32 / stacks as f32;
+        for k in 0..=slices {
+            let phi = std::f32::consts::TAU * k as f32 / slices as f32;
+            pos.push([
+                theta.sin() * phi.sin(),
+                theta.cos(),
+                theta.sin() * phi.cos(),
+            ]);
+            uv.push([k as f32 / slices as f32, s as f32 / stacks as f32]);
+        }
+    }
+    let id = |s: u32, k: u32| s * (slices + 1) + k;
+    let mut tris = Vec::new();
+    for s in 0..stacks {
+        for k in 0..slices {
+            let (tl, tr, bl, br) = (id(s, k), id(s, k + 1), id(s + 1, k), id(s + 1, k + 1));
+            if s != 0 {
+                tris.push([tl, bl, tr]);
+            }
+            if s != stacks - 1 {
+                tris.push([tr, bl, br]);
+            }
+        }
+    }
+    (pos, uv, tris)
+}
+
+fn checker(size: u32, cells: u32, a: [u8; 4], b: [u8; 4]) -> Texture {
+    let mut rgba = Vec::new();
+    for y in 0..size {
+        for x in 0..size {
+            let on = ((x * cells / size) + (y * cells / size)).is_multiple_of(2);
+            rgba.extend_from_slice(if on { &a } else { &b });
+        }
+    }
+    Texture::new(size, size, rgba).unwrap()
+}
+
+#[test]
+fn orthographic_quad_maps_texels_to_exact_pixels() {
+    let (w, h) = (32, 16);
+    let (tw, th) = (16u32, 8u32);
+    let rgba: Vec<u8> = (0..tw * th)
+        .flat_map(|i| {
+            [
+                (i * 37 % 251) as u8,
+                (i * 91 % 253) as u8,
+                (i * 13) as u8,
+                255,
+            ]
+        })
+        .collect();
+    let tex = Texture::new(tw, th, rgba.clone()).unwrap();
+    // The quad covers pixels [5, 21) x [3, 11): one texel per pixel.
+    let (x0, y0) = (5.0, 3.0);
+    let pos = [
+        at(w, h, x0, y0 + 8.0, 0.0),        // bottom-left
+        at(w, h, x0 + 16.0, y0 + 8.0, 0.0), // bottom-right
+        at(w, h, x0 + 16.0, y0, 0.0),       // top-right
+        at(w, h, x0, y0, 0.0),              // top-left
+    ];
+    let uvs = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+    let tris = [[0, 1, 2], [0, 2, 3]];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+    };
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    let stats = r
+        .draw(
+            &mesh,
+            &tex,
+            &pixel_camera(w, h),
+            &unlit(),
+            transform::identity(),
+        )
+        .unwrap();
+    assert_eq!(stats.pixels, 16 * 8);
+    for y in 0..h {
+        for x in 0..w {
+            let got = pixel(&r, x, y);
+            let inside = (5..21).contains(&x) && (3..11).contains(&y);
+            if inside {
+                let i = (((y - 3) * tw + (x - 5)) * 4) as usize;
+                assert_eq!(got[..3], rgba[i..i + 3], "pixel ({x}, {y})");
+            } else {
+                assert_eq!(got, BG, "pixel ({x}, {y}) outside the quad");
+            }
+        }
+    }
+}
+
+/// A quad receding in depth (left edge near, right edge far) textured with 7x7 checker
+/// cells: along the middle row, each checker edge u = k/7 must appear where the 3-D point
+/// projects. Affine interpolation would put the edges several pixels off.
+#[test]
+fn perspective_correct_checker_edges() {
+    let (w, h) = (512u32, 256u32);
+    let near_left = [-1.0f32, 0.0, 0.0];
+    let far_right = [1.0f32, 0.0, -6.0];
+    let pos = [
+        [near_left[0], -1.0, near_left[2]],
+        [far_right[0], -1.0, far_right[2]],
+        [far_right[0], 1.0, far_right[2]],
+        [near_left[0], 1.0, near_left[2]],
+    ];
+    let uvs = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+    let tris = [[0, 1, 2], [0, 2, 3]];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+    };
+    let tex = checker(7 * 16, 7, [0, 0, 0, 255], [255, 255, 255, 255]);
+    let fov = 60f32.to_radians();
+    let eye = [0.0f32, 0.0, 3.0];
+    let camera = Camera::perspective(eye, [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], fov);
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    r.draw_with(
+        &mesh,
+        &[&tex],
+        &camera,
+        &unlit(),
+        transform::identity(),
+        &no_cull(),
+    )
+    .unwrap();
+
+    let f = 1.0 / (fov / 2.0).tan();
+    let aspect = w as f32 / h as f32;
+    let project_x = |p: [f32; 3]| {
+        let d = eye[2] - p[2];
+        ((f / aspect) * (p[0] - eye[0]) / d * 0.5 + 0.5) * w as f32
+    };
+    let lerp3 = |t: f32| {
+        [
+            near_left[0] + (far_right[0] - near_left[0]) * t,
+            0.0,
+            near_left[2] + (far_right[2] - near_left[2]) * t,
+        ]
+    };
+    let (xl, xr) = (project_x(near_left), project_x(far_right));
+
+    // Linear-light intensity along the middle row, and its 0.5 crossings.
+    let y = h / 2;
+    let lum: Vec<f32> = (0..w)
+        .map(|x| srgb8_to_linear(pixel(&r, x, y)[1]))
+        .collect();
+    let mut crossings = Vec::new();
+    for x in (xl.ceil() as usize + 1)..(xr.floor() as usize - 1) {
+        let (a, b) = (lum[x], lum[x + 1]);
+        if (a - 0.5) * (b - 0.5) < 0.0 {
+            // Pixel centres are at x + 0.5.
+            crossings.push(x as f32 + 0.5 + (0.5 - a) / (b - a));
+        }
+    }
+    assert_eq!(crossings.len(), 6, "{crossings:?}");
+    let mut worst_affine = 0.0f32;
+    for (k, &c) in crossings.iter().enumerate() {
+        let u = (k + 1) as f32 / 7.0;
+        let expected = project_x(lerp3(u));
+        assert!(
+            (c - expected).abs() < 0.75,
+            "edge u={u}: at {c}, projection says {expected}"
+        );
+        worst_affine = worst_affine.max((c - (xl + (xr - xl) * u)).abs());
+    }
+    assert!(
+        worst_affine > 5.0,
+        "the quad is not tilted enough to tell perspective from affine ({worst_affine})"
+    );
+}
+
+fn quad_at_depth(w: u32, h: u32, x0: f32, y0: f32, size: f32, z: f32) -> Vec<[f32; 3]> {
+    vec![
+        at(w, h, x0, y0 + size, z),
+        at(w, h, x0 + size, y0 + size, z),
+        at(w, h, x0 + size, y0, z),
+        at(w, h, x0, y0, z),
+    ]
+}
+
+#[test]
+fn nearer_triangle_occludes_farther_in_either_order() {
+    let (w, h) = (40u32, 40u32);
+    let red = Texture::solid([255, 0, 0, 255]);
+    let blue = Texture::solid([0, 0, 255, 255]);
+    let uvs = [[0.0, 0.0]; 4];
+    let tris = [[0, 1, 2], [0, 2, 3]];
+    let near = quad_at_depth(w, h, 5.0, 5.0, 20.0, 1.0);
+    let far = quad_at_depth(w, h, 15.0, 15.0, 20.0, -1.0);
+    let mesh = |p: &'static [[f32; 3]]| Mesh {
+        positions: p,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+    };
+    let near: &'static [[f32; 3]] = Box::leak(near.into_boxed_slice());
+    let far: &'static [[f32; 3]] = Box::leak(far.into_boxed_slice());
+    let cameras = [
+        pixel_camera(w, h),
+        Camera::perspective([0.0, 0.0, 60.0], [0.0; 3], [0.0, 1.0, 0.0], 0.7),
+    ];
+    for camera in &cameras {
+        let mut images = Vec::new();
+        for order in [[0, 1], [1, 0]] {
+            let mut r = Renderer::new(w, h).unwrap();
+            r.clear(&Background::Color(BG));
+            for i in order {
+                let (m, t) = if i == 0 {
+                    (mesh(near), &red)
+                } else {
+                    (mesh(far), &blue)
+                };
+                r.draw(&m, t, camera, &unlit(), transform::identity())
+                    .unwrap();
+            }
+            images.push(r.image().to_vec());
+            // Where both overlap (around pixel (20, 20)) the near red quad wins.
+            assert_eq!(pixel(&r, 20, 20), [255, 0, 0, 255]);
+            assert_eq!(pixel(&r, 30, 30), [0, 0, 255, 255]);
+        }
+        assert_eq!(images[0], images[1], "draw order changed the image");
+    }
+}
+
+/// A floor triangle reaching from behind the camera to far in front: it crosses the near
+/// plane, and must cover exactly the lower half of the image (everything below the horizon)
+/// and nothing above it (an unclipped vertex behind the eye would project upward).
+#[test]
+fn triangle_crossing_the_near_plane_covers_the_lower_half() {
+    let (w, h) = (64u32, 64u32);
+    let pos = [
+        [-1.0e4f32, -1.0, 1.0e4],
+        [1.0e4, -1.0, 1.0e4],
+        [0.0, -1.0, -1.0e4],
+    ];
+    let uvs = [[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]];
+    let tris = [[0, 1, 2]];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+    };
+    let camera = Camera::perspective(
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, -1.0],
+        [0.0, 1.0, 0.0],
+        90f32.to_radians(),
+    );
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    let tex = checker(8, 2, [200, 200, 200, 255], [100, 100, 100, 255]).with_wrap(Wrap::Repeat);
+    let stats = r
+        .draw_with(
+            &mesh,
+            &[&tex],
+            &camera,
+            &Light::default(),
+            transform::identity(),
+            &no_cull(),
+        )
+        .unwrap();
+    assert_eq!(stats.clipped, 1);
+    for y in 0..h {
+        for x in 0..w {
+            let z = r.depth()[(y * w + x) as usize];
+            assert!(!z.is_nan());
+            if y >= h / 2 {
+                assert!(
+                    z.is_finite() && (0.0..1.0).contains(&z),
+                    "({x}, {y}) below the horizon not covered: {z}"
+                );
+            } else {
+                assert!(z.is_infinite(), "({x}, {y}) above the horizon covered");
+                assert_eq!(pixel(&r, x, y), BG);
+            }
+        }
+    }
+    assert_eq!(stats.pixels, (w * h / 2) as usize);
+}
+
+/// Two white quads lit from the front: one facing the light, one turned 60 degrees away.
+/// In linear light the second is cos(60) = 0.5 times as bright.
+#[test]
+fn lambert_follows_the_cosine() {
+    let (w, h) = (64u32, 32u32);
+    let a = std::f32::consts::FRAC_PI_3;
+    // Quad A faces +z at x in [-28, -4]; quad B is turned 60 degrees about y, centred at
+    // x = 16, so it spans 24 * cos(60) = 12 pixels.
+    let mut pos = quad_at_depth(w, h, 4.0, 4.0, 24.0, 0.0);
+    let half = 12.0f32;
+    let (c, s) = (a.cos(), a.sin());
+    for (dx, dy) in [(-half, -half), (half, -half), (half, half), (-half, half)] {
+        pos.push([16.0 + dx * c, dy, -dx * s]);
+    }
+    let uvs = [[0.5, 0.5]; 8];
+    let tris = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+    };
+    let light = Light::new([0.0, 0.0, 1.0], 1.0, 0.0);
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    r.draw(
+        &mesh,
+        &Texture::solid([255, 255, 255, 255]),
+        &pixel_camera(w, h),
+        &light,
+        transform::identity(),
+    )
+    .unwrap();
+    let front = srgb8_to_linear(pixel(&r, 16, 16)[0]);
+    let turned = srgb8_to_linear(pixel(&r, 48, 16)[0]);
+    assert!((front - 1.0).abs() < 0.01, "{front}");
+    let ratio = turned / front;
+    assert!(
+        (ratio - a.cos()).abs() < 0.01,
+        "ratio {ratio}, cos(60) = {}",
+        a.cos()
+    );
+    // The same with explicit normals gives the same answer.
+    let normals = [
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, 1.0],
+        [s, 0.0, c],
+        [s, 0.0, c],
+        [s, 0.0, c],
+        [s, 0.0, c],
+    ];
+    let mesh = Mesh {
+        normals: Some(&normals),
+        ..mesh
+    };
+    r.clear(&Background::Color(BG));
+    r.draw(
+        &mesh,
+        &Texture::solid([255, 255, 255, 255]),
+        &pixel_camera(w, h),
+        &light,
+        transform::identity(),
+    )
+    .unwrap();
+    let turned2 = srgb8_to_linear(pixel(&r, 48, 16)[0]);
+    assert_eq!(linear_to_srgb8(turned2), linear_to_srgb8(turned));
+}
+
+/// Renders each triangle alone and counts, per pixel, how many triangles covered it.
+fn coverage_counts(w: u32, h: u32, pts: &[[f32; 2]], tris: &[[u32; 3]]) -> Vec<u32> {
+    let pos: Vec<[f32; 3]> = pts.iter().map(|p| at(w, h, p[0], p[1], 0.0)).collect();
+    let uvs = vec![[0.0, 0.0]; pts.len()];
+    let tex = Texture::solid([255, 255, 255, 255]);
+    let mut counts = vec![0u32; (w * h) as usize];
+    let mut r = Renderer::new(w, h).unwrap();
+    for tri in tris {
+        r.clear(&Background::Color(BG));
+        let one = [*tri];
+        let mesh = Mesh {
+            positions: &pos,
+            normals: None,
+            uvs: &uvs,
+            triangles: &one,
+            material: None,
+        };
+        r.draw_with(
+            &mesh,
+            &[&tex],
+            &pixel_camera(w, h),
+            &unlit(),
+            transform::identity(),
+            &no_cull(),
+        )
+        .unwrap();
+        for (c, p) in counts.iter_mut().zip(r.image().chunks_exact(4)) {
+            if p != BG {
+                *c += 1;
+            }
+        }
+    }
+    counts
+}
+
+/// A grid of triangles whose vertices all sit on pixel centres, so that every shared edge
+/// (horizontal, vertical, diagonal) and the outer boundary pass through pixel centres: each
+/// pixel of the union is covered exactly once, and on the outer boundary the top and left
+/// sides are in, the bottom and right sides out.
+#[test]
+fn top_left_rule_covers_shared_edges_exactly_once() {
+    let (w, h) = (64u32, 56u32);
+    let (gx, gy, sx, sy) = (10.5f32, 8.5f32, 15.0f32, 13.0f32);
+    let mut pts = Vec::new();
+    for j in 0..4 {
+        for i in 0..4 {
+            pts.push([gx + sx * i as f32, gy + sy * j as f32]);
+        }
+    }
+    let id = |i: u32, j: u32| j * 4 + i;
+    let mut tris = Vec::new();
+    for j in 0..3 {
+        for i in 0..3 {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            // Alternate the diagonal; mix windings too (culling is off).
+            if (i + j) % 2 == 0 {
+                tris.push([a, b, c]);
+                tris.push([a, d, c]);
+            } else {
+                tris.push([b, c, d]);
+                tris.push([b, a, d]);
+            }
+        }
+    }
+    let counts = coverage_counts(w, h, &pts, &tris);
+    // Union: x in [10.5, 55.5], y in [8.5, 47.5]; pixel (x, y) has its centre at x + 0.5.
+    for y in 0..h {
+        for x in 0..w {
+            let c = counts[(y * w + x) as usize];
+            let expected = u32::from((10..55).contains(&x) && (8..47).contains(&y));
+            assert_eq!(c, expected, "pixel ({x}, {y}) covered {c} times");
+        }
+    }
+
+    // A fan around a centre on a pixel centre, spokes to pixel centres at odd angles.
+    let fan = [
+        [32.5, 30.5],
+        [10.5, 12.5],
+        [40.5, 5.5],
+        [60.5, 30.5],
+        [50.5, 52.5],
+        [20.5, 50.5],
+        [4.5, 35.5],
+    ];
+    let tris: Vec<[u32; 3]> = (1..7).map(|k| [0, k, k % 6 + 1]).collect();
+    let counts = coverage_counts(w, h, &fan, &tris);
+    let inside = |px: f64, py: f64| {
+        // Strictly inside the convex outer polygon (ring 1..=6, clockwise on screen).
+        (1..7).all(|k| {
+            let a = fan[k];
+            let b = fan[k % 6 + 1];
+            let e = (b[0] as f64 - a[0] as f64) * (py - a[1] as f64)
+                - (b[1] as f64 - a[1] as f64) * (px - a[0] as f64);
+            e > 1e-9
+        })
+    };
+    let mut interior = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let c = counts[(y * w + x) as usize];
+            assert!(c <= 1, "pixel ({x}, {y}) covered {c} times");
+            if inside(x as f64 + 0.5, y as f64 + 0.5) {
+                assert_eq!(c, 1, "pixel ({x}, {y}) inside the fan not covered");
+                interior += 1;
+            }
+        }
+    }
+    assert!(interior > 1000);
+}
+
+#[test]
+fn sphere_covers_its_analytic_silhouette_and_writes_a_png() {
+    let (pos, uv, tris) = sphere(40, 80);
+    assert_eq!(tris.len(), 6240);
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uv,
+        triangles: &tris,
+        material: None,
+    };
+    let size = 256u32;
+    let fov = 30f32.to_radians();
+    let d = 5.0f32;
+    let camera = Camera::perspective([0.0, 0.0, d], [0.0; 3], [0.0, 1.0, 0.0], fov);
+    let mut r = Renderer::new(size, size).unwrap();
+    r.clear(&Background::Color([40, 60, 90, 255]));
+    let tex = checker(256, 16, [230, 120, 40, 255], [245, 235, 210, 255]);
+    let model = transform::mul(transform::rotate_y(0.4), transform::rotate_x(0.3));
+    let stats = r
+        .draw(&mesh, &tex, &camera, &Light::default(), model)
+        .unwrap();
+    // Silhouette: a circle of radius tan(asin(1/d)) / tan(fov/2) half-heights.
+    let rad = (1.0 / d).asin().tan() / (fov / 2.0).tan() * size as f32 / 2.0;
+    let expected = std::f32::consts::PI * rad * rad;
+    let covered = r.depth().iter().filter(|z| z.is_finite()).count() as f32;
+    // The polygonal sphere is slightly smaller than the true one.
+    assert!(
+        covered < expected && covered > expected * 0.985,
+        "covered {covered}, circle {expected}"
+    );
+    assert_eq!(
+        stats.pixels as f32, covered,
+        "a convex mesh has no overdraw"
+    );
+    assert!(stats.culled > 2900, "about half the triangles face away");
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("sphere.png");
+    omokage_render::write_png(&out, size, size, r.image()).unwrap();
+    let back = omokage_render::read_png(&out).unwrap();
+    assert_eq!(back.rgba(), r.image());
+}
+
+#[test]
+fn back_faces_are_culled_and_mirrors_keep_front_faces() {
+    let (w, h) = (16u32, 16u32);
+    let ccw = [
+        at(w, h, 2.0, 14.0, 0.0),
+        at(w, h, 14.0, 14.0, 0.0),
+        at(w, h, 8.0, 2.0, 0.0),
+    ];
+    let uvs = [[0.0, 0.0]; 3];
+    let tex = Texture::solid([255, 255, 255, 255]);
+    let draw = |tris: &[[u32; 3]], model, opts: &DrawOptions| {
+        let mesh = Mesh {
+            positions: &ccw,
+            normals: None,
+            uvs: &uvs,
+            triangles: tris,
+            material: None,
+        };
+        let mut r = Renderer::new(w, h).unwrap();
+        r.draw_with(&mesh, &[&tex], &pixel_camera(w, h), &unlit(), model, opts)
+            .unwrap()
+    };
+    let cull = DrawOptions::default();
+    assert!(draw(&[[0, 1, 2]], transform::identity(), &cull).pixels > 40);
+    let s = draw(&[[0, 2, 1]], transform::identity(), &cull);
+    assert_eq!((s.pixels, s.culled), (0, 1));
+    assert!(draw(&[[0, 2, 1]], transform::identity(), &no_cull()).pixels > 40);
+    // A mirror (negative determinant) keeps the model's front faces in front.
+    let mirror = transform::scale([-1.0, 1.0, 1.0]);
+    assert!(draw(&[[0, 1, 2]], mirror, &cull).pixels > 40);
+    assert_eq!(draw(&[[0, 2, 1]], mirror, &cull).pixels, 0);
+}
+
+#[test]
+fn image_sizes_are_checked() {
+    for (w, h) in [
+        (0, 1),
+        (1, 0),
+        (0, 0),
+        (8193, 1),
+        (1, 8193),
+        (100_000, 100_000),
+    ] {
+        assert!(
+            matches!(
+                Renderer::new(w, h),
+                Err(RenderError::InvalidImageSize { width, height }) if (width, height) == (w, h)
+            ),
+            "{w}x{h}"
+        );
+    }
+    let r = Renderer::new(1, 1).unwrap();
+    assert_eq!(r.image(), &[0, 0, 0, 255]);
+    let r = Renderer::new(8192, 2).unwrap();
+    assert_eq!(r.image().len(), 8192 * 2 * 4);
+    assert!(matches!(
+        Texture::new(4, 4, vec![0; 63]),
+        Err(RenderError::RgbaSizeMismatch {
+            expected: 64,
+            actual: 63,
+            ..
+        })
+    ));
+    assert!(matches!(
+        Texture::new(0, 4, vec![]),
+        Err(RenderError::InvalidTextureSize { .. })
+    ));
+    assert!(matches!(
+        omokage_render::encode_png(2, 2, &[0; 15]),
+        Err(RenderError::RgbaSizeMismatch { .. })
+    ));
+}
+
+#[test]
+fn bad_meshes_cameras_and_lights_are_errors_and_draw_nothing() {
+    let pos = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let uvs = [[0.0, 0.0]; 3];
+    const GOOD: &[[u32; 3]] = &[[0, 1, 2]];
+    let tex = Texture::solid([255; 4]);
+    let cam = Camera::perspective([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 1.0);
+    let light = Light::default();
+    let id = transform::identity();
+    let mut r = Renderer::new(8, 8).unwrap();
+    r.clear(&Background::Color(BG));
+    let before = r.image().to_vec();
+    let mesh = |tris: &'static [[u32; 3]]| Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: tris,
+        material: None,
+    };
+    let e = r.draw(&mesh(&[[0, 1, 2], [0, 3, 1]]), &tex, &cam, &light, id);
+    assert!(matches!(
+        e,
+        Err(RenderError::IndexOutOfRange {
+            triangle: 1,
+            index: 3,
+            vertices: 3
+        })
+    ));
+    let e = r.draw(&mesh(&[[u32::MAX, 1, 2]]), &tex, &cam, &light, id);
+    assert!(matches!(e, Err(RenderError::IndexOutOfRange { .. })));
+    let short_uvs = Mesh {
+        uvs: &uvs[..2],
+        ..mesh(&[[0, 1, 2]])
+    };
+    assert!(matches!(
+        r.draw(&short_uvs, &tex, &cam, &light, id),
+        Err(RenderError::AttributeLength {
+            attribute: "uvs",
+            ..
+        })
+    ));
+    let normals = [[0.0, 0.0, 1.0]; 2];
+    let short_normals = Mesh {
+        normals: Some(&normals),
+        ..mesh(&[[0, 1, 2]])
+    };
+    assert!(matches!(
+        r.draw(&short_normals, &tex, &cam, &light, id),
+        Err(RenderError::AttributeLength {
+            attribute: "normals",
+            ..
+        })
+    ));
+    let mat = [1u16];
+    let bad_material = Mesh {
+        material: Some(&mat),
+        ..mesh(&[[0, 1, 2]])
+    };
+    assert!(matches!(
+        r.draw(&bad_material, &tex, &cam, &light, id),
+        Err(RenderError::MaterialOutOfRange {
+            material: 1,
+            textures: 1,
+            ..
+        })
+    ));
+    let opts = DrawOptions::default();
+    assert!(matches!(
+        r.draw_with(&mesh(&[[0, 1, 2]]), &[], &cam, &light, id, &opts),
+        Err(RenderError::MaterialOutOfRange { textures: 0, .. })
+    ));
+    let cams = [
+        Camera::perspective([0.0; 3], [0.0; 3], [0.0, 1.0, 0.0], 1.0),
+        Camera::perspective([0.0, 0.0, 3.0], [0.0; 3], [0.0, 0.0, 1.0], 1.0),
+        Camera::perspective([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 0.0),
+        Camera::perspective([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 3.2),
+        Camera::perspective([f32::NAN, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 1.0),
+        Camera::orthographic([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], -1.0),
+        Camera { near: 0.0, ..cam },
+    ];
+    for c in &cams {
+        assert!(
+            matches!(
+                r.draw(&mesh(GOOD), &tex, c, &light, id),
+                Err(RenderError::InvalidCamera(_))
+            ),
+            "{c:?}"
+        );
+    }
+    for l in [
+        Light::new([0.0; 3], 1.0, 0.0),
+        Light::new([0.0, 0.0, f32::INFINITY], 1.0, 0.0),
+        Light::new([0.0, 0.0, 1.0], f32::NAN, 0.0),
+    ] {
+        assert!(matches!(
+            r.draw(&mesh(GOOD), &tex, &cam, &l, id),
+            Err(RenderError::InvalidLight(_))
+        ));
+    }
+    assert_eq!(
+        r.image(),
+        &before[..],
+        "a failed draw must not touch the image"
+    );
+}
+
+#[test]
+fn non_finite_and_degenerate_input_does_not_panic() {
+    let pos = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [f32::NAN, 0.0, 0.0],
+        [f32::INFINITY, 1e30, -1e30],
+        [0.0, 0.0, 0.0],
+    ];
+    let uvs = [
+        [f32::NAN, f32::INFINITY],
+        [1e30, -1e30],
+        [0.5, 0.5],
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [0.0, 0.0],
+    ];
+    let tris = [[0, 1, 2], [0, 1, 3], [0, 4, 2], [0, 5, 5], [0, 0, 0]];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+    };
+    let cam = Camera::perspective([0.3, 0.2, 2.0], [0.3, 0.2, 0.0], [0.0, 1.0, 0.0], 1.0);
+    for wrap in [Wrap::Clamp, Wrap::Repeat] {
+        let tex = checker(8, 2, [10, 20, 30, 255], [200, 100, 50, 255]).with_wrap(wrap);
+        let mut r = Renderer::new(33, 17).unwrap();
+        let s = r
+            .draw_with(
+                &mesh,
+                &[&tex],
+                &cam,
+                &Light::default(),
+                transform::identity(),
+                &no_cull(),
+            )
+            .unwrap();
+        assert_eq!(s.non_finite, 2);
+        assert!(s.pixels > 0);
+        assert!(r.depth().iter().all(|z| !z.is_nan()));
+        // A non-finite model matrix skips everything.
+        let mut bad = transform::identity();
+        bad[0][0] = f32::NAN;
+        let s = r.draw(&mesh, &tex, &cam, &Light::default(), bad).unwrap();
+        assert_eq!(s.pixels, 0);
+    }
+    // A huge triangle far off-screen in every direction is clipped to the guard band.
+    let big = [[-1e7, -1e7, 0.0], [1e7, -1e7, 0.0], [0.0, 1e7, 0.0]];
+    let mesh = Mesh {
+        positions: &big,
+        normals: None,
+        uvs: &uvs[..3],
+        triangles: &tris[..1],
+        material: None,
+    };
+    let mut r = Renderer::new(20, 10).unwrap();
+    let s = r
+        .draw(
+            &mesh,
+            &Texture::solid([255; 4]),
+            &cam,
+            &Light::default(),
+            transform::identity(),
+        )
+        .unwrap();
+    assert_eq!(s.pixels, 200, "the whole image is inside the triangle");
+}
+
+#[test]
+fn renderer_reuses_its_buffers_and_backgrounds_fill() {
+    let mut r = Renderer::new(4, 4).unwrap();
+    let ptr = r.image().as_ptr();
+    let (pos, uv, tris) = sphere(6, 8);
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uv,
+        triangles: &tris,
+        material: None,
+    };
+    let cam = Camera::perspective([0.0, 0.0, 4.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8);
+    // Background image of another size: stretched; corners keep the corner colours.
+    let bg = Texture::new(
+        2,
+        2,
+        vec![
+            255, 0, 0, 255, 0, 255, 0, 255, //
+            0, 0, 255, 255, 255, 255, 255, 128,
+        ],
+    )
+    .unwrap();
+    for _ in 0..3 {
+        r.clear(&Background::Image(bg.clone()));
+        assert_eq!(pixel(&r, 0, 0), [255, 0, 0, 255]);
+        assert_eq!(pixel(&r, 3, 0), [0, 255, 0, 255]);
+        assert_eq!(pixel(&r, 0, 3), [0, 0, 255, 255]);
+        assert_eq!(pixel(&r, 3, 3), [255, 255, 255, 128]);
+        r.draw(
+            &mesh,
+            &Texture::solid([9; 4]),
+            &cam,
+            &Light::default(),
+            transform::identity(),
+        )
+        .unwrap();
+        assert_eq!(r.image().as_ptr(), ptr);
+    }
+    // Same-size background: copied exactly.
+    let same = Texture::new(4, 4, (0..64).collect()).unwrap();
+    r.clear(&Background::Image(same.clone()));
+    assert_eq!(r.image(), same.rgba());
+    assert!(r.depth().iter().all(|z| z.is_infinite()));
+}
+
+#[test]
+fn materials_select_textures() {
+    let (w, h) = (20u32, 10u32);
+    let mut pos = quad_at_depth(w, h, 0.0, 0.0, 10.0, 0.0);
+    pos.extend(quad_at_depth(w, h, 10.0, 0.0, 10.0, 0.0));
+    let uvs = [[0.5, 0.5]; 8];
+    let tris = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+    let mat = [0u16, 0, 1, 1];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: Some(&mat),
+    };
+    let (a, b) = (
+        Texture::solid([255, 0, 0, 255]),
+        Texture::solid([0, 255, 0, 255]),
+    );
+    // A fully transparent texture is cut out (alpha test).
+    let clear = Texture::solid([0, 0, 255, 0]);
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    r.draw_with(
+        &mesh,
+        &[&a, &b],
+        &pixel_camera(w, h),
+        &unlit(),
+        transform::identity(),
+        &DrawOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(pixel(&r, 5, 5), [255, 0, 0, 255]);
+    assert_eq!(pixel(&r, 15, 5), [0, 255, 0, 255]);
+    r.clear(&Background::Color(BG));
+    r.draw_with(
+        &mesh,
+        &[&a, &clear],
+        &pixel_camera(w, h),
+        &unlit(),
+        transform::identity(),
+        &DrawOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(pixel(&r, 15, 5), BG);
+    assert!(r.depth()[5 * w as usize + 15].is_infinite());
+}
