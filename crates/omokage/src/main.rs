@@ -1,5 +1,7 @@
 //! The `omokage` command line.
 
+mod face_cli;
+
 use std::io::{IsTerminal, Read};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,6 +42,8 @@ enum Command {
         #[arg(long, default_value = "all")]
         voice: String,
     },
+    /// Build a person's head from photos, preview it, export it (see `omokage face --help`).
+    Face(face_cli::FaceArgs),
     /// Print a speaking style as TOML (a starting point for your own style file).
     Style {
         /// A preset name or a style file.
@@ -135,6 +139,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Face(args) => face_cli::run(args, cli.quiet),
         Command::Style { style, voice } => {
             parse_voice(&voice)?;
             print!(

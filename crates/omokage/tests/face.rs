@@ -1,0 +1,620 @@
+//! `omokage face` end to end: a real photo (scikit-image's astronaut, hand-placed points),
+//! synthetic front + side photos, the person directory, the glTF export checked by the
+//! Khronos validator, the template, and clear errors on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use omokage_face_fit::{PointsFile, project};
+use omokage_generic_model::{GenericModel, View};
+use omokage_person::{Person, Photo, Texture, preview, synthetic};
+use omokage_render::Light;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("omokage-face-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `omokage face ARGS`; (success, stderr).
+fn face(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_omokage"))
+        .arg("face")
+        .args(args)
+        .output()
+        .expect("run omokage");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "panic: {err}");
+    (out.status.success(), err)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Mean absolute difference (sRGB levels, RGB) between two RGBA / RGB images over pixels
+/// within `r` px of any of `centres`.
+fn region_diff(a_rgba: &[u8], b_rgb: &[u8], w: usize, centres: &[[f64; 2]], r: f64) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for c in centres {
+        let (x0, x1) = ((c[0] - r).max(0.0) as usize, (c[0] + r) as usize);
+        let (y0, y1) = ((c[1] - r).max(0.0) as usize, (c[1] + r) as usize);
+        for y in y0..y1.min(a_rgba.len() / 4 / w) {
+            for x in x0..x1.min(w) {
+                if (x as f64 + 0.5 - c[0]).hypot(y as f64 + 0.5 - c[1]) > r {
+                    continue;
+                }
+                let i = y * w + x;
+                for k in 0..3 {
+                    sum += (a_rgba[i * 4 + k] as f64 - b_rgb[i * 3 + k] as f64).abs();
+                }
+                n += 3;
+            }
+        }
+    }
+    sum / n.max(1) as f64
+}
+
+fn flat_light() -> Light {
+    Light::new([0.0, 0.0, 1.0], 0.0, 1.0)
+}
+
+#[test]
+fn astronaut_fits_renders_and_looks_like_the_photo() {
+    let dir = tempdir("astronaut");
+    let person_dir = dir.join("astronaut");
+    let photo_path = data("astronaut.jpg");
+    let points_path = data("astronaut.points.json");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&photo_path),
+        "--front-points",
+        s(&points_path),
+        "-o",
+        s(&person_dir),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("fitting the generic head"),
+        "progress on stderr: {err}"
+    );
+    let person = Person::load(&person_dir).unwrap();
+    assert_eq!(person.info.views, ["front"]);
+    assert!(person.info.side.is_none());
+
+    // every fitted feature point projects onto its marked point (front alignment)
+    let model = GenericModel::load().unwrap();
+    let points = PointsFile::from_json(&std::fs::read_to_string(&points_path).unwrap()).unwrap();
+    let f = &person.info.front;
+    let mut worst = 0.0f64;
+    for fp in model.feature_points_in(View::Front) {
+        let q = project(
+            View::Front,
+            person.mesh.positions[fp.vertex as usize],
+            f.scale_px_per_m,
+            f.translation_px,
+        );
+        let m = points.points[&fp.name];
+        worst = worst.max((q[0] - m[0]).hypot(q[1] - m[1]));
+    }
+    println!("largest feature-point reprojection error: {worst:.2e} px");
+    assert!(worst < 0.05, "{worst} px");
+
+    // rendered with the photo's alignment (flat light: texture colours as they are), the
+    // head looks like the photo around the eyes, the mouth and on the cheeks -- and much
+    // more so than the same head with the generic skin
+    let photo = Photo::read(&photo_path).unwrap();
+    let rendered = preview::render_as_photo(&person, f, View::Front, &flat_light()).unwrap();
+    let mut generic = person.clone();
+    generic.texture = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )
+    .unwrap();
+    let rendered_generic =
+        preview::render_as_photo(&generic, f, View::Front, &flat_light()).unwrap();
+    let p = |n: &str| points.points[n];
+    let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+    let regions = [
+        (
+            "eyes",
+            vec![
+                mid(p("eye_l_inner"), p("eye_l_outer")),
+                mid(p("eye_r_inner"), p("eye_r_outer")),
+            ],
+            7.0,
+        ),
+        (
+            "mouth",
+            vec![mid(p("mouth_l_corner"), p("mouth_r_corner"))],
+            9.0,
+        ),
+        (
+            "cheeks",
+            vec![
+                mid(p("cheekbone_l"), p("nose_l_wing")),
+                mid(p("cheekbone_r"), p("nose_r_wing")),
+            ],
+            8.0,
+        ),
+    ];
+    for (name, centres, r) in &regions {
+        let d = region_diff(&rendered, &photo.rgb, 512, centres, *r);
+        let g = region_diff(&rendered_generic, &photo.rgb, 512, centres, *r);
+        println!("{name}: person vs photo {d:.1} levels, generic skin vs photo {g:.1}");
+        assert!(d < 14.0, "{name}: {d}");
+        assert!(d < 0.5 * g, "{name}: {d} vs generic {g}");
+    }
+
+    // the preview: four views, each mostly head, and the mouth shape changes the mouth
+    let preview_path = dir.join("preview.png");
+    let (ok, err) = face(&[
+        "render",
+        s(&person_dir),
+        "-o",
+        s(&preview_path),
+        "--size",
+        "256",
+    ]);
+    assert!(ok, "{err}");
+    let img = omokage_render::read_png(&preview_path).unwrap();
+    assert_eq!((img.width(), img.height()), (512, 512));
+    let bg = preview::BACKGROUND;
+    let px = img.rgba();
+    for (qx, qy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+        let mut head = 0;
+        for y in qy * 256..qy * 256 + 256 {
+            for x in qx * 256..qx * 256 + 256 {
+                let i = (y * 512 + x) * 4;
+                if px[i..i + 3] != bg[..3] {
+                    head += 1;
+                }
+            }
+        }
+        let frac = head as f64 / 65536.0;
+        assert!(frac > 0.25, "quadrant {qx},{qy}: {frac}");
+    }
+    let neutral = preview::render_view(&person, View::Front, None, 256).unwrap();
+    let open = preview::render_view(&person, View::Front, Some("a"), 256).unwrap();
+    let changed = neutral
+        .chunks_exact(4)
+        .zip(open.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(changed > 300, "mouth a changed {changed} pixels");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Synthetic person: the generic head widened and tinted green, photographed front and
+/// side (the side as a *left* profile, so it must be detected and mirrored).
+#[test]
+fn front_and_side_photos_texture_the_sides_of_the_head() {
+    let dir = tempdir("synthetic");
+    let model = GenericModel::load().unwrap();
+    let positions: Vec<[f32; 3]> = model
+        .positions
+        .iter()
+        .map(|p| [p[0] * 1.06, p[1], p[2] * 0.97])
+        .collect();
+    let green: Vec<u8> = model
+        .texture
+        .rgba
+        .chunks_exact(4)
+        .flat_map(|c| [c[0] / 2, c[1].saturating_add(60), c[2] / 2, 255])
+        .collect();
+    let tex = Texture::new(model.texture.width, model.texture.height, green).unwrap();
+    let (fp, fpts) = synthetic::photograph(&model, &positions, &tex, View::Front, 512).unwrap();
+    let (sp, spts) = synthetic::photograph(&model, &positions, &tex, View::Side, 512).unwrap();
+    // as a left profile: mirror the photo and the points
+    let sp = sp.mirrored();
+    let mut spts = spts;
+    for q in spts.points.values_mut() {
+        q[0] = 512.0 - q[0];
+    }
+    let write_photo = |p: &Photo, name: &str| {
+        let rgba: Vec<u8> = p
+            .rgb
+            .chunks_exact(3)
+            .flat_map(|c| [c[0], c[1], c[2], 255])
+            .collect();
+        let path = dir.join(name);
+        omokage_render::write_png(&path, p.width, p.height, &rgba).unwrap();
+        path
+    };
+    let write_points = |p: &PointsFile, name: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, p.to_json()).unwrap();
+        path
+    };
+    let (f_png, s_png) = (write_photo(&fp, "front.png"), write_photo(&sp, "side.png"));
+    let (f_js, s_js) = (
+        write_points(&fpts, "front.json"),
+        write_points(&spts, "side.json"),
+    );
+    let both = dir.join("both");
+    let front_only = dir.join("front_only");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&f_png),
+        "--front-points",
+        s(&f_js),
+        "--side",
+        s(&s_png),
+        "--side-points",
+        s(&s_js),
+        "--texture-size",
+        "512",
+        "-o",
+        s(&both),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&f_png),
+        "--front-points",
+        s(&f_js),
+        "--texture-size",
+        "512",
+        "-o",
+        s(&front_only),
+    ]);
+    assert!(ok, "{err}");
+    let both = Person::load(&both).unwrap();
+    let front_only = Person::load(&front_only).unwrap();
+    let side = both.info.side.as_ref().unwrap();
+    assert!(side.mirrored, "left profile detected");
+    println!(
+        "skin from the photos: front + side {:.0} %, front only {:.0} %",
+        100.0 * both.info.fit.photo_coverage,
+        100.0 * front_only.info.fit.photo_coverage
+    );
+    assert!(both.info.fit.photo_coverage > front_only.info.fit.photo_coverage + 0.1);
+
+    // seen as the side photo saw it, the person looks like the side photo (the greenish
+    // tint included) on the cheek and in front of the ear
+    let rendered = preview::render_as_photo(&both, side, View::Side, &flat_light()).unwrap();
+    let rendered_fo =
+        preview::render_as_photo(&front_only, side, View::Side, &flat_light()).unwrap();
+    let p = |n: &str| spts.points[n];
+    let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+    let centres = [
+        mid(p("tragus"), p("nose_tip")),
+        mid(p("tragus"), p("jaw_r_3")),
+    ];
+    let d = region_diff(&rendered, &sp.rgb, 512, &centres, 10.0);
+    let d_fo = region_diff(&rendered_fo, &sp.rgb, 512, &centres, 10.0);
+    println!("side cheek vs side photo: front + side {d:.1} levels, front only {d_fo:.1}");
+    assert!(d < 25.0, "{d}");
+    assert!(d < d_fo, "{d} vs {d_fo}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Installs the npm `gltf-validator` package (once per cache folder) and returns the folder.
+fn gltf_validator() -> Option<PathBuf> {
+    let dir = std::env::temp_dir().join("omokage-gltf-validator");
+    if dir
+        .join("node_modules/gltf-validator/package.json")
+        .is_file()
+    {
+        return Some(dir);
+    }
+    std::fs::create_dir_all(&dir).ok()?;
+    let out = Command::new("npm")
+        .args(["install", "--silent", "--no-audit", "--no-fund", "--prefix"])
+        .arg(&dir)
+        .arg("gltf-validator@2.0.0-dev.3.10")
+        .output();
+    match out {
+        Ok(o) if o.status.success() => Some(dir),
+        Ok(o) => {
+            eprintln!(
+                "SKIPPED glTF validation: npm install gltf-validator failed: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            None
+        }
+        Err(e) => {
+            eprintln!("SKIPPED glTF validation: npm not available: {e}");
+            None
+        }
+    }
+}
+
+#[test]
+fn glb_export_has_morph_targets_and_passes_the_khronos_validator() {
+    let dir = tempdir("glb");
+    let person_dir = dir.join("p");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&data("astronaut.jpg")),
+        "--front-points",
+        s(&data("astronaut.points.json")),
+        "--texture-size",
+        "256",
+        "-o",
+        s(&person_dir),
+    ]);
+    assert!(ok, "{err}");
+    let glb = dir.join("head.glb");
+    let (ok, err) = face(&["export", s(&person_dir), "-o", s(&glb)]);
+    assert!(ok, "{err}");
+    let bytes = std::fs::read(&glb).unwrap();
+    assert_eq!(&bytes[..4], b"glTF");
+    assert_eq!(
+        u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize,
+        bytes.len()
+    );
+    let jl = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    assert_eq!(&bytes[16..20], b"JSON");
+    let doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jl]).unwrap();
+    let names: Vec<&str> = doc["meshes"][0]["extras"]["targetNames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    for n in ["a", "i", "u", "e", "o", "m", "N", "blink"] {
+        assert!(names.contains(&n), "{n} in {names:?}");
+    }
+    let targets = doc["meshes"][0]["primitives"][0]["targets"]
+        .as_array()
+        .unwrap();
+    assert_eq!(targets.len(), names.len());
+    // the "a" target opens the jaw: its POSITION accessor reaches at least 1 cm down
+    let ia = names.iter().position(|&n| n == "a").unwrap();
+    let acc = &doc["accessors"][targets[ia]["POSITION"].as_u64().unwrap() as usize];
+    assert!(acc["min"][1].as_f64().unwrap() < -0.01, "{acc}");
+
+    let Some(vdir) = gltf_validator() else { return };
+    let script = r#"
+const v = require('gltf-validator'); const fs = require('fs');
+const data = new Uint8Array(fs.readFileSync(process.argv[process.argv.length - 1]));
+v.validateBytes(data, {maxIssues: 50}).then(r => {
+  console.log(JSON.stringify({errors: r.issues.numErrors, warnings: r.issues.numWarnings,
+    messages: r.issues.messages.slice(0, 20)}));
+}).catch(e => { console.error(e); process.exit(2); });
+"#;
+    let validate = |path: &Path| -> serde_json::Value {
+        let out = Command::new("node")
+            .arg("-e")
+            .arg(script)
+            .arg(path)
+            .env("NODE_PATH", vdir.join("node_modules"))
+            .output()
+            .expect("node");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let report = validate(&glb);
+    println!("gltf-validator: {report}");
+    assert_eq!(report["errors"], 0, "{report}");
+    // the check can fail: a wrong POSITION bound is an error
+    let text = String::from_utf8(bytes[20..20 + jl].to_vec()).unwrap();
+    let max = doc["accessors"][0]["max"][0].as_f64().unwrap();
+    let bad_text = text.replacen(
+        &format!("\"max\":[{}", serde_json::json!(max)),
+        "\"max\":[9.5",
+        1,
+    );
+    assert_ne!(bad_text, text);
+    let mut bad = bytes[..20].to_vec();
+    let mut js = bad_text.into_bytes();
+    js.resize(js.len().next_multiple_of(4), b' ');
+    bad[12..16].copy_from_slice(&(js.len() as u32).to_le_bytes());
+    bad.extend_from_slice(&js);
+    bad.extend_from_slice(&bytes[20 + jl..]);
+    let total = bad.len() as u32;
+    bad[8..12].copy_from_slice(&total.to_le_bytes());
+    let bad_path = dir.join("bad.glb");
+    std::fs::write(&bad_path, &bad).unwrap();
+    let report = validate(&bad_path);
+    assert!(report["errors"].as_u64().unwrap() > 0, "{report}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn template_draws_every_point_of_the_view() {
+    let dir = tempdir("template");
+    let model = GenericModel::load().unwrap();
+    for (view, v) in [("front", View::Front), ("side", View::Side)] {
+        let out = dir.join(format!("{view}.png"));
+        let (ok, err) = face(&["template", "--view", view, "-o", s(&out)]);
+        assert!(ok, "{err}");
+        let n = model.feature_points_in(v).count();
+        assert!(err.contains(&format!("{n} points")), "{err}");
+        let img = omokage_render::read_png(&out).unwrap();
+        // the red dots: at least a few pixels per point
+        let red = img
+            .rgba()
+            .chunks_exact(4)
+            .filter(|p| p[0] == 220 && p[1] == 30 && p[2] == 40)
+            .count();
+        assert!(red >= 8 * n, "{view}: {red} red pixels for {n} points");
+        // dark label text on the light margins
+        let w = img.width() as usize;
+        let ink = img
+            .rgba()
+            .chunks_exact(4)
+            .enumerate()
+            .filter(|(i, p)| i % w < 100 && p[0] < 40 && p[1] < 40)
+            .count();
+        assert!(ink > 200, "{view}: labels");
+    }
+    let (ok, err) = face(&["template", "--view", "top", "-o", s(&dir.join("x.png"))]);
+    assert!(!ok && err.contains("top"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A valid 10,000 x 10,000 PNG (1-bit grey, a few kB): must be refused from its header.
+fn huge_png(path: &Path) {
+    let f = std::fs::File::create(path).unwrap();
+    let mut e = png::Encoder::new(std::io::BufWriter::new(f), 10_000, 10_000);
+    e.set_color(png::ColorType::Grayscale);
+    e.set_depth(png::BitDepth::One);
+    let mut w = e.write_header().unwrap();
+    w.write_image_data(&vec![0u8; 1250 * 10_000]).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn bad_input_gives_clear_errors_and_no_output() {
+    let dir = tempdir("bad");
+    let photo = data("astronaut.jpg");
+    let points_path = data("astronaut.points.json");
+    let points: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&points_path).unwrap()).unwrap();
+    let out = dir.join("person");
+    let fit = |photo: &Path, pts: &Path| {
+        face(&[
+            "fit",
+            "--front",
+            s(photo),
+            "--front-points",
+            s(pts),
+            "-o",
+            s(&out),
+        ])
+    };
+    let write_points = |name: &str, v: &serde_json::Value| {
+        let p = dir.join(name);
+        std::fs::write(&p, v.to_string()).unwrap();
+        p
+    };
+    let not_image = dir.join("notes.jpg");
+    std::fs::write(&not_image, "these are not pixels").unwrap();
+    let huge = dir.join("huge.png");
+    huge_png(&huge);
+    let mut outside = points.clone();
+    outside["points"]["chin"] = serde_json::json!([226.0, 530.0]);
+    let mut missing = points.clone();
+    missing["points"]
+        .as_object_mut()
+        .unwrap()
+        .remove("nose_tip");
+    let mut dup = points.clone();
+    dup["points"]["nose_tip"] = dup["points"]["subnasale"].clone();
+    let mut wrong_size = points.clone();
+    wrong_size["image_size"] = serde_json::json!([1024, 1024]);
+    let cases: Vec<(&str, PathBuf, PathBuf, Vec<&str>)> = vec![
+        (
+            "missing photo",
+            dir.join("nope.jpg"),
+            points_path.clone(),
+            vec!["nope.jpg", "cannot read"],
+        ),
+        (
+            "missing points",
+            photo.clone(),
+            dir.join("nope.json"),
+            vec!["nope.json", "cannot read"],
+        ),
+        (
+            "not an image",
+            not_image.clone(),
+            points_path.clone(),
+            vec!["notes.jpg", "not a PNG or JPEG"],
+        ),
+        (
+            "huge image",
+            huge.clone(),
+            points_path.clone(),
+            vec!["huge.png", "10000 x 10000", "too large"],
+        ),
+        (
+            "point outside",
+            photo.clone(),
+            write_points("outside.json", &outside),
+            vec!["outside.json", "chin", "outside the 512 x 512 image"],
+        ),
+        (
+            "missing point",
+            photo.clone(),
+            write_points("missing.json", &missing),
+            vec!["missing.json", "lacks the point nose_tip"],
+        ),
+        (
+            "duplicate point",
+            photo.clone(),
+            write_points("dup.json", &dup),
+            vec!["dup.json", "coincide"],
+        ),
+        (
+            "size mismatch",
+            photo.clone(),
+            write_points("size.json", &wrong_size),
+            vec!["size.json", "[1024, 1024]", "[512, 512]"],
+        ),
+    ];
+    for (what, ph, pts, needles) in cases {
+        let t0 = std::time::Instant::now();
+        let (ok, err) = fit(&ph, &pts);
+        assert!(!ok, "{what} was accepted");
+        for n in needles {
+            assert!(err.contains(n), "{what}: {n:?} not in {err}");
+        }
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{what} took long");
+        assert!(!out.exists(), "{what} left an output");
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+            .collect();
+        assert!(leftovers.is_empty(), "{what}: {leftovers:?}");
+    }
+
+    // a corrupt or incomplete person directory
+    let (ok, err) = fit(&photo, &points_path);
+    assert!(ok, "{err}");
+    let preview = dir.join("preview.png");
+    let mesh = out.join("mesh.bin");
+    let mut bytes = std::fs::read(&mesh).unwrap();
+    bytes[1000] ^= 0x55;
+    std::fs::write(&mesh, &bytes).unwrap();
+    let (ok, err) = face(&["render", s(&out), "-o", s(&preview)]);
+    assert!(
+        !ok && err.contains("mesh.bin") && err.contains("checksum"),
+        "{err}"
+    );
+    std::fs::remove_file(&mesh).unwrap();
+    let (ok, err) = face(&["export", s(&out), "-o", s(&dir.join("x.glb"))]);
+    assert!(
+        !ok && err.contains("mesh.bin") && err.contains("missing"),
+        "{err}"
+    );
+    std::fs::write(out.join("person.toml"), "format_version = 1\nname = 3\n").unwrap();
+    let (ok, err) = face(&["render", s(&out), "-o", s(&preview)]);
+    assert!(!ok && err.contains("person.toml"), "{err}");
+    assert!(!preview.exists());
+    // a non-person directory is never replaced
+    let other = dir.join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("keep.txt"), "mine").unwrap();
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&photo),
+        "--front-points",
+        s(&points_path),
+        "-o",
+        s(&other),
+    ]);
+    assert!(!ok && err.contains("not a person directory"), "{err}");
+    assert!(other.join("keep.txt").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,538 @@
+//! Projecting the photos onto the fitted mesh, into the head's UV texture (paper Fig. 4).
+//!
+//! Every triangle is rasterized in UV space. For each texel the barycentric coordinates give
+//! its 3D point and normal on the fitted mesh; the point is projected into each photo with the
+//! weak-perspective alignment the fit found ([`ViewFit`]: `scale`, `translation`,
+//! `mirrored`). A photo contributes with weight `w(n . v)` (`v` the photo's viewing
+//! direction; zero below a grazing angle, smooth above) if the point is not hidden in that
+//! photo's view (a z-buffer of the fitted mesh rendered orthographically with the photo's
+//! alignment). The side photo (right profile) is used for the right side and, mirrored, for
+//! the left.
+//!
+//! Where the photos see little or nothing, the generic skin fills in, colour-matched: its
+//! per-channel mean and standard deviation are shifted to the photo's, both measured on the
+//! same texels of the cheeks and the forehead (luminance outliers such as hair trimmed).
+//! Teeth and tongue keep the generic texture (they are hidden behind the lips in a neutral
+//! photo).
+
+use omokage_face_fit::ViewFit;
+use omokage_generic_model::{GenericModel, Material, View};
+use omokage_render::{Background, DrawOptions, Light, Mesh, Renderer, Texture};
+
+use crate::photo::Photo;
+use crate::{PersonError, vertex_normals};
+
+/// Largest side of the visibility z-buffer, pixels (photos are larger: it is scaled down).
+const DEPTH_MAP_SIDE: f32 = 1024.0;
+/// A point is hidden in a photo if something is this much nearer (metres).
+const DEPTH_TOLERANCE: f32 = 0.004;
+/// Weight of the (colour-matched) generic skin in the blend.
+const GENERIC_WEIGHT: f32 = 0.08;
+/// Distance of the orthographic eye from the origin (metres).
+const EYE_DISTANCE: f32 = 10.0;
+/// Smallest per-channel spread (sRGB levels) of the generic skin samples for which the
+/// colour match also scales the spread (below it only the mean is shifted).
+const MIN_GENERIC_SPREAD: f32 = 6.0;
+
+const UNCOVERED: u8 = 0xff;
+const SAMPLE_BIT: u8 = 0x80;
+
+/// One photo to project and its alignment from the fit.
+#[derive(Clone, Copy)]
+pub struct ProjectionView<'a> {
+    pub photo: &'a Photo,
+    pub fit: &'a ViewFit,
+}
+
+/// The projected texture and what was measured while making it.
+#[derive(Debug, Clone)]
+pub struct ProjectedTexture {
+    pub texture: Texture,
+    /// Fraction of the skin texels whose colour comes mostly (> 50 %) from the photos.
+    pub photo_coverage: f64,
+    /// Mean sRGB colour of the photo skin samples (cheeks, forehead).
+    pub photo_skin_mean: [f32; 3],
+    /// Mean sRGB colour of the generic skin on the same texels, before matching.
+    pub generic_skin_mean: [f32; 3],
+    /// Number of skin samples used for the colour match.
+    pub skin_samples: usize,
+}
+
+/// A photo as a camera: projection to photo pixels, depth and a visibility z-buffer.
+struct PhotoCam {
+    view: View,
+    scale: f32,
+    t: [f32; 2],
+    photo: Photo,
+    /// z-buffer resolution factor (depth-map pixels per photo pixel).
+    f: f32,
+    dw: usize,
+    dh: usize,
+    depth: Vec<f32>,
+}
+
+impl PhotoCam {
+    fn new(
+        view: View,
+        pv: &ProjectionView,
+        mesh: &Mesh,
+        light: &Light,
+    ) -> Result<PhotoCam, PersonError> {
+        let photo = if pv.fit.mirrored {
+            pv.photo.mirrored()
+        } else {
+            pv.photo.clone()
+        };
+        let (w, h) = (photo.width as f32, photo.height as f32);
+        let f = (DEPTH_MAP_SIDE / w.max(h)).min(1.0);
+        let dw = ((w * f).ceil() as usize).max(1);
+        let dh = ((h * f).ceil() as usize).max(1);
+        let scale = pv.fit.scale as f32;
+        let t = [pv.fit.translation[0] as f32, pv.fit.translation[1] as f32];
+        let camera = crate::preview::photo_camera(view, scale, t, dw as f32 / f, dh as f32 / f);
+        let mut r = Renderer::new(dw as u32, dh as u32)?;
+        r.clear(&Background::Color([0, 0, 0, 255]));
+        r.draw_with(
+            mesh,
+            &[&Texture::solid([255, 255, 255, 255])],
+            &camera,
+            light,
+            omokage_render::transform::identity(),
+            &DrawOptions {
+                cull_back_faces: true,
+            },
+        )?;
+        Ok(PhotoCam {
+            view,
+            scale,
+            t,
+            photo,
+            f,
+            dw,
+            dh,
+            depth: r.depth().to_vec(),
+        })
+    }
+
+    /// Photo pixel position and orthographic depth of a model point.
+    fn project(&self, p: [f32; 3]) -> ([f32; 2], f32) {
+        match self.view {
+            View::Front => (
+                [
+                    self.scale * p[0] + self.t[0],
+                    -self.scale * p[1] + self.t[1],
+                ],
+                EYE_DISTANCE - p[2],
+            ),
+            View::Side => (
+                [
+                    self.scale * p[2] + self.t[0],
+                    -self.scale * p[1] + self.t[1],
+                ],
+                EYE_DISTANCE + p[0],
+            ),
+        }
+    }
+
+    /// The photo colour at `p` if `p` is inside the photo and not hidden.
+    fn see(&self, p: [f32; 3]) -> Option<[f32; 3]> {
+        let (q, d) = self.project(p);
+        if !(q[0] >= 0.0
+            && q[1] >= 0.0
+            && q[0] < self.photo.width as f32
+            && q[1] < self.photo.height as f32)
+        {
+            return None;
+        }
+        let i = ((q[0] * self.f) as usize).min(self.dw - 1);
+        let j = ((q[1] * self.f) as usize).min(self.dh - 1);
+        if d > self.depth[j * self.dw + i] + DEPTH_TOLERANCE {
+            return None;
+        }
+        Some(self.photo.sample(q[0], q[1]))
+    }
+}
+
+/// Weight of a photo for a surface whose normal makes cosine `c` with the view direction.
+fn angle_weight(c: f32) -> f32 {
+    if c <= 0.12 {
+        return 0.0;
+    }
+    let t = ((c - 0.12) / 0.3).min(1.0);
+    t * t * (3.0 - 2.0 * t) * c
+}
+
+/// Bilinear sample of an RGBA8 sRGB image at UV `(u, v)` (v down), clamped.
+fn sample_rgba(t: &Texture, u: f32, v: f32) -> [f32; 3] {
+    let (w, h) = (t.width() as i64, t.height() as i64);
+    let fx = u * w as f32 - 0.5;
+    let fy = v * h as f32 - 0.5;
+    let (x0, y0) = (fx.floor(), fy.floor());
+    let (tx, ty) = (fx - x0, fy - y0);
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let px = t.rgba();
+    let at = |x: i64, y: i64| {
+        let i = ((y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) * 4) as usize;
+        [px[i] as f32, px[i + 1] as f32, px[i + 2] as f32]
+    };
+    let (a, b, c, d) = (
+        at(x0, y0),
+        at(x0 + 1, y0),
+        at(x0, y0 + 1),
+        at(x0 + 1, y0 + 1),
+    );
+    let mut o = [0.0; 3];
+    for k in 0..3 {
+        let top = a[k] + (b[k] - a[k]) * tx;
+        let bot = c[k] + (d[k] - c[k]) * tx;
+        o[k] = top + (bot - top) * ty;
+    }
+    o
+}
+
+struct Setup<'a> {
+    model: &'a GenericModel,
+    positions: &'a [[f32; 3]],
+    /// Target texture coordinates (the generic model's are used to read the generic skin).
+    uvs: &'a [[f32; 2]],
+    normals: Vec<[f32; 3]>,
+    materials: Vec<u8>,
+    cams: Vec<PhotoCam>,
+    /// Skin sample spheres in generic coordinates: (centre, radius).
+    samples: Vec<([f32; 3], f32)>,
+    size: usize,
+}
+
+fn material_id(m: Material) -> u8 {
+    Material::ALL.iter().position(|&x| x == m).unwrap_or(0) as u8
+}
+
+/// Rasterizes every triangle into rows `y0..y0 + rows` of the texture: per texel the summed
+/// weighted photo colour and weight, and its material (+ sample bit).
+fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv: &mut [[f32; 2]]) {
+    let n = s.size;
+    let rows = flags.len() / n;
+    let y1 = y0 + rows;
+    let nf = n as f32;
+    let model = s.model;
+    for (ti, tri) in model.triangles.iter().enumerate() {
+        let mat = s.materials[ti];
+        let project = mat == material_id(Material::Skin) || mat == material_id(Material::Eyes);
+        let [ia, ib, ic] = tri.map(|i| i as usize);
+        let uv = [s.uvs[ia], s.uvs[ib], s.uvs[ic]].map(|q| [q[0] * nf, q[1] * nf]);
+        let g_uv = [model.uvs[ia], model.uvs[ib], model.uvs[ic]];
+        let miny = uv.iter().map(|q| q[1]).fold(f32::INFINITY, f32::min);
+        let maxy = uv.iter().map(|q| q[1]).fold(f32::NEG_INFINITY, f32::max);
+        let ty0 = ((miny - 0.5).ceil().max(y0 as f32)) as usize;
+        let ty1 = (((maxy - 0.5).floor() + 1.0).min(y1 as f32)).max(0.0) as usize;
+        if ty0 >= ty1 {
+            continue;
+        }
+        let minx = uv.iter().map(|q| q[0]).fold(f32::INFINITY, f32::min);
+        let maxx = uv.iter().map(|q| q[0]).fold(f32::NEG_INFINITY, f32::max);
+        let tx0 = ((minx - 0.5).ceil().max(0.0)) as usize;
+        let tx1 = (((maxx - 0.5).floor() + 1.0).min(nf)).max(0.0) as usize;
+        let (a, b, c) = (uv[0], uv[1], uv[2]);
+        let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        if area.abs() < 1e-12 {
+            continue;
+        }
+        let inv = 1.0 / area;
+        let eps = -1e-4;
+        for ty in ty0..ty1 {
+            let py = ty as f32 + 0.5;
+            for tx in tx0..tx1 {
+                let px = tx as f32 + 0.5;
+                let wa = ((b[0] - px) * (c[1] - py) - (b[1] - py) * (c[0] - px)) * inv;
+                let wb = ((c[0] - px) * (a[1] - py) - (c[1] - py) * (a[0] - px)) * inv;
+                let wc = 1.0 - wa - wb;
+                if wa < eps || wb < eps || wc < eps {
+                    continue;
+                }
+                let bary = [wa, wb, wc];
+                let idx = (ty - y0) * n + tx;
+                let mut flag = mat;
+                let mut sum = [0.0f32; 4];
+                if project {
+                    let mut p = [0.0f32; 3];
+                    let mut nrm = [0.0f32; 3];
+                    let mut g = [0.0f32; 3];
+                    for (k, &vi) in [ia, ib, ic].iter().enumerate() {
+                        for d in 0..3 {
+                            p[d] += bary[k] * s.positions[vi][d];
+                            nrm[d] += bary[k] * s.normals[vi][d];
+                            g[d] += bary[k] * model.positions[vi][d];
+                        }
+                    }
+                    let l = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
+                    if l > 0.0 {
+                        nrm = nrm.map(|x| x / l);
+                    }
+                    for cam in &s.cams {
+                        let looks: &[(bool, f32)] = match cam.view {
+                            View::Front => &[(false, nrm[2])],
+                            View::Side => &[(false, -nrm[0]), (true, nrm[0])],
+                        };
+                        for &(mirror, cosine) in looks {
+                            let w = angle_weight(cosine);
+                            if w <= 0.0 {
+                                continue;
+                            }
+                            let q = if mirror { [-p[0], p[1], p[2]] } else { p };
+                            if let Some(col) = cam.see(q) {
+                                for k in 0..3 {
+                                    sum[k] += w * col[k];
+                                }
+                                sum[3] += w;
+                            }
+                        }
+                    }
+                    if mat == material_id(Material::Skin)
+                        && s.samples.iter().any(|(c, r)| {
+                            let d = [g[0] - c[0], g[1] - c[1], g[2] - c[2]];
+                            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r * r
+                        })
+                    {
+                        flag |= SAMPLE_BIT;
+                    }
+                }
+                acc[idx] = sum;
+                flags[idx] = flag;
+                guv[idx] = std::array::from_fn(|k| {
+                    bary[0] * g_uv[0][k] + bary[1] * g_uv[1][k] + bary[2] * g_uv[2][k]
+                });
+            }
+        }
+    }
+}
+
+fn stats(values: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    let n = values.len().max(1) as f32;
+    let mut m = [0.0f32; 3];
+    for v in values {
+        for k in 0..3 {
+            m[k] += v[k] / n;
+        }
+    }
+    let mut s = [0.0f32; 3];
+    for v in values {
+        for k in 0..3 {
+            s[k] += (v[k] - m[k]).powi(2) / n;
+        }
+    }
+    (m, s.map(f32::sqrt))
+}
+
+/// Projects the photos onto the fitted mesh (`positions`, generic topology and UVs) into a
+/// `size` x `size` texture. See the module documentation.
+pub fn project_texture(
+    model: &GenericModel,
+    positions: &[[f32; 3]],
+    uvs: &[[f32; 2]],
+    front: ProjectionView,
+    side: Option<ProjectionView>,
+    size: u32,
+) -> Result<ProjectedTexture, PersonError> {
+    if positions.len() != model.positions.len() || uvs.len() != model.positions.len() {
+        return Err(PersonError::Invalid(format!(
+            "{} positions for a model of {} vertices",
+            positions.len(),
+            model.positions.len()
+        )));
+    }
+    let generic = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )?;
+    let mesh = Mesh {
+        positions,
+        normals: None,
+        uvs: &model.uvs,
+        triangles: &model.triangles,
+        material: None,
+    };
+    let light = Light::default();
+    let mut cams = vec![PhotoCam::new(View::Front, &front, &mesh, &light)?];
+    if let Some(s) = &side {
+        cams.push(PhotoCam::new(View::Side, s, &mesh, &light)?);
+    }
+    let fp = |name: &str| {
+        model
+            .feature_point(name)
+            .map(|f| model.positions[f.vertex as usize])
+            .ok_or_else(|| PersonError::Invalid(format!("generic head lacks {name}")))
+    };
+    let mid = |a: [f32; 3], b: [f32; 3]| {
+        [
+            (a[0] + b[0]) / 2.0,
+            (a[1] + b[1]) / 2.0,
+            (a[2] + b[2]) / 2.0,
+        ]
+    };
+    let brow = mid(fp("brow_l_top")?, fp("brow_r_top")?);
+    let samples = vec![
+        (mid(fp("eye_l_outer")?, fp("mouth_l_corner")?), 0.018),
+        (mid(fp("eye_r_outer")?, fp("mouth_r_corner")?), 0.018),
+        ([brow[0], brow[1] + 0.012, brow[2]], 0.01),
+    ];
+    let n = size as usize;
+    let setup = Setup {
+        model,
+        positions,
+        uvs,
+        normals: vertex_normals(positions, &model.triangles),
+        materials: model
+            .triangle_materials
+            .iter()
+            .map(|&m| material_id(m))
+            .collect(),
+        cams,
+        samples,
+        size: n,
+    };
+    let mut acc = vec![[0.0f32; 4]; n * n];
+    let mut flags = vec![UNCOVERED; n * n];
+    let mut guv: Vec<[f32; 2]> = (0..n * n)
+        .map(|i| {
+            [
+                ((i % n) as f32 + 0.5) / n as f32,
+                ((i / n) as f32 + 0.5) / n as f32,
+            ]
+        })
+        .collect();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .clamp(1, 8);
+    let rows_per = n.div_ceil(threads);
+    std::thread::scope(|sc| {
+        for (i, ((a, f), g)) in acc
+            .chunks_mut(rows_per * n)
+            .zip(flags.chunks_mut(rows_per * n))
+            .zip(guv.chunks_mut(rows_per * n))
+            .enumerate()
+        {
+            let setup = &setup;
+            sc.spawn(move || shade_band(setup, i * rows_per, a, f, g));
+        }
+    });
+
+    // generic colour per texel
+    let gen_at = |i: usize| sample_rgba(&generic, guv[i][0], guv[i][1]);
+    // colour match on skin samples seen well by the photos
+    let mut pairs: Vec<([f32; 3], [f32; 3])> = Vec::new();
+    for i in 0..n * n {
+        if flags[i] != UNCOVERED && flags[i] & SAMPLE_BIT != 0 && acc[i][3] > 0.3 {
+            let w = acc[i][3];
+            pairs.push(([acc[i][0] / w, acc[i][1] / w, acc[i][2] / w], gen_at(i)));
+        }
+    }
+    let lum = |c: &[f32; 3]| 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2];
+    if pairs.len() >= 20 {
+        pairs.sort_by(|a, b| lum(&a.0).total_cmp(&lum(&b.0)));
+        let cut = pairs.len() / 10;
+        pairs = pairs[cut..pairs.len() - cut].to_vec();
+    }
+    let skin_samples = pairs.len();
+    let (pm, ps) = stats(&pairs.iter().map(|p| p.0).collect::<Vec<_>>());
+    let (gm, gs) = stats(&pairs.iter().map(|p| p.1).collect::<Vec<_>>());
+    let matched = skin_samples >= 20;
+    // The generic skin is nearly flat: a spread ratio over a tiny spread would blow up
+    // every other colour of the texture (hair, lips), so it is used only when the generic
+    // samples vary by more than MIN_GENERIC_SPREAD levels.
+    let ratio: [f32; 3] = std::array::from_fn(|k| {
+        if gs[k] > MIN_GENERIC_SPREAD {
+            (ps[k] / gs[k]).clamp(0.5, 2.0)
+        } else {
+            1.0
+        }
+    });
+    let skin_id = material_id(Material::Skin);
+    let matched_generic = |i: usize| {
+        let g = gen_at(i);
+        if matched {
+            std::array::from_fn(|k| (g[k] - gm[k]) * ratio[k] + pm[k])
+        } else {
+            g
+        }
+    };
+
+    let mut out = vec![0u8; n * n * 4];
+    let mut done = vec![false; n * n];
+    let (mut skin, mut from_photo) = (0usize, 0usize);
+    for i in 0..n * n {
+        let mat = if flags[i] == UNCOVERED {
+            UNCOVERED
+        } else {
+            flags[i] & !SAMPLE_BIT
+        };
+        let col: [f32; 3] = if mat == UNCOVERED {
+            matched_generic(i)
+        } else {
+            done[i] = true;
+            let base = if mat == skin_id {
+                matched_generic(i)
+            } else {
+                gen_at(i)
+            };
+            let w = acc[i][3];
+            if mat == skin_id {
+                skin += 1;
+                if w > GENERIC_WEIGHT {
+                    from_photo += 1;
+                }
+            }
+            std::array::from_fn(|k| (acc[i][k] + GENERIC_WEIGHT * base[k]) / (w + GENERIC_WEIGHT))
+        };
+        for k in 0..3 {
+            out[i * 4 + k] = col[k].round().clamp(0.0, 255.0) as u8;
+        }
+        out[i * 4 + 3] = 255;
+    }
+    dilate(&mut out, &mut done, n, 2);
+    Ok(ProjectedTexture {
+        texture: Texture::new(size, size, out)?,
+        photo_coverage: from_photo as f64 / skin.max(1) as f64,
+        photo_skin_mean: pm,
+        generic_skin_mean: gm,
+        skin_samples,
+    })
+}
+
+/// Grows the covered texels into their uncovered 4-neighbours `passes` times, so bilinear
+/// filtering at UV seams does not mix in unrelated colours.
+fn dilate(rgba: &mut [u8], done: &mut [bool], n: usize, passes: usize) {
+    for _ in 0..passes {
+        let mut updates = Vec::new();
+        for y in 0..n {
+            for x in 0..n {
+                let i = y * n + x;
+                if done[i] {
+                    continue;
+                }
+                let mut s = [0u32; 3];
+                let mut c = 0;
+                for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                    if xx < 0 || yy < 0 || xx >= n as i64 || yy >= n as i64 {
+                        continue;
+                    }
+                    let j = yy as usize * n + xx as usize;
+                    if done[j] {
+                        for k in 0..3 {
+                            s[k] += rgba[j * 4 + k] as u32;
+                        }
+                        c += 1;
+                    }
+                }
+                if c > 0 {
+                    updates.push((i, s.map(|v| (v / c) as u8)));
+                }
+            }
+        }
+        for (i, col) in updates {
+            rgba[i * 4..i * 4 + 3].copy_from_slice(&col);
+            done[i] = true;
+        }
+    }
+}

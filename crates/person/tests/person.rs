@@ -1,0 +1,127 @@
+//! Building a person from synthetic photos, the person directory round trip, and photo
+//! errors.
+
+use omokage_generic_model::{GenericModel, View};
+use omokage_person::{
+    BuildOptions, MarkedPhoto, Person, PersonError, Photo, PhotoError, Texture, build_person_from,
+    glb, synthetic,
+};
+
+fn person(model: &GenericModel) -> Person {
+    let tex = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )
+    .unwrap();
+    let pos: Vec<[f32; 3]> = model
+        .positions
+        .iter()
+        .map(|p| [p[0] * 0.95, p[1] * 1.04, p[2]])
+        .collect();
+    let (fp, fpts) = synthetic::photograph(model, &pos, &tex, View::Front, 384).unwrap();
+    let front = MarkedPhoto {
+        photo: &fp,
+        points: &fpts,
+        photo_path: "front.png".into(),
+        points_path: "front.json".into(),
+    };
+    let options = BuildOptions {
+        texture_size: 256,
+        ..BuildOptions::default()
+    };
+    build_person_from(model, &front, None, &options, &mut |_| {}).unwrap()
+}
+
+#[test]
+fn person_directory_round_trips_and_is_replaced_atomically() {
+    let model = GenericModel::load().unwrap();
+    let p = person(&model);
+    // the fitted head is narrower and taller than the generic head, like the photographed one
+    let width = |ps: &[[f32; 3]]| {
+        let xs = ps.iter().map(|p| p[0]);
+        xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min)
+    };
+    let r = width(&p.mesh.positions) / width(&model.positions);
+    assert!((r - 0.95).abs() < 0.02, "width ratio {r}");
+    let base = std::env::temp_dir().join(format!("omokage-person-rt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    let dir = base.join("p");
+    p.save(&dir).unwrap();
+    let mut q = p.clone();
+    q.info.name = "second".into();
+    q.save(&dir).unwrap();
+    let back = Person::load(&dir).unwrap();
+    assert_eq!(back.info, q.info);
+    assert_eq!(back.mesh, q.mesh);
+    assert_eq!(back.texture.rgba(), q.texture.rgba());
+    let names: Vec<_> = std::fs::read_dir(&base)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(names, ["p"], "no temporary leftovers");
+    // the glb is a whole number of 4-byte words and says so in its header
+    let b = glb::glb_bytes(&back).unwrap();
+    assert_eq!(b.len() % 4, 0);
+    assert_eq!(
+        u32::from_le_bytes(b[8..12].try_into().unwrap()) as usize,
+        b.len()
+    );
+    // a truncated texture is a typed error naming the file
+    let tex = dir.join("texture.png");
+    let bytes = std::fs::read(&tex).unwrap();
+    std::fs::write(&tex, &bytes[..bytes.len() / 2]).unwrap();
+    match Person::load(&dir) {
+        Err(PersonError::Corrupt { path, .. }) => assert_eq!(path, tex),
+        other => panic!("{other:?}"),
+    }
+    std::fs::remove_dir_all(&base).unwrap();
+}
+
+#[test]
+fn photos_are_checked_before_decoding() {
+    let p = std::path::Path::new("x.png");
+    assert!(matches!(
+        Photo::decode(b"GIF89a....", p),
+        Err(PhotoError::NotAnImage { .. })
+    ));
+    // a PNG header claiming 9000 x 9000 pixels: refused from the header alone
+    let mut png = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend_from_slice(&9000u32.to_be_bytes());
+    ihdr.extend_from_slice(&9000u32.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
+    png.extend_from_slice(&13u32.to_be_bytes());
+    png.extend_from_slice(&ihdr);
+    png.extend_from_slice(&crc32(&ihdr).to_be_bytes());
+    // the start of the pixel data only (a 243 MB image would follow)
+    for (kind, data) in [(&b"IDAT"[..], &[0x78u8, 0x9c][..]), (b"IEND", &[])] {
+        let mut chunk = kind.to_vec();
+        chunk.extend_from_slice(data);
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        png.extend_from_slice(&chunk);
+        png.extend_from_slice(&crc32(&chunk).to_be_bytes());
+    }
+    match Photo::decode(&png, p) {
+        Err(PhotoError::TooLarge { width, height, .. }) => {
+            assert_eq!((width, height), (9000, 9000))
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+fn crc32(b: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &x in b {
+        c ^= x as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
