@@ -34,12 +34,8 @@ pub fn tone_pattern(mora_count: usize, accent: usize) -> Vec<Tone> {
         .map(|i| match accent {
             1 if i == 1 => Tone::High,
             1 => Tone::Low,
-            0 if i == 1 => Tone::Low,
+            _ if i == 1 => Tone::Low,
             0 => Tone::High,
-            n if i == 1 => {
-                let _ = n;
-                Tone::Low
-            }
             n if i <= n => Tone::High,
             _ => Tone::Low,
         })

@@ -121,7 +121,8 @@ impl PersonInfo {
     }
 }
 
-fn io_read(path: &Path, source: std::io::Error) -> PersonError {
+/// A read error naming the file: [`PersonError::Missing`] when it does not exist.
+pub(crate) fn io_read(path: &Path, source: std::io::Error) -> PersonError {
     if source.kind() == std::io::ErrorKind::NotFound {
         PersonError::Missing {
             path: path.to_path_buf(),

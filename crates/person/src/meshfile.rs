@@ -225,18 +225,7 @@ impl HeadMesh {
 
     /// Reads `mesh.bin`.
     pub fn read(path: &Path) -> Result<HeadMesh, PersonError> {
-        let bytes = std::fs::read(path).map_err(|source| {
-            if source.kind() == std::io::ErrorKind::NotFound {
-                PersonError::Missing {
-                    path: path.to_path_buf(),
-                }
-            } else {
-                PersonError::Read {
-                    path: path.to_path_buf(),
-                    source,
-                }
-            }
-        })?;
+        let bytes = std::fs::read(path).map_err(|source| crate::dir::io_read(path, source))?;
         HeadMesh::from_bytes(&bytes).map_err(|message| PersonError::Corrupt {
             path: path.to_path_buf(),
             message,
