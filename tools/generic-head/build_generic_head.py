@@ -108,6 +108,16 @@ PEOPLE = [
                       ("head/head-square.target.gz", 0.6)]),
     ("asian_female", [("macrodetails/asian-female-young.target.gz", 0.9),
                       ("head/head-round.target.gz", 0.6)]),
+    # four more, one macrodetail and one head shape each like the first four, covering the
+    # issue's axes again (older, heavier, thinner, another ancestry); fixed before measuring
+    ("old_thin", [("macrodetails/universal-female-old-averagemuscle-minweight.target.gz", 0.8),
+                  ("head/head-scale-depth-incr.target.gz", 0.5)]),
+    ("young_heavy", [("macrodetails/universal-male-young-averagemuscle-maxweight.target.gz", 0.8),
+                     ("head/head-fat-incr.target.gz", 0.5)]),
+    ("muscular", [("macrodetails/universal-male-young-maxmuscle-averageweight.target.gz", 0.8),
+                  ("head/head-rectangular.target.gz", 0.5)]),
+    ("caucasian_old", [("macrodetails/caucasian-male-old.target.gz", 0.8),
+                       ("head/head-triangular.target.gz", 0.5)]),
 ]
 
 
@@ -679,6 +689,62 @@ def pick_feature_points(pos, skin_vertices, masks_at_v, mirror, helpers, units):
     return front, side, markers
 
 
+def pick_optional_side_points(pos, skin, named):
+    """Optional side-view (midline profile) points of the lower face, neck and skull outline.
+    `pos` are the render vertices (metres), `skin` their skin vertex ids, `named` the required
+    points' render vertex ids. Chosen by geometry on the profile; returns name -> vertex."""
+    mid = skin[np.abs(pos[skin, 0]) < 1e-4]
+    P = {k: pos[v] for k, v in named.items()}
+
+    def farthest_from_chord(c, a, b, sign):
+        # the candidate farthest from the chord a-b in the yz plane, on the side `sign`
+        ay, az, by, bz = a[1], a[2], b[1], b[2]
+        n = np.array([-(bz - az), by - ay])  # normal of the chord in (y, z)
+        n /= np.linalg.norm(n)
+        if n[0] < 0:
+            n = -n  # normal pointing up
+        d = (pos[c, 1] - ay) * n[0] + (pos[c, 2] - az) * n[1]
+        return int(c[np.argmax(sign * d)])
+
+    out = {}
+    # throat: the chin-neck angle, the profile point between the chin and the front of the
+    # neck deepest inside their chord (the outline under the chin is the lowest midline skin)
+    chin, neck = P["chin"], P["neck_front"]
+    c = mid[(pos[mid, 2] < chin[2]) & (pos[mid, 2] > neck[2]) & (pos[mid, 1] < chin[1])
+            & (pos[mid, 1] > neck[1])]
+    # keep the lower outline only: per 4 mm of depth the lowest vertex
+    bins = defaultdict(list)
+    for i in c:
+        bins[int(np.floor(pos[i, 2] / 0.004))].append(i)
+    low = np.array([min(ids, key=lambda i: pos[i, 1]) for ids in bins.values()])
+    # the concave side of the chord is above it
+    throat = farthest_from_chord(low, chin, neck, 1.0)
+    out["throat"] = throat
+    # under the chin: the lower outline halfway in depth between the chin and the throat
+    zt = (chin[2] + pos[throat, 2]) / 2
+    out["under_chin"] = int(low[np.argmin(np.abs(pos[low, 2] - zt))])
+    # nape: the back of the neck's outline, deepest (most anterior) between the back of the
+    # head and the back of the neck at the chin's height and below
+    boh, nb = P["back_of_head"], P["neck_back"]
+    c = mid[(pos[mid, 2] < boh[2] + 0.06) & (pos[mid, 1] < boh[1]) & (pos[mid, 1] > nb[1])]
+    bins = defaultdict(list)
+    for i in c:
+        bins[int(np.floor(pos[i, 1] / 0.004))].append(i)
+    back = np.array([min(ids, key=lambda i: pos[i, 2]) for ids in bins.values()])
+    out["nape"] = int(back[np.argmax(pos[back, 2] - (boh[2] + (nb[2] - boh[2])
+                                                     * (pos[back, 1] - boh[1]) / (nb[1] - boh[1])))])
+    # skull outline: the back halfway up from the back of the head to the top, the top
+    # halfway back from the top to the back of the head and halfway forward to the forehead
+    top = P["head_top"]
+    c = mid[pos[mid, 2] < boh[2] + 0.06]
+    yb = (boh[1] + top[1]) / 2
+    out["occiput_upper"] = int(c[np.argmin(np.abs(pos[c, 1] - yb))])
+    c = mid[pos[mid, 1] > top[1] - 0.06]
+    out["crown"] = int(c[np.argmin(np.abs(pos[c, 2] - (top[2] + boh[2]) / 2))])
+    out["upper_forehead"] = int(c[np.argmin(np.abs(pos[c, 2] - (top[2] + P["forehead"][2]) / 2))])
+    return out
+
+
 DESCRIPTIONS = {
     "eye_l_inner": "inner corner of the left eye (subject's left: image right in a front photo)",
     "eye_l_outer": "outer corner of the left eye",
@@ -720,6 +786,12 @@ DESCRIPTIONS = {
     "neck_r": "right outline of the neck, 2.5 cm below the chin",
     "neck_front": "front outline of the neck in profile, 2.5 cm below the chin",
     "neck_back": "back outline of the neck in profile, 2.5 cm below the chin",
+    "throat": "optional: the angle between the underside of the chin and the front of the neck, in profile",
+    "under_chin": "optional: the outline under the chin in profile, halfway from the chin to the throat angle",
+    "nape": "optional: the deepest point of the back of the neck's outline in profile (under the hair)",
+    "occiput_upper": "optional: the back of the skull's outline halfway up from the back of the head to the top (under the hair)",
+    "crown": "optional: the top of the skull's outline halfway back from the top of the head to the back of the head (under the hair)",
+    "upper_forehead": "optional: the skull's outline halfway from the forehead point to the top of the head (under the hair)",
 }
 
 
@@ -871,6 +943,12 @@ def build(wh: Wheel, args):
             entry["mirror_vertex"] = first_new[mv]
         fps.append(entry)
     mk = [{"name": k, "vertex": first_new[v]} for k, v in markers.items()]
+    # optional side points, picked on the decimated mesh (so the mesh does not depend on them)
+    skin_render = np.unique(out_tris[tmat_d == 0])
+    for nm, v in pick_optional_side_points(positions.astype(float), skin_render,
+                                           {e["name"]: e["vertex"] for e in fps}).items():
+        fps.append({"name": nm, "vertex": v, "views": ["side"], "optional": True,
+                    "description": DESCRIPTIONS[nm]})
 
     # ---- texture -----------------------------------------------------------------------
     ctx = make_texture_context(pos_all, front, side, markers, eye_l, eye_r, origin)

@@ -92,7 +92,8 @@ pub enum FitError {
 /// positions `[x, y]`: x to the right, y downward, (0, 0) the top-left corner of the image,
 /// pixel centres at half-integers. `view` is `"front"` or `"side"`. For a front photo the
 /// subject's left (`_l_` names) is on the image's right. Every point of the view is
-/// required.
+/// required except the optional ones (`FeaturePoint::optional`: the side view's throat,
+/// under-chin, nape and skull-outline points), which are used when present.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PointsFile {
@@ -159,7 +160,8 @@ impl PointsFile {
         Ok(())
     }
 
-    /// Validates the file and checks that it has exactly the model's points of `view`.
+    /// Validates the file and checks that it has every required point of `view` and no
+    /// point that `view` does not know.
     pub fn validate_for(&self, model: &GenericModel, view: View) -> Result<(), FitError> {
         if self.view != view {
             return Err(FitError::WrongView {
@@ -168,7 +170,7 @@ impl PointsFile {
             });
         }
         self.validate()?;
-        for f in model.feature_points_in(view) {
+        for f in model.required_points_in(view) {
             if !self.points.contains_key(&f.name) {
                 return Err(FitError::MissingPoint {
                     view,
@@ -509,7 +511,11 @@ fn fit_view(
         }
     }
     check_layout(&pts, view)?;
-    let fps: Vec<_> = model.feature_points_in(view).collect();
+    // the view's points that the file has (the optional ones may be missing)
+    let fps: Vec<_> = model
+        .feature_points_in(view)
+        .filter(|f| pts.contains_key(&f.name))
+        .collect();
     let m = fps.len();
     // model plane coordinates with the plane's second axis pointing down like the image
     let a: Vec<[f64; 2]> = fps

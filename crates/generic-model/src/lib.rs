@@ -108,6 +108,9 @@ pub struct FeaturePoint {
     pub mirror_vertex: Option<u32>,
     /// Where the point is on a face, for people placing it by hand.
     pub description: String,
+    /// A points file may leave the point out (extra outline points of the profile: throat,
+    /// nape, skull); when given, the fit uses it like any other.
+    pub optional: bool,
 }
 
 impl FeaturePoint {
@@ -195,6 +198,8 @@ struct MetaFeature {
     #[serde(default)]
     mirror_vertex: Option<u32>,
     description: String,
+    #[serde(default)]
+    optional: bool,
 }
 
 #[derive(Deserialize)]
@@ -376,6 +381,7 @@ impl GenericModel {
                 vertex: f.vertex,
                 mirror_vertex: f.mirror_vertex,
                 description: f.description,
+                optional: f.optional,
             })
             .collect::<Vec<_>>();
         let markers = meta
@@ -423,6 +429,11 @@ impl GenericModel {
     /// The feature points marked in `view`, in asset order.
     pub fn feature_points_in(&self, view: View) -> impl Iterator<Item = &FeaturePoint> {
         self.feature_points.iter().filter(move |f| f.in_view(view))
+    }
+
+    /// The feature points of `view` that every points file must have.
+    pub fn required_points_in(&self, view: View) -> impl Iterator<Item = &FeaturePoint> {
+        self.feature_points_in(view).filter(|f| !f.optional)
     }
 
     /// The vertex of the marker called `name`.
