@@ -55,7 +55,9 @@ pub struct SentenceShape {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NonLinguisticParams {
-    /// n at the start of a breath group, log-Hz.
+    /// n at the start of a breath group, log-Hz. Within one sentence of a single breath group
+    /// it acts like a change of the base F0 (it applies from the first frame), so a fit holds
+    /// it fixed and lets `base_f0_hz` absorb the level.
     pub phrase_start: f64,
     /// Fall of n within a breath group, log-Hz per second.
     pub declination_per_s: f64,
