@@ -19,9 +19,18 @@ pub enum EngineError {
     /// Synthesis failed.
     #[error(transparent)]
     Synth(#[from] omokage_synth::SynthError),
-    /// An option is out of range.
+    /// An option is out of range, or inputs do not fit together.
     #[error("{0}")]
     Option(String),
+    /// F0 extraction failed.
+    #[error(transparent)]
+    Pitch(#[from] omokage_pitch::PitchError),
+    /// Alignment failed.
+    #[error("alignment: {0}")]
+    Align(#[from] omokage_align::AlignError),
+    /// Fitting failed.
+    #[error("fit: {0}")]
+    Fit(#[from] omokage_style_fit::FitError),
 }
 
 /// Options of one `say` call.
@@ -241,19 +250,20 @@ fn check_options(options: &SayOptions) -> Result<(), EngineError> {
 
 /// Start and end of one unit, seconds from the sentence start.
 #[derive(Debug, Clone, Copy)]
-struct Times {
-    start_s: f64,
-    end_s: f64,
+pub(crate) struct Times {
+    pub(crate) start_s: f64,
+    pub(crate) end_s: f64,
 }
 
-/// Times of a sentence's phonemes and moras from the plan's phoneme durations.
-struct SentenceTiming {
-    phoneme: Vec<Times>,
-    mora: Vec<Times>,
-    frames: usize,
+/// Times of a sentence's phonemes and moras.
+pub(crate) struct SentenceTiming {
+    pub(crate) phoneme: Vec<Times>,
+    pub(crate) mora: Vec<Times>,
+    pub(crate) frames: usize,
 }
 
 impl SentenceTiming {
+    /// From the plan's phoneme durations.
     fn new(sentence: &Sentence, plan: &Plan, frame_s: f64) -> SentenceTiming {
         let mut t = 0usize;
         let phoneme: Vec<Times> = plan
@@ -268,6 +278,15 @@ impl SentenceTiming {
                 }
             })
             .collect();
+        SentenceTiming::from_phonemes(sentence, phoneme, t)
+    }
+
+    /// From phoneme times (one per phoneme of the sentence) over `frames` frames.
+    pub(crate) fn from_phonemes(
+        sentence: &Sentence,
+        phoneme: Vec<Times>,
+        frames: usize,
+    ) -> SentenceTiming {
         let mora = sentence
             .moras
             .iter()
@@ -284,19 +303,17 @@ impl SentenceTiming {
         SentenceTiming {
             phoneme,
             mora,
-            frames: t,
+            frames,
         }
     }
 }
 
-/// Our model's log-F0 (natural log of Hz) for every frame of a planned sentence.
-fn sentence_ln_f0(
+/// The linguistic input (H/L moras with their times) and the structure a style needs, for a
+/// sentence with the given timing.
+pub(crate) fn sentence_inputs(
     sentence: &Sentence,
     timing: &SentenceTiming,
-    plan: &Plan,
-    style: &Style,
-    shift: f64,
-) -> Result<Vec<f64>, EngineError> {
+) -> Result<(LinguisticInput, SentenceShape), EngineError> {
     let moras = sentence
         .moras
         .iter()
@@ -344,6 +361,18 @@ fn sentence_ln_f0(
         final_mora: span_of(&(sentence.moras.len() - 1..sentence.moras.len())),
         n_frames: timing.frames,
     };
+    Ok((linguistic, shape))
+}
+
+/// Our model's log-F0 (natural log of Hz) for every frame of a planned sentence.
+fn sentence_ln_f0(
+    sentence: &Sentence,
+    timing: &SentenceTiming,
+    plan: &Plan,
+    style: &Style,
+    shift: f64,
+) -> Result<Vec<f64>, EngineError> {
+    let (linguistic, shape) = sentence_inputs(sentence, timing)?;
     let nonlinguistic = style.nonlinguistic.curve(&shape)?;
     let contour =
         omokage_f0model::generate(&style.speaker, &linguistic, &nonlinguistic, timing.frames)?;

@@ -4,6 +4,7 @@
 //! `omokage-accent` (text -> moras with High/Low), `omokage-f0model` (rise/fall forces),
 //! `omokage-synth` (HTS durations and vocoding), `omokage-data` (fetching the data).
 
+pub mod analysis;
 pub mod engine;
 pub mod output;
 pub mod styles;

@@ -1,5 +1,6 @@
 //! The `omokage` command line.
 
+mod analyze_cli;
 mod face_cli;
 
 use std::io::{IsTerminal, Read};
@@ -42,6 +43,10 @@ enum Command {
         #[arg(long, default_value = "all")]
         voice: String,
     },
+    /// Fit our F0 model to a recording (analysis-by-synthesis) and print how well it fits.
+    Analyze(analyze_cli::AnalyzeArgs),
+    /// Learn a speaking style from a folder of recordings (or print a reading list).
+    Learn(analyze_cli::LearnArgs),
     /// Build a person's head from photos, preview it, export it (see `omokage face --help`).
     Face(face_cli::FaceArgs),
     /// Print a speaking style as TOML (a starting point for your own style file).
@@ -101,6 +106,13 @@ struct TextArgs {
 }
 
 fn main() -> ExitCode {
+    // Like other command-line tools, stop quietly when the reader of our output goes away
+    // (`omokage text ... | head`) instead of failing on the broken pipe.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -140,6 +152,8 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Face(args) => face_cli::run(args, cli.quiet),
+        Command::Analyze(args) => analyze_cli::analyze(&cache, progress, args),
+        Command::Learn(args) => analyze_cli::learn(&cache, progress, cli.quiet, args),
         Command::Style { style, voice } => {
             parse_voice(&voice)?;
             print!(

@@ -247,3 +247,66 @@ fn tempdir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+#[test]
+fn analyze_prints_named_figures_and_learn_prints_a_script() {
+    let dir = tempdir("analyze");
+    let wav = dir.join("rec.wav");
+    let lab = dir.join("rec.lab");
+    let text = "明日は晴れるでしょうか？";
+    let (ok, err) = run(&[
+        "say",
+        text,
+        "-o",
+        wav.to_str().unwrap(),
+        "--timings",
+        lab.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let svg = dir.join("fit.svg");
+    let out = common::bin()
+        .args([
+            "-q",
+            "analyze",
+            wav.to_str().unwrap(),
+            "--text",
+            text,
+            "--lab",
+        ])
+        .arg(&lab)
+        .args(["--json", "--plot"])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pct = doc["report"]["mean_abs_rel_dev_pct"].as_f64().unwrap();
+    assert!(pct < 6.0, "{pct}");
+    assert!(doc["report"]["signed_rel_dev_pct"].is_number());
+    assert!(doc["report"]["rmse_cents"].is_number());
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<polyline"));
+
+    let out = common::bin().args(["learn", "--script"]).output().unwrap();
+    assert!(out.status.success());
+    let script = String::from_utf8_lossy(&out.stdout);
+    let lines = script.lines().filter(|l| !l.starts_with('#')).count();
+    assert!((10..=20).contains(&lines), "{script}");
+    assert!(script.contains('？'));
+
+    // Unreadable recordings and missing folders are clear errors.
+    let bogus = dir.join("bogus.wav");
+    std::fs::write(&bogus, b"not a wav").unwrap();
+    let (ok, err) = run(&["analyze", bogus.to_str().unwrap(), "--text", text]);
+    assert!(!ok && err.contains("bogus.wav"), "{err}");
+    let (ok, err) = run(&[
+        "learn",
+        dir.join("nowhere").to_str().unwrap(),
+        "-o",
+        dir.join("s.toml").to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("nowhere"), "{err}");
+}

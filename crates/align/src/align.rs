@@ -1,0 +1,865 @@
+//! DTW alignment of a recording to a reference whose boundaries are known.
+
+use crate::mfcc::mfcc_warped;
+use crate::{AlignError, Features, MfccConfig, mfcc};
+
+/// Local distance between two feature frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Distance {
+    /// Euclidean distance.
+    Euclidean,
+    /// `1 - cos(angle)` between the two frames (0 = same direction, 2 = opposite).
+    Cosine,
+}
+
+/// DTW step pattern (local slope constraint).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepPattern {
+    /// Sakoe-Chiba symmetric, no slope limit: steps (1,1) weight 2, (1,0) and (0,1) weight 1.
+    Symmetric2,
+    /// Sakoe-Chiba symmetric with slope constraint P = 1: the path's local slope stays in
+    /// [1/2, 2] (steps (1,1), (2,1), (1,2)); the lengths may differ by at most 2x.
+    SymmetricP1,
+}
+
+/// How [`align`] works and when it calls an alignment reliable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlignConfig {
+    /// Local distance. Default [`Distance::Cosine`].
+    pub distance: Distance,
+    /// Step pattern. Default [`StepPattern::SymmetricP1`] (across voices it halved the
+    /// boundary error of `Symmetric2`, whose path wanders).
+    pub step: StepPattern,
+    /// Sakoe-Chiba band half-width as a fraction of the longer sequence, measured around
+    /// the straight line from (0, 0) to (end, end), so a uniform tempo difference costs no
+    /// width. Default 0.25.
+    pub band_fraction: f64,
+    /// Minimum band half-width, seconds. Default 0.3.
+    pub band_min_s: f64,
+    /// Snap each boundary to the strongest spectral change within
+    /// [`refine_radius_s`](Self::refine_radius_s). Default false: it made the boundary
+    /// error worse in every measured case (see the crate docs).
+    pub refine: bool,
+    /// Search radius of the refinement, seconds. Default 0.02.
+    pub refine_radius_s: f64,
+    /// Most band cells (one byte each) an alignment may use. Default 200 million, about
+    /// 100 s of speech at the default band.
+    pub max_cells: usize,
+    /// Reliable only if `mean_cost / band_mean_cost` is at most this. Default 0.6 (same
+    /// text: at most 0.46 across voices; a different text: 0.68 and up, in the tests).
+    pub max_cost_ratio: f64,
+    /// Reliable only if neither side stalls (the path runs horizontally or vertically) for
+    /// longer than this, seconds. Default 0.6.
+    pub max_stall_s: f64,
+    /// Reliable only if the loudest recording frame is at least this loud, dB (see
+    /// [`Features::energy_db`]). Default -50.
+    pub min_peak_db: f64,
+    /// Filterbank warps [`align_audio`] tries on the reference (vocal tract length
+    /// normalisation); the one with the lowest cost ratio wins. Above 1 suits a recording
+    /// by a longer vocal tract than the reference voice's (a man against Mei). Not used by
+    /// [`align`]. Default 0.66 to 1.52 in 7 steps of x1.15 (Mei against the male
+    /// nitech voice picks 1.32; the reverse 0.66 to 0.76).
+    pub warps: Vec<f64>,
+}
+
+impl Default for AlignConfig {
+    fn default() -> Self {
+        AlignConfig {
+            distance: Distance::Cosine,
+            step: StepPattern::SymmetricP1,
+            band_fraction: 0.25,
+            band_min_s: 0.3,
+            refine: false,
+            refine_radius_s: 0.02,
+            max_cells: 200_000_000,
+            max_cost_ratio: 0.6,
+            max_stall_s: 0.6,
+            min_peak_db: -50.0,
+            warps: vec![0.66, 0.76, 0.87, 1.0, 1.15, 1.32, 1.52],
+        }
+    }
+}
+
+/// Shape of the warping path. Slopes are recording seconds per reference second.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathSlopeStats {
+    /// Recording duration / reference duration.
+    pub mean_slope: f64,
+    /// 10th percentile of the local slope over 50 ms reference windows.
+    pub slope_p10: f64,
+    /// 90th percentile of the local slope over 50 ms reference windows.
+    pub slope_p90: f64,
+    /// Fraction of path steps that advance both sequences.
+    pub diagonal_fraction: f64,
+    /// Longest stretch over which one sequence advances while the other stands still,
+    /// seconds (of the advancing one).
+    pub longest_stall_s: f64,
+}
+
+/// How well the recording matched the reference.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlignReport {
+    /// Mean local distance along the warping path (units of the distance: for Euclidean,
+    /// normalised-feature units).
+    pub mean_cost: f64,
+    /// Mean local distance over the whole search band: what unrelated frames cost.
+    pub band_mean_cost: f64,
+    /// `mean_cost / band_mean_cost`: in the tests at most 0.46 for the same text across
+    /// voices (0.03 to 0.1 for the same voice), 0.68 and up for a different text or noise.
+    pub cost_ratio: f64,
+    /// Shape of the path.
+    pub path_slope_stats: PathSlopeStats,
+    /// Loudest recording frame, dB.
+    pub peak_db: f64,
+    /// False if any check failed; `problems` says which.
+    pub reliable: bool,
+    /// Why the alignment is unreliable (empty when reliable).
+    pub problems: Vec<String>,
+}
+
+/// The result of [`align`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Alignment {
+    /// The reference boundaries carried over to the recording, seconds, non-decreasing,
+    /// within `[0, recording duration]`; one per input boundary.
+    pub boundaries_s: Vec<f64>,
+    /// Warping path as (recording frame, reference frame) pairs, from (0, 0) to the last
+    /// frames of both.
+    pub path: Vec<(usize, usize)>,
+    /// Mean local distance of the path points at each recording frame.
+    pub frame_cost: Vec<f64>,
+    /// Quality figures and the reliability verdict.
+    pub report: AlignReport,
+    /// The reference filterbank warp used (1 from [`align`]; see [`align_audio`]).
+    pub warp: f64,
+}
+
+/// Computes features of both signals and aligns them ([`align`]), trying every warp of
+/// `config.warps` on the reference's filterbank and keeping the alignment with the lowest
+/// cost ratio (ties: the earliest). `mfcc_config.warp` is ignored. Samples are mono, at any
+/// rates (Hz); boundaries in seconds on the reference.
+///
+/// # Errors
+/// As [`align`]; also [`AlignError::Config`] when `config.warps` is empty or holds a
+/// non-positive or non-finite warp. [`AlignError::TooLong`] is returned before any feature
+/// is computed.
+pub fn align_audio(
+    recording: &[f64],
+    recording_rate_hz: u32,
+    reference: &[f64],
+    reference_rate_hz: u32,
+    reference_boundaries_s: &[f64],
+    mfcc_config: &MfccConfig,
+    config: &AlignConfig,
+) -> Result<Alignment, AlignError> {
+    if config.warps.is_empty() || config.warps.iter().any(|w| !(w.is_finite() && *w > 0.0)) {
+        return Err(AlignError::Config(format!(
+            "warps must be a non-empty list of positive numbers, not {:?}",
+            config.warps
+        )));
+    }
+    // Size check before the (costly) features: frames from the durations.
+    let hop = mfcc_config.hop_s.max(1e-4);
+    let frames = |len: usize, rate: u32| {
+        if rate == 0 || len == 0 {
+            0
+        } else {
+            (len as f64 / f64::from(rate) / hop + 1e-9).floor() as usize + 1
+        }
+    };
+    let (n, m) = (
+        frames(recording.len(), recording_rate_hz),
+        frames(reference.len(), reference_rate_hz),
+    );
+    if n > 0 && m > 0 {
+        let cells = Band::cells_estimate(n, m, band_width(n, m, hop, config));
+        if cells > config.max_cells {
+            return Err(AlignError::TooLong {
+                recording_s: recording.len() as f64 / f64::from(recording_rate_hz),
+                reference_s: reference.len() as f64 / f64::from(reference_rate_hz),
+                cells,
+                limit: config.max_cells,
+            });
+        }
+    }
+    let rec = mfcc(
+        recording,
+        recording_rate_hz,
+        &MfccConfig {
+            warp: 1.0,
+            ..mfcc_config.clone()
+        },
+    );
+    let mut best: Option<Alignment> = None;
+    for (warp, reference) in config.warps.iter().zip(mfcc_warped(
+        reference,
+        reference_rate_hz,
+        mfcc_config,
+        &config.warps,
+    )) {
+        let mut a = align(&rec, &reference, reference_boundaries_s, config)?;
+        a.warp = *warp;
+        if best
+            .as_ref()
+            .is_none_or(|b| a.report.cost_ratio < b.report.cost_ratio)
+        {
+            best = Some(a);
+        }
+    }
+    Ok(best.expect("at least one warp"))
+}
+
+fn band_width(n: usize, m: usize, hop: f64, config: &AlignConfig) -> usize {
+    ((config.band_fraction * n.max(m) as f64).max(config.band_min_s / hop)).ceil() as usize
+}
+
+/// Aligns `recording` to `reference` with DTW and carries `reference_boundaries_s`
+/// (seconds on the reference, non-decreasing, e.g. every phoneme's start plus the last
+/// end) over to the recording's time.
+///
+/// Both feature sets must come from [`mfcc`](crate::mfcc) with the same hop and layout.
+/// A boundary is mapped through the path: reference frame `j` goes to the mean of the
+/// recording frames paired with it, linearly interpolated between frames; boundaries at
+/// or beyond the reference's ends map to the recording's ends.
+///
+/// Time and memory: O(N * B) for N recording frames and a band of B frames (one byte per
+/// cell for the back-pointers).
+///
+/// # Errors
+/// [`AlignError::NoFrames`], [`AlignError::Incompatible`], [`AlignError::BadBoundary`],
+/// [`AlignError::TooLong`] (more than `max_cells`), [`AlignError::NoPath`] (with
+/// [`StepPattern::SymmetricP1`] and lengths more than 2x apart), [`AlignError::Config`].
+pub fn align(
+    recording: &Features,
+    reference: &Features,
+    reference_boundaries_s: &[f64],
+    config: &AlignConfig,
+) -> Result<Alignment, AlignError> {
+    if recording.is_empty() {
+        return Err(AlignError::NoFrames { which: "recording" });
+    }
+    if reference.is_empty() {
+        return Err(AlignError::NoFrames { which: "reference" });
+    }
+    if (recording.hop_s - reference.hop_s).abs() > 1e-12 || recording.dim != reference.dim {
+        return Err(AlignError::Incompatible(format!(
+            "hop {} s / {} s, {} / {} values per frame",
+            recording.hop_s, reference.hop_s, recording.dim, reference.dim
+        )));
+    }
+    if !(config.band_fraction >= 0.0 && config.band_min_s >= 0.0 && config.refine_radius_s >= 0.0) {
+        return Err(AlignError::Config(
+            "band_fraction, band_min_s and refine_radius_s must be non-negative".into(),
+        ));
+    }
+    let ref_end_s = reference
+        .duration_s
+        .max(reference.time_s(reference.len() - 1));
+    let mut prev = f64::NEG_INFINITY;
+    for (index, &t) in reference_boundaries_s.iter().enumerate() {
+        let bad = |reason: &str| AlignError::BadBoundary {
+            index,
+            time_s: t,
+            reason: reason.into(),
+        };
+        if !t.is_finite() {
+            return Err(bad("not a finite time"));
+        }
+        if t < -reference.hop_s || t > ref_end_s + reference.hop_s {
+            return Err(bad("outside the reference"));
+        }
+        if t < prev {
+            return Err(bad("earlier than the boundary before it"));
+        }
+        prev = t;
+    }
+
+    let hop = recording.hop_s;
+    let (n, m) = (recording.len(), reference.len());
+    let width = band_width(n, m, hop, config);
+    let band = Band::new(n, m, width);
+    if band.cells > config.max_cells {
+        return Err(AlignError::TooLong {
+            recording_s: recording.duration_s,
+            reference_s: reference.duration_s,
+            cells: band.cells,
+            limit: config.max_cells,
+        });
+    }
+    let metric = Metric::new(recording, reference, config.distance);
+    let (path, band_mean_cost) = dtw(&metric, &band, config.step).ok_or(AlignError::NoPath {
+        recording_frames: n,
+        reference_frames: m,
+    })?;
+
+    // Per-frame costs along the path.
+    let mut frame_sum = vec![0.0; n];
+    let mut frame_count = vec![0usize; n];
+    let mut total = 0.0;
+    for &(i, j) in &path {
+        let d = metric.dist(i, j);
+        frame_sum[i] += d;
+        frame_count[i] += 1;
+        total += d;
+    }
+    let frame_cost: Vec<f64> = frame_sum
+        .iter()
+        .zip(&frame_count)
+        .map(|(s, &c)| s / c.max(1) as f64)
+        .collect();
+    let mean_cost = total / path.len() as f64;
+
+    // Reference frame -> mean recording frame.
+    let mut col_sum = vec![0.0; m];
+    let mut col_count = vec![0usize; m];
+    for &(i, j) in &path {
+        col_sum[j] += i as f64;
+        col_count[j] += 1;
+    }
+    let g: Vec<f64> = col_sum
+        .iter()
+        .zip(&col_count)
+        .map(|(s, &c)| s / c.max(1) as f64)
+        .collect();
+    let rec_end_s = recording.duration_s.max(recording.time_s(n - 1));
+    let mut boundaries_s: Vec<f64> = reference_boundaries_s
+        .iter()
+        .map(|&t| {
+            if t <= 0.0 {
+                return 0.0;
+            }
+            if t >= ref_end_s - 1e-9 {
+                return rec_end_s;
+            }
+            let r = (t / hop).min((m - 1) as f64);
+            let j = r.floor() as usize;
+            let frac = r - j as f64;
+            let x = if j + 1 < m {
+                g[j] * (1.0 - frac) + g[j + 1] * frac
+            } else {
+                g[j]
+            };
+            (x * hop).clamp(0.0, rec_end_s)
+        })
+        .collect();
+    if config.refine {
+        refine(
+            recording,
+            &mut boundaries_s,
+            config.refine_radius_s,
+            rec_end_s,
+        );
+    }
+
+    let path_slope_stats = slope_stats(&path, &g, n, m, hop);
+    let peak_db = recording
+        .energy_db
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let cost_ratio = if band_mean_cost > 0.0 {
+        mean_cost / band_mean_cost
+    } else {
+        1.0
+    };
+    let mut problems = Vec::new();
+    if peak_db < config.min_peak_db {
+        problems.push(format!(
+            "the recording is silent (loudest frame {peak_db:.0} dB < {:.0} dB)",
+            config.min_peak_db
+        ));
+    }
+    if cost_ratio.is_nan() || cost_ratio > config.max_cost_ratio {
+        problems.push(format!(
+            "the recording does not match the reference well (cost ratio {cost_ratio:.2} > {:.2}): \
+             a different text, noise, or a very different voice",
+            config.max_cost_ratio
+        ));
+    }
+    if path_slope_stats.longest_stall_s > config.max_stall_s {
+        problems.push(format!(
+            "the warping path stalls for {:.2} s (> {:.2} s): part of one side has no \
+             counterpart in the other",
+            path_slope_stats.longest_stall_s, config.max_stall_s
+        ));
+    }
+    Ok(Alignment {
+        boundaries_s,
+        path,
+        frame_cost,
+        warp: 1.0,
+        report: AlignReport {
+            mean_cost,
+            band_mean_cost,
+            cost_ratio,
+            path_slope_stats,
+            peak_db,
+            reliable: problems.is_empty(),
+            problems,
+        },
+    })
+}
+
+/// Local distances between recording frame `i` and reference frame `j`.
+struct Metric<'a> {
+    a: &'a Features,
+    b: &'a Features,
+    kind: Distance,
+    inv_norm_a: Vec<f64>,
+    inv_norm_b: Vec<f64>,
+}
+
+impl<'a> Metric<'a> {
+    fn new(a: &'a Features, b: &'a Features, kind: Distance) -> Self {
+        let inv = |f: &Features| -> Vec<f64> {
+            (0..f.len())
+                .map(|k| {
+                    let n = f.frame(k).iter().map(|v| v * v).sum::<f64>().sqrt();
+                    if n > 1e-12 { 1.0 / n } else { 0.0 }
+                })
+                .collect()
+        };
+        let (inv_norm_a, inv_norm_b) = match kind {
+            Distance::Cosine => (inv(a), inv(b)),
+            Distance::Euclidean => (Vec::new(), Vec::new()),
+        };
+        Metric {
+            a,
+            b,
+            kind,
+            inv_norm_a,
+            inv_norm_b,
+        }
+    }
+
+    #[inline]
+    fn dist(&self, i: usize, j: usize) -> f64 {
+        let (x, y) = (self.a.frame(i), self.b.frame(j));
+        match self.kind {
+            Distance::Euclidean => x
+                .iter()
+                .zip(y)
+                .map(|(p, q)| (p - q) * (p - q))
+                .sum::<f64>()
+                .sqrt(),
+            Distance::Cosine => {
+                let dot: f64 = x.iter().zip(y).map(|(p, q)| p * q).sum();
+                1.0 - dot * self.inv_norm_a[i] * self.inv_norm_b[j]
+            }
+        }
+    }
+}
+
+/// A Sakoe-Chiba band around the straight line from (0, 0) to (n-1, m-1).
+struct Band {
+    lo: Vec<usize>,
+    hi: Vec<usize>,
+    offset: Vec<usize>,
+    cells: usize,
+}
+
+impl Band {
+    /// Cells of `Band::new(n, m, width)`, without building it (at most, up to rounding).
+    fn cells_estimate(n: usize, m: usize, width: usize) -> usize {
+        n.saturating_mul((2 * width + 2).min(m))
+    }
+
+    fn new(n: usize, m: usize, width: usize) -> Band {
+        let slope = if n > 1 {
+            (m - 1) as f64 / (n - 1) as f64
+        } else {
+            0.0
+        };
+        let mut lo: Vec<usize> = (0..n)
+            .map(|i| ((i as f64 * slope).floor() as usize).saturating_sub(width))
+            .collect();
+        let mut hi: Vec<usize> = (0..n)
+            .map(|i| (((i as f64 * slope).ceil() as usize) + width).min(m - 1))
+            .collect();
+        // The corners are always inside.
+        lo[0] = 0;
+        hi[n - 1] = m - 1;
+        // Neighbouring rows overlap (the centre moves by `slope` <= width + 1 per row... or
+        // not, for extreme ratios): widen so every row reaches back to the previous row's end.
+        for i in 1..n {
+            lo[i] = lo[i].min(hi[i - 1]);
+        }
+        for i in (0..n - 1).rev() {
+            hi[i] = hi[i].max(lo[i + 1]);
+        }
+        let mut offset = Vec::with_capacity(n + 1);
+        let mut cells = 0usize;
+        for i in 0..n {
+            offset.push(cells);
+            cells = cells.saturating_add(hi[i] - lo[i] + 1);
+        }
+        offset.push(cells);
+        Band {
+            lo,
+            hi,
+            offset,
+            cells,
+        }
+    }
+}
+
+/// One DP row, stored over its band columns.
+struct Row {
+    lo: usize,
+    cost: Vec<f64>,
+    dist: Vec<f64>,
+}
+
+impl Row {
+    fn empty() -> Row {
+        Row {
+            lo: 0,
+            cost: Vec::new(),
+            dist: Vec::new(),
+        }
+    }
+
+    #[inline]
+    fn cost(&self, j: usize) -> f64 {
+        if j >= self.lo && j - self.lo < self.cost.len() {
+            self.cost[j - self.lo]
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    #[inline]
+    fn dist(&self, j: usize) -> f64 {
+        if j >= self.lo && j - self.lo < self.dist.len() {
+            self.dist[j - self.lo]
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Back-pointer codes.
+const FROM_DIAG: u8 = 0;
+const FROM_UP: u8 = 1; // (i-1, j) in Symmetric2; (i-2, j-1) via (i-1, j) in P1
+const FROM_LEFT: u8 = 2; // (i, j-1) in Symmetric2; (i-1, j-2) via (i, j-1) in P1
+const FROM_NONE: u8 = 3;
+
+/// Runs the DP; returns the path (start to end) and the mean local distance over the band.
+fn dtw(metric: &Metric, band: &Band, step: StepPattern) -> Option<(Vec<(usize, usize)>, f64)> {
+    let n = band.lo.len();
+    let m = metric.b.len();
+    let mut back = vec![FROM_NONE; band.cells];
+    let (mut r2, mut r1, mut r0) = (Row::empty(), Row::empty(), Row::empty());
+    let mut dist_sum = 0.0;
+    for i in 0..n {
+        let (lo, hi) = (band.lo[i], band.hi[i]);
+        r0.lo = lo;
+        r0.cost.clear();
+        r0.dist.clear();
+        for j in lo..=hi {
+            let d = metric.dist(i, j);
+            dist_sum += d;
+            r0.dist.push(d);
+        }
+        let bp = &mut back[band.offset[i]..band.offset[i + 1]];
+        for j in lo..=hi {
+            let d = r0.dist[j - lo];
+            let (best, code) = if i == 0 && j == 0 {
+                (2.0 * d, FROM_NONE)
+            } else {
+                let left = if j > lo {
+                    r0.cost[j - lo - 1]
+                } else {
+                    f64::INFINITY
+                };
+                match step {
+                    StepPattern::Symmetric2 => {
+                        let diag = if i > 0 && j > 0 {
+                            r1.cost(j - 1)
+                        } else {
+                            f64::INFINITY
+                        };
+                        let up = if i > 0 { r1.cost(j) } else { f64::INFINITY };
+                        pick(diag + 2.0 * d, up + d, left + d)
+                    }
+                    StepPattern::SymmetricP1 => {
+                        let diag = if i > 0 && j > 0 {
+                            r1.cost(j - 1)
+                        } else {
+                            f64::INFINITY
+                        };
+                        let up = if i > 1 && j > 0 {
+                            r2.cost(j - 1) + 2.0 * r1.dist(j) + d
+                        } else {
+                            f64::INFINITY
+                        };
+                        let side = if i > 0 && j > 1 {
+                            r1.cost(j - 2) + 2.0 * r0.dist(j - 1) + d
+                        } else {
+                            f64::INFINITY
+                        };
+                        let _ = left;
+                        pick(diag + 2.0 * d, up, side)
+                    }
+                }
+            };
+            r0.cost.push(best);
+            bp[j - lo] = code;
+        }
+        std::mem::swap(&mut r2, &mut r1);
+        std::mem::swap(&mut r1, &mut r0);
+    }
+    // r1 is the last row now.
+    if !r1.cost(m - 1).is_finite() {
+        return None;
+    }
+    let mut path = Vec::with_capacity(n + m);
+    let (mut i, mut j) = (n - 1, m - 1);
+    loop {
+        path.push((i, j));
+        if i == 0 && j == 0 {
+            break;
+        }
+        if j < band.lo[i] || j > band.hi[i] {
+            return None;
+        }
+        let code = back[band.offset[i] + j - band.lo[i]];
+        match (step, code) {
+            (_, FROM_DIAG) if i >= 1 && j >= 1 => {
+                i -= 1;
+                j -= 1;
+            }
+            (StepPattern::Symmetric2, FROM_UP) if i >= 1 => i -= 1,
+            (StepPattern::Symmetric2, FROM_LEFT) if j >= 1 => j -= 1,
+            (StepPattern::SymmetricP1, FROM_UP) if i >= 2 && j >= 1 => {
+                path.push((i - 1, j));
+                i -= 2;
+                j -= 1;
+            }
+            (StepPattern::SymmetricP1, FROM_LEFT) if i >= 1 && j >= 2 => {
+                path.push((i, j - 1));
+                i -= 1;
+                j -= 2;
+            }
+            _ => return None,
+        }
+    }
+    path.reverse();
+    Some((path, dist_sum / band.cells.max(1) as f64))
+}
+
+#[inline]
+fn pick(diag: f64, up: f64, left: f64) -> (f64, u8) {
+    if diag <= up && diag <= left {
+        (diag, FROM_DIAG)
+    } else if up <= left {
+        (up, FROM_UP)
+    } else {
+        (left, FROM_LEFT)
+    }
+}
+
+fn slope_stats(path: &[(usize, usize)], g: &[f64], n: usize, m: usize, hop: f64) -> PathSlopeStats {
+    let mut diagonal = 0usize;
+    let (mut run_i, mut run_j, mut longest) = (0usize, 0usize, 0usize);
+    for w in path.windows(2) {
+        let (di, dj) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+        if di > 0 && dj > 0 {
+            diagonal += 1;
+            run_i = 0;
+            run_j = 0;
+        } else if di > 0 {
+            run_i += di;
+            run_j = 0;
+        } else {
+            run_j += dj;
+            run_i = 0;
+        }
+        longest = longest.max(run_i).max(run_j);
+    }
+    let window = ((0.05 / hop).round() as usize).max(1);
+    let mut slopes: Vec<f64> = (0..m.saturating_sub(window))
+        .step_by(window)
+        .map(|j| (g[j + window] - g[j]) / window as f64)
+        .collect();
+    slopes.sort_by(f64::total_cmp);
+    let pct = |p: f64| -> f64 {
+        if slopes.is_empty() {
+            return n as f64 / m as f64;
+        }
+        slopes[((slopes.len() - 1) as f64 * p).round() as usize]
+    };
+    PathSlopeStats {
+        mean_slope: if m > 1 {
+            (n - 1) as f64 / (m - 1) as f64
+        } else {
+            1.0
+        },
+        slope_p10: pct(0.1),
+        slope_p90: pct(0.9),
+        diagonal_fraction: diagonal as f64 / path.len().saturating_sub(1).max(1) as f64,
+        longest_stall_s: longest as f64 * hop,
+    }
+}
+
+/// Moves each boundary to the strongest spectral change (distance between the static
+/// cepstra one frame before and one frame after) within `radius_s`.
+fn refine(features: &Features, boundaries_s: &mut [f64], radius_s: f64, end_s: f64) {
+    let n = features.len();
+    if n < 3 {
+        return;
+    }
+    let nc = features.config.cepstra.min(features.dim);
+    let change: Vec<f64> = (0..n)
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+            features.frame(a)[..nc]
+                .iter()
+                .zip(&features.frame(b)[..nc])
+                .map(|(p, q)| (p - q) * (p - q))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    let hop = features.hop_s;
+    let r = (radius_s / hop).round() as i64;
+    for t in boundaries_s.iter_mut() {
+        if *t <= 0.0 || *t >= end_s {
+            continue;
+        }
+        let k0 = (*t / hop).round() as i64;
+        let mut best = (f64::NEG_INFINITY, k0);
+        for k in (k0 - r).max(1)..=(k0 + r).min(n as i64 - 2) {
+            if change[k as usize] > best.0 {
+                best = (change[k as usize], k);
+            }
+        }
+        if best.0.is_finite() {
+            *t = best.1 as f64 * hop;
+        }
+    }
+    // Keep the order.
+    for k in 1..boundaries_s.len() {
+        if boundaries_s[k] < boundaries_s[k - 1] {
+            boundaries_s[k] = boundaries_s[k - 1];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Features following a smooth made-up trajectory `f(u)` for `u` in [0, 1], sampled at
+    /// `n` frames with the time map `u = (k / (n-1))^power`.
+    fn fake(n: usize, power: f64) -> Features {
+        let dim = 4;
+        let mut data = Vec::with_capacity(n * dim);
+        for k in 0..n {
+            let u = (k as f64 / (n - 1) as f64).powf(power);
+            for c in 0..dim {
+                data.push((u * (7.0 + 3.0 * c as f64) + c as f64).sin());
+            }
+        }
+        Features {
+            hop_s: 0.005,
+            dim,
+            data,
+            energy_db: vec![-20.0; n],
+            duration_s: (n - 1) as f64 * 0.005,
+            config: MfccConfig::default(),
+        }
+    }
+
+    #[test]
+    fn recovers_a_known_warp() {
+        // Reference: uniform over 400 frames. Recording: 520 frames, warped by u = t^1.2.
+        let reference = fake(400, 1.0);
+        let recording = fake(520, 1.2);
+        let ref_b: Vec<f64> = (1..10)
+            .map(|q| q as f64 * 0.1 * reference.duration_s)
+            .collect();
+        for step in [StepPattern::Symmetric2, StepPattern::SymmetricP1] {
+            for distance in [Distance::Euclidean, Distance::Cosine] {
+                let cfg = AlignConfig {
+                    step,
+                    distance,
+                    ..AlignConfig::default()
+                };
+                let a = align(&recording, &reference, &ref_b, &cfg).unwrap();
+                assert_eq!(a.path[0], (0, 0));
+                assert_eq!(*a.path.last().unwrap(), (519, 399));
+                for (b, &t) in a.boundaries_s.iter().zip(&ref_b) {
+                    // u = t_rec_frac^1.2 => t_rec_frac = u^(1/1.2).
+                    let truth = (t / reference.duration_s).powf(1.0 / 1.2) * recording.duration_s;
+                    assert!(
+                        (b - truth).abs() < 0.011,
+                        "{step:?} {distance:?}: {b} vs {truth}"
+                    );
+                }
+                assert!(a.report.reliable, "{:?}", a.report);
+                assert_eq!(a.frame_cost.len(), 520);
+            }
+        }
+    }
+
+    #[test]
+    fn input_errors() {
+        let r = fake(100, 1.0);
+        let cfg = AlignConfig::default();
+        let empty = Features {
+            data: Vec::new(),
+            energy_db: Vec::new(),
+            ..r.clone()
+        };
+        assert!(matches!(
+            align(&empty, &r, &[], &cfg),
+            Err(AlignError::NoFrames { .. })
+        ));
+        assert!(matches!(
+            align(&r, &empty, &[], &cfg),
+            Err(AlignError::NoFrames { .. })
+        ));
+        let other = Features {
+            hop_s: 0.01,
+            ..r.clone()
+        };
+        assert!(matches!(
+            align(&other, &r, &[], &cfg),
+            Err(AlignError::Incompatible(_))
+        ));
+        for bad in [[0.2, 0.1], [f64::NAN, 0.1], [0.1, 9.0]] {
+            assert!(matches!(
+                align(&r, &r, &bad, &cfg),
+                Err(AlignError::BadBoundary { .. })
+            ));
+        }
+        // P1 cannot warp by more than 2x; Symmetric2 can.
+        let short = fake(30, 1.0);
+        assert!(matches!(
+            align(&short, &r, &[0.1], &cfg),
+            Err(AlignError::NoPath { .. })
+        ));
+        let sym2 = AlignConfig {
+            step: StepPattern::Symmetric2,
+            ..cfg.clone()
+        };
+        assert!(align(&short, &r, &[0.1], &sym2).is_ok());
+        let tiny = AlignConfig {
+            max_cells: 10,
+            ..cfg
+        };
+        assert!(matches!(
+            align(&r, &r, &[0.1], &tiny),
+            Err(AlignError::TooLong { .. })
+        ));
+    }
+
+    #[test]
+    fn ends_map_to_ends() {
+        let a = fake(200, 1.0);
+        let b = fake(300, 1.0);
+        let out = align(&b, &a, &[0.0, a.duration_s], &AlignConfig::default()).unwrap();
+        assert_eq!(out.boundaries_s, vec![0.0, b.duration_s]);
+    }
+}

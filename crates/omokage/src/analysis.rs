@@ -1,0 +1,209 @@
+//! Analysis of a recording for analysis-by-synthesis (paper §3.4): its F0, its phoneme and
+//! mora times (from an HTK label file, or by aligning it to our own synthesis of the same
+//! text), and the fitting input that `omokage-style-fit` takes.
+
+use omokage_accent::Sentence;
+use omokage_align::{AlignConfig, AlignReport, LabEntry, MfccConfig, align_audio};
+use omokage_f0model::style::Style;
+use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
+use omokage_style_fit::{Utterance, voiced_vowel_mask};
+
+use crate::engine::{Engine, EngineError, SayOptions, SentenceTiming, Times, sentence_inputs};
+
+/// A recording prepared for fitting.
+pub struct PreparedRecording {
+    /// The analysed sentence.
+    pub sentence: Sentence,
+    /// Its phoneme times in the recording, seconds (one per phoneme of the sentence).
+    pub phoneme_times: Vec<(f64, f64)>,
+    /// The extracted F0 (5 ms frames).
+    pub f0: F0Track,
+    /// The fitting input.
+    pub utterance: Utterance,
+    /// How the alignment went, when the times came from alignment.
+    pub alignment: Option<AlignReport>,
+}
+
+/// Where a recording's phoneme times come from.
+pub enum TimingSource<'a> {
+    /// An HTK label file's entries.
+    Lab(&'a [LabEntry]),
+    /// Automatic: DTW alignment of MFCCs against our synthesis of the same text.
+    Align,
+}
+
+/// Symbols equal up to devoicing (our front end may devoice a vowel the speaker voiced).
+fn same_phoneme(a: &str, b: &str) -> bool {
+    a == b || (a.len() == 1 && a.eq_ignore_ascii_case(b))
+}
+
+fn is_silence(symbol: &str) -> bool {
+    matches!(symbol, "sil" | "pau" | "sp" | "silB" | "silE")
+}
+
+/// Phoneme times of `sentence` from a label file: the non-silent phonemes must match one to
+/// one (devoicing aside); silences take the gaps between them.
+fn times_from_lab(
+    sentence: &Sentence,
+    lab: &[LabEntry],
+    duration_s: f64,
+) -> Result<Vec<(f64, f64)>, EngineError> {
+    let spoken: Vec<&LabEntry> = lab.iter().filter(|e| !is_silence(&e.symbol)).collect();
+    let ours: Vec<usize> = (0..sentence.phonemes.len())
+        .filter(|&i| sentence.phonemes[i].mora.is_some())
+        .collect();
+    if spoken.len() != ours.len()
+        || !spoken
+            .iter()
+            .zip(&ours)
+            .all(|(e, &i)| same_phoneme(&e.symbol, &sentence.phonemes[i].symbol))
+    {
+        let theirs: Vec<&str> = spoken.iter().map(|e| e.symbol.as_str()).collect();
+        let mine: Vec<&str> = ours
+            .iter()
+            .map(|&i| sentence.phonemes[i].symbol.as_str())
+            .collect();
+        return Err(EngineError::Option(format!(
+            "the label file's phonemes do not match the text: label has [{}], the text reads [{}]",
+            theirs.join(" "),
+            mine.join(" ")
+        )));
+    }
+    let mut times = vec![(f64::NAN, f64::NAN); sentence.phonemes.len()];
+    for (e, &i) in spoken.iter().zip(&ours) {
+        times[i] = (e.start_s, e.end_s);
+    }
+    // Silences: from the previous phoneme's end to the next one's start.
+    for i in 0..times.len() {
+        if sentence.phonemes[i].mora.is_none() {
+            let start = if i == 0 { 0.0 } else { times[i - 1].1 };
+            let end = times[i + 1..]
+                .iter()
+                .find(|t| t.0.is_finite())
+                .map_or(duration_s, |t| t.0);
+            times[i] = (start, end.max(start));
+        }
+    }
+    Ok(times)
+}
+
+/// The F0 track with octave jumps and other tracking glitches set unvoiced: a frame more than
+/// 500 cents (a fourth plus) away from the median of the voiced frames within ±25 ms of it.
+/// Such jumps (halving, doubling) are tracker errors, and one of them weighs as much in the
+/// mean relative deviation as dozens of good frames.
+fn without_jumps(f0_hz: &[f64]) -> Vec<f64> {
+    const RADIUS: usize = 5;
+    let mut out = f0_hz.to_vec();
+    let mut window = Vec::with_capacity(2 * RADIUS + 1);
+    for (k, v) in out.iter_mut().enumerate() {
+        if *v <= 0.0 {
+            continue;
+        }
+        window.clear();
+        let lo = k.saturating_sub(RADIUS);
+        let hi = (k + RADIUS + 1).min(f0_hz.len());
+        window.extend(f0_hz[lo..hi].iter().copied().filter(|&f| f > 0.0));
+        window.sort_by(f64::total_cmp);
+        let median = window[window.len() / 2];
+        if (1200.0 * (*v / median).log2()).abs() > 500.0 {
+            *v = 0.0;
+        }
+    }
+    out
+}
+
+impl Engine {
+    /// Prepares one recording of one sentence for fitting: F0 extraction (Harvest, 5 ms),
+    /// phoneme times (label file or alignment), the linguistic input and sentence shape, and
+    /// the voiced-vowel mask. `style` is used only to synthesize the alignment reference.
+    pub fn prepare_recording(
+        &self,
+        audio: &Audio,
+        text: &str,
+        timing: TimingSource<'_>,
+        style: &Style,
+    ) -> Result<PreparedRecording, EngineError> {
+        let analysed = self.front_end().analyze(text)?;
+        if analysed.sentences.len() != 1 {
+            return Err(EngineError::Option(format!(
+                "the transcript has {} sentences; give one sentence per recording",
+                analysed.sentences.len()
+            )));
+        }
+        let sentence = analysed
+            .sentences
+            .into_iter()
+            .next()
+            .ok_or_else(|| EngineError::Option("the transcript has no sentence".to_string()))?;
+        let f0 = extract_f0(audio, &PitchConfig::default())?;
+        let duration_s = audio.duration_s();
+        let (phoneme_times, alignment) = match timing {
+            TimingSource::Lab(lab) => (times_from_lab(&sentence, lab, duration_s)?, None),
+            TimingSource::Align => {
+                let options = SayOptions {
+                    style: style.clone(),
+                    speed: 1.0,
+                    pitch_shift_semitones: 0.0,
+                };
+                let plan = self.plan(text, &options)?;
+                let reference_phonemes = plan.phonemes.clone();
+                let reference = self.speak(plan)?;
+                let ref_samples: Vec<f64> = reference.samples.iter().map(|&x| x as f64).collect();
+                let mut bounds: Vec<f64> = reference_phonemes.iter().map(|p| p.start_s).collect();
+                bounds.push(reference_phonemes.last().map_or(0.0, |p| p.end_s));
+                let aligned = align_audio(
+                    &audio.samples,
+                    audio.sample_rate_hz,
+                    &ref_samples,
+                    reference.plan.sample_rate_hz,
+                    &bounds,
+                    &MfccConfig::default(),
+                    &AlignConfig::default(),
+                )?;
+                let b = &aligned.boundaries_s;
+                let times = (0..reference_phonemes.len())
+                    .map(|i| (b[i], b[i + 1]))
+                    .collect();
+                (times, Some(aligned.report))
+            }
+        };
+        let frames = f0.f0_hz.len();
+        let timing = SentenceTiming::from_phonemes(
+            &sentence,
+            phoneme_times
+                .iter()
+                .map(|&(start_s, end_s)| Times { start_s, end_s })
+                .collect(),
+            frames,
+        );
+        let (linguistic, shape) = sentence_inputs(&sentence, &timing)?;
+        let segments: Vec<(f64, f64, bool)> = sentence
+            .phonemes
+            .iter()
+            .zip(&phoneme_times)
+            .map(|(p, &(s, e))| {
+                (
+                    s,
+                    e,
+                    matches!(p.symbol.as_str(), "a" | "i" | "u" | "e" | "o"),
+                )
+            })
+            .collect();
+        let observed = without_jumps(&f0.f0_hz);
+        let utterance = Utterance {
+            linguistic,
+            shape,
+            n_frames: frames,
+            voiced_vowel: voiced_vowel_mask(&segments, &observed),
+            observed_f0_hz: observed,
+            model_voiced: None,
+        };
+        Ok(PreparedRecording {
+            sentence,
+            phoneme_times,
+            f0,
+            utterance,
+            alignment,
+        })
+    }
+}

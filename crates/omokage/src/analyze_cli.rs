@@ -1,0 +1,452 @@
+//! `omokage analyze` and `omokage learn`: a person's speaking style from recordings.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use omokage::Engine;
+use omokage::analysis::{PreparedRecording, TimingSource};
+use omokage::output::write_atomic;
+use omokage::styles;
+use omokage_f0model::style::Style;
+use omokage_f0model::{Contour, LinguisticInput, Tone};
+use omokage_style_fit::{FitOptions, FitReport, cross_validate_with, evaluate_style, fit_style};
+
+/// Arguments of `omokage analyze`.
+#[derive(Args)]
+pub struct AnalyzeArgs {
+    /// The recording (WAV: any rate, 8-32 bit, mono or stereo) of one sentence.
+    pub recording: PathBuf,
+    /// Its transcript (Japanese).
+    #[arg(long)]
+    pub text: String,
+    /// Phoneme times as an HTK label file; without it the recording is aligned to our own
+    /// synthesis of the text automatically.
+    #[arg(long, value_name = "FILE")]
+    pub lab: Option<PathBuf>,
+    /// Write a plot (SVG): extracted F0, model F0, the moras with H/L, rise and fall forces.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// A style (preset or TOML file): with --no-fit, how well it predicts the recording;
+    /// otherwise the starting point and the alignment reference.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub style: Option<String>,
+    /// Do not fit: evaluate --style on the recording, with the recording's own timing.
+    #[arg(long)]
+    pub no_fit: bool,
+    /// The voice the alignment reference is synthesized with: mei or nitech.
+    #[arg(long, default_value = "mei")]
+    pub voice: String,
+}
+
+/// Arguments of `omokage learn`.
+#[derive(Args)]
+pub struct LearnArgs {
+    /// A folder of `name.wav` + `name.txt` pairs (and optional `name.lab`).
+    pub dir: Option<PathBuf>,
+    /// Where to write the learned style (TOML, as `omokage say --style` reads it).
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Print a short reading list to record instead (10-20 sentences).
+    #[arg(long, conflicts_with_all = ["dir", "output"])]
+    pub script: bool,
+    /// Folds of the cross-validation (2 or more; the number of recordings = leave one out).
+    #[arg(long, default_value_t = 5)]
+    pub folds: usize,
+    /// The voice the alignment reference is synthesized with: mei or nitech.
+    #[arg(long, default_value = "mei")]
+    pub voice: String,
+    /// A name for the style.
+    #[arg(long)]
+    pub name: Option<String>,
+}
+
+/// Sentences covering the accent types, questions and long sentences with commas.
+pub const SCRIPT: &[&str] = &[
+    "今日はいい天気ですね。",
+    "明日の会議は何時に始まりますか？",
+    "駅前の新しいパン屋は、朝七時から開いています。",
+    "私の弟は、去年から大阪の大学に通っています。",
+    "この資料を読んでおいてください。",
+    "本当にそれでいいんですか？",
+    "雨が降りそうなので、傘を持って行きましょう。",
+    "山の上から見る景色は、とてもきれいでした。",
+    "猫と犬と、どちらが好きですか？",
+    "電車が遅れたので、会議に間に合いませんでした。",
+    "日曜日には、家族で公園に行くつもりです。",
+    "ありがとうございました。",
+    "東京駅から新幹線に乗って、京都と大阪を回り、夜には神戸でおいしいものを食べる予定です。",
+    "それは誰のかばんですか？",
+];
+
+fn read_recording(path: &Path) -> Result<omokage_pitch::Audio> {
+    omokage_pitch::read_wav(path).with_context(|| format!("cannot use {}", path.display()))
+}
+
+fn report_lines(r: &FitReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "  mean absolute relative deviation: {:.2} %  (eq. 1 signed: {:+.2} %)",
+        r.mean_abs_rel_dev_pct, r.signed_rel_dev_pct
+    );
+    let _ = writeln!(s, "  RMSE: {:.1} cents", r.rmse_cents);
+    if let Some(c) = r.correlation_ln_f0 {
+        let _ = writeln!(s, "  correlation (log F0): {c:.3}");
+    }
+    if let Some(v) = r.vuv_disagreement_pct {
+        let _ = writeln!(s, "  voiced/unvoiced disagreement: {v:.1} %");
+    }
+    let _ = writeln!(
+        s,
+        "  frames compared: {} voiced vowel frames of {}",
+        r.n_voiced_vowel_frames, r.n_frames
+    );
+    if r.reliable {
+        let _ = writeln!(s, "  reliable: yes");
+    } else {
+        let reasons: Vec<String> = r.reasons.iter().map(|x| x.to_string()).collect();
+        let _ = writeln!(s, "  reliable: NO ({})", reasons.join("; "));
+    }
+    s
+}
+
+fn load_engine_for(
+    cache: &omokage_data::Cache,
+    progress: &dyn omokage_data::Progress,
+    voice: &str,
+) -> Result<Engine> {
+    let id: omokage_data::Voice = voice
+        .parse()
+        .map_err(|_| anyhow::anyhow!("unknown voice {voice:?}: use mei or nitech"))?;
+    let dict = cache.dictionary(progress)?;
+    let front = omokage_accent::FrontEnd::load(&dict)?;
+    let voice = omokage_synth::Voice::load(&cache.voice(id, progress)?)?;
+    Ok(Engine::from_parts(front, voice))
+}
+
+fn prepare(
+    engine: &Engine,
+    wav: &Path,
+    text: &str,
+    lab: Option<&Path>,
+    style: &Style,
+) -> Result<PreparedRecording> {
+    let audio = read_recording(wav)?;
+    let entries = match lab {
+        Some(p) => Some(
+            omokage_align::read_lab(p).with_context(|| format!("cannot use {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let timing = match &entries {
+        Some(e) => TimingSource::Lab(e),
+        None => TimingSource::Align,
+    };
+    engine
+        .prepare_recording(&audio, text, timing, style)
+        .with_context(|| format!("cannot analyse {}", wav.display()))
+}
+
+/// Runs `omokage analyze`.
+pub fn analyze(
+    cache: &omokage_data::Cache,
+    progress: &dyn omokage_data::Progress,
+    args: AnalyzeArgs,
+) -> Result<()> {
+    if args.no_fit && args.style.is_none() {
+        bail!("--no-fit needs --style (the style to evaluate)");
+    }
+    let style = styles::resolve(args.style.as_deref(), &args.voice)?;
+    let engine = load_engine_for(cache, progress, &args.voice)?;
+    let prepared = prepare(
+        &engine,
+        &args.recording,
+        &args.text,
+        args.lab.as_deref(),
+        &style,
+    )?;
+    let utt = &prepared.utterance;
+    let (report, speaker, nonlinguistic) = if args.no_fit {
+        let curve = style.nonlinguistic.curve(&utt.shape)?;
+        (evaluate_style(&style, utt), style.speaker, curve)
+    } else {
+        let opts = FitOptions {
+            prior: style.clone(),
+            ..FitOptions::default()
+        };
+        let fit = omokage_style_fit::fit_utterance(utt, &opts)
+            .with_context(|| format!("cannot fit {}", args.recording.display()))?;
+        (fit.report, fit.speaker, fit.nonlinguistic)
+    };
+    let contour =
+        omokage_f0model::generate(&speaker, &utt.linguistic, &nonlinguistic, utt.n_frames)?;
+    if let Some(path) = &args.plot {
+        let svg = plot_svg(&utt.linguistic, &utt.observed_f0_hz, &contour);
+        write_atomic(path, |w| Ok(w.write_all(svg.as_bytes())?))?;
+    }
+    let timing = if args.lab.is_some() {
+        "label file"
+    } else {
+        "aligned"
+    };
+    if args.json {
+        let doc = serde_json::json!({
+            "recording": args.recording,
+            "text": args.text,
+            "timing": timing,
+            "alignment_reliable": prepared.alignment.as_ref().map(|a| a.reliable),
+            "fitted": !args.no_fit,
+            "style": if args.no_fit { Some(style.name.clone()) } else { None },
+            "report": report,
+            "speaker": speaker,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} ({:.2} s, timing: {timing}{}){}",
+            args.recording.display(),
+            utt.duration_s(),
+            match &prepared.alignment {
+                Some(a) if !a.reliable =>
+                    format!(", alignment UNRELIABLE: {}", a.problems.join("; ")),
+                _ => String::new(),
+            },
+            if args.no_fit {
+                format!(" predicted by style {:?}", style.name)
+            } else {
+                " fitted".to_string()
+            }
+        );
+        print!("{}", report_lines(&report));
+        println!(
+            "  speaker: Fb {:.1} Hz, rise force {:.3}, fall force {:.3}, rates {:.1}/{:.1} /s, lead {:.0} ms",
+            speaker.base_f0_hz,
+            speaker.rise_force,
+            speaker.fall_force,
+            speaker.rise_rate,
+            speaker.fall_rate,
+            speaker.lead_s * 1e3
+        );
+    }
+    Ok(())
+}
+
+/// Runs `omokage learn`.
+pub fn learn(
+    cache: &omokage_data::Cache,
+    progress: &dyn omokage_data::Progress,
+    quiet: bool,
+    args: LearnArgs,
+) -> Result<()> {
+    if args.script {
+        println!("# Read each sentence naturally, one recording per sentence: NN.wav with NN.txt.");
+        for (i, s) in SCRIPT.iter().enumerate() {
+            println!("{:02}\t{s}", i + 1);
+        }
+        return Ok(());
+    }
+    let (Some(dir), Some(output)) = (args.dir.as_ref(), args.output.as_ref()) else {
+        bail!("give a folder of recordings and -o style.toml (or --script for a reading list)");
+    };
+    if args.folds < 2 {
+        bail!("--folds must be at least 2");
+    }
+    omokage::output::check_writable(output)?;
+    let mut pairs = Vec::new();
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("cannot read folder {}", dir.display()))?;
+    for e in entries {
+        let path = e?.path();
+        if path
+            .extension()
+            .is_some_and(|x| x.eq_ignore_ascii_case("wav"))
+        {
+            let txt = path.with_extension("txt");
+            if !txt.is_file() {
+                bail!("{} has no transcript {}", path.display(), txt.display());
+            }
+            let lab = path.with_extension("lab");
+            pairs.push((path, txt, lab.is_file().then_some(lab)));
+        }
+    }
+    pairs.sort();
+    if pairs.is_empty() {
+        bail!("{} has no .wav recordings", dir.display());
+    }
+    let prior = styles::default_style(&args.voice);
+    let engine = load_engine_for(cache, progress, &args.voice)?;
+    let mut utterances = Vec::new();
+    let mut names = Vec::new();
+    for (i, (wav, txt, lab)) in pairs.iter().enumerate() {
+        if !quiet {
+            eprint!(
+                "\ranalysing {}/{}: {}   ",
+                i + 1,
+                pairs.len(),
+                wav.display()
+            );
+        }
+        let text = std::fs::read_to_string(txt)
+            .with_context(|| format!("cannot read {}", txt.display()))?;
+        let prepared = prepare(&engine, wav, text.trim(), lab.as_deref(), &prior)?;
+        utterances.push(prepared.utterance);
+        names.push(
+            wav.file_stem()
+                .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
+        );
+    }
+    if !quiet {
+        eprintln!();
+        eprintln!("fitting the style to {} recordings...", utterances.len());
+    }
+    let opts = FitOptions {
+        prior: prior.clone(),
+        ..FitOptions::default()
+    };
+    let (mut style, reports) = fit_style(&utterances, &opts)?;
+    let folds = args.folds.min(utterances.len());
+    let cv = if utterances.len() >= 2 {
+        cross_validate_with(&utterances, folds.max(2), &opts)
+    } else {
+        Vec::new()
+    };
+    style.name = args.name.clone().unwrap_or_else(|| {
+        dir.file_name()
+            .map_or_else(|| "learned".into(), |n| n.to_string_lossy().into_owned())
+    });
+    style.description = format!(
+        "Learned by analysis-by-synthesis from {} recordings in {}.",
+        utterances.len(),
+        dir.display()
+    );
+    println!(
+        "{:<16} {:>9} {:>9} {:>9}  reliable",
+        "recording", "fit %", "CV %", "cents"
+    );
+    for (i, r) in reports.iter().enumerate() {
+        let cv_pct = cv.get(i).map_or(f64::NAN, |c| c.mean_abs_rel_dev_pct);
+        println!(
+            "{:<16} {:>9.2} {:>9.2} {:>9.1}  {}",
+            names[i],
+            r.mean_abs_rel_dev_pct,
+            cv_pct,
+            r.rmse_cents,
+            if r.reliable { "yes" } else { "no" }
+        );
+    }
+    let mean = |v: &[FitReport]| {
+        v.iter().map(|r| r.mean_abs_rel_dev_pct).sum::<f64>() / v.len().max(1) as f64
+    };
+    println!(
+        "mean absolute relative deviation: fit {:.2} %, cross-validated ({folds} folds) {:.2} %",
+        mean(&reports),
+        mean(&cv)
+    );
+    let text = styles::to_toml(&style)?;
+    write_atomic(output, |w| Ok(w.write_all(text.as_bytes())?))?;
+    if !quiet {
+        eprintln!("wrote {}", output.display());
+    }
+    Ok(())
+}
+
+/// An SVG plot of a fit: observed F0 (dots), model F0 (line), moras with H/L, and the rise
+/// and fall forces below.
+fn plot_svg(ling: &LinguisticInput, observed: &[f64], contour: &Contour) -> String {
+    let (w, h) = (1000.0, 460.0);
+    let n = observed.len().max(1);
+    let t_max = n as f64 * omokage_f0model::FRAME_S;
+    let x = |t: f64| 50.0 + (t / t_max) * (w - 70.0);
+    let voiced: Vec<f64> = observed.iter().copied().filter(|&f| f > 0.0).collect();
+    let model: Vec<f64> = contour.ln_f0.iter().map(|v| v.exp()).collect();
+    let lo = voiced
+        .iter()
+        .chain(&model)
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .max(30.0)
+        * 0.9;
+    let hi = voiced
+        .iter()
+        .chain(&model)
+        .copied()
+        .fold(0.0, f64::max)
+        .max(lo * 1.5)
+        * 1.05;
+    let y = |f: f64| 20.0 + (1.0 - (f.ln() - lo.ln()) / (hi.ln() - lo.ln())) * 260.0;
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"50\" y=\"14\">F0 (Hz, log scale): observed (dots), model (line); {lo:.0}-{hi:.0} Hz</text>"
+    );
+    for (k, &f) in observed.iter().enumerate() {
+        if f > 0.0 {
+            let _ = writeln!(
+                s,
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"1.3\" fill=\"#888\"/>",
+                x(k as f64 * omokage_f0model::FRAME_S),
+                y(f)
+            );
+        }
+    }
+    let line = |vals: &[f64], map: &dyn Fn(f64) -> f64, colour: &str| -> String {
+        let pts: Vec<String> = vals
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| {
+                format!(
+                    "{:.1},{:.1}",
+                    x(k as f64 * omokage_f0model::FRAME_S),
+                    map(v)
+                )
+            })
+            .collect();
+        format!(
+            "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" points=\"{}\"/>\n",
+            pts.join(" ")
+        )
+    };
+    s.push_str(&line(&model, &|f| y(f), "#1f5fbf"));
+    for m in &ling.moras {
+        let (a, b) = (x(m.start_s), x(m.end_s));
+        let high = m.tone == Tone::High;
+        let _ = writeln!(
+            s,
+            "<rect x=\"{a:.1}\" y=\"{}\" width=\"{:.1}\" height=\"14\" fill=\"{}\" stroke=\"white\"/><text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+            if high { 292 } else { 304 },
+            (b - a).max(0.5),
+            if high { "#f2b8a0" } else { "#a8c8e8" },
+            (a + b) / 2.0,
+            if high { 303 } else { 315 },
+            if high { "H" } else { "L" }
+        );
+    }
+    let fmax = contour
+        .tau1
+        .iter()
+        .chain(&contour.tau2)
+        .copied()
+        .fold(0.05, f64::max);
+    let yf = |v: f64| 440.0 - v / fmax * 100.0;
+    let _ = writeln!(
+        s,
+        "<text x=\"50\" y=\"335\">forces (log-Hz): rise tau1 (red), fall tau2 (blue); max {fmax:.2}</text>"
+    );
+    s.push_str(&line(&contour.tau1, &yf, "#c0392b"));
+    s.push_str(&line(&contour.tau2, &yf, "#2471a3"));
+    let _ = writeln!(
+        s,
+        "<text x=\"50\" y=\"455\">0 s</text><text x=\"{:.0}\" y=\"455\" text-anchor=\"end\">{t_max:.2} s</text>",
+        w - 20.0
+    );
+    s.push_str("</svg>\n");
+    s
+}

@@ -1,0 +1,148 @@
+//! Speaking style end to end: a style's parameters come back from analysis-by-synthesis of
+//! speech synthesized with it, and bad recordings give clear errors or unreliable flags.
+
+mod common;
+
+use omokage::SayOptions;
+use omokage::analysis::TimingSource;
+use omokage::styles::default_style;
+use omokage_align::LabEntry;
+use omokage_pitch::Audio;
+use omokage_style_fit::{FitOptions, fit_style};
+
+const TEXTS: &[&str] = &[
+    "今日はいい天気ですね。",
+    "明日の会議は何時に始まりますか？",
+    "駅前の新しいパン屋は、朝七時から開いています。",
+    "雨が降りそうなので、傘を持って行きましょう。",
+    "猫と犬と、どちらが好きですか？",
+];
+
+fn known_style() -> omokage_f0model::style::Style {
+    let mut s = default_style("mei");
+    s.speaker.base_f0_hz = 280.0;
+    s.speaker.rise_force = 0.30;
+    s.speaker.fall_force = 0.25;
+    s.nonlinguistic.declination_per_s = 0.20;
+    s.nonlinguistic.question_rise = 0.70;
+    s
+}
+
+#[test]
+fn round_trip_recovers_the_style() {
+    let engine = common::engine();
+    let truth = known_style();
+    let options = SayOptions {
+        style: truth.clone(),
+        speed: 1.0,
+        pitch_shift_semitones: 0.0,
+    };
+    let mut utterances = Vec::new();
+    for (i, text) in TEXTS.iter().enumerate() {
+        let speech = engine.say(text, &options).unwrap();
+        let audio = Audio::from_samples(
+            speech.plan.sample_rate_hz,
+            speech.samples.iter().map(|&x| x as f64).collect(),
+        );
+        let lab: Vec<LabEntry> = speech
+            .plan
+            .phonemes
+            .iter()
+            .map(|p| LabEntry {
+                start_s: p.start_s,
+                end_s: p.end_s,
+                symbol: p.symbol.clone(),
+            })
+            .collect();
+        // Half of them with the label file, half with automatic alignment.
+        let timing = if i % 2 == 0 {
+            TimingSource::Lab(&lab)
+        } else {
+            TimingSource::Align
+        };
+        let prepared = engine
+            .prepare_recording(&audio, text, timing, &default_style("mei"))
+            .unwrap();
+        utterances.push(prepared.utterance);
+    }
+    let opts = FitOptions {
+        prior: default_style("mei"),
+        ..FitOptions::default()
+    };
+    let (fitted, reports) = fit_style(&utterances, &opts).unwrap();
+    for r in &reports {
+        assert!(r.reliable, "{r:?}");
+        assert!(r.mean_abs_rel_dev_pct < 4.0, "{r:?}");
+    }
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    let (f, t) = (&fitted.speaker, &truth.speaker);
+    assert!(
+        rel(f.base_f0_hz, t.base_f0_hz) < 0.05,
+        "Fb {}",
+        f.base_f0_hz
+    );
+    assert!(
+        (f.rise_force - t.rise_force).abs() < 0.06,
+        "A_H {}",
+        f.rise_force
+    );
+    assert!(
+        (f.fall_force - t.fall_force).abs() < 0.06,
+        "A_L {}",
+        f.fall_force
+    );
+    let (fnl, tnl) = (&fitted.nonlinguistic, &truth.nonlinguistic);
+    assert!(
+        (fnl.declination_per_s - tnl.declination_per_s).abs() < 0.05,
+        "{fnl:?}"
+    );
+    assert!(
+        (fnl.question_rise - tnl.question_rise).abs() < 0.2,
+        "{fnl:?}"
+    );
+}
+
+#[test]
+fn bad_recordings_are_errors_or_flagged() {
+    let engine = common::engine();
+    let style = default_style("mei");
+    let text = "今日はいい天気ですね。";
+    // Silence: no voiced frame -> an unreliable fit input, never a panic.
+    let silent = Audio::from_samples(48_000, vec![0.0; 48_000 * 2]);
+    match engine.prepare_recording(&silent, text, TimingSource::Align, &style) {
+        Ok(p) => {
+            let r = omokage_style_fit::evaluate_style(&style, &p.utterance);
+            assert!(!r.reliable);
+        }
+        Err(e) => assert!(!e.to_string().is_empty()),
+    }
+    // One sample: a clear error.
+    let one = Audio::from_samples(48_000, vec![0.1]);
+    let err = engine
+        .prepare_recording(&one, text, TimingSource::Align, &style)
+        .err()
+        .expect("a 1-sample recording must fail");
+    assert!(!err.to_string().is_empty());
+    // A label file of another sentence: the mismatch is named.
+    let lab = vec![LabEntry {
+        start_s: 0.0,
+        end_s: 0.5,
+        symbol: "a".into(),
+    }];
+    let speech = engine
+        .say(
+            text,
+            &SayOptions {
+                style: style.clone(),
+                speed: 1.0,
+                pitch_shift_semitones: 0.0,
+            },
+        )
+        .unwrap();
+    let audio = Audio::from_samples(48_000, speech.samples.iter().map(|&x| x as f64).collect());
+    let err = engine
+        .prepare_recording(&audio, text, TimingSource::Lab(&lab), &style)
+        .err()
+        .expect("mismatched labels must fail");
+    assert!(err.to_string().contains("do not match"), "{err}");
+}
