@@ -1,0 +1,302 @@
+//! GIF and PNG-sequence writers (no audio), both atomic.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{Delay, Frame, ImageEncoder, RgbaImage};
+
+use crate::atomic::{TempFile, temp_sibling, write_atomic};
+use crate::error::{Result, VideoError};
+use crate::mp4::{MAX_FPS, validate_size};
+
+fn check_frame(rgba: &[u8], width: u32, height: u32, index: u64) -> Result<()> {
+    let expected = width as usize * height as usize * 4;
+    if rgba.len() != expected {
+        return Err(VideoError::FrameLength {
+            index,
+            got: rgba.len(),
+            expected,
+            width,
+            height,
+        });
+    }
+    Ok(())
+}
+
+/// Streaming animated-GIF writer (loops forever). GIF delays are whole centiseconds, so
+/// frame `k` starts at `round(100 k / fps) / 100` s (exact for 25, 50 or 100 fps).
+pub struct GifWriter {
+    width: u32,
+    height: u32,
+    fps: u32,
+    frames: u64,
+    temp: TempFile,
+    path: PathBuf,
+    out: SharedWriter,
+    encoder: GifEncoder<SharedWriter>,
+}
+
+/// A writer shared with the GIF encoder, which writes its trailer only when dropped; the
+/// first I/O error is remembered so `finish` can report it.
+#[derive(Clone)]
+struct SharedWriter(Arc<Mutex<(BufWriter<File>, Option<std::io::Error>)>>);
+
+impl Write for SharedWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let mut g = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        match g.0.write(buf) {
+            Ok(n) => Ok(n),
+            Err(e) => {
+                let copy = std::io::Error::new(e.kind(), e.to_string());
+                g.1.get_or_insert(copy);
+                Err(e)
+            }
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let mut g = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        g.0.flush()
+    }
+}
+
+impl std::fmt::Debug for GifWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GifWriter")
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field("fps", &self.fps)
+            .field("frames", &self.frames)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GifWriter {
+    /// Creates the temporary file next to `path`.
+    pub fn create(path: impl AsRef<Path>, width: u32, height: u32, fps: u32) -> Result<Self> {
+        let path = path.as_ref();
+        validate_size(width, height)?;
+        if width > u32::from(u16::MAX) || height > u32::from(u16::MAX) {
+            return Err(VideoError::BadSize {
+                width,
+                height,
+                reason: "GIF sizes are at most 65535",
+            });
+        }
+        if fps == 0 || fps > MAX_FPS {
+            return Err(VideoError::BadFps(fps));
+        }
+        let (temp, file) = TempFile::create(path)?;
+        // Speed 10 of 1..=30: NeuQuant quality good enough for a preview, ~3x faster than 1.
+        let out = SharedWriter(Arc::new(Mutex::new((BufWriter::new(file), None))));
+        let mut encoder = GifEncoder::new_with_speed(out.clone(), 10);
+        encoder
+            .set_repeat(Repeat::Infinite)
+            .map_err(|e| VideoError::Image(e.to_string()))?;
+        Ok(Self {
+            width,
+            height,
+            fps,
+            frames: 0,
+            temp,
+            path: path.to_path_buf(),
+            out,
+            encoder,
+        })
+    }
+
+    /// Appends one RGBA frame.
+    pub fn push_frame(&mut self, rgba: &[u8]) -> Result<()> {
+        check_frame(rgba, self.width, self.height, self.frames)?;
+        let fps = u64::from(self.fps);
+        // Centisecond boundaries of this frame, rounded, so the delays add up without drift.
+        let start = (self.frames * 100 + fps / 2) / fps;
+        let end = ((self.frames + 1) * 100 + fps / 2) / fps;
+        let cs = (end - start).max(1) as u32;
+        let image = RgbaImage::from_raw(self.width, self.height, rgba.to_vec())
+            .expect("length checked above");
+        let frame = Frame::from_parts(image, 0, 0, Delay::from_numer_denom_ms(cs * 10, 1));
+        self.encoder
+            .encode_frame(frame)
+            .map_err(|e| VideoError::Image(e.to_string()))?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Flushes the GIF and renames it into place.
+    pub fn finish(self) -> Result<u64> {
+        if self.frames == 0 {
+            return Err(VideoError::NoFrames);
+        }
+        let GifWriter {
+            temp,
+            encoder,
+            frames,
+            out,
+            path,
+            ..
+        } = self;
+        drop(encoder); // writes the GIF trailer
+        let mut g = out.0.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(e) = g.1.take() {
+            return Err(VideoError::io(&path)(e));
+        }
+        g.0.flush().map_err(VideoError::io(&path))?;
+        g.0.get_ref().sync_all().map_err(VideoError::io(&path))?;
+        drop(g);
+        temp.commit()?;
+        Ok(frames)
+    }
+}
+
+/// Writes `frames` (RGBA, `width * height * 4` bytes each) as an animated GIF.
+pub fn write_gif<F: AsRef<[u8]>>(
+    path: impl AsRef<Path>,
+    frames: &[F],
+    width: u32,
+    height: u32,
+    fps: u32,
+) -> Result<()> {
+    let mut w = GifWriter::create(path, width, height, fps)?;
+    for f in frames {
+        w.push_frame(f.as_ref())?;
+    }
+    w.finish().map(|_| ())
+}
+
+/// Name of frame `index` in a PNG sequence: `frame_000000.png`, ...
+pub fn png_frame_name(index: u64) -> String {
+    format!("frame_{index:06}.png")
+}
+
+fn is_frame_name(name: &str) -> bool {
+    name.strip_prefix("frame_")
+        .and_then(|s| s.strip_suffix(".png"))
+        .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Streaming PNG-sequence writer: frames go into a temporary sibling directory which
+/// replaces `dir` on `finish`. An existing `dir` is replaced only if it is empty or holds
+/// nothing but `frame_*.png` files (an earlier run); otherwise `finish` refuses.
+#[derive(Debug)]
+pub struct PngSequenceWriter {
+    dir: PathBuf,
+    temp: PathBuf,
+    width: u32,
+    height: u32,
+    frames: u64,
+    committed: bool,
+}
+
+impl PngSequenceWriter {
+    /// Creates the temporary directory next to `dir`.
+    pub fn create(dir: impl AsRef<Path>, width: u32, height: u32) -> Result<Self> {
+        let dir = dir.as_ref().to_path_buf();
+        validate_size(width, height)?;
+        check_replaceable(&dir)?;
+        let temp = temp_sibling(&dir);
+        std::fs::create_dir(&temp).map_err(VideoError::io(&dir))?;
+        Ok(Self {
+            dir,
+            temp,
+            width,
+            height,
+            frames: 0,
+            committed: false,
+        })
+    }
+
+    /// Writes the next frame as `frame_NNNNNN.png` (RGBA, 8 bit).
+    pub fn push_frame(&mut self, rgba: &[u8]) -> Result<()> {
+        check_frame(rgba, self.width, self.height, self.frames)?;
+        let path = self.temp.join(png_frame_name(self.frames));
+        let file = File::create(&path).map_err(VideoError::io(&path))?;
+        PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub)
+            .write_image(
+                rgba,
+                self.width,
+                self.height,
+                image::ExtendedColorType::Rgba8,
+            )
+            .map_err(|e| VideoError::Image(e.to_string()))?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Moves the finished sequence into place; returns the number of frames.
+    pub fn finish(mut self) -> Result<u64> {
+        if self.frames == 0 {
+            return Err(VideoError::NoFrames);
+        }
+        check_replaceable(&self.dir)?;
+        if self.dir.exists() {
+            let old = temp_sibling(&self.dir);
+            std::fs::rename(&self.dir, &old).map_err(VideoError::io(&self.dir))?;
+            if let Err(e) = std::fs::rename(&self.temp, &self.dir) {
+                let _ = std::fs::rename(&old, &self.dir);
+                return Err(VideoError::io(&self.dir)(e));
+            }
+            let _ = std::fs::remove_dir_all(&old);
+        } else {
+            std::fs::rename(&self.temp, &self.dir).map_err(VideoError::io(&self.dir))?;
+        }
+        self.committed = true;
+        Ok(self.frames)
+    }
+}
+
+impl Drop for PngSequenceWriter {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.temp);
+        }
+    }
+}
+
+fn check_replaceable(dir: &Path) -> Result<()> {
+    match std::fs::read_dir(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(VideoError::io(dir)(e)),
+        Ok(entries) => {
+            for entry in entries {
+                let entry = entry.map_err(VideoError::io(dir))?;
+                let ok = entry.file_type().is_ok_and(|t| t.is_file())
+                    && entry.file_name().to_str().is_some_and(is_frame_name);
+                if !ok {
+                    return Err(VideoError::DirNotEmpty(dir.to_path_buf()));
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Writes `frames` as `dir/frame_000000.png`, ... (atomically, see [`PngSequenceWriter`]).
+pub fn write_png_frames<F: AsRef<[u8]>>(
+    dir: impl AsRef<Path>,
+    frames: &[F],
+    width: u32,
+    height: u32,
+) -> Result<()> {
+    let mut w = PngSequenceWriter::create(dir, width, height)?;
+    for f in frames {
+        w.push_frame(f.as_ref())?;
+    }
+    w.finish().map(|_| ())
+}
+
+/// Writes one RGBA image as a PNG file, atomically.
+pub fn write_png(path: impl AsRef<Path>, rgba: &[u8], width: u32, height: u32) -> Result<()> {
+    let path = path.as_ref();
+    validate_size(width, height)?;
+    check_frame(rgba, width, height, 0)?;
+    write_atomic(path, |file| {
+        PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub)
+            .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
+            .map_err(|e| VideoError::Image(e.to_string()))
+    })
+}
