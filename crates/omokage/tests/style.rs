@@ -146,3 +146,41 @@ fn bad_recordings_are_errors_or_flagged() {
         .expect("mismatched labels must fail");
     assert!(err.to_string().contains("do not match"), "{err}");
 }
+
+#[test]
+fn tokyo_and_osaka_presets_differ_as_documented() {
+    let engine = common::engine();
+    let text = "雨が降りそうなので、傘を持って行きましょう。";
+    let plan = |name: &str| {
+        let style = omokage::styles::resolve(Some(name), "mei").unwrap();
+        engine
+            .plan(
+                text,
+                &SayOptions {
+                    style,
+                    speed: 1.0,
+                    pitch_shift_semitones: 0.0,
+                },
+            )
+            .unwrap()
+    };
+    let (tokyo, osaka) = (plan("tokyo"), plan("osaka"));
+    let range_st = |f: &[f64]| {
+        let v: Vec<f64> = f.iter().copied().filter(|&x| x > 0.0).collect();
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        12.0 * (hi / lo).log2()
+    };
+    let steepest_fall = |f: &[f64]| {
+        f.windows(2)
+            .filter(|w| w[0] > 0.0 && w[1] > 0.0)
+            .map(|w| 1200.0 * (w[0] / w[1]).log2())
+            .fold(0.0, f64::max)
+    };
+    assert!(range_st(&osaka.f0_hz) > range_st(&tokyo.f0_hz) + 1.0);
+    assert!(steepest_fall(&osaka.f0_hz) > steepest_fall(&tokyo.f0_hz) * 1.2);
+    // The first accent phrase starts higher in Osaka (high-start realisation).
+    let first = |f: &[f64]| f.iter().copied().find(|&x| x > 0.0).unwrap();
+    assert!(first(&osaka.f0_hz) > first(&tokyo.f0_hz) * 1.05);
+}
