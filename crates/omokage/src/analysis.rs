@@ -6,9 +6,21 @@ use omokage_accent::Sentence;
 use omokage_align::{AlignConfig, AlignReport, LabEntry, MfccConfig, align_audio};
 use omokage_f0model::style::Style;
 use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
-use omokage_style_fit::{Utterance, voiced_vowel_mask};
+use omokage_style_fit::{FitOptions, Utterance, voiced_vowel_mask};
 
 use crate::engine::{Engine, EngineError, SayOptions, SentenceTiming, Times, sentence_inputs};
+
+/// Fitting options for recordings, starting from `prior`: the free non-linguistic curve of a
+/// single-utterance fit has a knot every 120 ms (about one mora; the crate's default of
+/// 250 ms cannot follow HTS-like contours: 5.4 % vs 3.1 % mean absolute deviation on
+/// open_jtalk's Mei speech).
+pub fn fit_options(prior: &Style) -> FitOptions {
+    FitOptions {
+        prior: prior.clone(),
+        knot_spacing_s: 0.12,
+        ..FitOptions::default()
+    }
+}
 
 /// A recording prepared for fitting.
 pub struct PreparedRecording {

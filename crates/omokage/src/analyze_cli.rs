@@ -12,7 +12,7 @@ use omokage::output::write_atomic;
 use omokage::styles;
 use omokage_f0model::style::Style;
 use omokage_f0model::{Contour, LinguisticInput, Tone};
-use omokage_style_fit::{FitOptions, FitReport, cross_validate_with, evaluate_style, fit_style};
+use omokage_style_fit::{FitReport, cross_validate_with, evaluate_style, fit_style};
 
 /// Arguments of `omokage analyze`.
 #[derive(Args)]
@@ -176,10 +176,7 @@ pub fn analyze(
         let curve = style.nonlinguistic.curve(&utt.shape)?;
         (evaluate_style(&style, utt), style.speaker, curve)
     } else {
-        let opts = FitOptions {
-            prior: style.clone(),
-            ..FitOptions::default()
-        };
+        let opts = omokage::analysis::fit_options(&style);
         let fit = omokage_style_fit::fit_utterance(utt, &opts)
             .with_context(|| format!("cannot fit {}", args.recording.display()))?;
         (fit.report, fit.speaker, fit.nonlinguistic)
@@ -305,10 +302,7 @@ pub fn learn(
         eprintln!();
         eprintln!("fitting the style to {} recordings...", utterances.len());
     }
-    let opts = FitOptions {
-        prior: prior.clone(),
-        ..FitOptions::default()
-    };
+    let opts = omokage::analysis::fit_options(&prior);
     let (mut style, reports) = fit_style(&utterances, &opts)?;
     let folds = args.folds.min(utterances.len());
     let cv = if utterances.len() >= 2 {

@@ -184,3 +184,64 @@ fn tokyo_and_osaka_presets_differ_as_documented() {
     let first = |f: &[f64]| f.iter().copied().find(|&x| x > 0.0).unwrap();
     assert!(first(&osaka.f0_hz) > first(&tokyo.f0_hz) * 1.05);
 }
+
+#[test]
+fn noise_wrong_transcripts_and_huge_recordings_are_flagged_or_refused() {
+    let engine = common::engine();
+    let style = default_style("mei");
+    // White noise (deterministic): not speech, so the fit input must be unreliable.
+    let mut x = 12345u64;
+    let noise: Vec<f64> = (0..48_000 * 2)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x as f64 / u64::MAX as f64 - 0.5) * 0.5
+        })
+        .collect();
+    let noise = Audio::from_samples(48_000, noise);
+    let p = engine
+        .prepare_recording(
+            &noise,
+            "今日はいい天気ですね。",
+            TimingSource::Align,
+            &style,
+        )
+        .unwrap();
+    let unreliable = p.alignment.as_ref().is_some_and(|a| !a.reliable)
+        || !omokage_style_fit::evaluate_style(&style, &p.utterance).reliable;
+    assert!(unreliable, "noise was taken for speech");
+
+    // Speech of another sentence, aligned to this transcript: the alignment says so.
+    let other = engine
+        .say(
+            "電車が遅れたので、会議に間に合いませんでした。",
+            &SayOptions {
+                style: style.clone(),
+                speed: 1.0,
+                pitch_shift_semitones: 0.0,
+            },
+        )
+        .unwrap();
+    let audio = Audio::from_samples(48_000, other.samples.iter().map(|&s| s as f64).collect());
+    let p = engine
+        .prepare_recording(
+            &audio,
+            "今日はいい天気ですね。",
+            TimingSource::Align,
+            &style,
+        )
+        .unwrap();
+    assert!(
+        !p.alignment.unwrap().reliable,
+        "a mismatched transcript was not flagged"
+    );
+
+    // Two hours of audio: refused with a clear error before any heavy work.
+    let long = Audio::from_samples(2_000, vec![0.0; 2_000 * 7_200]);
+    let err = engine
+        .prepare_recording(&long, "今日はいい天気ですね。", TimingSource::Align, &style)
+        .err()
+        .expect("a two-hour recording must be refused");
+    assert!(!err.to_string().is_empty());
+}
