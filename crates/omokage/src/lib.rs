@@ -8,5 +8,6 @@ pub mod analysis;
 pub mod engine;
 pub mod output;
 pub mod styles;
+pub mod talking;
 
 pub use engine::{Engine, EngineError, SayOptions, Speech, SpeechPlan, TimedMora, TimedPhoneme};

@@ -11,6 +11,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use omokage::output::{check_writable, write_f0, write_timings, write_wav};
+use omokage::talking::{self, AudioChoice, Head, VideoOptions, VideoOutput};
 use omokage::{Engine, SayOptions, styles};
 use omokage_accent::{FrontEnd, Text};
 use omokage_data::{Cache, Progress, Quiet, StderrProgress, Voice as VoiceId};
@@ -33,7 +34,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Speak Japanese text to a WAV file (48 kHz, 16-bit mono).
+    /// Speak Japanese text: a WAV file (48 kHz, 16-bit mono), or a talking-head video
+    /// (.mp4 with sound, .gif, or --frames DIR).
     Say(SayArgs),
     /// Show how a text is read: accent phrases and the High/Low of every mora.
     Text(TextArgs),
@@ -73,9 +75,36 @@ struct InputArgs {
 struct SayArgs {
     #[command(flatten)]
     input: InputArgs,
-    /// Output audio file (.wav).
-    #[arg(long, short = 'o', value_name = "FILE")]
-    output: PathBuf,
+    /// Output file: .wav (speech only), .mp4 (talking head with sound) or .gif.
+    #[arg(
+        long,
+        short = 'o',
+        value_name = "FILE",
+        required_unless_present = "frames"
+    )]
+    output: Option<PathBuf>,
+    /// Also (or only) write the talking head's frames as PNG files into DIR.
+    #[arg(long, value_name = "DIR")]
+    frames: Option<PathBuf>,
+    /// The person whose head speaks (a directory from `omokage face fit`) [default: the
+    /// generic head].
+    #[arg(long, value_name = "DIR")]
+    person: Option<PathBuf>,
+    /// Video width and height in pixels (even, 16 to 2048).
+    #[arg(long, default_value_t = 640)]
+    size: u32,
+    /// Video frames per second (1 to 60).
+    #[arg(long, default_value_t = 25)]
+    fps: u32,
+    /// Audio codec of an MP4: aac or opus.
+    #[arg(long, default_value = "aac")]
+    audio: String,
+    /// How far the mouth leads the sound, milliseconds (0 to 200).
+    #[arg(long, value_name = "MS", default_value_t = talking::DEFAULT_LEAD_MS)]
+    lead_ms: f64,
+    /// Video background colour.
+    #[arg(long, value_name = "#RRGGBB", default_value = "#CED0D6")]
+    background: String,
     /// Also write every phoneme's time: HTK label (100 ns units), or JSON if FILE ends in .json.
     #[arg(long, value_name = "FILE")]
     timings: Option<PathBuf>,
@@ -202,21 +231,64 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     let voice_id = parse_voice(&args.voice)?;
     let style = styles::resolve(args.style.as_deref(), voice_id.name())?;
     let text = read_input(&args.input)?;
-    let ext = args
-        .output
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase());
-    if ext.as_deref() != Some("wav") {
-        bail!(
-            "cannot write {}: the output must be a .wav file",
-            args.output.display()
-        );
+    let ext = args.output.as_ref().map(|o| {
+        o.extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+    });
+    let mut videos = Vec::new();
+    let mut wav = None;
+    if let (Some(path), Some(ext)) = (&args.output, ext) {
+        match ext.as_deref() {
+            Some("wav") => wav = Some(path.clone()),
+            Some("mp4") => videos.push(VideoOutput::Mp4 {
+                path: path.clone(),
+                audio: match args.audio.as_str() {
+                    "aac" => AudioChoice::Aac,
+                    "opus" => AudioChoice::Opus,
+                    a => bail!("unknown audio codec {a:?}: use aac or opus"),
+                },
+            }),
+            Some("gif") => videos.push(VideoOutput::Gif(path.clone())),
+            _ => bail!(
+                "cannot write {}: the output must be a .wav, .mp4 or .gif file",
+                path.display()
+            ),
+        }
     }
-    for path in [Some(&args.output), args.timings.as_ref(), args.f0.as_ref()]
-        .into_iter()
-        .flatten()
+    if let Some(dir) = &args.frames {
+        videos.push(VideoOutput::Frames(dir.clone()));
+    }
+    let head = if videos.is_empty() {
+        None
+    } else {
+        talking::validate(args.size, args.fps)?;
+        if !(0.0..=200.0).contains(&args.lead_ms) {
+            bail!("invalid --lead-ms {}: must be 0 to 200", args.lead_ms);
+        }
+        let background = talking::parse_colour(&args.background)?;
+        let head = match &args.person {
+            Some(dir) => Head::load(dir)?,
+            None => Head::generic()?,
+        };
+        Some((head, background))
+    };
+    for path in [
+        args.output.as_ref(),
+        args.timings.as_ref(),
+        args.f0.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
     {
         check_writable(path)?;
+    }
+    if let Some(dir) = &args.frames {
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "frames".into());
+        check_writable(&dir.with_file_name(format!("{name}.probe")))
+            .with_context(|| format!("cannot write frames into {}", dir.display()))?;
     }
     let options = SayOptions {
         style,
@@ -241,17 +313,63 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     if show {
         eprintln!();
     }
-    write_wav(&args.output, &speech)?;
+    if let Some(path) = &wav {
+        write_wav(path, &speech)?;
+    }
     if let Some(path) = &args.timings {
         write_timings(path, &speech.plan)?;
     }
     if let Some(path) = &args.f0 {
         write_f0(path, &speech.plan)?;
     }
+    let mut rendered = String::new();
+    if let Some((head, background)) = &head {
+        let video_options = VideoOptions {
+            size: args.size,
+            fps: args.fps,
+            background: *background,
+            plan: omokage_display_plan::PlanConfig {
+                anticipation_s: args.lead_ms / 1000.0,
+                ..Default::default()
+            },
+        };
+        for output in &videos {
+            let show = !quiet && std::io::stderr().is_terminal();
+            let mut last = 0;
+            let stats = talking::render_video(
+                &speech,
+                head,
+                &video_options,
+                output,
+                &mut |done, total| {
+                    if !quiet && (done == total || (show && done - last >= 5)) {
+                        last = done;
+                        eprint!("\rrendering: frame {done}/{total}");
+                    }
+                },
+            )?;
+            if !quiet {
+                eprintln!();
+            }
+            rendered = format!(
+                ", {} frames at {} fps, render {:.1} ms/frame, encode {:.1} ms/frame",
+                stats.frames,
+                args.fps,
+                1000.0 * stats.render_s / stats.frames as f64,
+                1000.0 * stats.encode_s / stats.frames as f64
+            );
+        }
+    }
     if !quiet {
+        let written: Vec<String> = args
+            .output
+            .iter()
+            .chain(args.frames.iter())
+            .map(|p| p.display().to_string())
+            .collect();
         eprintln!(
-            "wrote {} ({:.2} s of speech, {} sentence{}, {:.2} s)",
-            args.output.display(),
+            "wrote {} ({:.2} s of speech, {} sentence{}{rendered}, {:.2} s)",
+            written.join(" and "),
             speech.plan.duration_s(),
             total,
             if total == 1 { "" } else { "s" },

@@ -1,0 +1,510 @@
+//! The talking head (paper §4.3-4.4): the display plan built from the speech plan's phoneme
+//! times, each frame rendered (the head morphed by the frame's mouth-shape and blink weights,
+//! turned by its head pose, seen by a front camera) and written with the audio as MP4, GIF or a
+//! PNG sequence.
+//!
+//! Frame `k` is the instant `k / fps` on the audio's clock (sample 0 plays at frame 0); the
+//! display plan already leads the sound by its anticipation, so nothing is shifted here.
+//! Rendering runs on its own thread while the calling thread encodes.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Instant;
+
+use omokage_display_plan::{
+    DisplayPlan, HeadPose, PhonemeTiming, PlanConfig, PlanError, SHAPE_COUNT, Shape as MouthShape,
+    Weights,
+};
+use omokage_generic_model::GenericModel;
+use omokage_person::{HeadMesh, Person, PersonError, Shape, Texture};
+use omokage_render::transform::{Mat4, mul, rotate_x, rotate_y, rotate_z, translate};
+use omokage_render::{Background, Camera, Light, Mesh, RenderError, Renderer};
+use omokage_video::{
+    AudioConfig, GifWriter, Mp4Writer, PngSequenceWriter, VideoConfig, VideoError,
+};
+
+use crate::engine::{Speech, SpeechPlan};
+
+/// Smallest output side, pixels.
+pub const MIN_SIZE: u32 = 16;
+/// Largest output side, pixels.
+pub const MAX_SIZE: u32 = 2048;
+/// Lowest frame rate.
+pub const MIN_FPS: u32 = 1;
+/// Highest frame rate.
+pub const MAX_FPS: u32 = 60;
+/// Default extra lead of the mouth over the sound in videos (the display plan's
+/// `anticipation_s`), milliseconds. The dominance blending already opens the mouth early:
+/// measured in decoded MP4s (tests/video.rs), the mouth is half open about 30 ms before the
+/// sound starts with no extra lead, and 70 ms before with the plan's own default of 40 ms,
+/// beyond the one-frame sync budget at 25 fps. So videos add none by default.
+pub const DEFAULT_LEAD_MS: f64 = 0.0;
+/// Default background (sRGB).
+pub const DEFAULT_BACKGROUND: [u8; 4] = [206, 208, 214, 255];
+
+/// Everything that can go wrong while making a talking-head video.
+#[derive(Debug, thiserror::Error)]
+pub enum TalkError {
+    #[error("invalid video size {0}: must be an even number of pixels in 16..=2048")]
+    BadSize(u32),
+    #[error("invalid frame rate {0}: must be 1..=60 frames per second")]
+    BadFps(u32),
+    #[error("invalid background colour {0:?}: use #RRGGBB")]
+    BadColour(String),
+    #[error("cannot load the person directory {}: {source}", dir.display())]
+    Person {
+        dir: PathBuf,
+        #[source]
+        source: PersonError,
+    },
+    #[error("the person directory {} is not usable: {message}", dir.display())]
+    BadPerson { dir: PathBuf, message: String },
+    #[error("cannot load the generic head: {0}")]
+    Generic(String),
+    #[error("the audio is at {0} Hz; the video writer needs 48000 Hz")]
+    SampleRate(u32),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Video(#[from] VideoError),
+    #[error("the render thread stopped unexpectedly")]
+    Thread,
+}
+
+/// Checks a size and a frame rate before anything is computed.
+pub fn validate(size: u32, fps: u32) -> Result<(), TalkError> {
+    if !(MIN_SIZE..=MAX_SIZE).contains(&size) || !size.is_multiple_of(2) {
+        return Err(TalkError::BadSize(size));
+    }
+    if !(MIN_FPS..=MAX_FPS).contains(&fps) {
+        return Err(TalkError::BadFps(fps));
+    }
+    Ok(())
+}
+
+/// Parses `#RRGGBB` (or `RRGGBB`).
+pub fn parse_colour(s: &str) -> Result<[u8; 4], TalkError> {
+    let h = s.strip_prefix('#').unwrap_or(s);
+    if h.len() != 6 || !h.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(TalkError::BadColour(s.to_string()));
+    }
+    let c = |i: usize| u8::from_str_radix(&h[i..i + 2], 16).unwrap_or(0);
+    Ok([c(0), c(2), c(4), 255])
+}
+
+/// Vertices of the lips (the generic model's topology, shared by every person).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LipVertices {
+    pub upper: u32,
+    pub lower: u32,
+    pub left: u32,
+    pub right: u32,
+}
+
+/// A head ready to animate: mesh with its mouth shapes, texture, lip vertices.
+#[derive(Debug, Clone)]
+pub struct Head {
+    /// The person's name, or `generic`.
+    pub name: String,
+    pub mesh: HeadMesh,
+    pub texture: Texture,
+    pub lips: LipVertices,
+}
+
+fn lip_vertices(model: &GenericModel) -> Result<LipVertices, String> {
+    let fp = |n: &str| {
+        model
+            .feature_point(n)
+            .map(|f| f.vertex)
+            .ok_or_else(|| format!("no feature point {n}"))
+    };
+    let mk = |n: &str| model.marker(n).ok_or_else(|| format!("no marker {n}"));
+    Ok(LipVertices {
+        upper: mk("stomion_upper")?,
+        lower: mk("stomion_lower")?,
+        left: fp("mouth_l_corner")?,
+        right: fp("mouth_r_corner")?,
+    })
+}
+
+impl Head {
+    /// The generic head (no `--person`).
+    pub fn generic() -> Result<Head, TalkError> {
+        let model = GenericModel::load().map_err(|e| TalkError::Generic(e.to_string()))?;
+        let lips = lip_vertices(&model).map_err(TalkError::Generic)?;
+        let texture = Texture::new(
+            model.texture.width,
+            model.texture.height,
+            model.texture.rgba.clone(),
+        )?;
+        let materials = model
+            .triangle_materials
+            .iter()
+            .map(|m| {
+                omokage_generic_model::Material::ALL
+                    .iter()
+                    .position(|x| x == m)
+                    .unwrap_or(0) as u8
+            })
+            .collect();
+        let mesh = HeadMesh {
+            positions: model.positions.clone(),
+            uvs: model.uvs.clone(),
+            triangles: model.triangles.clone(),
+            materials,
+            shapes: model
+                .mouth_shapes
+                .iter()
+                .map(|s| Shape {
+                    name: s.name.clone(),
+                    deltas: s.deltas.clone(),
+                })
+                .collect(),
+        };
+        Ok(Head {
+            name: "generic".into(),
+            mesh,
+            texture,
+            lips,
+        })
+    }
+
+    /// A person directory written by `omokage face fit`.
+    pub fn load(dir: &Path) -> Result<Head, TalkError> {
+        if !dir.is_dir() {
+            return Err(TalkError::BadPerson {
+                dir: dir.to_path_buf(),
+                message: "no such directory".into(),
+            });
+        }
+        let person = Person::load(dir).map_err(|source| TalkError::Person {
+            dir: dir.to_path_buf(),
+            source,
+        })?;
+        let model = GenericModel::load().map_err(|e| TalkError::Generic(e.to_string()))?;
+        let lips = lip_vertices(&model).map_err(TalkError::Generic)?;
+        let n = person.mesh.positions.len() as u32;
+        if [lips.upper, lips.lower, lips.left, lips.right]
+            .iter()
+            .any(|&v| v >= n)
+        {
+            return Err(TalkError::BadPerson {
+                dir: dir.to_path_buf(),
+                message: format!("the mesh has {n} vertices, not the generic head's topology"),
+            });
+        }
+        Ok(Head {
+            name: person.info.name.clone(),
+            mesh: person.mesh,
+            texture: person.texture,
+            lips,
+        })
+    }
+}
+
+/// The display plan of a speech plan (its phoneme times, the default [`PlanConfig`] unless
+/// given).
+pub fn display_plan(plan: &SpeechPlan, config: &PlanConfig) -> Result<DisplayPlan, TalkError> {
+    let timings: Vec<PhonemeTiming> = plan
+        .phonemes
+        .iter()
+        .map(|p| PhonemeTiming::new(p.symbol.clone(), p.start_s, p.end_s))
+        .collect();
+    Ok(DisplayPlan::new(&timings, config)?)
+}
+
+/// Number of frames for `duration_s` of audio at `fps`: `ceil(duration * fps)`, at least 1.
+pub fn frame_count(duration_s: f64, fps: u32) -> usize {
+    ((duration_s * fps as f64) - 1e-9).ceil().max(1.0) as usize
+}
+
+/// Renders frames of one head at one size.
+pub struct FaceRenderer<'a> {
+    head: &'a Head,
+    renderer: Renderer,
+    camera: Camera,
+    light: Light,
+    background: Background,
+    shapes: [Option<&'a Shape>; SHAPE_COUNT],
+    blink: Option<&'a Shape>,
+    positions: Vec<[f32; 3]>,
+    pivot: [f32; 3],
+    centre: [f32; 3],
+    extent: f32,
+    size: u32,
+}
+
+impl<'a> FaceRenderer<'a> {
+    /// A `size x size` renderer with a front orthographic camera framing the head.
+    pub fn new(head: &'a Head, size: u32, background: [u8; 4]) -> Result<Self, TalkError> {
+        validate(size, MIN_FPS)?;
+        let f = omokage_person::preview::framing(&head.mesh.positions);
+        let mut lo = f32::INFINITY;
+        for p in &head.mesh.positions {
+            lo = lo.min(p[1]);
+        }
+        let camera = omokage_person::preview::view_camera(omokage_generic_model::View::Front, &f);
+        let shapes = MouthShape::ALL.map(|s| head.mesh.shape(s.name()));
+        Ok(FaceRenderer {
+            head,
+            renderer: Renderer::new(size, size)?,
+            camera,
+            light: Light::default(),
+            background: Background::Color(background),
+            shapes,
+            blink: head.mesh.shape("blink"),
+            positions: head.mesh.positions.clone(),
+            // Turn about the neck, below the head's centre.
+            pivot: [f.centre[0], lo + 0.2 * (f.centre[1] - lo), f.centre[2]],
+            centre: f.centre,
+            extent: f.extent,
+            size,
+        })
+    }
+
+    /// Morphs the mesh: neutral + sum of weight x deltas over the mouth shapes and blink.
+    pub fn morph(&mut self, w: &Weights) -> &[[f32; 3]] {
+        self.positions.copy_from_slice(&self.head.mesh.positions);
+        let mouth = w.mouth();
+        let pairs = self
+            .shapes
+            .iter()
+            .zip(mouth)
+            .chain(std::iter::once((&self.blink, w.blink)));
+        for (shape, weight) in pairs {
+            let (Some(shape), weight) = (shape, weight as f32) else {
+                continue;
+            };
+            if weight <= 0.0 {
+                continue;
+            }
+            for &(i, d) in &shape.deltas {
+                if let Some(p) = self.positions.get_mut(i as usize) {
+                    p[0] += weight * d[0];
+                    p[1] += weight * d[1];
+                    p[2] += weight * d[2];
+                }
+            }
+        }
+        &self.positions
+    }
+
+    /// The model matrix of a head pose (rotation about the neck).
+    pub fn transform(&self, pose: &HeadPose) -> Mat4 {
+        let p = self.pivot;
+        let r = mul(
+            rotate_y(pose.yaw_rad as f32),
+            mul(
+                rotate_x(pose.pitch_rad as f32),
+                rotate_z(pose.roll_rad as f32),
+            ),
+        );
+        mul(translate(p), mul(r, translate([-p[0], -p[1], -p[2]])))
+    }
+
+    /// Pixel position (x right, y down) of a model-space point under `pose`.
+    pub fn project(&self, point: [f32; 3], pose: &HeadPose) -> [f32; 2] {
+        let m = self.transform(pose);
+        let q: [f32; 3] = std::array::from_fn(|r| {
+            m[r][0] * point[0] + m[r][1] * point[1] + m[r][2] * point[2] + m[r][3]
+        });
+        let s = self.size as f32 / self.extent;
+        [
+            (q[0] - self.centre[0]) * s + self.size as f32 / 2.0,
+            (self.centre[1] - q[1]) * s + self.size as f32 / 2.0,
+        ]
+    }
+
+    /// Pixel positions of the lip vertices `[upper, lower, left, right]` of the last morph.
+    pub fn lip_pixels(&self, pose: &HeadPose) -> [[f32; 2]; 4] {
+        let l = self.head.lips;
+        [l.upper, l.lower, l.left, l.right].map(|v| self.project(self.positions[v as usize], pose))
+    }
+
+    /// Renders one frame; returns the RGBA image.
+    pub fn render(&mut self, w: &Weights, pose: &HeadPose) -> Result<&[u8], TalkError> {
+        self.morph(w);
+        let transform = self.transform(pose);
+        let mesh = Mesh {
+            positions: &self.positions,
+            normals: None,
+            uvs: &self.head.mesh.uvs,
+            triangles: &self.head.mesh.triangles,
+            material: None,
+        };
+        self.renderer.clear(&self.background);
+        self.renderer.draw(
+            &mesh,
+            &self.head.texture,
+            &self.camera,
+            &self.light,
+            transform,
+        )?;
+        Ok(self.renderer.image())
+    }
+}
+
+/// Which audio codec an MP4 gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AudioChoice {
+    #[default]
+    Aac,
+    Opus,
+}
+
+/// Where the frames go.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VideoOutput {
+    /// H.264 + audio.
+    Mp4 { path: PathBuf, audio: AudioChoice },
+    /// An animated GIF (no sound).
+    Gif(PathBuf),
+    /// A folder of `frame_NNNNNN.png`.
+    Frames(PathBuf),
+}
+
+/// Settings of a talking-head video.
+#[derive(Debug, Clone)]
+pub struct VideoOptions {
+    pub size: u32,
+    pub fps: u32,
+    pub background: [u8; 4],
+    pub plan: PlanConfig,
+}
+
+impl Default for VideoOptions {
+    fn default() -> Self {
+        VideoOptions {
+            size: 640,
+            fps: 25,
+            background: DEFAULT_BACKGROUND,
+            plan: PlanConfig {
+                anticipation_s: DEFAULT_LEAD_MS / 1000.0,
+                ..PlanConfig::default()
+            },
+        }
+    }
+}
+
+/// What [`render_video`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VideoStats {
+    pub frames: usize,
+    /// Seconds spent rendering (render thread).
+    pub render_s: f64,
+    /// Seconds spent encoding and writing (calling thread), including finishing the file.
+    pub encode_s: f64,
+    pub duration_s: f64,
+}
+
+enum Writer {
+    Mp4(Box<Mp4Writer>),
+    Gif(Box<GifWriter>),
+    Frames(PngSequenceWriter),
+}
+
+impl Writer {
+    fn push(&mut self, rgba: &[u8]) -> Result<(), VideoError> {
+        match self {
+            Writer::Mp4(w) => w.push_frame(rgba),
+            Writer::Gif(w) => w.push_frame(rgba),
+            Writer::Frames(w) => w.push_frame(rgba),
+        }
+    }
+
+    fn finish(self) -> Result<(), VideoError> {
+        match self {
+            Writer::Mp4(w) => w.finish().map(|_| ()),
+            Writer::Gif(w) => w.finish().map(|_| ()),
+            Writer::Frames(w) => w.finish().map(|_| ()),
+        }
+    }
+}
+
+/// Renders `speech` as a talking head into `output`. `progress(done, total)` is called after
+/// every frame.
+pub fn render_video(
+    speech: &Speech,
+    head: &Head,
+    options: &VideoOptions,
+    output: &VideoOutput,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<VideoStats, TalkError> {
+    let (size, fps) = (options.size, options.fps);
+    validate(size, fps)?;
+    let plan = display_plan(&speech.plan, &options.plan)?;
+    let duration_s = speech.samples.len() as f64 / speech.plan.sample_rate_hz.max(1) as f64;
+    let n = frame_count(duration_s.max(plan.duration_s()), fps);
+    let mut writer = match output {
+        VideoOutput::Mp4 { path, audio } => {
+            if speech.plan.sample_rate_hz != 48_000 {
+                return Err(TalkError::SampleRate(speech.plan.sample_rate_hz));
+            }
+            let a = match audio {
+                AudioChoice::Aac => AudioConfig::aac_48k(),
+                AudioChoice::Opus => AudioConfig::opus_48k(),
+            };
+            let mut w = Mp4Writer::create(path, VideoConfig::new(size, size, fps), Some(a))?;
+            w.push_audio(&speech.samples);
+            Writer::Mp4(Box::new(w))
+        }
+        VideoOutput::Gif(path) => Writer::Gif(Box::new(GifWriter::create(path, size, size, fps)?)),
+        VideoOutput::Frames(dir) => Writer::Frames(PngSequenceWriter::create(dir, size, size)?),
+    };
+    let mut face = FaceRenderer::new(head, size, options.background)?;
+    let mut encode_s = 0.0;
+    let render_s = std::thread::scope(|scope| -> Result<f64, TalkError> {
+        let (frame_tx, frame_rx) = mpsc::sync_channel::<Vec<u8>>(3);
+        let (back_tx, back_rx) = mpsc::channel::<Vec<u8>>();
+        let plan = &plan;
+        let worker = scope.spawn(move || -> Result<f64, TalkError> {
+            let mut spent = 0.0;
+            for k in 0..n {
+                let started = Instant::now();
+                let frame = plan.frame(k as f64 / fps as f64);
+                let img = face.render(&frame.weights, &frame.head)?;
+                let mut buf = back_rx.try_recv().unwrap_or_default();
+                buf.clear();
+                buf.extend_from_slice(img);
+                spent += started.elapsed().as_secs_f64();
+                if frame_tx.send(buf).is_err() {
+                    break;
+                }
+            }
+            Ok(spent)
+        });
+        let mut done = 0;
+        let mut failed = None;
+        for buf in frame_rx.iter() {
+            let started = Instant::now();
+            if let Err(e) = writer.push(&buf) {
+                failed = Some(e);
+                break;
+            }
+            encode_s += started.elapsed().as_secs_f64();
+            done += 1;
+            progress(done, n);
+            let _ = back_tx.send(buf);
+        }
+        drop(frame_rx);
+        let spent = worker.join().map_err(|_| TalkError::Thread)??;
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        if done != n {
+            return Err(TalkError::Thread);
+        }
+        Ok(spent)
+    })?;
+    let started = Instant::now();
+    writer.finish()?;
+    encode_s += started.elapsed().as_secs_f64();
+    Ok(VideoStats {
+        frames: n,
+        render_s,
+        encode_s,
+        duration_s,
+    })
+}

@@ -1,0 +1,554 @@
+//! Talking-head video: A/V sync measured in the decoded MP4 (ffmpeg, test-only), mouth shapes
+//! measured in rendered frames, clear errors for bad input.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use omokage::SayOptions;
+use omokage::talking::{self, FaceRenderer, Head};
+use omokage_display_plan::PlanConfig;
+
+fn tempdir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("omokage-video-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A pixel that is not skin: lips, tongue, teeth, the dark gap (skin has g/r about 0.8).
+fn mouthish(r: u8, g: u8, b: u8) -> bool {
+    let (r, g, b) = (r as f64, g as f64, b as f64);
+    let ratio = g / r.max(1.0);
+    let teeth = r > 200.0 && r - b < 40.0;
+    r + g + b < 150.0 || ratio < 0.72 || teeth
+}
+
+fn have_ffmpeg() -> bool {
+    Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+fn ffmpeg_raw(args: &[&str]) -> Vec<u8> {
+    let out = Command::new("ffmpeg")
+        .args(["-v", "error", "-nostdin"])
+        .args(args)
+        .output()
+        .expect("run ffmpeg");
+    assert!(
+        out.status.success(),
+        "ffmpeg {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
+/// Onsets of sound after at least `min_silence_s` of silence, seconds.
+fn sound_onsets(samples: &[f32], rate: f64, min_silence_s: f64) -> Vec<f64> {
+    let win = (rate * 0.005) as usize;
+    let rms: Vec<f64> = samples
+        .chunks(win)
+        .map(|c| (c.iter().map(|&x| (x as f64).powi(2)).sum::<f64>() / c.len() as f64).sqrt())
+        .collect();
+    let peak = rms.iter().cloned().fold(0.0, f64::max);
+    let (quiet, loud) = (0.01 * peak, 0.05 * peak);
+    let need = (min_silence_s / 0.005) as usize;
+    let mut onsets = Vec::new();
+    let mut silent_run = need; // the file starts in silence
+    for (k, &r) in rms.iter().enumerate() {
+        if r < quiet {
+            silent_run += 1;
+        } else if r >= loud {
+            if silent_run >= need {
+                onsets.push(k as f64 * 0.005);
+            }
+            silent_run = 0;
+        }
+    }
+    onsets
+}
+
+/// Onsets of mouth opening, one per sound onset: from the closed level (the minimum of the
+/// 300 ms before the sound onset) to the open level (the maximum of the 300 ms after it),
+/// the (interpolated) instant the opening signal first crosses `level` of the way up.
+fn mouth_onsets(signal: &[f64], fps: f64, sound: &[f64], level: f64) -> Vec<f64> {
+    let frame = |t: f64| ((t * fps).round() as isize).clamp(0, signal.len() as isize - 1) as usize;
+    sound
+        .iter()
+        .map(|&s| {
+            let (a, c, b) = (frame(s - 0.3), frame(s), frame(s + 0.3));
+            let closed = signal[a..=c].iter().cloned().fold(f64::INFINITY, f64::min);
+            let start = a + signal[a..=c]
+                .iter()
+                .rposition(|&v| v <= closed)
+                .unwrap_or(0);
+            let open = signal[c..=b]
+                .iter()
+                .cloned()
+                .fold(f64::NEG_INFINITY, f64::max);
+            let th = closed + level * (open - closed);
+            let k = (start + 1..=b).find(|&k| signal[k] >= th).unwrap_or(b);
+            let (p, v) = (signal[k - 1], signal[k]);
+            let frac = ((th - p) / (v - p)).clamp(0.0, 1.0);
+            (k as f64 - 1.0 + frac) / fps
+        })
+        .collect()
+}
+
+#[test]
+fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
+    if !have_ffmpeg() {
+        eprintln!("SKIPPED: ffmpeg is not installed");
+        return;
+    }
+    let dir = tempdir("sync");
+    let out = dir.join("sync.mp4");
+    // Every sentence starts with a vowel after the silence between sentences, so the first
+    // sound and the first mouth opening of each pair unambiguously.
+    let text = "朝ごはんを食べました。大きな犬が走っています。青い空がきれいです。\
+                遅くなってごめんなさい。駅まで歩きます。おはようございます。";
+    let o = common::bin()
+        .args(["say", text, "-o"])
+        .arg(&out)
+        .args(["--size", "320", "--fps", "25", "-q"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // Frames: the mouth box of the 320 px frame, RGB.
+    let (bx, by, bw, bh) = (110usize, 200usize, 100usize, 60usize);
+    let crop = format!("crop={bw}:{bh}:{bx}:{by}");
+    let path = out.to_str().unwrap();
+    let raw = ffmpeg_raw(&[
+        "-i", path, "-vf", &crop, "-f", "rawvideo", "-pix_fmt", "rgb24", "-",
+    ]);
+    let frame_len = bw * bh * 3;
+    assert_eq!(raw.len() % frame_len, 0);
+    // Opening signal: the mouth's area (lip, tongue, teeth pixels) in the box.
+    let signal: Vec<f64> = raw
+        .chunks(frame_len)
+        .map(|f| f.chunks(3).filter(|p| mouthish(p[0], p[1], p[2])).count() as f64)
+        .collect();
+    let pcm = ffmpeg_raw(&["-i", path, "-f", "s16le", "-ac", "1", "-ar", "48000", "-"]);
+    let samples: Vec<f32> = pcm
+        .chunks_exact(2)
+        .map(|b| i16::from_le_bytes([b[0], b[1]]) as f32 / 32768.0)
+        .collect();
+
+    let sound = sound_onsets(&samples, 48000.0, 0.15);
+    eprintln!("sound onsets {sound:.3?}");
+    assert!(sound.len() >= 6, "found {} sound onsets", sound.len());
+    let mut result = (0.0, 0.0);
+    for level in [0.3, 0.5] {
+        let mouth = mouth_onsets(&signal, 25.0, &sound, level);
+        let offsets: Vec<f64> = mouth.iter().zip(&sound).map(|(m, s)| m - s).collect();
+        let mean = offsets.iter().map(|o| o.abs()).sum::<f64>() / offsets.len() as f64;
+        let max = offsets.iter().map(|o| o.abs()).fold(0.0, f64::max);
+        let signed = offsets.iter().sum::<f64>() / offsets.len() as f64;
+        eprintln!(
+            "A/V sync, mouth {:.0} % open, over {} sentence onsets: offsets (mouth - sound) \
+             {:.0?} ms; mean |offset| {:.1} ms, max {:.1} ms, mean signed {:.1} ms",
+            level * 100.0,
+            offsets.len(),
+            offsets.iter().map(|o| o * 1000.0).collect::<Vec<_>>(),
+            mean * 1000.0,
+            max * 1000.0,
+            signed * 1000.0
+        );
+        result = (mean, max);
+    }
+    // Asserted at the midpoint of the opening movement (50 %).
+    let (mean, max) = result;
+    assert!(mean <= 0.040, "mean |offset| {mean:.3} s");
+    assert!(max <= 0.080, "max |offset| {max:.3} s");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn mouth_shapes_at_vowel_centres_and_closures() {
+    let engine = common::engine();
+    let plan = engine
+        .plan(
+            "あ、い、う、え、お、まみむめも、パパとババ。",
+            &SayOptions {
+                style: omokage::styles::resolve(None, "mei").unwrap(),
+                speed: 1.0,
+                pitch_shift_semitones: 0.0,
+            },
+        )
+        .unwrap();
+    let config = PlanConfig::default();
+    let display = talking::display_plan(&plan, &config).unwrap();
+    let head = Head::generic().unwrap();
+    let size = 320;
+    let mut face = FaceRenderer::new(&head, size, [0, 0, 0, 255]).unwrap();
+    // (symbol, lip opening px, lip width px (projected lip vertices), mouth height and width
+    // in the rendered pixels)
+    let mut rows: Vec<(String, f64, f64, usize, usize)> = Vec::new();
+    for p in &plan.phonemes {
+        if !["a", "i", "u", "e", "o", "m", "p", "b"].contains(&p.symbol.as_str()) {
+            continue;
+        }
+        let t = (p.start_s + p.end_s) / 2.0 - config.anticipation_s;
+        let frame = display.frame(t);
+        let img = face.render(&frame.weights, &frame.head).unwrap().to_vec();
+        let [up, lo, l, r] = face.lip_pixels(&frame.head);
+        let opening = (lo[1] - up[1]) as f64;
+        let width = (l[0] - r[0]).abs() as f64;
+        // Pixel measures: the mouth's height on the column through the lip midpoint and
+        // its width on the row through the mouth corners.
+        let px = |x: usize, y: usize| {
+            let i = (y * size as usize + x) * 4;
+            mouthish(img[i], img[i + 1], img[i + 2])
+        };
+        let cx = ((up[0] + lo[0]) / 2.0).round() as usize;
+        let cy = ((l[1] + r[1]) / 2.0).round() as usize;
+        let extent = |v: Vec<usize>| v.last().unwrap_or(&0) - v.first().unwrap_or(&0);
+        let height_px = extent((cy - 30..cy + 40).filter(|&y| px(cx, y)).collect());
+        let width_px = extent((cx - 60..cx + 60).filter(|&x| px(x, cy)).collect());
+        let _ = &img;
+        rows.push((p.symbol.clone(), opening, width, height_px, width_px));
+    }
+    for r in &rows {
+        eprintln!(
+            "{:>2}: lip opening {:5.1} px, lip width {:5.1} px; rendered mouth height {:3} px, \
+             width {:3} px",
+            r.0, r.1, r.2, r.3, r.4
+        );
+    }
+    type Row = (String, f64, f64, usize, usize);
+    let mean = |s: &str, f: &dyn Fn(&Row) -> f64| {
+        let v: Vec<f64> = rows.iter().filter(|r| r.0 == s).map(f).collect();
+        assert!(!v.is_empty(), "no {s}");
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let open = |s: &str| mean(s, &|r| r.1);
+    let width = |s: &str| mean(s, &|r| r.2);
+    let height_px = |s: &str| mean(s, &|r| r.3 as f64);
+    let width_px = |s: &str| mean(s, &|r| r.4 as f64);
+    // The generic head's o (jaw 0.35 + funnel) opens the lips nearly as far as its a: a must
+    // still open most, by a clear margin over i, u and e.
+    assert!(
+        open("a") > open("o"),
+        "a opens {} vs o {}",
+        open("a"),
+        open("o")
+    );
+    assert!(height_px("a") >= 0.95 * height_px("o"));
+    for v in ["i", "u", "e"] {
+        assert!(
+            open("a") > open(v) * 1.2,
+            "a opens {} vs {v} {}",
+            open("a"),
+            open(v)
+        );
+        assert!(
+            height_px("a") > height_px(v),
+            "a rendered height {} vs {v} {}",
+            height_px("a"),
+            height_px(v)
+        );
+    }
+    for s in ["i", "e"] {
+        for r in ["u", "o"] {
+            assert!(
+                width(s) > width(r) + 1.0,
+                "{s} width {} vs {r} {}",
+                width(s),
+                width(r)
+            );
+            assert!(
+                width_px(s) > width_px(r),
+                "{s} rendered width {} vs {r} {}",
+                width_px(s),
+                width_px(r)
+            );
+        }
+    }
+    let closed_a = open("a");
+    for r in rows
+        .iter()
+        .filter(|r| ["m", "p", "b"].contains(&r.0.as_str()))
+    {
+        assert!(r.1 < 0.1 * closed_a, "lips not closed at m: {:.1} px", r.1);
+        assert!(
+            (r.3 as f64) < 0.8 * height_px("a"),
+            "rendered mouth height at m {} px",
+            r.3
+        );
+    }
+}
+
+fn assert_fails(args: &[&str], message: &str, output: &Path) {
+    let o = common::bin().args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{args:?} should fail");
+    assert!(
+        err.contains(message),
+        "{args:?}: stderr {err:?} lacks {message:?}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!output.exists(), "{} was written", output.display());
+}
+
+#[test]
+fn bad_video_input_gives_clear_errors_and_no_output() {
+    let dir = tempdir("bad");
+    let out = dir.join("out.mp4");
+    let o = out.to_str().unwrap();
+    assert_fails(
+        &["say", "あ", "-o", o, "--fps", "0"],
+        "invalid frame rate 0",
+        &out,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--fps", "1000"],
+        "invalid frame rate 1000",
+        &out,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--size", "0"],
+        "invalid video size 0",
+        &out,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--size", "100000"],
+        "invalid video size 100000",
+        &out,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--size", "641"],
+        "invalid video size 641",
+        &out,
+    );
+    let missing = dir.join("nobody");
+    assert_fails(
+        &["say", "あ", "-o", o, "--person", missing.to_str().unwrap()],
+        &format!("person directory {}", missing.display()),
+        &out,
+    );
+    let corrupt = dir.join("corrupt");
+    std::fs::create_dir_all(&corrupt).unwrap();
+    std::fs::write(corrupt.join("person.toml"), "not = [valid").unwrap();
+    assert_fails(
+        &["say", "あ", "-o", o, "--person", corrupt.to_str().unwrap()],
+        &format!("person directory {}", corrupt.display()),
+        &out,
+    );
+    let nowhere = dir.join("no-such-folder").join("out.mp4");
+    assert_fails(
+        &["say", "あ", "-o", nowhere.to_str().unwrap()],
+        "does not exist",
+        &nowhere,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--audio", "mp3"],
+        "unknown audio codec",
+        &out,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--background", "red"],
+        "background",
+        &out,
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn gif_and_png_frames_are_written() {
+    let dir = tempdir("gif");
+    let gif = dir.join("a.gif");
+    let frames = dir.join("frames");
+    let o = common::bin()
+        .args([
+            "say",
+            "こんにちは。",
+            "-q",
+            "--size",
+            "64",
+            "--fps",
+            "10",
+            "-o",
+        ])
+        .arg(&gif)
+        .arg("--frames")
+        .arg(&frames)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&gif).unwrap();
+    assert!(bytes.starts_with(b"GIF8"));
+    let n = std::fs::read_dir(&frames).unwrap().count();
+    assert!(n >= 5, "{n} PNG frames");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn find_chromium() -> Option<&'static str> {
+    ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|c| {
+            Command::new(c)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+}
+
+/// Serves `page` at `/` and `video` at `/v.mp4` (with byte ranges) until the process ends.
+/// Serves the page and the video (with byte ranges) on loopback; a request for
+/// `/report?...` stores its query in the returned slot (how the page reports back).
+fn serve(page: String, video: Vec<u8>) -> (u16, std::sync::Arc<std::sync::Mutex<Option<String>>>) {
+    use std::io::{BufRead, BufReader, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let report = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let slot = report.clone();
+    std::thread::spawn(move || {
+        for stream in listener.incoming().flatten() {
+            let (page, video, slot) = (page.clone(), video.clone(), slot.clone());
+            std::thread::spawn(move || {
+                let mut reader = BufReader::new(stream.try_clone().unwrap());
+                let mut first = String::new();
+                if reader.read_line(&mut first).is_err() {
+                    return;
+                }
+                let mut range = None;
+                loop {
+                    let mut line = String::new();
+                    if reader.read_line(&mut line).unwrap_or(0) == 0 || line == "\r\n" {
+                        break;
+                    }
+                    let lower = line.to_ascii_lowercase();
+                    if let Some(r) = lower.strip_prefix("range: bytes=") {
+                        let (a, b) = r.trim().split_once('-').unwrap_or(("0", ""));
+                        let a: usize = a.parse().unwrap_or(0);
+                        let b: usize = b.parse().unwrap_or(video.len() - 1);
+                        range = Some((a, b.min(video.len() - 1)));
+                    }
+                }
+                let mut out = stream;
+                if let Some(q) = first
+                    .split_whitespace()
+                    .nth(1)
+                    .and_then(|u| u.strip_prefix("/report?"))
+                {
+                    *slot.lock().unwrap() = Some(q.to_string());
+                    let _ = out.write_all(b"HTTP/1.1 204 No Content\r\nConnection: close\r\n\r\n");
+                    return;
+                }
+                let (head, body): (String, &[u8]) = if first.contains("/v.mp4") {
+                    match range {
+                        Some((a, b)) => (
+                            format!(
+                                "HTTP/1.1 206 Partial Content\r\nContent-Type: video/mp4\r\n\
+                                 Accept-Ranges: bytes\r\nContent-Range: bytes {a}-{b}/{}\r\n\
+                                 Content-Length: {}\r\nConnection: close\r\n\r\n",
+                                video.len(),
+                                b + 1 - a
+                            ),
+                            &video[a..=b],
+                        ),
+                        None => (
+                            format!(
+                                "HTTP/1.1 200 OK\r\nContent-Type: video/mp4\r\n\
+                                 Accept-Ranges: bytes\r\nContent-Length: {}\r\n\
+                                 Connection: close\r\n\r\n",
+                                video.len()
+                            ),
+                            &video[..],
+                        ),
+                    }
+                } else {
+                    (
+                        format!(
+                            "HTTP/1.1 200 OK\r\nContent-Type: text/html\r\n\
+                             Content-Length: {}\r\nConnection: close\r\n\r\n",
+                            page.len()
+                        ),
+                        page.as_bytes(),
+                    )
+                };
+                let _ = out.write_all(head.as_bytes());
+                let _ = out.write_all(body);
+            });
+        }
+    });
+    (port, report)
+}
+
+#[test]
+fn mp4_plays_to_the_end_in_headless_chromium() {
+    let Some(chromium) = find_chromium() else {
+        eprintln!("SKIPPED: chromium is not installed");
+        return;
+    };
+    let dir = tempdir("chromium");
+    let out = dir.join("play.mp4");
+    let o = common::bin()
+        .args(["say", "こんにちは。", "-q", "--size", "160", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = r#"<html><body>
+<video id="v" src="/v.mp4" playsinline></video>
+<script>
+const v = document.getElementById('v');
+const report = (q) => fetch('/report?' + q);
+v.addEventListener('ended', () => report('ended&duration=' + v.duration.toFixed(2) +
+  '&time=' + v.currentTime.toFixed(2) + '&audio_bytes=' + (v.webkitAudioDecodedByteCount || 0)));
+v.addEventListener('error', () => report('error&code=' + (v.error && v.error.code)));
+v.playbackRate = 2;
+v.play().catch(e => report('error&play=' + encodeURIComponent(String(e))));
+</script></body></html>"#;
+    let (port, report) = serve(page.to_string(), std::fs::read(&out).unwrap());
+    let profile = dir.join("profile");
+    let mut child = Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--autoplay-policy=no-user-gesture-required",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("http://127.0.0.1:{port}/"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let result = loop {
+        if let Some(r) = report.lock().unwrap().clone() {
+            break Some(r);
+        }
+        if started.elapsed() > std::time::Duration::from_secs(30) {
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let _ = child.kill();
+    let _ = child.wait();
+    eprintln!("chromium reported: {result:?}");
+    let result = result.expect("chromium reported nothing within 30 s");
+    assert!(
+        result.starts_with("ended"),
+        "the video did not play to the end: {result}"
+    );
+    let field = |k: &str| -> f64 {
+        result
+            .split('&')
+            .find_map(|kv| kv.strip_prefix(k)?.strip_prefix('=')?.parse().ok())
+            .unwrap_or(f64::NAN)
+    };
+    assert!(field("duration") > 0.5, "{result}");
+    assert!((field("time") - field("duration")).abs() < 0.1, "{result}");
+    assert!(field("audio_bytes") > 0.0, "no audio was decoded: {result}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
