@@ -74,6 +74,12 @@ impl Material {
     ];
 
     /// The material's name as in the asset ("skin", "eyes", "teeth", "tongue").
+    /// Position of this material in [`Material::ALL`] (the per-triangle material id that
+    /// meshes and files store).
+    pub fn index(self) -> u8 {
+        Material::ALL.iter().position(|&x| x == self).unwrap_or(0) as u8
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Material::Skin => "skin",

@@ -139,16 +139,7 @@ impl Head {
             model.texture.height,
             model.texture.rgba.clone(),
         )?;
-        let materials = model
-            .triangle_materials
-            .iter()
-            .map(|m| {
-                omokage_generic_model::Material::ALL
-                    .iter()
-                    .position(|x| x == m)
-                    .unwrap_or(0) as u8
-            })
-            .collect();
+        let materials = model.triangle_materials.iter().map(|m| m.index()).collect();
         let mesh = HeadMesh {
             positions: model.positions.clone(),
             uvs: model.uvs.clone(),

@@ -278,16 +278,7 @@ pub fn build_person_from(
         positions: head.positions.clone(),
         uvs,
         triangles: model.triangles.clone(),
-        materials: model
-            .triangle_materials
-            .iter()
-            .map(|m| {
-                omokage_generic_model::Material::ALL
-                    .iter()
-                    .position(|x| x == m)
-                    .unwrap_or(0) as u8
-            })
-            .collect(),
+        materials: model.triangle_materials.iter().map(|m| m.index()).collect(),
         shapes: head
             .mouth_shapes
             .iter()

@@ -203,10 +203,6 @@ struct Setup<'a> {
     size: usize,
 }
 
-fn material_id(m: Material) -> u8 {
-    Material::ALL.iter().position(|&x| x == m).unwrap_or(0) as u8
-}
-
 /// Rasterizes every triangle into rows `y0..y0 + rows` of the texture: per texel the summed
 /// weighted photo colour and weight, and its material (+ sample bit).
 fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv: &mut [[f32; 2]]) {
@@ -217,7 +213,7 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
     let model = s.model;
     for (ti, tri) in model.triangles.iter().enumerate() {
         let mat = s.materials[ti];
-        let project = mat == material_id(Material::Skin) || mat == material_id(Material::Eyes);
+        let project = mat == Material::Skin.index() || mat == Material::Eyes.index();
         let [ia, ib, ic] = tri.map(|i| i as usize);
         let uv = [s.uvs[ia], s.uvs[ib], s.uvs[ic]].map(|q| [q[0] * nf, q[1] * nf]);
         let g_uv = [model.uvs[ia], model.uvs[ib], model.uvs[ic]];
@@ -287,7 +283,7 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
                             }
                         }
                     }
-                    if mat == material_id(Material::Skin)
+                    if mat == Material::Skin.index()
                         && s.samples.iter().any(|(c, r)| {
                             let d = [g[0] - c[0], g[1] - c[1], g[2] - c[2]];
                             d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r * r
@@ -385,7 +381,7 @@ pub fn project_texture(
         materials: model
             .triangle_materials
             .iter()
-            .map(|&m| material_id(m))
+            .map(|&m| m.index())
             .collect(),
         cams,
         samples,
@@ -447,7 +443,7 @@ pub fn project_texture(
             1.0
         }
     });
-    let skin_id = material_id(Material::Skin);
+    let skin_id = Material::Skin.index();
     let matched_generic = |i: usize| {
         let g = gen_at(i);
         if matched {
