@@ -307,8 +307,8 @@ fn check_config(c: &PlanConfig) -> Result<(), PlanError> {
     if fin.iter().any(|v| !v.is_finite()) {
         return bad("all settings must be finite");
     }
-    if !(0.0..=0.2).contains(&c.anticipation_s) {
-        return bad("anticipation_s must be in [0, 0.2]");
+    if !(-0.1..=0.2).contains(&c.anticipation_s) {
+        return bad("anticipation_s must be in [-0.1, 0.2]");
     }
     if !(0.0..=1.0).contains(&c.devoiced_strength) {
         return bad("devoiced_strength must be in [0, 1]");

@@ -93,6 +93,19 @@ impl SpeechPlan {
         self.f0_hz.len() as f64 * self.frame_s
     }
 
+    /// A plan that only carries phoneme times (e.g. a recording's alignment), for driving
+    /// the face: no synthesis behind it, so no F0 and nothing to speak.
+    pub fn from_phonemes(phonemes: Vec<TimedPhoneme>, sample_rate_hz: u32) -> SpeechPlan {
+        SpeechPlan {
+            sentences: Vec::new(),
+            phonemes,
+            moras: Vec::new(),
+            f0_hz: Vec::new(),
+            frame_s: omokage_f0model::FRAME_S,
+            sample_rate_hz,
+        }
+    }
+
     /// The F0 the HTS voice itself would have used, per frame in Hz (0 on unvoiced frames):
     /// a reference to compare styles against.
     pub fn voice_f0_hz(&self) -> Vec<f64> {

@@ -2,6 +2,8 @@
 
 mod analyze_cli;
 mod face_cli;
+mod lipsync_cli;
+mod video_cli;
 
 use std::io::{IsTerminal, Read};
 use std::path::PathBuf;
@@ -11,7 +13,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use omokage::output::{check_writable, write_f0, write_timings, write_wav};
-use omokage::talking::{self, AudioChoice, Head, VideoOptions, VideoOutput};
 use omokage::{Engine, SayOptions, styles};
 use omokage_accent::{FrontEnd, Text};
 use omokage_data::{Cache, Progress, Quiet, StderrProgress, Voice as VoiceId};
@@ -47,6 +48,9 @@ enum Command {
     },
     /// Fit our F0 model to a recording (analysis-by-synthesis) and print how well it fits.
     Analyze(analyze_cli::AnalyzeArgs),
+    /// Make a talking-head video driven by a recording (its phoneme times from --lab or
+    /// automatic alignment), with the recording as the sound.
+    Lipsync(lipsync_cli::LipsyncArgs),
     /// Learn a speaking style from a folder of recordings (or print a reading list).
     Learn(analyze_cli::LearnArgs),
     /// Build a person's head from photos, preview it, export it (see `omokage face --help`).
@@ -83,28 +87,8 @@ struct SayArgs {
         required_unless_present = "frames"
     )]
     output: Option<PathBuf>,
-    /// Also (or only) write the talking head's frames as PNG files into DIR.
-    #[arg(long, value_name = "DIR")]
-    frames: Option<PathBuf>,
-    /// The person whose head speaks (a directory from `omokage face fit`) [default: the
-    /// generic head].
-    #[arg(long, value_name = "DIR")]
-    person: Option<PathBuf>,
-    /// Video width and height in pixels (even, 16 to 2048).
-    #[arg(long, default_value_t = 640)]
-    size: u32,
-    /// Video frames per second (1 to 60).
-    #[arg(long, default_value_t = 25)]
-    fps: u32,
-    /// Audio codec of an MP4: aac or opus.
-    #[arg(long, default_value = "aac")]
-    audio: String,
-    /// How far the mouth leads the sound, milliseconds (0 to 200).
-    #[arg(long, value_name = "MS", default_value_t = talking::DEFAULT_LEAD_MS)]
-    lead_ms: f64,
-    /// Video background colour.
-    #[arg(long, value_name = "#RRGGBB", default_value = "#CED0D6")]
-    background: String,
+    #[command(flatten)]
+    video: video_cli::VideoArgs,
     /// Also write every phoneme's time: HTK label (100 ns units), or JSON if FILE ends in .json.
     #[arg(long, value_name = "FILE")]
     timings: Option<PathBuf>,
@@ -181,6 +165,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Face(args) => face_cli::run(args, cli.quiet),
+        Command::Lipsync(args) => lipsync_cli::run(&cache, progress, cli.quiet, args),
         Command::Analyze(args) => analyze_cli::analyze(&cache, progress, args),
         Command::Learn(args) => analyze_cli::learn(&cache, progress, cli.quiet, args),
         Command::Style { style, voice } => {
@@ -231,64 +216,12 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     let voice_id = parse_voice(&args.voice)?;
     let style = styles::resolve(args.style.as_deref(), voice_id.name())?;
     let text = read_input(&args.input)?;
-    let ext = args.output.as_ref().map(|o| {
-        o.extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase())
-    });
-    let mut videos = Vec::new();
-    let mut wav = None;
-    if let (Some(path), Some(ext)) = (&args.output, ext) {
-        match ext.as_deref() {
-            Some("wav") => wav = Some(path.clone()),
-            Some("mp4") => videos.push(VideoOutput::Mp4 {
-                path: path.clone(),
-                audio: match args.audio.as_str() {
-                    "aac" => AudioChoice::Aac,
-                    "opus" => AudioChoice::Opus,
-                    a => bail!("unknown audio codec {a:?}: use aac or opus"),
-                },
-            }),
-            Some("gif") => videos.push(VideoOutput::Gif(path.clone())),
-            _ => bail!(
-                "cannot write {}: the output must be a .wav, .mp4 or .gif file",
-                path.display()
-            ),
-        }
-    }
-    if let Some(dir) = &args.frames {
-        videos.push(VideoOutput::Frames(dir.clone()));
-    }
-    let head = if videos.is_empty() {
-        None
-    } else {
-        talking::validate(args.size, args.fps)?;
-        if !(0.0..=200.0).contains(&args.lead_ms) {
-            bail!("invalid --lead-ms {}: must be 0 to 200", args.lead_ms);
-        }
-        let background = talking::parse_colour(&args.background)?;
-        let head = match &args.person {
-            Some(dir) => Head::load(dir)?,
-            None => Head::generic()?,
-        };
-        Some((head, background))
-    };
-    for path in [
-        args.output.as_ref(),
-        args.timings.as_ref(),
-        args.f0.as_ref(),
-    ]
-    .into_iter()
-    .flatten()
+    let (wav, video) = video_cli::plan_outputs(args.output.as_deref(), &args.video, true)?;
+    for path in [args.timings.as_ref(), args.f0.as_ref()]
+        .into_iter()
+        .flatten()
     {
         check_writable(path)?;
-    }
-    if let Some(dir) = &args.frames {
-        let name = dir
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "frames".into());
-        check_writable(&dir.with_file_name(format!("{name}.probe")))
-            .with_context(|| format!("cannot write frames into {}", dir.display()))?;
     }
     let options = SayOptions {
         style,
@@ -322,49 +255,15 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     if let Some(path) = &args.f0 {
         write_f0(path, &speech.plan)?;
     }
-    let mut rendered = String::new();
-    if let Some((head, background)) = &head {
-        let video_options = VideoOptions {
-            size: args.size,
-            fps: args.fps,
-            background: *background,
-            plan: omokage_display_plan::PlanConfig {
-                anticipation_s: args.lead_ms / 1000.0,
-                ..Default::default()
-            },
-        };
-        for output in &videos {
-            let show = !quiet && std::io::stderr().is_terminal();
-            let mut last = 0;
-            let stats = talking::render_video(
-                &speech,
-                head,
-                &video_options,
-                output,
-                &mut |done, total| {
-                    if !quiet && (done == total || (show && done - last >= 5)) {
-                        last = done;
-                        eprint!("\rrendering: frame {done}/{total}");
-                    }
-                },
-            )?;
-            if !quiet {
-                eprintln!();
-            }
-            rendered = format!(
-                ", {} frames at {} fps, render {:.1} ms/frame, encode {:.1} ms/frame",
-                stats.frames,
-                args.fps,
-                1000.0 * stats.render_s / stats.frames as f64,
-                1000.0 * stats.encode_s / stats.frames as f64
-            );
-        }
-    }
+    let rendered = match &video {
+        Some(job) => video_cli::render(&speech, job, quiet)?,
+        None => String::new(),
+    };
     if !quiet {
         let written: Vec<String> = args
             .output
             .iter()
-            .chain(args.frames.iter())
+            .chain(args.video.frames.iter())
             .map(|p| p.display().to_string())
             .collect();
         eprintln!(

@@ -37,8 +37,10 @@ pub const MAX_FPS: u32 = 60;
 /// `anticipation_s`), milliseconds. The dominance blending already opens the mouth early:
 /// measured in decoded MP4s (tests/video.rs), the mouth is half open about 30 ms before the
 /// sound starts with no extra lead, and 70 ms before with the plan's own default of 40 ms,
-/// beyond the one-frame sync budget at 25 fps. So videos add none by default.
-pub const DEFAULT_LEAD_MS: f64 = 0.0;
+/// beyond the one-frame sync budget at 25 fps; aligned recordings add ~10 ms of their own.
+/// So videos take 15 ms back by default: the mouth still leads (half open ~15-25 ms before the
+/// sound), centred in the budget.
+pub const DEFAULT_LEAD_MS: f64 = -15.0;
 /// Default background (sRGB).
 pub const DEFAULT_BACKGROUND: [u8; 4] = [206, 208, 214, 255];
 

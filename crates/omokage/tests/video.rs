@@ -98,26 +98,10 @@ fn mouth_onsets(signal: &[f64], fps: f64, sound: &[f64], level: f64) -> Vec<f64>
         .collect()
 }
 
-#[test]
-fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
-    if !have_ffmpeg() {
-        eprintln!("SKIPPED: ffmpeg is not installed");
-        return;
-    }
-    let dir = tempdir("sync");
-    let out = dir.join("sync.mp4");
-    // Every sentence starts with a vowel after the silence between sentences, so the first
-    // sound and the first mouth opening of each pair unambiguously.
-    let text = "朝ごはんを食べました。大きな犬が走っています。青い空がきれいです。\
-                遅くなってごめんなさい。駅まで歩きます。おはようございます。";
-    let o = common::bin()
-        .args(["say", text, "-o"])
-        .arg(&out)
-        .args(["--size", "320", "--fps", "25", "-q"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-
+/// Mouth-opening onsets in the decoded frames of a 320 px, 25 fps MP4 against sound onsets
+/// (after >= 150 ms of silence) in its decoded audio: (mean |offset|, max |offset|, onsets)
+/// in seconds, at 50 % of the opening movement (30 % is printed too).
+fn measure_sync(out: &Path) -> (f64, f64, usize) {
     // Frames: the mouth box of the 320 px frame, RGB.
     let (bx, by, bw, bh) = (110usize, 200usize, 100usize, 60usize);
     let crop = format!("crop={bw}:{bh}:{bx}:{by}");
@@ -140,7 +124,6 @@ fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
 
     let sound = sound_onsets(&samples, 48000.0, 0.15);
     eprintln!("sound onsets {sound:.3?}");
-    assert!(sound.len() >= 6, "found {} sound onsets", sound.len());
     let mut result = (0.0, 0.0);
     for level in [0.3, 0.5] {
         let mouth = mouth_onsets(&signal, 25.0, &sound, level);
@@ -160,8 +143,32 @@ fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
         );
         result = (mean, max);
     }
+    (result.0, result.1, sound.len())
+}
+
+#[test]
+fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
+    if !have_ffmpeg() {
+        eprintln!("SKIPPED: ffmpeg is not installed");
+        return;
+    }
+    let dir = tempdir("sync");
+    let out = dir.join("sync.mp4");
+    // Every sentence starts with a vowel after the silence between sentences, so the first
+    // sound and the first mouth opening of each pair unambiguously.
+    let text = "朝ごはんを食べました。大きな犬が走っています。青い空がきれいです。\
+                遅くなってごめんなさい。駅まで歩きます。おはようございます。";
+    let o = common::bin()
+        .args(["say", text, "-o"])
+        .arg(&out)
+        .args(["--size", "320", "--fps", "25", "-q"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let (mean, max, onsets) = measure_sync(&out);
+    assert!(onsets >= 6, "found {onsets} sound onsets");
     // Asserted at the midpoint of the opening movement (50 %).
-    let (mean, max) = result;
     assert!(mean <= 0.040, "mean |offset| {mean:.3} s");
     assert!(max <= 0.080, "max |offset| {max:.3} s");
     let _ = std::fs::remove_dir_all(&dir);
@@ -550,5 +557,62 @@ v.play().catch(e => report('error&play=' + encodeURIComponent(String(e))));
     assert!(field("duration") > 0.5, "{result}");
     assert!((field("time") - field("duration")).abs() < 0.1, "{result}");
     assert!(field("audio_bytes") > 0.0, "no audio was decoded: {result}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn lipsync_of_a_16_khz_recording_is_in_sync() {
+    if !have_ffmpeg() {
+        eprintln!("SKIPPED: ffmpeg is not installed");
+        return;
+    }
+    let dir = tempdir("lipsync");
+    // The "recording": our speech at 48 kHz, decimated to 16 kHz; its pauses give onsets.
+    let text = "朝ごはんを食べました、大きな犬が走っています、青い空がきれいです。";
+    let speech = common::engine()
+        .say(
+            text,
+            &omokage::SayOptions {
+                style: omokage::styles::default_style("mei"),
+                speed: 1.0,
+                pitch_shift_semitones: 0.0,
+            },
+        )
+        .unwrap();
+    let rec = dir.join("rec16.wav");
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 16_000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut w = hound::WavWriter::create(&rec, spec).unwrap();
+    for c in speech.samples.chunks(3) {
+        let m = c.iter().sum::<f32>() / c.len() as f32;
+        w.write_sample((m * 32767.0) as i16).unwrap();
+    }
+    w.finalize().unwrap();
+    let out = dir.join("lipsync.mp4");
+    let o = common::bin()
+        .args(["-q", "lipsync"])
+        .arg(&rec)
+        .args(["--text", text, "--size", "320", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (mean, max, onsets) = measure_sync(&out);
+    assert!(onsets >= 3, "found {onsets} sound onsets");
+    assert!(mean <= 0.040, "mean |offset| {mean:.3} s");
+    assert!(max <= 0.080, "max |offset| {max:.3} s");
+    // A WAV is not a video output here.
+    let o = common::bin()
+        .args(["lipsync"])
+        .arg(&rec)
+        .args(["--text", text, "-o"])
+        .arg(dir.join("x.wav"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }

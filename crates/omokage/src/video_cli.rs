@@ -1,0 +1,156 @@
+//! The video options shared by `omokage say` and `omokage lipsync`, and the rendering loop
+//! with its progress line.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use omokage::Speech;
+use omokage::output::check_writable;
+use omokage::talking::{self, AudioChoice, Head, VideoOptions, VideoOutput};
+
+/// Talking-head video options.
+#[derive(Args)]
+pub struct VideoArgs {
+    /// Also (or only) write the talking head's frames as PNG files into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// The person whose head speaks (a directory from `omokage face fit`) [default: the
+    /// generic head].
+    #[arg(long, value_name = "DIR")]
+    pub person: Option<PathBuf>,
+    /// Video width and height in pixels (even, 16 to 2048).
+    #[arg(long, default_value_t = 640)]
+    pub size: u32,
+    /// Video frames per second (1 to 60).
+    #[arg(long, default_value_t = 25)]
+    pub fps: u32,
+    /// Audio codec of an MP4: aac or opus.
+    #[arg(long, default_value = "aac")]
+    pub audio: String,
+    /// Extra lead of the mouth over the sound, milliseconds (-100 to 200; the blending of
+    /// mouth shapes already leads by about 30 ms, so the default takes 15 ms back).
+    #[arg(long, value_name = "MS", default_value_t = talking::DEFAULT_LEAD_MS, allow_negative_numbers = true)]
+    pub lead_ms: f64,
+    /// Video background colour.
+    #[arg(long, value_name = "#RRGGBB", default_value = "#CED0D6")]
+    pub background: String,
+}
+
+/// A checked video job: outputs, the head and the settings, ready before any synthesis.
+pub struct VideoJob {
+    /// Video outputs (MP4 / GIF / PNG folder).
+    pub outputs: Vec<VideoOutput>,
+    head: Head,
+    options: VideoOptions,
+}
+
+/// Sorts `-o` into a WAV path (when `allow_wav`) or a video output, adds `--frames`, and
+/// checks every video setting and output path, loading the head. `Ok((wav, None))` when no
+/// video is asked for.
+pub fn plan_outputs(
+    output: Option<&Path>,
+    args: &VideoArgs,
+    allow_wav: bool,
+) -> Result<(Option<PathBuf>, Option<VideoJob>)> {
+    let mut outputs = Vec::new();
+    let mut wav = None;
+    if let Some(path) = output {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("wav") if allow_wav => wav = Some(path.to_path_buf()),
+            Some("mp4") => outputs.push(VideoOutput::Mp4 {
+                path: path.to_path_buf(),
+                audio: match args.audio.as_str() {
+                    "aac" => AudioChoice::Aac,
+                    "opus" => AudioChoice::Opus,
+                    a => bail!("unknown audio codec {a:?}: use aac or opus"),
+                },
+            }),
+            Some("gif") => outputs.push(VideoOutput::Gif(path.to_path_buf())),
+            _ => bail!(
+                "cannot write {}: the output must be {}",
+                path.display(),
+                if allow_wav {
+                    "a .wav, .mp4 or .gif file"
+                } else {
+                    "a .mp4 or .gif file"
+                }
+            ),
+        }
+        check_writable(path)?;
+    }
+    if let Some(dir) = &args.frames {
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "frames".into());
+        check_writable(&dir.with_file_name(format!("{name}.probe")))
+            .with_context(|| format!("cannot write frames into {}", dir.display()))?;
+        outputs.push(VideoOutput::Frames(dir.clone()));
+    }
+    if outputs.is_empty() {
+        return Ok((wav, None));
+    }
+    talking::validate(args.size, args.fps)?;
+    if !(-100.0..=200.0).contains(&args.lead_ms) {
+        bail!("invalid --lead-ms {}: must be -100 to 200", args.lead_ms);
+    }
+    let background = talking::parse_colour(&args.background)?;
+    let head = match &args.person {
+        Some(dir) => Head::load(dir)?,
+        None => Head::generic()?,
+    };
+    let options = VideoOptions {
+        size: args.size,
+        fps: args.fps,
+        background,
+        plan: omokage_display_plan::PlanConfig {
+            anticipation_s: args.lead_ms / 1000.0,
+            ..Default::default()
+        },
+    };
+    Ok((
+        wav,
+        Some(VideoJob {
+            outputs,
+            head,
+            options,
+        }),
+    ))
+}
+
+/// Renders every output of `job`; returns a summary for the final message.
+pub fn render(speech: &Speech, job: &VideoJob, quiet: bool) -> Result<String> {
+    let mut summary = String::new();
+    for output in &job.outputs {
+        let show = !quiet && std::io::stderr().is_terminal();
+        let mut last = 0;
+        let stats = talking::render_video(
+            speech,
+            &job.head,
+            &job.options,
+            output,
+            &mut |done, total| {
+                if !quiet && (done == total || (show && done - last >= 5)) {
+                    last = done;
+                    eprint!("\rrendering: frame {done}/{total}");
+                }
+            },
+        )?;
+        if !quiet {
+            eprintln!();
+        }
+        summary = format!(
+            ", {} frames at {} fps, render {:.1} ms/frame, encode {:.1} ms/frame",
+            stats.frames,
+            job.options.fps,
+            1000.0 * stats.render_s / stats.frames as f64,
+            1000.0 * stats.encode_s / stats.frames as f64
+        );
+    }
+    Ok(summary)
+}
