@@ -231,7 +231,7 @@ pub struct FaceRenderer<'a> {
 
 impl<'a> FaceRenderer<'a> {
     /// A `size x size` renderer with a front orthographic camera framing the head.
-    pub fn new(head: &'a Head, size: u32, background: [u8; 4]) -> Result<Self, TalkError> {
+    pub fn new(head: &'a Head, size: u32, background: Background) -> Result<Self, TalkError> {
         validate(size, MIN_FPS)?;
         let f = omokage_person::preview::framing(&head.mesh.positions);
         let mut lo = f32::INFINITY;
@@ -245,7 +245,7 @@ impl<'a> FaceRenderer<'a> {
             renderer: Renderer::new(size, size)?,
             camera,
             light: Light::default(),
-            background: Background::Color(background),
+            background,
             shapes,
             blink: head.mesh.shape("blink"),
             positions: head.mesh.positions.clone(),
@@ -361,9 +361,13 @@ pub enum VideoOutput {
 /// Settings of a talking-head video.
 #[derive(Debug, Clone)]
 pub struct VideoOptions {
+    /// Width and height, pixels.
     pub size: u32,
+    /// Frames per second.
     pub fps: u32,
-    pub background: [u8; 4],
+    /// A colour, or an image stretched to the frame.
+    pub background: Background,
+    /// The display plan's settings (lead, blinks, head motion).
     pub plan: PlanConfig,
 }
 
@@ -372,7 +376,7 @@ impl Default for VideoOptions {
         VideoOptions {
             size: 640,
             fps: 25,
-            background: DEFAULT_BACKGROUND,
+            background: Background::Color(DEFAULT_BACKGROUND),
             plan: PlanConfig {
                 anticipation_s: DEFAULT_LEAD_MS / 1000.0,
                 ..PlanConfig::default()
@@ -446,7 +450,7 @@ pub fn render_video(
         VideoOutput::Gif(path) => Writer::Gif(Box::new(GifWriter::create(path, size, size, fps)?)),
         VideoOutput::Frames(dir) => Writer::Frames(PngSequenceWriter::create(dir, size, size)?),
     };
-    let mut face = FaceRenderer::new(head, size, options.background)?;
+    let mut face = FaceRenderer::new(head, size, options.background.clone())?;
     let mut encode_s = 0.0;
     let render_s = std::thread::scope(|scope| -> Result<f64, TalkError> {
         let (frame_tx, frame_rx) = mpsc::sync_channel::<Vec<u8>>(3);

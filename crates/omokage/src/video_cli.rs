@@ -1,7 +1,7 @@
 //! The video options shared by `omokage say` and `omokage lipsync`, and the rendering loop
 //! with its progress line.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -9,6 +9,7 @@ use clap::Args;
 use omokage::Speech;
 use omokage::output::check_writable;
 use omokage::talking::{self, AudioChoice, Head, VideoOptions, VideoOutput};
+use omokage_render::{Background, Texture};
 
 /// Talking-head video options.
 #[derive(Args)]
@@ -33,9 +34,14 @@ pub struct VideoArgs {
     /// mouth shapes already leads by about 30 ms, so the default takes 15 ms back).
     #[arg(long, value_name = "MS", default_value_t = talking::DEFAULT_LEAD_MS, allow_negative_numbers = true)]
     pub lead_ms: f64,
-    /// Video background colour.
-    #[arg(long, value_name = "#RRGGBB", default_value = "#CED0D6")]
+    /// Video background: a colour (#RRGGBB) or an image file (PNG or JPEG, stretched to the
+    /// frame).
+    #[arg(long, value_name = "#RRGGBB|IMAGE", default_value = "#CED0D6")]
     pub background: String,
+    /// Also write the mouth-shape display plan: JSON (per-frame weights, ARKit names, head
+    /// pose) or, for a .tsv file, Rhubarb-style mouth cues.
+    #[arg(long, value_name = "FILE")]
+    pub display_plan: Option<PathBuf>,
 }
 
 /// A checked video job: outputs, the head and the settings, ready before any synthesis.
@@ -44,6 +50,7 @@ pub struct VideoJob {
     pub outputs: Vec<VideoOutput>,
     head: Head,
     options: VideoOptions,
+    display_plan: Option<PathBuf>,
 }
 
 /// Sorts `-o` into a WAV path (when `allow_wav`) or a video output, adds `--frames`, and
@@ -92,14 +99,29 @@ pub fn plan_outputs(
             .with_context(|| format!("cannot write frames into {}", dir.display()))?;
         outputs.push(VideoOutput::Frames(dir.clone()));
     }
-    if outputs.is_empty() {
+    if let Some(path) = &args.display_plan {
+        check_writable(path)?;
+    }
+    if outputs.is_empty() && args.display_plan.is_none() {
         return Ok((wav, None));
     }
     talking::validate(args.size, args.fps)?;
     if !(-100.0..=200.0).contains(&args.lead_ms) {
         bail!("invalid --lead-ms {}: must be -100 to 200", args.lead_ms);
     }
-    let background = talking::parse_colour(&args.background)?;
+    let background = if args.background.starts_with('#') {
+        Background::Color(talking::parse_colour(&args.background)?)
+    } else {
+        let path = Path::new(&args.background);
+        let photo = omokage_person::photo::Photo::read(path)
+            .with_context(|| format!("cannot use background image {}", path.display()))?;
+        let rgba = photo
+            .rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[0], p[1], p[2], 255])
+            .collect();
+        Background::Image(Texture::new(photo.width, photo.height, rgba)?)
+    };
     let head = match &args.person {
         Some(dir) => Head::load(dir)?,
         None => Head::generic()?,
@@ -119,12 +141,25 @@ pub fn plan_outputs(
             outputs,
             head,
             options,
+            display_plan: args.display_plan.clone(),
         }),
     ))
 }
 
 /// Renders every output of `job`; returns a summary for the final message.
 pub fn render(speech: &Speech, job: &VideoJob, quiet: bool) -> Result<String> {
+    if let Some(path) = &job.display_plan {
+        let plan = talking::display_plan(&speech.plan, &job.options.plan)?;
+        let tsv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("tsv"));
+        let text = if tsv {
+            plan.to_rhubarb_tsv()
+        } else {
+            plan.to_json(job.options.fps as f64)?
+        };
+        omokage::output::write_atomic(path, |w| Ok(w.write_all(text.as_bytes())?))?;
+    }
     let mut summary = String::new();
     for output in &job.outputs {
         let show = !quiet && std::io::stderr().is_terminal();

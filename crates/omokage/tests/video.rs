@@ -191,7 +191,12 @@ fn mouth_shapes_at_vowel_centres_and_closures() {
     let display = talking::display_plan(&plan, &config).unwrap();
     let head = Head::generic().unwrap();
     let size = 320;
-    let mut face = FaceRenderer::new(&head, size, [0, 0, 0, 255]).unwrap();
+    let mut face = FaceRenderer::new(
+        &head,
+        size,
+        omokage_render::Background::Color([0, 0, 0, 255]),
+    )
+    .unwrap();
     // (symbol, lip opening px, lip width px (projected lip vertices), mouth height and width
     // in the rendered pixels)
     let mut rows: Vec<(String, f64, f64, usize, usize)> = Vec::new();
@@ -614,5 +619,69 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
         .output()
         .unwrap();
     assert!(!o.status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn display_plan_exports_and_background_images() {
+    let dir = tempdir("plan");
+    let wav = dir.join("a.wav");
+    let json = dir.join("plan.json");
+    let tsv = dir.join("plan.tsv");
+    for plan in [&json, &tsv] {
+        let o = common::bin()
+            .args(["-q", "say", "ままとパパ。", "-o"])
+            .arg(&wav)
+            .arg("--display-plan")
+            .arg(plan)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let frames = doc["frames"].as_array().unwrap();
+    assert!(frames.len() > 10);
+    let max_jaw = frames
+        .iter()
+        .map(|f| f["arkit"]["jawOpen"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    let max_m = frames
+        .iter()
+        .map(|f| f["weights"]["m"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!(max_jaw > 0.2 && max_m > 0.8, "jawOpen {max_jaw}, m {max_m}");
+    let cues = std::fs::read_to_string(&tsv).unwrap();
+    assert!(cues.starts_with("0.000\tX"), "{cues}");
+    assert!(
+        cues.lines().any(|l| l.ends_with("\tA")),
+        "no closed-lips cue: {cues}"
+    );
+
+    // A background image fills the frame's corners.
+    let bg = dir.join("bg.png");
+    let rgba: Vec<u8> = (0..64 * 64).flat_map(|_| [51u8, 102, 153, 255]).collect();
+    omokage_render::write_png(&bg, 64, 64, &rgba).unwrap();
+    let frames_dir = dir.join("frames");
+    let o = common::bin()
+        .args(["-q", "say", "こんにちは。", "--size", "64", "--frames"])
+        .arg(&frames_dir)
+        .arg("--background")
+        .arg(&bg)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let first = std::fs::read_dir(&frames_dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .min()
+        .unwrap();
+    let tex = omokage_render::read_png(&first).unwrap();
+    let px = &tex.rgba()[..4];
+    assert!(
+        (px[0] as i32 - 51).abs() < 8 && (px[2] as i32 - 153).abs() < 8,
+        "corner {px:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
