@@ -40,7 +40,7 @@ pub fn draw_template(
     let fps: Vec<_> = model.feature_points_in(view).collect();
     let margin = fps
         .iter()
-        .map(|f| text_width(&f.name, scale))
+        .map(|f| text_width(&label(f), scale))
         .max()
         .unwrap_or(0) as usize
         + 30 * scale as usize;
@@ -98,9 +98,9 @@ pub fn draw_template(
             d[0] < mid
         };
         if on_left {
-            left.push((fp.name.clone(), d));
+            left.push((label(fp), d));
         } else {
-            right.push((fp.name.clone(), d));
+            right.push((label(fp), d));
         }
     }
     let line_h = 10 * scale;
@@ -151,9 +151,22 @@ pub fn draw_template(
     c.text(
         8 * scale,
         foot_y + 14 * scale,
-        "pixels: x right, y down, (0, 0) the top-left corner. every point is required.",
+        if fps.iter().any(|f| f.optional) {
+            "pixels: x right, y down, (0, 0) the top-left corner. points marked (+) are optional."
+        } else {
+            "pixels: x right, y down, (0, 0) the top-left corner. every point is required."
+        },
         scale,
         INK,
     );
     Ok((w as u32, total_h as u32, c.rgba, labels))
+}
+
+/// A point's name on the template; optional points carry a `(+)`.
+fn label(f: &omokage_generic_model::FeaturePoint) -> String {
+    if f.optional {
+        format!("{} (+)", f.name)
+    } else {
+        f.name.clone()
+    }
 }
