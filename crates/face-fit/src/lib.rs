@@ -4,7 +4,10 @@
 //!    (front: xy, side: yz) and aligned to the marked points by a scale and a translation
 //!    (weak perspective, least squares). The marked points are mapped back into model units
 //!    with that alignment, so the fitted head keeps the generic model's overall size (photos
-//!    carry no absolute scale).
+//!    carry no absolute scale). The side photo's scale is not fitted on its own: it is the
+//!    front photo's times the ratio of the image heights of the points marked in both (nose,
+//!    lips, chin, ...), so a deeper or longer head stays deeper or longer instead of each
+//!    view being normalised to the generic spread separately.
 //! 2. The feature points' displacements `U_fea^i` in that plane are interpolated to every
 //!    vertex with radial basis functions `f(r) = exp(-K r)` over 3D distances between
 //!    generic-model vertices: solve `U_fea^k = sum_i f(r_ik) u^i` (eq. 3, an m x m system),
@@ -43,6 +46,11 @@ pub const MAX_CONDITION: f64 = 1e12;
 /// Largest accepted RMS residual of the scale + translation alignment, as a fraction of the
 /// RMS spread of the generic feature points: beyond it the points do not describe a face.
 pub const MAX_RELATIVE_ALIGNMENT_RESIDUAL: f64 = 0.35;
+
+/// Largest accepted RMS misfit between the heights of the points marked in both photos (after
+/// the side photo's scale and offset), as a fraction of their RMS spread. A head pitched by
+/// 15 degrees between the photos gives about 0.1; 0.2 is a 2x longer lower face.
+pub const MAX_RELATIVE_HEIGHT_MISFIT: f64 = 0.2;
 
 /// Why a fit (or a points file) was refused.
 #[derive(Debug, thiserror::Error)]
@@ -218,7 +226,9 @@ pub fn default_k(model: &GenericModel) -> f64 {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewFit {
     pub view: View,
-    /// Pixels per metre of the weak-perspective alignment.
+    /// Pixels per metre of the weak-perspective alignment. With a front photo, the side
+    /// photo's scale is the front's times the ratio of the heights of the points marked in
+    /// both (so the two views agree on the head's proportions).
     pub scale: f64,
     /// Pixel position of the model plane's origin.
     pub translation: [f64; 2],
@@ -496,6 +506,7 @@ fn fit_view(
     view: View,
     k: f64,
     affine: bool,
+    fixed_scale: Option<f64>,
 ) -> Result<(ViewFit, Rbf), FitError> {
     file.validate_for(model, view)?;
     let mut pts = file.points.clone();
@@ -540,7 +551,7 @@ fn fit_view(
         num += (p[0] - ma[0]) * (q[0] - mb[0]) + (p[1] - ma[1]) * (q[1] - mb[1]);
         den += (p[0] - ma[0]).powi(2) + (p[1] - ma[1]).powi(2);
     }
-    let s = num / den;
+    let s = fixed_scale.unwrap_or(num / den);
     if !(s.is_finite() && s > 0.0) {
         return Err(FitError::Contradictory(format!(
             "the {view:?} points do not match the face's layout (alignment scale {s:.3})"
@@ -604,6 +615,51 @@ fn fit_view(
     ))
 }
 
+/// The side photo's scale relative to the front photo's, from the image heights of the
+/// points marked in both (least squares of side y on front y): both photos see the same
+/// vertical extent, so this keeps the head's proportions (height against depth and width)
+/// instead of normalising each photo's spread separately. `None` with fewer than 3 shared
+/// points. Errors when the shared points' heights do not agree between the photos (RMS
+/// misfit beyond [`MAX_RELATIVE_HEIGHT_MISFIT`] of their spread): points mislabelled, or
+/// very different head poses.
+fn side_to_front_scale(front: &PointsFile, side: &PointsFile) -> Result<Option<f64>, FitError> {
+    let pairs: Vec<(&String, f64, f64)> = front
+        .points
+        .iter()
+        .filter_map(|(name, f)| side.points.get(name).map(|s| (name, f[1], s[1])))
+        .collect();
+    if pairs.len() < 3 {
+        return Ok(None);
+    }
+    let n = pairs.len() as f64;
+    let mf = pairs.iter().map(|p| p.1).sum::<f64>() / n;
+    let ms = pairs.iter().map(|p| p.2).sum::<f64>() / n;
+    let (mut num, mut den, mut spread) = (0.0, 0.0, 0.0);
+    for (_, f, s) in &pairs {
+        num += (f - mf) * (s - ms);
+        den += (f - mf).powi(2);
+        spread += (s - ms).powi(2);
+    }
+    let ratio = num / den;
+    if !(ratio.is_finite() && ratio > 0.0) {
+        return Err(FitError::Contradictory(
+            "the points marked in both photos are not in the same vertical order".into(),
+        ));
+    }
+    let misfit = |&(_, f, s): &(&String, f64, f64)| (ms + ratio * (f - mf) - s).abs();
+    let rms = (pairs.iter().map(|p| misfit(p).powi(2)).sum::<f64>() / n).sqrt();
+    if rms > MAX_RELATIVE_HEIGHT_MISFIT * (spread / n).sqrt() {
+        let worst = pairs
+            .iter()
+            .max_by(|a, b| misfit(a).total_cmp(&misfit(b)))
+            .map_or(String::new(), |p| p.0.clone());
+        return Err(FitError::Contradictory(format!(
+            "the front and side photos disagree on the heights of the points marked in both              (RMS misfit {rms:.1} px in the side photo, worst at {worst}): are they the same              person, with the head level in both?"
+        )));
+    }
+    Ok(Some(ratio))
+}
+
 /// The combined 3D displacement (eq. 5) of the front and side fields at `p`.
 fn field(front: &Rbf, side: Option<&Rbf>, p: [f64; 3]) -> [f64; 3] {
     let f = front.eval(p);
@@ -628,9 +684,19 @@ pub fn fit(
     if !(k.is_finite() && k > 0.0) {
         return Err(FitError::BadK(k));
     }
-    let (front_fit, front_rbf) = fit_view(model, front, View::Front, k, options.affine)?;
+    let (front_fit, front_rbf) = fit_view(model, front, View::Front, k, options.affine, None)?;
     let side_fit = side
-        .map(|s| fit_view(model, s, View::Side, k, options.affine))
+        .map(|s| {
+            let ratio = side_to_front_scale(front, s)?;
+            fit_view(
+                model,
+                s,
+                View::Side,
+                k,
+                options.affine,
+                ratio.map(|r| r * front_fit.scale),
+            )
+        })
         .transpose()?;
     let side_rbf = side_fit.as_ref().map(|(_, r)| r);
     let mut fields = Vec::with_capacity(model.positions.len());

@@ -1,6 +1,6 @@
 mod common;
 
-use common::{IMAGE, Rng, photos, reshape};
+use common::{IMAGE, Rng, mean_distance_after_similarity, photos, reshape};
 use omokage_face_fit::{FitError, FitOptions, PointsFile, Rbf, View, default_k, fit};
 use omokage_generic_model::{GenericModel, triangle_normal};
 
@@ -69,6 +69,47 @@ fn the_generic_model_fits_itself() {
         .fold(0.0f32, f32::max);
     assert!(worst < 1e-6, "{worst}");
     assert!(head.front.rms_residual_px < 1e-6 && !head.side.as_ref().unwrap().mirrored);
+}
+
+#[test]
+fn the_side_photo_takes_its_scale_from_the_shared_heights() {
+    // A deeper head (z x 1.12), its side photo taken at 0.9 x the front photo's scale: the
+    // side alignment must not normalise the deeper profile back to the generic one.
+    let m = model();
+    let person: Vec<[f32; 3]> = m
+        .positions
+        .iter()
+        .map(|p| [p[0], p[1], p[2] * 1.12])
+        .collect();
+    let (front, side) = photos(&m, &person);
+    let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let ratio = head.side.as_ref().unwrap().scale / head.front.scale;
+    let generic = mean_distance_after_similarity(&m.positions, &person) * 1e3;
+    let fitted = mean_distance_after_similarity(&head.positions, &person) * 1e3;
+    println!("side/front scale {ratio:.6}; generic {generic:.2} mm, fitted {fitted:.3} mm");
+    assert!((ratio - 0.9).abs() < 1e-6, "{ratio}");
+    assert!(fitted < 0.05 * generic, "{fitted} mm vs {generic} mm");
+}
+
+#[test]
+fn a_side_photo_with_the_head_pitched_is_accepted() {
+    let m = model();
+    let a = 15f64.to_radians();
+    let pitched: Vec<[f32; 3]> = m
+        .positions
+        .iter()
+        .map(|p| {
+            let (y, z) = (p[1] as f64, p[2] as f64);
+            [
+                p[0],
+                (a.cos() * y - a.sin() * z) as f32,
+                (a.sin() * y + a.cos() * z) as f32,
+            ]
+        })
+        .collect();
+    let (front, _) = photos(&m, &m.positions);
+    let (_, side) = photos(&m, &pitched);
+    assert!(fit(&m, &front, Some(&side), &FitOptions::default()).is_ok());
 }
 
 #[test]
@@ -206,6 +247,21 @@ fn bad_points_give_clear_errors() {
         err(&front, Some(&bad_side)),
         FitError::Contradictory(_)
     ));
+    // front and side photos that disagree: in the side photo the face below the nose is
+    // 2.5 x as long as in the front photo
+    let mut other = side.clone();
+    let nose_y = other.points["nose_tip"][1];
+    for p in other.points.values_mut() {
+        if p[1] > nose_y {
+            p[1] = nose_y + 2.5 * (p[1] - nose_y);
+        }
+    }
+    let e = err(&front, Some(&other));
+    println!("{e}");
+    assert!(
+        matches!(e, FitError::Contradictory(ref s) if s.contains("disagree")),
+        "{e}"
+    );
     // K
     for k in [0.0, -1.0, f64::NAN] {
         let e = fit(

@@ -1,14 +1,20 @@
-//! Synthetic people (MakeHuman phenotype targets, exact 3D truth) photographed front and
-//! side, with every point of each view (the optional profile points included). The first
-//! four people's fitted heads must be closer to the truth than the generic head, `old_wide`
-//! and `thin_long` at least 50 % closer; of all 8 at least 3 are 50 % closer (issue 3 asks
-//! for 4: not reached). `young_heavy` and `muscular` differ from the generic head by only
-//! 0.4 mm on average, mostly at the jaw and neck outline points (3-7 mm): the fit spreads
-//! those and the per-view alignments make them *worse* (0.5-0.6 mm), reported, not
-//! asserted (an open point). The ancestry targets (`african_male`, `asian_female`)
-//! reshape the neck, the underside of the chin, the back of the skull and the mouth interior
-//! locally: even exact 3D displacements at 300 spread vertices leave about half of their
-//! error, so from photo points they gain only about 10-25 % (an open point of issue 3).
+//! Ground truth: synthetic people (MakeHuman phenotype targets, exact 3D truth; recipes in
+//! tests/fixtures/people.md) photographed front and side with every point of each view (the
+//! optional profile points included), fitted, and compared vertex by vertex with the true
+//! head after the best uniform scale + translation (the photos carry no absolute size).
+//!
+//! Eight named people, then a seeded random panel of twelve drawn from the issue's
+//! categories (age, weight, ancestry, head shape). Issue 3 asks for at least four people
+//! whose fitted head is at least 50 % closer to the truth than the generic head.
+//!
+//! What the fit cannot do, measured rather than asserted: `young_heavy` and `muscular`
+//! differ from the generic head by only 0.4 mm on average, mostly at the jaw outline (5-7 mm
+//! at `jaw_*`): spreading those local displacements makes the rest slightly *worse* (0.5-0.6
+//! mm), and even exact 3D displacements at all 51 feature vertices do the same. The strong
+//! ancestry targets (`african_male`, `asian_female`, `caucasian_old`) reshape the face
+//! between the feature points, the neck, the back of the skull and the mouth interior: with
+//! exact 3D displacements at the feature vertices they would gain only 22-39 %, so from
+//! photo points they gain 10-29 %.
 
 mod common;
 
@@ -20,55 +26,78 @@ use omokage_generic_model::GenericModel;
 fn fitted_heads_are_much_closer_to_the_truth() {
     let m = GenericModel::load().unwrap();
     let people = people(&m);
-    assert!(people.len() >= 8);
+    assert!(people.len() >= 20);
     let h = m.head_height as f64;
-    let mut table = Vec::new();
-    for (c, affine) in [2.0, 4.0, DEFAULT_K_TIMES_HEAD_HEIGHT, 10.0, 16.0]
-        .into_iter()
-        .flat_map(|c| [(c, false), (c, true)])
-    {
-        let mut row = format!("K = {c:>4.1} / head height, affine {affine:>5}:");
-        for p in &people {
-            let (front, side) = photos(&m, &p.positions);
+    let generic: Vec<f64> = people
+        .iter()
+        .map(|p| mean_distance_after_similarity(&m.positions, &p.positions) * 1e3)
+        .collect();
+    println!(
+        "effect of K and of the affine term (front + side), over all {} people:",
+        people.len()
+    );
+    for c in [2.0, 4.0, DEFAULT_K_TIMES_HEAD_HEIGHT, 10.0, 16.0] {
+        for affine in [false, true] {
             let options = FitOptions {
                 k: Some(c / h),
                 affine,
             };
-            let head = fit(&m, &front, Some(&side), &options).unwrap();
-            let d = mean_distance_after_similarity(&head.positions, &p.positions) * 1e3;
-            row += &format!(" {}: {d:.2} mm", p.name);
+            let reductions: Vec<f64> = people
+                .iter()
+                .zip(&generic)
+                .map(|(p, g)| {
+                    let (front, side) = photos(&m, &p.positions);
+                    let head = fit(&m, &front, Some(&side), &options).unwrap();
+                    1.0 - mean_distance_after_similarity(&head.positions, &p.positions) * 1e3 / g
+                })
+                .collect();
+            let mean = reductions.iter().sum::<f64>() / reductions.len() as f64;
+            let halved = reductions.iter().filter(|&&r| r >= 0.5).count();
+            println!(
+                "  K = {c:>4.1} / head height, affine {affine:>5}: mean {:.0} % lower, \
+                 {halved} at least 50 % lower",
+                100.0 * mean
+            );
         }
-        table.push(row);
     }
-    println!("effect of K (front + side):\n{}", table.join("\n"));
     let mut halved = Vec::new();
-    for p in &people {
+    let mut panel = Vec::new();
+    for (p, &generic) in people.iter().zip(&generic) {
         let (front, side) = photos(&m, &p.positions);
-        let generic = mean_distance_after_similarity(&m.positions, &p.positions) * 1e3;
         let both = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
         let fitted = mean_distance_after_similarity(&both.positions, &p.positions) * 1e3;
         let front_only = fit(&m, &front, None, &FitOptions::default()).unwrap();
         let fo = mean_distance_after_similarity(&front_only.positions, &p.positions) * 1e3;
+        let lower = 100.0 * (1.0 - fitted / generic);
         println!(
-            "{}: generic {generic:.2} mm, fitted (front + side) {fitted:.2} mm ({:.0} % lower), \
-             front only {fo:.2} mm",
-            p.name,
-            100.0 * (1.0 - fitted / generic)
+            "{:>14}: generic {generic:.2} mm, fitted (front + side) {fitted:.2} mm ({lower:.0} % \
+             lower), front only {fo:.2} mm",
+            p.name
         );
-        let original = ["old_wide", "thin_long", "african_male", "asian_female"];
-        if original.contains(&p.name.as_str()) {
+        // near-generic heads (see the module documentation) are the exception
+        if !["young_heavy", "muscular"].contains(&p.name.as_str()) {
             assert!(fitted < generic, "{}", p.name);
         }
-        if ["old_wide", "thin_long"].contains(&p.name.as_str()) {
+        if ["old_wide", "thin_long", "old_thin"].contains(&p.name.as_str()) {
             assert!(fitted < 0.5 * generic, "{}", p.name);
+        }
+        if p.name.starts_with("panel_") {
+            panel.push(lower);
         }
         if fitted <= 0.5 * generic {
             halved.push(p.name.clone());
         }
     }
-    println!("at least 50 % lower: {halved:?}");
+    panel.sort_by(f64::total_cmp);
+    println!(
+        "random panel: median {:.0} % lower (range {:.0} to {:.0} %)",
+        (panel[panel.len() / 2 - 1] + panel[panel.len() / 2]) / 2.0,
+        panel[0],
+        panel[panel.len() - 1]
+    );
+    println!("at least 50 % lower: {} people, {halved:?}", halved.len());
     assert!(
-        halved.len() >= 3,
+        halved.len() >= 4,
         "only {halved:?} are at least 50 % closer"
     );
 }

@@ -7,7 +7,8 @@ pub const IMAGE: [u32; 2] = [1024, 1024];
 /// Pixels per metre of the synthetic photos (the 23 cm head is about 450 px tall).
 pub const SCALE: f64 = 2000.0;
 
-/// A synthetic person from tests/fixtures/people.bin: name and per-vertex positions.
+/// A synthetic person from tests/fixtures/people.bin (layout in people.md): name and
+/// per-vertex positions, metres.
 pub struct Person {
     pub name: String,
     pub positions: Vec<[f32; 3]>,
@@ -16,7 +17,7 @@ pub struct Person {
 pub fn people(model: &GenericModel) -> Vec<Person> {
     let b: &[u8] = include_bytes!("../fixtures/people.bin");
     let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    assert_eq!(&b[0..4], b"OMGP");
+    assert_eq!(&b[0..4], b"OMG2");
     let (np, nv) = (u32_at(4) as usize, u32_at(8) as usize);
     assert_eq!(
         nv,
@@ -33,8 +34,8 @@ pub fn people(model: &GenericModel) -> Vec<Person> {
         let mut positions = model.positions.clone();
         for p in positions.iter_mut() {
             for x in p.iter_mut() {
-                *x += f32::from_bits(u32_at(o));
-                o += 4;
+                *x += i16::from_le_bytes([b[o], b[o + 1]]) as f32 * 1e-5;
+                o += 2;
             }
         }
         out.push(Person { name, positions });
