@@ -1,8 +1,8 @@
 mod common;
 
-use common::{IMAGE, Rng, mean_distance_after_similarity, photos, reshape};
+use common::{IMAGE, Rng, flipped_triangles, mean_distance_after_similarity, photos, reshape};
 use omokage_face_fit::{FitError, FitOptions, PointsFile, Rbf, View, default_k, fit};
-use omokage_generic_model::{GenericModel, triangle_normal};
+use omokage_generic_model::GenericModel;
 
 fn model() -> GenericModel {
     GenericModel::load().unwrap()
@@ -124,17 +124,6 @@ fn a_front_photo_alone_keeps_the_generic_depth() {
     assert!(head.side.is_none());
 }
 
-fn flips(m: &GenericModel, p: &[[f32; 3]]) -> usize {
-    m.triangles
-        .iter()
-        .filter(|t| {
-            let a = triangle_normal(&m.positions, **t);
-            let b = triangle_normal(p, **t);
-            a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
-        })
-        .count()
-}
-
 #[test]
 fn plausible_fits_flip_no_triangle() {
     let m = model();
@@ -143,23 +132,7 @@ fn plausible_fits_flip_no_triangle() {
         let person = reshape(&m.positions, &mut rng);
         let (front, side) = photos(&m, &person);
         let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
-        let mut n = flips(&m, &head.positions);
-        for shape in &head.mouth_shapes {
-            let mut p = head.positions.clone();
-            shape.apply(&mut p, 1.0);
-            let mut g = m.positions.clone();
-            m.mouth_shape(&shape.name).unwrap().apply(&mut g, 1.0);
-            // compare with the generic shape: the fit must not flip what the shape has
-            n += m
-                .triangles
-                .iter()
-                .filter(|t| {
-                    let a = triangle_normal(&g, **t);
-                    let b = triangle_normal(&p, **t);
-                    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
-                })
-                .count();
-        }
+        let n = flipped_triangles(&m, &head);
         println!(
             "reshape {i}: {n} flipped triangles, front residual {:.1} px, side residual {:.1} px",
             head.front.rms_residual_px,

@@ -1,7 +1,8 @@
 //! Ground truth: synthetic people (MakeHuman phenotype targets, exact 3D truth; recipes in
 //! tests/fixtures/people.md) photographed front and side with every point of each view (the
 //! optional profile points included), fitted, and compared vertex by vertex with the true
-//! head after the best uniform scale + translation (the photos carry no absolute size).
+//! head after the best uniform scale + translation (the photos carry no absolute size). No
+//! fitted head may flip a triangle, neutral or in any mouth shape.
 //!
 //! Eight named people, then a seeded random panel of twelve drawn from the issue's
 //! categories (age, weight, ancestry, head shape). Issue 3 asks for at least four people
@@ -18,7 +19,7 @@
 
 mod common;
 
-use common::{mean_distance_after_similarity, people, photos};
+use common::{flipped_triangles, mean_distance_after_similarity, people, photos};
 use omokage_face_fit::{DEFAULT_K_TIMES_HEAD_HEIGHT, FitOptions, fit};
 use omokage_generic_model::GenericModel;
 
@@ -69,6 +70,7 @@ fn fitted_heads_are_much_closer_to_the_truth() {
         let front_only = fit(&m, &front, None, &FitOptions::default()).unwrap();
         let fo = mean_distance_after_similarity(&front_only.positions, &p.positions) * 1e3;
         let lower = 100.0 * (1.0 - fitted / generic);
+        assert_eq!(flipped_triangles(&m, &both), 0, "{}", p.name);
         println!(
             "{:>14}: generic {generic:.2} mm, fitted (front + side) {fitted:.2} mm ({lower:.0} % \
              lower), front only {fo:.2} mm",

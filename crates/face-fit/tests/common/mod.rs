@@ -1,7 +1,7 @@
 #![allow(dead_code)]
 
-use omokage_face_fit::{PointsFile, View, synthetic_points};
-use omokage_generic_model::GenericModel;
+use omokage_face_fit::{FittedHead, PointsFile, View, synthetic_points};
+use omokage_generic_model::{GenericModel, triangle_normal};
 
 pub const IMAGE: [u32; 2] = [1024, 1024];
 /// Pixels per metre of the synthetic photos (the 23 cm head is about 450 px tall).
@@ -138,4 +138,29 @@ pub fn reshape(positions: &[[f32; 3]], rng: &mut Rng) -> Vec<[f32; 3]> {
             [q[0] as f32, q[1] as f32, q[2] as f32]
         })
         .collect()
+}
+
+/// Triangles of a fitted head whose orientation is opposite to the generic head's, neutral
+/// and in every mouth shape (each compared with the same generic shape).
+pub fn flipped_triangles(model: &GenericModel, head: &FittedHead) -> usize {
+    let count = |reference: &[[f32; 3]], fitted: &[[f32; 3]]| {
+        model
+            .triangles
+            .iter()
+            .filter(|t| {
+                let a = triangle_normal(reference, **t);
+                let b = triangle_normal(fitted, **t);
+                a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
+            })
+            .count()
+    };
+    let mut n = count(&model.positions, &head.positions);
+    for (shape, generic) in head.mouth_shapes.iter().zip(&model.mouth_shapes) {
+        let mut p = head.positions.clone();
+        shape.apply(&mut p, 1.0);
+        let mut g = model.positions.clone();
+        generic.apply(&mut g, 1.0);
+        n += count(&g, &p);
+    }
+    n
 }
