@@ -12,8 +12,12 @@
 //! Where the photos see little or nothing, the generic skin fills in, colour-matched: its
 //! per-channel mean and standard deviation are shifted to the photo's, both measured on the
 //! same texels of the cheeks and the forehead (luminance outliers such as hair trimmed).
-//! Teeth and tongue keep the generic texture (they are hidden behind the lips in a neutral
-//! photo).
+//! The generic scalp (its short dark hair) is matched separately: the photo's colour on the
+//! generic scalp texels that the photos see well (the median, so the odd background or skin
+//! texel does not count) replaces the generic hair colour in proportion to how much hair a
+//! generic texel has, so a fair-haired (or bald) person does not get dark hair at the back of
+//! the head. Teeth and tongue keep the generic texture (they are hidden behind the lips in a
+//! neutral photo).
 
 use omokage_face_fit::ViewFit;
 use omokage_generic_model::{GenericModel, Material, View};
@@ -33,6 +37,17 @@ const EYE_DISTANCE: f32 = 10.0;
 /// Smallest per-channel spread (sRGB levels) of the generic skin samples for which the
 /// colour match also scales the spread (below it only the mean is shifted).
 const MIN_GENERIC_SPREAD: f32 = 6.0;
+
+/// A generic texel is (partly) hair when its colour lies within this distance (sRGB levels)
+/// of the line from the generic skin colour to the generic scalp colour.
+const HAIR_LINE_TOLERANCE: f32 = 20.0;
+/// Generic texels with at least this hair fraction, seen with at least [`SEEN_WEIGHT`], give
+/// the photo's hair colour.
+const HAIR_SAMPLE_FRACTION: f32 = 0.8;
+/// Photo weight above which a texel counts as seen well (for colour samples).
+const SEEN_WEIGHT: f32 = 0.3;
+/// Fewest samples for a colour match (skin or hair).
+const MIN_COLOUR_SAMPLES: usize = 20;
 
 const UNCOVERED: u8 = 0xff;
 const SAMPLE_BIT: u8 = 0x80;
@@ -56,6 +71,11 @@ pub struct ProjectedTexture {
     pub generic_skin_mean: [f32; 3],
     /// Number of skin samples used for the colour match.
     pub skin_samples: usize,
+    /// Median sRGB colour of the photos on the generic scalp, when enough of it was seen
+    /// (else the generic hair is only shifted like the skin).
+    pub photo_hair: Option<[f32; 3]>,
+    /// Number of scalp samples seen in the photos.
+    pub hair_samples: usize,
 }
 
 /// A photo as a camera: projection to photo pixels, depth and a visibility z-buffer.
@@ -418,7 +438,7 @@ pub fn project_texture(
     // colour match on skin samples seen well by the photos
     let mut pairs: Vec<([f32; 3], [f32; 3])> = Vec::new();
     for i in 0..n * n {
-        if flags[i] != UNCOVERED && flags[i] & SAMPLE_BIT != 0 && acc[i][3] > 0.3 {
+        if flags[i] != UNCOVERED && flags[i] & SAMPLE_BIT != 0 && acc[i][3] > SEEN_WEIGHT {
             let w = acc[i][3];
             pairs.push(([acc[i][0] / w, acc[i][1] / w, acc[i][2] / w], gen_at(i)));
         }
@@ -432,7 +452,7 @@ pub fn project_texture(
     let skin_samples = pairs.len();
     let (pm, ps) = stats(&pairs.iter().map(|p| p.0).collect::<Vec<_>>());
     let (gm, gs) = stats(&pairs.iter().map(|p| p.1).collect::<Vec<_>>());
-    let matched = skin_samples >= 20;
+    let matched = skin_samples >= MIN_COLOUR_SAMPLES;
     // The generic skin is nearly flat: a spread ratio over a tiny spread would blow up
     // every other colour of the texture (hair, lips), so it is used only when the generic
     // samples vary by more than MIN_GENERIC_SPREAD levels.
@@ -444,12 +464,53 @@ pub fn project_texture(
         }
     });
     let skin_id = Material::Skin.index();
-    let matched_generic = |i: usize| {
+    // hair: the axis from the generic skin colour to the generic scalp colour
+    let scalp = model
+        .feature_point("head_top")
+        .map(|f| model.uvs[f.vertex as usize])
+        .ok_or_else(|| PersonError::Invalid("generic head lacks head_top".into()))?;
+    let gh = sample_rgba(&generic, scalp[0], scalp[1]);
+    let axis: [f32; 3] = std::array::from_fn(|k| gh[k] - gm[k]);
+    let axis_len2: f32 = axis.iter().map(|a| a * a).sum();
+    let hair_fraction = |g: [f32; 3]| -> f32 {
+        if !matched || axis_len2 < HAIR_LINE_TOLERANCE * HAIR_LINE_TOLERANCE {
+            return 0.0;
+        }
+        let t = ((0..3).map(|k| (g[k] - gm[k]) * axis[k]).sum::<f32>() / axis_len2).clamp(0.0, 1.0);
+        let off: f32 = (0..3)
+            .map(|k| (g[k] - gm[k] - t * axis[k]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        if off > HAIR_LINE_TOLERANCE { 0.0 } else { t }
+    };
+    let mut hair: Vec<[f32; 3]> = (0..n * n)
+        .filter(|&i| {
+            flags[i] != UNCOVERED
+                && flags[i] & !SAMPLE_BIT == skin_id
+                && acc[i][3] > SEEN_WEIGHT
+                && hair_fraction(gen_at(i)) >= HAIR_SAMPLE_FRACTION
+        })
+        .map(|i| std::array::from_fn(|k| acc[i][k] / acc[i][3]))
+        .collect();
+    let hair_samples = hair.len();
+    let photo_hair = (hair_samples >= MIN_COLOUR_SAMPLES).then(|| {
+        std::array::from_fn(|k| {
+            hair.sort_by(|a, b| a[k].total_cmp(&b[k]));
+            hair[hair.len() / 2][k]
+        })
+    });
+    let matched_generic = |i: usize| -> [f32; 3] {
         let g = gen_at(i);
-        if matched {
-            std::array::from_fn(|k| (g[k] - gm[k]) * ratio[k] + pm[k])
-        } else {
-            g
+        if !matched {
+            return g;
+        }
+        let m: [f32; 3] = std::array::from_fn(|k| (g[k] - gm[k]) * ratio[k] + pm[k]);
+        match photo_hair {
+            Some(ph) => {
+                let h = hair_fraction(g);
+                std::array::from_fn(|k| m[k] * (1.0 - h) + ph[k] * h)
+            }
+            None => m,
         }
     };
 
@@ -492,6 +553,8 @@ pub fn project_texture(
         photo_skin_mean: pm,
         generic_skin_mean: gm,
         skin_samples,
+        photo_hair,
+        hair_samples,
     })
 }
 

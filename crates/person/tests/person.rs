@@ -8,12 +8,13 @@ use omokage_person::{
 };
 
 fn person(model: &GenericModel) -> Person {
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    person_with(model, model.texture.rgba.clone())
+}
+
+/// A person built from a front photo of a slightly reshaped generic head painted with
+/// `rgba` (the generic texture's layout).
+fn person_with(model: &GenericModel, rgba: Vec<u8>) -> Person {
+    let tex = Texture::new(model.texture.width, model.texture.height, rgba).unwrap();
     let pos: Vec<[f32; 3]> = model
         .positions
         .iter()
@@ -77,6 +78,61 @@ fn person_directory_round_trips_and_is_replaced_atomically() {
         other => panic!("{other:?}"),
     }
     std::fs::remove_dir_all(&base).unwrap();
+}
+
+/// sRGB colour of a texture at a vertex's UV (nearest texel).
+fn colour_at(t: &Texture, uv: [f32; 2]) -> [f32; 3] {
+    let (w, h) = (t.width() as usize, t.height() as usize);
+    let x = ((uv[0] * w as f32) as usize).min(w - 1);
+    let y = ((uv[1] * h as f32) as usize).min(h - 1);
+    let i = (y * w + x) * 4;
+    std::array::from_fn(|k| t.rgba()[i + k] as f32)
+}
+
+fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt()
+}
+
+#[test]
+fn the_hair_nobody_photographed_takes_the_photo_s_hair_colour() {
+    // a fair-haired person: the generic head with its dark scalp painted blond
+    let model = GenericModel::load().unwrap();
+    let scalp_uv = |name: &str| model.uvs[model.feature_point(name).unwrap().vertex as usize];
+    let generic = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )
+    .unwrap();
+    let dark = colour_at(&generic, scalp_uv("head_top"));
+    let blond = [215u8, 180, 115];
+    let rgba: Vec<u8> = model
+        .texture
+        .rgba
+        .chunks_exact(4)
+        .flat_map(|c| {
+            let col = [c[0] as f32, c[1] as f32, c[2] as f32];
+            if distance(col, dark) < 30.0 {
+                [blond[0], blond[1], blond[2], 255]
+            } else {
+                [c[0], c[1], c[2], c[3]]
+            }
+        })
+        .collect();
+    let p = person_with(&model, rgba);
+    // the back of the head: no front photo sees it
+    let back = colour_at(
+        &p.texture,
+        p.mesh.uvs[model.feature_point("back_of_head").unwrap().vertex as usize],
+    );
+    let blond = blond.map(|x| x as f32);
+    println!(
+        "back of the head {back:?}: {:.0} levels from the photo's blond, {:.0} from the generic \
+         dark hair",
+        distance(back, blond),
+        distance(back, dark)
+    );
+    assert!(distance(back, blond) < 0.3 * distance(back, dark));
 }
 
 #[test]
