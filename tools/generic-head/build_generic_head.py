@@ -538,10 +538,16 @@ def shade(material, p, ouv, masks, ctx):
             w = np.maximum(w, np.clip(1.5 - d / s_half, 0, 1))
         w = w[:, None] * 0.85
         col = col * (1 - w) + BROW * w
-        # short hair on the scalp: above the hairline plane, behind the forehead
-        hair = np.clip((p[:, 1] - ctx["hairline_y"]) / 0.012, 0, 1)
-        back = np.clip((p[:, 1] - ctx["nape_y"]) / 0.015, 0, 1) * np.clip((ctx["ear_z"] - p[:, 2]) / 0.02, 0, 1)
-        hair = np.maximum(hair, back)
+        # short hair on the scalp, above a hairline that runs level across the forehead,
+        # descends over the temple to a sideburn in front of the ear, and behind the ear goes
+        # down to the nape; never on the ears
+        z = p[:, 2]
+        t = np.clip((ctx["temple_z"] - z) / (ctx["temple_z"] - ctx["sideburn_z"]), 0, 1)
+        t = t * t * (3 - 2 * t)
+        front_line = ctx["hairline_y"] + t * (ctx["sideburn_y"] - ctx["hairline_y"])
+        behind = np.clip((ctx["ear_z"] - z) / 0.01, 0, 1)
+        line = front_line * (1 - behind) + ctx["nape_y"] * behind
+        hair = np.clip((p[:, 1] - line) / 0.012, 0, 1) * (1 - sample(masks["ears"], ouv))
         hair = hair[:, None] * 0.92
         col = col * (1 - hair) + SCALP * hair
         return col
@@ -1083,12 +1089,18 @@ def make_texture_context(pos, front, side, markers, eye_l, eye_r, origin):
         brows.append(np.array([P(front[f"brow_{s}_inner"]), P(front[f"brow_{s}_top"]), P(front[f"brow_{s}_outer"])]))
     hair_y = P(side["forehead"])[1] + 0.35 * (P(side["head_top"])[1] - P(side["forehead"])[1])
     ear_z = P(side["tragus"])[2]
+    ear_top, ear_bottom = P(side["ear_top"])[1], P(side["ear_bottom"])[1]
     return {
         "brows": brows,
         "brow_half_width": 0.0045,
         "hairline_y": hair_y,
-        "nape_y": P(side["ear_bottom"])[1],
+        "nape_y": ear_bottom,
         "ear_z": ear_z - 0.01,
+        # the hairline leaves the forehead's level 2.5 cm behind the outer eye corner and
+        # reaches the sideburn 1.2 cm in front of the tragus, a quarter down the ear
+        "temple_z": P(front["eye_r_outer"])[2] - 0.025,
+        "sideburn_z": ear_z + 0.012,
+        "sideburn_y": ear_top - 0.25 * (ear_top - ear_bottom),
         "eye_l": (eye_l - origin) * DM_TO_M,
         "eye_r": (eye_r - origin) * DM_TO_M,
     }
