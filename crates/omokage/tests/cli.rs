@@ -4,13 +4,7 @@ mod common;
 
 use std::path::Path;
 
-fn run(args: &[&str]) -> (bool, String) {
-    let out = common::bin().args(args).output().expect("run omokage");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::{assert_fails, run, tempdir};
 
 fn wav_duration_s(path: &Path) -> f64 {
     let r = hound::WavReader::open(path).expect("wav");
@@ -119,23 +113,6 @@ fn text_from_stdin_and_file() {
     assert_eq!(doc["sentences"][0]["moras"][0]["kana"], "ハ");
 }
 
-fn assert_fails(args: &[&str], message: &str, output: &Path) {
-    let (ok, err) = run(args);
-    assert!(!ok, "{args:?} should fail");
-    assert!(
-        err.contains(message),
-        "{args:?}: stderr {err:?} lacks {message:?}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(!output.exists(), "{} was written", output.display());
-    let leftovers: Vec<_> = std::fs::read_dir(output.parent().unwrap())
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-        .collect();
-    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
-}
-
 #[test]
 fn bad_input_gives_clear_errors_and_no_output() {
     let dir = tempdir("bad");
@@ -239,13 +216,6 @@ fn very_long_text_is_spoken_sentence_by_sentence() {
         "at most",
         &out,
     );
-}
-
-fn tempdir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("omokage-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 #[test]

@@ -2,8 +2,12 @@
 //! synthetic front + side photos, the person directory, the glTF export checked by the
 //! Khronos validator, the template, and clear errors on bad input.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use common::{run, tempdir};
 
 use omokage_face_fit::{PointsFile, project};
 use omokage_generic_model::{GenericModel, View};
@@ -16,23 +20,12 @@ fn data(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("omokage-face-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 /// Runs `omokage face ARGS`; (success, stderr).
 fn face(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_omokage"))
-        .arg("face")
-        .args(args)
-        .output()
-        .expect("run omokage");
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!err.contains("panicked"), "panic: {err}");
-    (out.status.success(), err)
+    let all: Vec<&str> = std::iter::once("face")
+        .chain(args.iter().copied())
+        .collect();
+    run(&all)
 }
 
 fn s(p: &Path) -> &str {

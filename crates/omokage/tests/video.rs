@@ -3,19 +3,14 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use omokage::SayOptions;
 use omokage::talking::{self, FaceRenderer, Head};
 use omokage_display_plan::PlanConfig;
 
-fn tempdir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("omokage-video-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use common::{assert_fails, tempdir};
 
 /// A pixel that is not skin: lips, tongue, teeth, the dark gap (skin has g/r about 0.8).
 fn mouthish(r: u8, g: u8, b: u8) -> bool {
@@ -292,18 +287,6 @@ fn mouth_shapes_at_vowel_centres_and_closures() {
             r.3
         );
     }
-}
-
-fn assert_fails(args: &[&str], message: &str, output: &Path) {
-    let o = common::bin().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "{args:?} should fail");
-    assert!(
-        err.contains(message),
-        "{args:?}: stderr {err:?} lacks {message:?}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(!output.exists(), "{} was written", output.display());
 }
 
 #[test]

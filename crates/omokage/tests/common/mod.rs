@@ -47,3 +47,40 @@ pub fn engine() -> &'static Engine {
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_omokage"))
 }
+
+/// Runs `omokage ARGS`: (success, stderr). A panic message in stderr fails the test.
+pub fn run(args: &[&str]) -> (bool, String) {
+    let out = bin().args(args).output().expect("run omokage");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    (out.status.success(), err)
+}
+
+/// A fresh, empty folder under the system's temporary folder for one test.
+pub fn tempdir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("omokage-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Asserts that `omokage ARGS` fails, says `message`, does not panic, and leaves neither
+/// `output` nor a temporary file (a hidden `.NAME.tmp...`) beside it.
+pub fn assert_fails(args: &[&str], message: &str, output: &std::path::Path) {
+    let (ok, err) = run(args);
+    assert!(!ok, "{args:?} should fail");
+    assert!(
+        err.contains(message),
+        "{args:?}: stderr {err:?} lacks {message:?}"
+    );
+    assert!(!output.exists(), "{} was written", output.display());
+    let Some(Ok(entries)) = output.parent().map(std::fs::read_dir) else {
+        return; // the output's folder does not exist (one of the errors tested)
+    };
+    let leftovers: Vec<_> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.') && n.contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
