@@ -80,7 +80,7 @@ MOUTH_SHAPES = [
     ("e", {"jawOpen": 0.3, "mouthStretchLeft": 0.3, "mouthStretchRight": 0.3,
            "mouthLowerDownLeft": 0.2, "mouthLowerDownRight": 0.2},
      "mid front vowel e: half open, slightly spread"),
-    ("o", {"jawOpen": 0.35, "mouthFunnel": 0.45, "mouthPucker": 0.3},
+    ("o", {"jawOpen": 0.25, "mouthFunnel": 0.45, "mouthPucker": 0.3},
      "mid back vowel o: half open, rounded"),
     ("m", {"mouthPressLeft": 0.35, "mouthPressRight": 0.35},
      "bilabial closure m/b/p: lips pressed together"),

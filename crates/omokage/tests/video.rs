@@ -67,9 +67,17 @@ fn sound_onsets(samples: &[f32], rate: f64, min_silence_s: f64) -> Vec<f64> {
 }
 
 /// Onsets of mouth opening, one per sound onset: from the closed level (the minimum of the
-/// 300 ms before the sound onset) to the open level (the maximum of the 300 ms after it),
-/// the (interpolated) instant the opening signal first crosses `level` of the way up.
-fn mouth_onsets(signal: &[f64], fps: f64, sound: &[f64], level: f64) -> Vec<f64> {
+/// 300 ms before the sound onset) to the open level (the opening at the centre of the first
+/// vowel after the sound onset, from `vowel_centres` in seconds; the maximum of the 300 ms
+/// after the onset if there is none that soon), the (interpolated) instant the opening
+/// signal first crosses `level` of the way up.
+fn mouth_onsets(
+    signal: &[f64],
+    fps: f64,
+    sound: &[f64],
+    vowel_centres: &[f64],
+    level: f64,
+) -> Vec<f64> {
     let frame = |t: f64| ((t * fps).round() as isize).clamp(0, signal.len() as isize - 1) as usize;
     sound
         .iter()
@@ -80,7 +88,11 @@ fn mouth_onsets(signal: &[f64], fps: f64, sound: &[f64], level: f64) -> Vec<f64>
                 .iter()
                 .rposition(|&v| v <= closed)
                 .unwrap_or(0);
-            let open = signal[c..=b]
+            let vowel = vowel_centres
+                .iter()
+                .find(|&&v| v > s && v < s + 0.3)
+                .map_or(b, |&v| frame(v).max(c + 1));
+            let open = signal[c..=vowel]
                 .iter()
                 .cloned()
                 .fold(f64::NEG_INFINITY, f64::max);
@@ -93,10 +105,19 @@ fn mouth_onsets(signal: &[f64], fps: f64, sound: &[f64], level: f64) -> Vec<f64>
         .collect()
 }
 
+/// Centres of the vowels (a i u e o) of a phoneme list, seconds.
+fn vowel_centres<'a>(phonemes: impl IntoIterator<Item = (&'a str, f64, f64)>) -> Vec<f64> {
+    phonemes
+        .into_iter()
+        .filter(|(s, _, _)| ["a", "i", "u", "e", "o"].contains(s))
+        .map(|(_, a, b)| (a + b) / 2.0)
+        .collect()
+}
+
 /// Mouth-opening onsets in the decoded frames of a 320 px, 25 fps MP4 against sound onsets
 /// (after >= 150 ms of silence) in its decoded audio: (mean |offset|, max |offset|, onsets)
-/// in seconds, at 50 % of the opening movement (30 % is printed too).
-fn measure_sync(out: &Path) -> (f64, f64, usize) {
+/// in seconds, at 50 % of the opening movement to the first vowel (30 % is printed too).
+fn measure_sync(out: &Path, vowels: &[f64]) -> (f64, f64, usize) {
     // Frames: the mouth box of the 320 px frame, RGB.
     let (bx, by, bw, bh) = (110usize, 200usize, 100usize, 60usize);
     let crop = format!("crop={bw}:{bh}:{bx}:{by}");
@@ -121,7 +142,7 @@ fn measure_sync(out: &Path) -> (f64, f64, usize) {
     eprintln!("sound onsets {sound:.3?}");
     let mut result = (0.0, 0.0);
     for level in [0.3, 0.5] {
-        let mouth = mouth_onsets(&signal, 25.0, &sound, level);
+        let mouth = mouth_onsets(&signal, 25.0, &sound, vowels, level);
         let offsets: Vec<f64> = mouth.iter().zip(&sound).map(|(m, s)| m - s).collect();
         let mean = offsets.iter().map(|o| o.abs()).sum::<f64>() / offsets.len() as f64;
         let max = offsets.iter().map(|o| o.abs()).fold(0.0, f64::max);
@@ -153,15 +174,23 @@ fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
     // sound and the first mouth opening of each pair unambiguously.
     let text = "朝ごはんを食べました。大きな犬が走っています。青い空がきれいです。\
                 遅くなってごめんなさい。駅まで歩きます。おはようございます。";
+    let lab = dir.join("sync.lab");
     let o = common::bin()
         .args(["say", text, "-o"])
         .arg(&out)
-        .args(["--size", "320", "--fps", "25", "-q"])
+        .args(["--size", "320", "--fps", "25", "-q", "--timings"])
+        .arg(&lab)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let timings = omokage_align::read_lab(&lab).unwrap();
+    let vowels = vowel_centres(
+        timings
+            .iter()
+            .map(|e| (e.symbol.as_str(), e.start_s, e.end_s)),
+    );
 
-    let (mean, max, onsets) = measure_sync(&out);
+    let (mean, max, onsets) = measure_sync(&out, &vowels);
     assert!(onsets >= 6, "found {onsets} sound onsets");
     // Asserted at the midpoint of the opening movement (50 %).
     assert!(mean <= 0.040, "mean |offset| {mean:.3} s");
@@ -236,15 +265,15 @@ fn mouth_shapes_at_vowel_centres_and_closures() {
     let width = |s: &str| mean(s, &|r| r.2);
     let height_px = |s: &str| mean(s, &|r| r.3 as f64);
     let width_px = |s: &str| mean(s, &|r| r.4 as f64);
-    // The generic head's o (jaw 0.35 + funnel) opens the lips nearly as far as its a: a must
-    // still open most, by a clear margin over i, u and e.
+    // a opens most, o (half open, rounded) clearly less, then e; i and u least
     assert!(
-        open("a") > open("o"),
-        "a opens {} vs o {}",
+        open("a") > open("o") * 1.15 && open("o") > open("e"),
+        "a opens {}, o {}, e {}",
         open("a"),
-        open("o")
+        open("o"),
+        open("e")
     );
-    assert!(height_px("a") >= 0.95 * height_px("o"));
+    assert!(height_px("a") > height_px("o"));
     for v in ["i", "u", "e"] {
         assert!(
             open("a") > open(v) * 1.2,
@@ -589,7 +618,14 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (mean, max, onsets) = measure_sync(&out);
+    let vowels = vowel_centres(
+        speech
+            .plan
+            .phonemes
+            .iter()
+            .map(|p| (p.symbol.as_str(), p.start_s, p.end_s)),
+    );
+    let (mean, max, onsets) = measure_sync(&out, &vowels);
     assert!(onsets >= 3, "found {onsets} sound onsets");
     assert!(mean <= 0.040, "mean |offset| {mean:.3} s");
     assert!(max <= 0.080, "max |offset| {max:.3} s");
