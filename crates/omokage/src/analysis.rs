@@ -8,7 +8,9 @@ use omokage_f0model::style::Style;
 use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
 use omokage_style_fit::{FitOptions, Utterance, voiced_vowel_mask};
 
-use crate::engine::{Engine, EngineError, SayOptions, SentenceTiming, Times, sentence_inputs};
+use crate::engine::{
+    Engine, EngineError, SayOptions, SentenceTiming, TimedPhoneme, Times, sentence_inputs,
+};
 
 /// Fitting options for recordings, starting from `prior`: the free non-linguistic curve of a
 /// single-utterance fit has a knot every 120 ms (about one mora; the crate's default of
@@ -53,41 +55,38 @@ fn is_silence(symbol: &str) -> bool {
     matches!(symbol, "sil" | "pau" | "sp" | "silB" | "silE")
 }
 
-/// Phoneme times of `sentence` from a label file: the non-silent phonemes must match one to
-/// one (devoicing aside); silences take the gaps between them.
+/// Phoneme times from a label file for a phoneme list of `(symbol, spoken)` (spoken: not a
+/// silence): the spoken phonemes must match the label's non-silent entries one to one
+/// (devoicing aside); silences take the gaps between them (of two silences in a row, the
+/// first takes the gap and the second is empty).
 fn times_from_lab(
-    sentence: &Sentence,
+    phonemes: &[(&str, bool)],
     lab: &[LabEntry],
     duration_s: f64,
 ) -> Result<Vec<(f64, f64)>, EngineError> {
     let spoken: Vec<&LabEntry> = lab.iter().filter(|e| !is_silence(&e.symbol)).collect();
-    let ours: Vec<usize> = (0..sentence.phonemes.len())
-        .filter(|&i| sentence.phonemes[i].mora.is_some())
-        .collect();
+    let ours: Vec<usize> = (0..phonemes.len()).filter(|&i| phonemes[i].1).collect();
     if spoken.len() != ours.len()
         || !spoken
             .iter()
             .zip(&ours)
-            .all(|(e, &i)| same_phoneme(&e.symbol, &sentence.phonemes[i].symbol))
+            .all(|(e, &i)| same_phoneme(&e.symbol, phonemes[i].0))
     {
         let theirs: Vec<&str> = spoken.iter().map(|e| e.symbol.as_str()).collect();
-        let mine: Vec<&str> = ours
-            .iter()
-            .map(|&i| sentence.phonemes[i].symbol.as_str())
-            .collect();
+        let mine: Vec<&str> = ours.iter().map(|&i| phonemes[i].0).collect();
         return Err(EngineError::Option(format!(
             "the label file's phonemes do not match the text: label has [{}], the text reads [{}]",
             theirs.join(" "),
             mine.join(" ")
         )));
     }
-    let mut times = vec![(f64::NAN, f64::NAN); sentence.phonemes.len()];
+    let mut times = vec![(f64::NAN, f64::NAN); phonemes.len()];
     for (e, &i) in spoken.iter().zip(&ours) {
         times[i] = (e.start_s, e.end_s);
     }
     // Silences: from the previous phoneme's end to the next one's start.
     for i in 0..times.len() {
-        if sentence.phonemes[i].mora.is_none() {
+        if !phonemes[i].1 {
             let start = if i == 0 { 0.0 } else { times[i - 1].1 };
             let end = times[i + 1..]
                 .iter()
@@ -124,7 +123,98 @@ fn without_jumps(f0_hz: &[f64]) -> Vec<f64> {
     out
 }
 
+/// A recording's phonemes in time: every phoneme of its transcript (all sentences, with the
+/// silences between them), timed in the recording.
+pub struct RecordingTiming {
+    /// Phonemes with their times in the recording, seconds; `mora` indexes the transcript's
+    /// moras in reading order.
+    pub phonemes: Vec<TimedPhoneme>,
+    /// How the alignment went, when the times came from alignment.
+    pub alignment: Option<AlignReport>,
+}
+
 impl Engine {
+    /// Our synthesis of `text` (in `style`, at normal speed) aligned to the recording: per
+    /// phoneme of the synthesis, its (start, end) in the recording, seconds.
+    fn align_to_reference(
+        &self,
+        audio: &Audio,
+        text: &str,
+        style: &Style,
+    ) -> Result<(Vec<(f64, f64)>, AlignReport), EngineError> {
+        let options = SayOptions {
+            style: style.clone(),
+            speed: 1.0,
+            pitch_shift_semitones: 0.0,
+        };
+        let plan = self.plan(text, &options)?;
+        let reference_phonemes = plan.phonemes.clone();
+        let reference = self.speak(plan)?;
+        let ref_samples: Vec<f64> = reference.samples.iter().map(|&x| x as f64).collect();
+        let mut bounds: Vec<f64> = reference_phonemes.iter().map(|p| p.start_s).collect();
+        bounds.push(reference_phonemes.last().map_or(0.0, |p| p.end_s));
+        let aligned = align_audio(
+            &audio.samples,
+            audio.sample_rate_hz,
+            &ref_samples,
+            reference.plan.sample_rate_hz,
+            &bounds,
+            &MfccConfig::default(),
+            &AlignConfig::default(),
+        )?;
+        let b = &aligned.boundaries_s;
+        let times = (0..reference_phonemes.len())
+            .map(|i| (b[i], b[i + 1]))
+            .collect();
+        Ok((times, aligned.report))
+    }
+
+    /// Times every phoneme of a recording's transcript (any number of sentences) in the
+    /// recording, from a label file or by alignment to our synthesis of the transcript (in
+    /// `style`): what drives a face with a recording.
+    pub fn time_recording(
+        &self,
+        audio: &Audio,
+        text: &str,
+        timing: TimingSource<'_>,
+        style: &Style,
+    ) -> Result<RecordingTiming, EngineError> {
+        let options = SayOptions {
+            style: style.clone(),
+            speed: 1.0,
+            pitch_shift_semitones: 0.0,
+        };
+        let plan = self.plan(text, &options)?;
+        let (times, alignment) = match timing {
+            TimingSource::Lab(lab) => {
+                let phonemes: Vec<(&str, bool)> = plan
+                    .phonemes
+                    .iter()
+                    .map(|p| (p.symbol.as_str(), p.mora.is_some()))
+                    .collect();
+                (times_from_lab(&phonemes, lab, audio.duration_s())?, None)
+            }
+            TimingSource::Align => {
+                let (times, report) = self.align_to_reference(audio, text, style)?;
+                (times, Some(report))
+            }
+        };
+        let phonemes = plan
+            .phonemes
+            .into_iter()
+            .zip(times)
+            .map(|(p, (start_s, end_s))| TimedPhoneme {
+                start_s,
+                end_s,
+                ..p
+            })
+            .collect();
+        Ok(RecordingTiming {
+            phonemes,
+            alignment,
+        })
+    }
+
     /// Prepares one recording of one sentence for fitting: F0 extraction (Harvest, 5 ms),
     /// phoneme times (label file or alignment), the linguistic input and sentence shape, and
     /// the voiced-vowel mask. `style` is used only to synthesize the alignment reference.
@@ -150,33 +240,17 @@ impl Engine {
         let f0 = extract_f0(audio, &PitchConfig::default())?;
         let duration_s = audio.duration_s();
         let (phoneme_times, alignment) = match timing {
-            TimingSource::Lab(lab) => (times_from_lab(&sentence, lab, duration_s)?, None),
-            TimingSource::Align => {
-                let options = SayOptions {
-                    style: style.clone(),
-                    speed: 1.0,
-                    pitch_shift_semitones: 0.0,
-                };
-                let plan = self.plan(text, &options)?;
-                let reference_phonemes = plan.phonemes.clone();
-                let reference = self.speak(plan)?;
-                let ref_samples: Vec<f64> = reference.samples.iter().map(|&x| x as f64).collect();
-                let mut bounds: Vec<f64> = reference_phonemes.iter().map(|p| p.start_s).collect();
-                bounds.push(reference_phonemes.last().map_or(0.0, |p| p.end_s));
-                let aligned = align_audio(
-                    &audio.samples,
-                    audio.sample_rate_hz,
-                    &ref_samples,
-                    reference.plan.sample_rate_hz,
-                    &bounds,
-                    &MfccConfig::default(),
-                    &AlignConfig::default(),
-                )?;
-                let b = &aligned.boundaries_s;
-                let times = (0..reference_phonemes.len())
-                    .map(|i| (b[i], b[i + 1]))
+            TimingSource::Lab(lab) => {
+                let phonemes: Vec<(&str, bool)> = sentence
+                    .phonemes
+                    .iter()
+                    .map(|p| (p.symbol.as_str(), p.mora.is_some()))
                     .collect();
-                (times, Some(aligned.report))
+                (times_from_lab(&phonemes, lab, duration_s)?, None)
+            }
+            TimingSource::Align => {
+                let (times, report) = self.align_to_reference(audio, text, style)?;
+                (times, Some(report))
             }
         };
         let frames = f0.f0_hz.len();

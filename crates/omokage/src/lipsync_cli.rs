@@ -6,16 +6,16 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use omokage::analysis::TimingSource;
-use omokage::{Engine, Speech, SpeechPlan, TimedPhoneme, styles};
+use omokage::{Engine, Speech, SpeechPlan, styles};
 
 use crate::video_cli::{self, VideoArgs};
 
 /// Arguments of `omokage lipsync`.
 #[derive(Args)]
 pub struct LipsyncArgs {
-    /// The recording (WAV: any rate, 8-32 bit, mono or stereo) of one sentence.
+    /// The recording (WAV: any rate, 8-32 bit, mono or stereo).
     pub recording: PathBuf,
-    /// Its transcript (Japanese, one sentence).
+    /// Its transcript (Japanese; any number of sentences).
     #[arg(long)]
     pub text: String,
     /// Phoneme times as an HTK label file; without it the recording is aligned to our own
@@ -91,15 +91,15 @@ pub fn run(
         Some(entries) => TimingSource::Lab(entries),
         None => TimingSource::Align,
     };
-    let prepared = engine
-        .prepare_recording(
+    let timed = engine
+        .time_recording(
             &audio,
             &args.text,
             timing,
             &styles::default_style(id.name()),
         )
         .with_context(|| format!("cannot time {}", args.recording.display()))?;
-    if let Some(a) = prepared.alignment.as_ref().filter(|a| !a.reliable) {
+    if let Some(a) = timed.alignment.as_ref().filter(|a| !a.reliable) {
         eprintln!(
             "omokage: warning: the alignment of {} looks unreliable ({}); the mouth may not \
              follow the speech",
@@ -107,18 +107,7 @@ pub fn run(
             a.problems.join("; ")
         );
     }
-    let phonemes = prepared
-        .sentence
-        .phonemes
-        .iter()
-        .zip(&prepared.phoneme_times)
-        .map(|(p, &(start_s, end_s))| TimedPhoneme {
-            symbol: p.symbol.clone(),
-            start_s,
-            end_s,
-            mora: p.mora,
-        })
-        .collect();
+    let phonemes = timed.phonemes;
     let speech = Speech {
         plan: SpeechPlan::from_phonemes(phonemes, VIDEO_AUDIO_HZ),
         samples: resample(&audio.samples, audio.sample_rate_hz, VIDEO_AUDIO_HZ),

@@ -585,7 +585,8 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     }
     let dir = tempdir("lipsync");
     // The "recording": our speech at 48 kHz, decimated to 16 kHz; its pauses give onsets.
-    let text = "朝ごはんを食べました、大きな犬が走っています、青い空がきれいです。";
+    // Two sentences, the second with a comma pause.
+    let text = "朝ごはんを食べました。大きな犬が走っています、青い空がきれいです。";
     let speech = common::engine()
         .say(
             text,
@@ -629,6 +630,35 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     assert!(onsets >= 3, "found {onsets} sound onsets");
     assert!(mean <= 0.040, "mean |offset| {mean:.3} s");
     assert!(max <= 0.080, "max |offset| {max:.3} s");
+    // The same with the recording's phoneme times given as a label file (both sentences).
+    let lab = dir.join("rec16.lab");
+    let entries: Vec<omokage_align::LabEntry> = speech
+        .plan
+        .phonemes
+        .iter()
+        .map(|p| omokage_align::LabEntry {
+            start_s: p.start_s,
+            end_s: p.end_s,
+            symbol: p.symbol.clone(),
+        })
+        .collect();
+    omokage_align::write_lab(&lab, &entries).unwrap();
+    let out_lab = dir.join("lipsync_lab.mp4");
+    let o = common::bin()
+        .args(["-q", "lipsync"])
+        .arg(&rec)
+        .args(["--text", text, "--size", "320", "--lab"])
+        .arg(&lab)
+        .arg("-o")
+        .arg(&out_lab)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (mean, max, _) = measure_sync(&out_lab, &vowels);
+    assert!(
+        mean <= 0.040 && max <= 0.080,
+        "with the label file: {mean:.3} / {max:.3} s"
+    );
     // A WAV is not a video output here.
     let o = common::bin()
         .args(["lipsync"])
