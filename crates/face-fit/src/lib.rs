@@ -18,7 +18,13 @@
 //!
 //! `K` defaults to [`DEFAULT_K_TIMES_HEAD_HEIGHT`] / head height (see [`default_k`]): the
 //! influence of a feature point falls to 1/e at about a sixth of the head's height
-//! (≈ 3.8 cm on the generic head), about the spacing of the feature points.
+//! (≈ 3.8 cm on the generic head), about the spacing of the feature points. Its effect on
+//! the 20 synthetic people of the ground-truth test (tests/ground_truth.rs; mean reduction
+//! of the vertex error against the generic head, front + side, with / without the affine
+//! term): K x height 2: 28 / 29 %, 4: 29 / 29 %, 6: 30 / 28 %, 10: 29 / 24 %, 16: 26 / 17 %.
+//! A small K spreads each point's displacement over the whole head (smooth, but local
+//! features blur into their surroundings); a large one keeps it local and, without the
+//! affine term, lets everything between the points fall back to the generic shape.
 //!
 //! Mouth shapes are deformed by the same displacement field: a shape's vertex at `p + d`
 //! (generic neutral `p`, generic delta `d`) goes to `p + d + U(p + d)`, so its fitted delta is
