@@ -253,43 +253,100 @@ impl Engine {
                 (times, Some(report))
             }
         };
-        let frames = f0.f0_hz.len();
-        let timing = SentenceTiming::from_phonemes(
-            &sentence,
-            phoneme_times
-                .iter()
-                .map(|&(start_s, end_s)| Times { start_s, end_s })
-                .collect(),
-            frames,
-        );
-        let (linguistic, shape) = sentence_inputs(&sentence, &timing)?;
-        let segments: Vec<(f64, f64, bool)> = sentence
-            .phonemes
-            .iter()
-            .zip(&phoneme_times)
-            .map(|(p, &(s, e))| {
-                (
-                    s,
-                    e,
-                    matches!(p.symbol.as_str(), "a" | "i" | "u" | "e" | "o"),
-                )
-            })
-            .collect();
-        let observed = without_jumps(&f0.f0_hz);
-        let utterance = Utterance {
-            linguistic,
-            shape,
-            n_frames: frames,
-            voiced_vowel: voiced_vowel_mask(&segments, &observed),
-            observed_f0_hz: observed,
-            model_voiced: None,
-        };
-        Ok(PreparedRecording {
-            sentence,
-            phoneme_times,
-            f0,
-            utterance,
-            alignment,
-        })
+        prepared(sentence, phoneme_times, f0, alignment)
     }
+
+    /// Prepares a recording of any number of sentences for fitting: the whole transcript is
+    /// timed in the recording at once (label file or alignment, as [`Engine::time_recording`]),
+    /// then cut into one prepared recording per sentence (its F0 frames and phoneme times from
+    /// the start of its first phoneme, the silence before it). One sentence gives exactly
+    /// [`Engine::prepare_recording`]'s result.
+    pub fn prepare_recording_sentences(
+        &self,
+        audio: &Audio,
+        text: &str,
+        timing: TimingSource<'_>,
+        style: &Style,
+    ) -> Result<Vec<PreparedRecording>, EngineError> {
+        let analysed = self.front_end().analyze(text)?;
+        if analysed.sentences.len() == 1 {
+            return Ok(vec![self.prepare_recording(audio, text, timing, style)?]);
+        }
+        let timed = self.time_recording(audio, text, timing, style)?;
+        let f0 = extract_f0(audio, &PitchConfig::default())?;
+        let mut out = Vec::with_capacity(analysed.sentences.len());
+        let mut next = 0;
+        for sentence in analysed.sentences {
+            let n = sentence.phonemes.len();
+            let own = timed.phonemes.get(next..next + n).ok_or_else(|| {
+                EngineError::Option("the recording's timing does not cover the text".into())
+            })?;
+            next += n;
+            let (t0, t1) = match (own.first(), own.last()) {
+                (Some(a), Some(b)) => (a.start_s, b.end_s),
+                _ => continue,
+            };
+            let first = ((t0 / f0.frame_s).round() as usize).min(f0.f0_hz.len());
+            let last = ((t1 / f0.frame_s).round() as usize).clamp(first, f0.f0_hz.len());
+            let offset_s = first as f64 * f0.frame_s;
+            let piece = F0Track {
+                frame_s: f0.frame_s,
+                f0_hz: f0.f0_hz[first..last].to_vec(),
+            };
+            let times = own
+                .iter()
+                .map(|p| (p.start_s - offset_s, p.end_s - offset_s))
+                .collect();
+            out.push(prepared(sentence, times, piece, timed.alignment.clone())?);
+        }
+        Ok(out)
+    }
+}
+
+/// The fitting input of one sentence from its phoneme times and F0 (both from the start of
+/// the piece of recording).
+fn prepared(
+    sentence: Sentence,
+    phoneme_times: Vec<(f64, f64)>,
+    f0: F0Track,
+    alignment: Option<AlignReport>,
+) -> Result<PreparedRecording, EngineError> {
+    let frames = f0.f0_hz.len();
+    let timing = SentenceTiming::from_phonemes(
+        &sentence,
+        phoneme_times
+            .iter()
+            .map(|&(start_s, end_s)| Times { start_s, end_s })
+            .collect(),
+        frames,
+    );
+    let (linguistic, shape) = sentence_inputs(&sentence, &timing)?;
+    let segments: Vec<(f64, f64, bool)> = sentence
+        .phonemes
+        .iter()
+        .zip(&phoneme_times)
+        .map(|(p, &(s, e))| {
+            (
+                s,
+                e,
+                matches!(p.symbol.as_str(), "a" | "i" | "u" | "e" | "o"),
+            )
+        })
+        .collect();
+    let observed = without_jumps(&f0.f0_hz);
+    let utterance = Utterance {
+        linguistic,
+        shape,
+        n_frames: frames,
+        voiced_vowel: voiced_vowel_mask(&segments, &observed),
+        observed_f0_hz: observed,
+        model_voiced: None,
+    };
+    Ok(PreparedRecording {
+        sentence,
+        phoneme_times,
+        f0,
+        utterance,
+        alignment,
+    })
 }

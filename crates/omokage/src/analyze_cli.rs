@@ -47,7 +47,8 @@ pub struct AnalyzeArgs {
 /// Arguments of `omokage learn`.
 #[derive(Args)]
 pub struct LearnArgs {
-    /// A folder of `name.wav` + `name.txt` pairs (and optional `name.lab`).
+    /// A folder of `name.wav` + `name.txt` pairs (and optional `name.lab`). A recording may
+    /// hold several sentences: each becomes one utterance of the fit (`name#1`, `name#2`).
     pub dir: Option<PathBuf>,
     /// Where to write the learned style (TOML, as `omokage say --style` reads it).
     #[arg(long, short = 'o', value_name = "FILE")]
@@ -55,7 +56,7 @@ pub struct LearnArgs {
     /// Print a short reading list to record instead (10-20 sentences).
     #[arg(long, conflicts_with_all = ["dir", "output"])]
     pub script: bool,
-    /// Folds of the cross-validation (2 or more; the number of recordings = leave one out).
+    /// Folds of the cross-validation (2 or more; the number of sentences = leave one out).
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
     /// The voice the alignment reference is synthesized with: mei or nitech.
@@ -130,13 +131,16 @@ fn load_engine_for(
     Ok(Engine::from_parts(front, voice))
 }
 
+/// Prepares a recording for fitting: one sentence (`analyze`), or one prepared recording per
+/// sentence of its transcript (`learn`, `sentences`).
 fn prepare(
     engine: &Engine,
     wav: &Path,
     text: &str,
     lab: Option<&Path>,
     style: &Style,
-) -> Result<PreparedRecording> {
+    sentences: bool,
+) -> Result<Vec<PreparedRecording>> {
     let audio = read_recording(wav)?;
     let entries = match lab {
         Some(p) => Some(
@@ -148,9 +152,14 @@ fn prepare(
         Some(e) => TimingSource::Lab(e),
         None => TimingSource::Align,
     };
-    engine
-        .prepare_recording(&audio, text, timing, style)
-        .with_context(|| format!("cannot analyse {}", wav.display()))
+    let prepared = if sentences {
+        engine.prepare_recording_sentences(&audio, text, timing, style)
+    } else {
+        engine
+            .prepare_recording(&audio, text, timing, style)
+            .map(|p| vec![p])
+    };
+    prepared.with_context(|| format!("cannot analyse {}", wav.display()))
 }
 
 /// Runs `omokage analyze`.
@@ -170,7 +179,9 @@ pub fn analyze(
         &args.text,
         args.lab.as_deref(),
         &style,
-    )?;
+        false,
+    )?
+    .remove(0);
     let utt = &prepared.utterance;
     let (report, speaker, nonlinguistic) = if args.no_fit {
         let curve = style.nonlinguistic.curve(&utt.shape)?;
@@ -291,16 +302,27 @@ pub fn learn(
         }
         let text = std::fs::read_to_string(txt)
             .with_context(|| format!("cannot read {}", txt.display()))?;
-        let prepared = prepare(&engine, wav, text.trim(), lab.as_deref(), &prior)?;
-        utterances.push(prepared.utterance);
-        names.push(
-            wav.file_stem()
-                .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
-        );
+        let prepared = prepare(&engine, wav, text.trim(), lab.as_deref(), &prior, true)?;
+        let stem = wav
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let several = prepared.len() > 1;
+        for (k, p) in prepared.into_iter().enumerate() {
+            utterances.push(p.utterance);
+            names.push(if several {
+                format!("{stem}#{}", k + 1)
+            } else {
+                stem.clone()
+            });
+        }
     }
     if !quiet {
         eprintln!();
-        eprintln!("fitting the style to {} recordings...", utterances.len());
+        eprintln!(
+            "fitting the style to {} sentences from {} recordings...",
+            utterances.len(),
+            pairs.len()
+        );
     }
     let opts = omokage::analysis::fit_options(&prior);
     let (mut style, reports) = fit_style(&utterances, &opts)?;
@@ -315,8 +337,9 @@ pub fn learn(
             .map_or_else(|| "learned".into(), |n| n.to_string_lossy().into_owned())
     });
     style.description = format!(
-        "Learned by analysis-by-synthesis from {} recordings in {}.",
+        "Learned by analysis-by-synthesis from {} sentences in {} recordings in {}.",
         utterances.len(),
+        pairs.len(),
         dir.display()
     );
     println!(

@@ -103,6 +103,75 @@ fn round_trip_recovers_the_style() {
 }
 
 #[test]
+fn a_recording_of_several_sentences_is_cut_into_sentences() {
+    // Three sentences in one recording (our synthesis with a known style): each sentence's
+    // piece is predicted by that style as well as the same sentence recorded alone.
+    let engine = common::engine();
+    let truth = known_style();
+    let options = SayOptions {
+        style: truth.clone(),
+        speed: 1.0,
+        pitch_shift_semitones: 0.0,
+    };
+    let text = TEXTS[..3].concat();
+    let speech = engine.say(&text, &options).unwrap();
+    let audio = Audio::from_samples(
+        speech.plan.sample_rate_hz,
+        speech.samples.iter().map(|&x| x as f64).collect(),
+    );
+    let lab: Vec<LabEntry> = speech
+        .plan
+        .phonemes
+        .iter()
+        .map(|p| LabEntry {
+            start_s: p.start_s,
+            end_s: p.end_s,
+            symbol: p.symbol.clone(),
+        })
+        .collect();
+    for (how, timing) in [
+        ("label file", TimingSource::Lab(&lab)),
+        ("aligned", TimingSource::Align),
+    ] {
+        let pieces = engine
+            .prepare_recording_sentences(&audio, &text, timing, &default_style("mei"))
+            .unwrap();
+        assert_eq!(pieces.len(), 3, "{how}");
+        for (piece, alone_text) in pieces.iter().zip(&TEXTS[..3]) {
+            let alone = engine.say(alone_text, &options).unwrap();
+            let alone_audio = Audio::from_samples(
+                alone.plan.sample_rate_hz,
+                alone.samples.iter().map(|&x| x as f64).collect(),
+            );
+            let single = engine
+                .prepare_recording(
+                    &alone_audio,
+                    alone_text,
+                    TimingSource::Align,
+                    &default_style("mei"),
+                )
+                .unwrap();
+            let r = omokage_style_fit::evaluate_style(&truth, &piece.utterance);
+            let r_alone = omokage_style_fit::evaluate_style(&truth, &single.utterance);
+            println!(
+                "{how}: {alone_text} {:.2} s: {:.2} % (alone {:.2} %)",
+                piece.utterance.duration_s(),
+                r.mean_abs_rel_dev_pct,
+                r_alone.mean_abs_rel_dev_pct
+            );
+            assert!(r.reliable, "{how}: {r:?}");
+            assert!(r.mean_abs_rel_dev_pct < 4.0, "{how}: {r:?}");
+            assert!(
+                (piece.utterance.duration_s() - single.utterance.duration_s()).abs() < 0.5,
+                "{how}: piece {:.2} s, alone {:.2} s",
+                piece.utterance.duration_s(),
+                single.utterance.duration_s()
+            );
+        }
+    }
+}
+
+#[test]
 fn bad_recordings_are_errors_or_flagged() {
     let engine = common::engine();
     let style = default_style("mei");
