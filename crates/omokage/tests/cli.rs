@@ -267,6 +267,42 @@ fn analyze_prints_named_figures_and_learn_prints_a_script() {
     assert!((10..=20).contains(&lines), "{script}");
     assert!(script.contains('？'));
 
+    // learn: a folder with a recording of two sentences and one of one sentence
+    let recs = dir.join("recs");
+    std::fs::create_dir_all(&recs).unwrap();
+    for (name, t) in [
+        (
+            "two",
+            "今日はいい天気ですね。明日の会議は何時に始まりますか？",
+        ),
+        ("one", "駅前の新しいパン屋は、朝七時から開いています。"),
+    ] {
+        let wav = recs.join(format!("{name}.wav"));
+        let (ok, err) = run(&["-q", "say", t, "-o", wav.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        std::fs::write(recs.join(format!("{name}.txt")), t).unwrap();
+    }
+    let style = dir.join("learned.toml");
+    let out = common::bin()
+        .args(["-q", "learn", recs.to_str().unwrap(), "-o"])
+        .arg(&style)
+        .output()
+        .unwrap();
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in ["two#1", "two#2", "one"] {
+        assert!(table.contains(name), "{name} missing from\n{table}");
+    }
+    assert!(
+        std::fs::read_to_string(&style)
+            .unwrap()
+            .contains("[speaker]")
+    );
+
     // Unreadable recordings and missing folders are clear errors.
     let bogus = dir.join("bogus.wav");
     std::fs::write(&bogus, b"not a wav").unwrap();
