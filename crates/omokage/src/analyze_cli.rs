@@ -173,6 +173,13 @@ pub fn analyze(
     }
     let style = styles::resolve(args.style.as_deref(), &args.voice)?;
     let engine = load_engine_for(cache, progress, &args.voice)?;
+    let sentences = engine.front_end().analyze(&args.text)?.sentences.len();
+    if sentences > 1 {
+        bail!(
+            "the transcript has {sentences} sentences: analyze takes a recording of one \
+             (learn and lipsync take recordings of several)"
+        );
+    }
     let prepared = prepare(
         &engine,
         &args.recording,
