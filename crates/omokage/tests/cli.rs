@@ -302,6 +302,17 @@ fn analyze_prints_named_figures_and_learn_prints_a_script() {
             .unwrap()
             .contains("[speaker]")
     );
+    // analyze takes one sentence and says where several go
+    let (ok, err) = run(&[
+        "analyze",
+        recs.join("two.wav").to_str().unwrap(),
+        "--text",
+        "今日はいい天気ですね。明日の会議は何時に始まりますか？",
+    ]);
+    assert!(
+        !ok && err.contains("2 sentences") && err.contains("learn"),
+        "{err}"
+    );
 
     // Unreadable recordings and missing folders are clear errors.
     let bogus = dir.join("bogus.wav");
