@@ -103,7 +103,7 @@ impl Shape {
                 ("mouthLowerDownRight", 0.2),
             ],
             Shape::O => &[
-                ("jawOpen", 0.35),
+                ("jawOpen", 0.25),
                 ("mouthFunnel", 0.45),
                 ("mouthPucker", 0.3),
             ],
