@@ -39,21 +39,7 @@ fn round_trip_recovers_the_style() {
     };
     let mut utterances = Vec::new();
     for (i, text) in TEXTS.iter().enumerate() {
-        let speech = engine.say(text, &options).unwrap();
-        let audio = Audio::from_samples(
-            speech.plan.sample_rate_hz,
-            speech.samples.iter().map(|&x| x as f64).collect(),
-        );
-        let lab: Vec<LabEntry> = speech
-            .plan
-            .phonemes
-            .iter()
-            .map(|p| LabEntry {
-                start_s: p.start_s,
-                end_s: p.end_s,
-                symbol: p.symbol.clone(),
-            })
-            .collect();
+        let (audio, lab) = common::as_recording(&engine.say(text, &options).unwrap());
         // Half of them with the label file, half with automatic alignment.
         let timing = if i % 2 == 0 {
             TimingSource::Lab(&lab)
@@ -114,21 +100,7 @@ fn a_recording_of_several_sentences_is_cut_into_sentences() {
         pitch_shift_semitones: 0.0,
     };
     let text = TEXTS[..3].concat();
-    let speech = engine.say(&text, &options).unwrap();
-    let audio = Audio::from_samples(
-        speech.plan.sample_rate_hz,
-        speech.samples.iter().map(|&x| x as f64).collect(),
-    );
-    let lab: Vec<LabEntry> = speech
-        .plan
-        .phonemes
-        .iter()
-        .map(|p| LabEntry {
-            start_s: p.start_s,
-            end_s: p.end_s,
-            symbol: p.symbol.clone(),
-        })
-        .collect();
+    let (audio, lab) = common::as_recording(&engine.say(&text, &options).unwrap());
     for (how, timing) in [
         ("label file", TimingSource::Lab(&lab)),
         ("aligned", TimingSource::Align),
@@ -138,11 +110,7 @@ fn a_recording_of_several_sentences_is_cut_into_sentences() {
             .unwrap();
         assert_eq!(pieces.len(), 3, "{how}");
         for (piece, alone_text) in pieces.iter().zip(&TEXTS[..3]) {
-            let alone = engine.say(alone_text, &options).unwrap();
-            let alone_audio = Audio::from_samples(
-                alone.plan.sample_rate_hz,
-                alone.samples.iter().map(|&x| x as f64).collect(),
-            );
+            let (alone_audio, _) = common::as_recording(&engine.say(alone_text, &options).unwrap());
             let single = engine
                 .prepare_recording(
                     &alone_audio,

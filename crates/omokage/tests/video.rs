@@ -632,16 +632,7 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     assert!(max <= 0.080, "max |offset| {max:.3} s");
     // The same with the recording's phoneme times given as a label file (both sentences).
     let lab = dir.join("rec16.lab");
-    let entries: Vec<omokage_align::LabEntry> = speech
-        .plan
-        .phonemes
-        .iter()
-        .map(|p| omokage_align::LabEntry {
-            start_s: p.start_s,
-            end_s: p.end_s,
-            symbol: p.symbol.clone(),
-        })
-        .collect();
+    let (_, entries) = common::as_recording(&speech);
     omokage_align::write_lab(&lab, &entries).unwrap();
     let out_lab = dir.join("lipsync_lab.mp4");
     let o = common::bin()

@@ -84,3 +84,25 @@ pub fn assert_fails(args: &[&str], message: &str, output: &std::path::Path) {
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
+
+/// Our speech as a "recording": its samples as an [`omokage_pitch::Audio`] and its phoneme
+/// times as label-file entries.
+pub fn as_recording(
+    speech: &omokage::Speech,
+) -> (omokage_pitch::Audio, Vec<omokage_align::LabEntry>) {
+    let audio = omokage_pitch::Audio::from_samples(
+        speech.plan.sample_rate_hz,
+        speech.samples.iter().map(|&x| x as f64).collect(),
+    );
+    let lab = speech
+        .plan
+        .phonemes
+        .iter()
+        .map(|p| omokage_align::LabEntry {
+            start_s: p.start_s,
+            end_s: p.end_s,
+            symbol: p.symbol.clone(),
+        })
+        .collect();
+    (audio, lab)
+}
