@@ -22,11 +22,7 @@ fn main() -> anyhow::Result<()> {
     let voice = omokage_synth::Voice::load(&cache.voice(VoiceId::Mei, &progress)?)?;
     let engine = Engine::from_parts(front, voice);
     let load = load.elapsed();
-    let options = SayOptions {
-        style: styles::default_style("mei"),
-        speed: 1.0,
-        pitch_shift_semitones: 0.0,
-    };
+    let options = SayOptions::new(styles::default_style("mei"));
     let runs = 10;
     let mut best = [Duration::MAX; 3];
     let mut audio_s = 0.0;

@@ -30,11 +30,7 @@ fn main() -> anyhow::Result<()> {
     let front = FrontEnd::load(&cache.dictionary(&progress)?)?;
     let voice = omokage_synth::Voice::load(&cache.voice(voice_id, &progress)?)?;
     let engine = Engine::from_parts(front, voice);
-    let options = SayOptions {
-        style,
-        speed: 1.0,
-        pitch_shift_semitones: 0.0,
-    };
+    let options = SayOptions::new(style);
     let st = |v: &[f64]| {
         let l: Vec<f64> = v.iter().filter(|&&f| f > 0.0).map(|f| f.ln()).collect();
         let mean = l.iter().sum::<f64>() / l.len() as f64;

@@ -142,11 +142,7 @@ impl Engine {
         text: &str,
         style: &Style,
     ) -> Result<(Vec<(f64, f64)>, AlignReport), EngineError> {
-        let options = SayOptions {
-            style: style.clone(),
-            speed: 1.0,
-            pitch_shift_semitones: 0.0,
-        };
+        let options = SayOptions::new(style.clone());
         let plan = self.plan(text, &options)?;
         let reference_phonemes = plan.phonemes.clone();
         let reference = self.speak(plan)?;
@@ -179,11 +175,7 @@ impl Engine {
         timing: TimingSource<'_>,
         style: &Style,
     ) -> Result<RecordingTiming, EngineError> {
-        let options = SayOptions {
-            style: style.clone(),
-            speed: 1.0,
-            pitch_shift_semitones: 0.0,
-        };
+        let options = SayOptions::new(style.clone());
         let plan = self.plan(text, &options)?;
         let (times, alignment) = match timing {
             TimingSource::Lab(lab) => {

@@ -238,6 +238,15 @@ impl Engine {
 }
 
 impl SayOptions {
+    /// Speech in `style` at the voice's own speaking rate, without pitch shift.
+    pub fn new(style: Style) -> SayOptions {
+        SayOptions {
+            style,
+            speed: 1.0,
+            pitch_shift_semitones: 0.0,
+        }
+    }
+
     /// Checks the ranges of speed and pitch shift, and the style.
     pub fn validate(&self) -> Result<(), EngineError> {
         check_options(self)

@@ -58,11 +58,7 @@ fn check(options: &SayOptions, sentences: &[&str]) {
 
 #[test]
 fn output_f0_follows_the_model() {
-    let options = SayOptions {
-        style: default_style("mei"),
-        speed: 1.0,
-        pitch_shift_semitones: 0.0,
-    };
+    let options = SayOptions::new(default_style("mei"));
     check(&options, SENTENCES);
 }
 
@@ -82,11 +78,7 @@ fn a_lower_style_gives_lower_speech_that_still_follows_the_model() {
     // in ln Fb) and the audio follows the lowered plan.
     let mut low = default_style("mei");
     low.speaker.base_f0_hz *= 0.75;
-    let lowered = SayOptions {
-        style: low,
-        speed: 1.0,
-        pitch_shift_semitones: 0.0,
-    };
+    let lowered = SayOptions::new(low);
     let base = SayOptions {
         style: default_style("mei"),
         ..lowered.clone()

@@ -32,11 +32,7 @@ fn known_style() -> omokage_f0model::style::Style {
 fn round_trip_recovers_the_style() {
     let engine = common::engine();
     let truth = known_style();
-    let options = SayOptions {
-        style: truth.clone(),
-        speed: 1.0,
-        pitch_shift_semitones: 0.0,
-    };
+    let options = SayOptions::new(truth.clone());
     let mut utterances = Vec::new();
     for (i, text) in TEXTS.iter().enumerate() {
         let (audio, lab) = common::as_recording(&engine.say(text, &options).unwrap());
@@ -94,11 +90,7 @@ fn a_recording_of_several_sentences_is_cut_into_sentences() {
     // piece is predicted by that style as well as the same sentence recorded alone.
     let engine = common::engine();
     let truth = known_style();
-    let options = SayOptions {
-        style: truth.clone(),
-        speed: 1.0,
-        pitch_shift_semitones: 0.0,
-    };
+    let options = SayOptions::new(truth.clone());
     let text = TEXTS[..3].concat();
     let (audio, lab) = common::as_recording(&engine.say(&text, &options).unwrap());
     for (how, timing) in [
@@ -166,16 +158,7 @@ fn bad_recordings_are_errors_or_flagged() {
         end_s: 0.5,
         symbol: "a".into(),
     }];
-    let speech = engine
-        .say(
-            text,
-            &SayOptions {
-                style: style.clone(),
-                speed: 1.0,
-                pitch_shift_semitones: 0.0,
-            },
-        )
-        .unwrap();
+    let speech = engine.say(text, &SayOptions::new(style.clone())).unwrap();
     let audio = Audio::from_samples(48_000, speech.samples.iter().map(|&x| x as f64).collect());
     let err = engine
         .prepare_recording(&audio, text, TimingSource::Lab(&lab), &style)
@@ -190,16 +173,7 @@ fn tokyo_and_osaka_presets_differ_as_documented() {
     let text = "雨が降りそうなので、傘を持って行きましょう。";
     let plan = |name: &str| {
         let style = omokage::styles::resolve(Some(name), "mei").unwrap();
-        engine
-            .plan(
-                text,
-                &SayOptions {
-                    style,
-                    speed: 1.0,
-                    pitch_shift_semitones: 0.0,
-                },
-            )
-            .unwrap()
+        engine.plan(text, &SayOptions::new(style)).unwrap()
     };
     let (tokyo, osaka) = (plan("tokyo"), plan("osaka"));
     let range_st = |f: &[f64]| {
@@ -253,11 +227,7 @@ fn noise_wrong_transcripts_and_huge_recordings_are_flagged_or_refused() {
     let other = engine
         .say(
             "電車が遅れたので、会議に間に合いませんでした。",
-            &SayOptions {
-                style: style.clone(),
-                speed: 1.0,
-                pitch_shift_semitones: 0.0,
-            },
+            &SayOptions::new(style.clone()),
         )
         .unwrap();
     let audio = Audio::from_samples(48_000, other.samples.iter().map(|&s| s as f64).collect());

@@ -204,11 +204,7 @@ fn mouth_shapes_at_vowel_centres_and_closures() {
     let plan = engine
         .plan(
             "あ、い、う、え、お、まみむめも、パパとババ。",
-            &SayOptions {
-                style: omokage::styles::resolve(None, "mei").unwrap(),
-                speed: 1.0,
-                pitch_shift_semitones: 0.0,
-            },
+            &SayOptions::new(omokage::styles::resolve(None, "mei").unwrap()),
         )
         .unwrap();
     let config = PlanConfig::default();
@@ -590,11 +586,7 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     let speech = common::engine()
         .say(
             text,
-            &omokage::SayOptions {
-                style: omokage::styles::default_style("mei"),
-                speed: 1.0,
-                pitch_shift_semitones: 0.0,
-            },
+            &omokage::SayOptions::new(omokage::styles::default_style("mei")),
         )
         .unwrap();
     let rec = dir.join("rec16.wav");
