@@ -26,6 +26,9 @@
 //! features blur into their surroundings); a large one keeps it local and, without the
 //! affine term, lets everything between the points fall back to the generic shape.
 //!
+//! The eyeballs are the exception: each moves rigidly by the field's mean over it, so the
+//! eyes stay round (see [`FittedHead::positions`]).
+//!
 //! Mouth shapes are deformed by the same displacement field: a shape's vertex at `p + d`
 //! (generic neutral `p`, generic delta `d`) goes to `p + d + U(p + d)`, so its fitted delta is
 //! `d + U(p + d) - U(p)` (the field evaluated at the shaped position; for a smooth field this
@@ -39,7 +42,7 @@
 use std::collections::{BTreeMap, HashSet};
 
 pub use omokage_generic_model::View;
-use omokage_generic_model::{GenericModel, MouthShape};
+use omokage_generic_model::{GenericModel, Material, MouthShape};
 
 /// `K * head height` of the default interpolation constant.
 pub const DEFAULT_K_TIMES_HEAD_HEIGHT: f64 = 6.0;
@@ -252,7 +255,8 @@ pub struct ViewFit {
 /// The person's head: the generic mesh (same topology, UVs, triangles) with new positions.
 #[derive(Debug, Clone)]
 pub struct FittedHead {
-    /// Metres, generic model's frame and overall size.
+    /// Metres, generic model's frame and overall size. The eyeballs are the generic ones,
+    /// translated (each by the mean of the field over it).
     pub positions: Vec<[f32; 3]>,
     /// The generic mouth shapes deformed by the same field (same vertices as the generic).
     pub mouth_shapes: Vec<MouthShape>,
@@ -678,6 +682,36 @@ fn field(front: &Rbf, side: Option<&Rbf>, p: [f64; 3]) -> [f64; 3] {
     }
 }
 
+/// Moves each eyeball (the vertices of the eye material on either side of the midline)
+/// rigidly by the mean of the field over it, so the eyes stay spheres of the generic size
+/// (adult eyeballs vary little) instead of being stretched with a wider or longer face.
+/// Returns which vertices were so moved.
+fn rigid_eyeballs(model: &GenericModel, fields: &mut [[f64; 3]]) -> Vec<bool> {
+    let eyes = model.part(Material::Eyes);
+    let mut side = vec![None; model.positions.len()];
+    for t in &model.triangles[eyes] {
+        for &v in t {
+            side[v as usize] = Some(usize::from(model.positions[v as usize][0] > 0.0));
+        }
+    }
+    let mut sum = [[0.0f64; 3]; 2];
+    let mut count = [0usize; 2];
+    for (s, u) in side.iter().zip(fields.iter()) {
+        if let Some(s) = *s {
+            for k in 0..3 {
+                sum[s][k] += u[k];
+            }
+            count[s] += 1;
+        }
+    }
+    for (s, u) in side.iter().zip(fields.iter_mut()) {
+        if let Some(s) = *s {
+            *u = std::array::from_fn(|k| sum[s][k] / count[s] as f64);
+        }
+    }
+    side.iter().map(Option::is_some).collect()
+}
+
 /// Fits the generic model to a person's front photo points and, optionally, side photo
 /// points (see the crate documentation).
 pub fn fit(
@@ -706,13 +740,16 @@ pub fn fit(
         .transpose()?;
     let side_rbf = side_fit.as_ref().map(|(_, r)| r);
     let mut fields = Vec::with_capacity(model.positions.len());
+    for &p in &model.positions {
+        fields.push(field(&front_rbf, side_rbf, to_f64(p)));
+    }
+    let rigid = rigid_eyeballs(model, &mut fields);
     let positions: Vec<[f32; 3]> = model
         .positions
         .iter()
-        .map(|&p| {
+        .zip(&fields)
+        .map(|(&p, u)| {
             let p = to_f64(p);
-            let u = field(&front_rbf, side_rbf, p);
-            fields.push(u);
             [
                 (p[0] + u[0]) as f32,
                 (p[1] + u[1]) as f32,
@@ -728,6 +765,9 @@ pub fn fit(
                 .deltas
                 .iter()
                 .map(|&(v, d)| {
+                    if rigid[v as usize] {
+                        return (v, d); // an eyeball moves as a whole
+                    }
                     let p = to_f64(model.positions[v as usize]);
                     let q = [p[0] + d[0] as f64, p[1] + d[1] as f64, p[2] + d[2] as f64];
                     let uq = field(&front_rbf, side_rbf, q);

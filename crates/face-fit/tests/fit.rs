@@ -143,6 +143,44 @@ fn plausible_fits_flip_no_triangle() {
 }
 
 #[test]
+fn eyeballs_move_rigidly() {
+    // A wider, shorter, deeper head: the skin follows, each eyeball only moves.
+    let m = model();
+    let person: Vec<[f32; 3]> = m
+        .positions
+        .iter()
+        .map(|p| [p[0] * 1.1, p[1] * 0.93, p[2] * 1.05])
+        .collect();
+    let (front, side) = photos(&m, &person);
+    let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let mut eye_vertices = std::collections::BTreeSet::new();
+    for t in &m.triangles[m.part(omokage_generic_model::Material::Eyes)] {
+        eye_vertices.extend(t.iter().copied());
+    }
+    assert!(eye_vertices.len() > 20);
+    for side in [1.0f32, -1.0] {
+        let moves: Vec<[f32; 3]> = eye_vertices
+            .iter()
+            .filter(|&&v| m.positions[v as usize][0] * side > 0.0)
+            .map(|&v| {
+                let (a, b) = (head.positions[v as usize], m.positions[v as usize]);
+                [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+            })
+            .collect();
+        let first = moves[0];
+        let spread = moves
+            .iter()
+            .flat_map(|d| (0..3).map(move |k| (d[k] - first[k]).abs()))
+            .fold(0.0f32, f32::max);
+        println!(
+            "eye {side}: moved by {:?} m, spread {spread:.1e} m",
+            moves[0]
+        );
+        assert!(spread < 1e-6, "eyeball deformed by {spread} m");
+    }
+}
+
+#[test]
 fn a_left_profile_is_mirrored() {
     let m = model();
     let person = reshape(&m.positions, &mut Rng(5));
