@@ -18,9 +18,10 @@ Feature points are marked by hand on each photo and stored as JSON:
 - image_size: the photo's [width, height] in pixels (checked against the photo).
 - view: \"front\" or \"side\". A side photo is a profile; the right profile with the face
   toward the image's right is the reference, a left profile is detected and mirrored.
-- points: every named point of the view (no more, no fewer), in pixels: x to the right,
+- points: every named point of the view and no unknown one, in pixels: x to the right,
   y downward, (0, 0) the top-left corner. In a front photo the subject's left (`_l_`
-  names) is on the image's right.
+  names) is on the image's right. The side view's extra outline points (throat,
+  under_chin, nape, occiput_upper, crown, upper_forehead) are optional and used when given.
 
 `omokage face template --view front -o front.png` (and --view side) draws where each named
 point belongs. Front points: eye/brow corners and tops, nose tip and wings, subnasale,
@@ -29,7 +30,9 @@ head_top. Side points: eye_r_outer, nose_tip, nose_r_wing, subnasale, mouth_r_co
 upper/lower lip, chin, jaw_r_3, head_top, forehead, nasion, ear_top, ear_bottom, tragus,
 back_of_head, neck_front, neck_back.
 
-Photos: PNG or JPEG, at most 8192 px a side and 50 megapixels.";
+Photos: PNG or JPEG, at most 8192 px a side and 50 megapixels. The two photos may be taken
+at different distances (the side photo's scale comes from the heights of the points marked
+in both), but the head should be level in both.";
 
 /// Arguments of `omokage face`.
 #[derive(Args)]
