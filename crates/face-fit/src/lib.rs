@@ -670,6 +670,17 @@ fn side_to_front_scale(front: &PointsFile, side: &PointsFile) -> Result<Option<f
     Ok(Some(ratio))
 }
 
+/// Aligns one photo's points to the generic model on their own (scale + translation, as
+/// the fit does; a side photo takes its own scale here) and checks them: for showing how
+/// well marked points match the generic layout before fitting.
+pub fn align_view(
+    model: &GenericModel,
+    file: &PointsFile,
+    view: View,
+) -> Result<ViewFit, FitError> {
+    fit_view(model, file, view, default_k(model), true, None).map(|(v, _)| v)
+}
+
 /// The combined 3D displacement (eq. 5) of the front and side fields at `p`.
 fn field(front: &Rbf, side: Option<&Rbf>, p: [f64; 3]) -> [f64; 3] {
     let f = front.eval(p);

@@ -1,5 +1,5 @@
 //! `omokage face ...`: the person's head from photos (issue 3): `fit`, `render`, `export`,
-//! `template`.
+//! `template`, `check`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -7,7 +7,10 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use omokage_generic_model::{GenericModel, View};
-use omokage_person::{BuildOptions, Person, ViewPaths, build_person, glb, preview, template};
+use omokage_person::{
+    BuildOptions, Person, Photo, ViewPaths, build_person, check, glb, preview, read_points,
+    template,
+};
 
 const POINTS_HELP: &str = "\
 Feature points are marked by hand on each photo and stored as JSON:
@@ -60,6 +63,10 @@ enum FaceCommand {
     /// Draw a labelled diagram of where each feature point belongs.
     #[command(after_long_help = POINTS_HELP)]
     Template(TemplateArgs),
+    /// Check a marked photo: draw its points next to the aligned generic head's and list the
+    /// points farthest from them (misplaced or mislabelled points head the list).
+    #[command(after_long_help = POINTS_HELP)]
+    Check(CheckArgs),
 }
 
 #[derive(Args)]
@@ -134,6 +141,21 @@ struct TemplateArgs {
     size: u32,
 }
 
+#[derive(Args)]
+struct CheckArgs {
+    /// The photo (PNG or JPEG).
+    photo: PathBuf,
+    /// Its feature points (JSON; the view is read from the file).
+    #[arg(long, value_name = "JSON")]
+    points: PathBuf,
+    /// Output PNG: the photo with the marked and the aligned generic points.
+    #[arg(short, long, value_name = "PNG")]
+    output: PathBuf,
+    /// How many of the farthest points to list.
+    #[arg(long, default_value_t = 5)]
+    top: usize,
+}
+
 /// Runs `omokage face`.
 pub fn run(args: FaceArgs, quiet: bool) -> Result<()> {
     let say = |m: &str| {
@@ -146,6 +168,7 @@ pub fn run(args: FaceArgs, quiet: bool) -> Result<()> {
         FaceCommand::Render(a) => render(a, &say),
         FaceCommand::Export(a) => export(a, &say),
         FaceCommand::Template(a) => template_cmd(a, &say),
+        FaceCommand::Check(a) => check_cmd(a, &say),
     }
 }
 
@@ -283,5 +306,41 @@ fn template_cmd(a: TemplateArgs, say: &dyn Fn(&str)) -> Result<()> {
         a.output.display(),
         labels.len()
     ));
+    Ok(())
+}
+
+fn check_cmd(a: CheckArgs, say: &dyn Fn(&str)) -> Result<()> {
+    check_output_file(&a.output)?;
+    let model = load_model()?;
+    let points = read_points(&a.points)?;
+    let photo =
+        Photo::read(&a.photo).with_context(|| format!("cannot use {}", a.photo.display()))?;
+    if [photo.width, photo.height] != points.image_size {
+        bail!(
+            "{} is {} x {} pixels but {} says {} x {}",
+            a.photo.display(),
+            photo.width,
+            photo.height,
+            a.points.display(),
+            points.image_size[0],
+            points.image_size[1]
+        );
+    }
+    let fit = omokage_face_fit::align_view(&model, &points, points.view)
+        .with_context(|| format!("the points of {}", a.points.display()))?;
+    let (w, h, rgba, misfits) = check::draw_check(&model, &photo, &points, &fit)?;
+    omokage_render::write_png(&a.output, w, h, &rgba)
+        .with_context(|| format!("could not write {}", a.output.display()))?;
+    say(&format!(
+        "wrote {} ({:?} view, {} points, alignment residual {:.1} px RMS)",
+        a.output.display(),
+        points.view,
+        misfits.len(),
+        fit.rms_residual_px
+    ));
+    println!("farthest from the aligned generic head (pixels):");
+    for m in misfits.iter().take(a.top) {
+        println!("{:<16} {:>7.1}", m.name, m.distance_px);
+    }
     Ok(())
 }

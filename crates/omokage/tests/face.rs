@@ -422,6 +422,70 @@ v.validateBytes(data, {maxIssues: 50}).then(r => {
 }
 
 #[test]
+fn check_shows_a_misplaced_point_first() {
+    let dir = tempdir("check");
+    let photo = data("astronaut.jpg");
+    let check = |points: &Path, out: &Path| {
+        let o = common::bin()
+            .args([
+                "face",
+                "check",
+                s(&photo),
+                "--points",
+                s(points),
+                "-o",
+                s(out),
+            ])
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        (o.status.success(), stdout, stderr)
+    };
+    // the hand-placed points: an overlay zoomed on the face, five farthest points listed
+    let out = dir.join("check.png");
+    let (ok, stdout, err) = check(&data("astronaut.points.json"), &out);
+    assert!(ok, "{err}");
+    println!("{stdout}");
+    let img = omokage_render::read_png(&out).unwrap();
+    assert!(
+        (850..=950).contains(&img.height()),
+        "{} px high",
+        img.height()
+    );
+    let listed: Vec<(String, f64)> = stdout
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let mut it = l.split_whitespace();
+            Some((it.next()?.to_string(), it.next()?.parse().ok()?))
+        })
+        .collect();
+    assert_eq!(listed.len(), 5, "{stdout}");
+    assert!(listed.iter().all(|(_, d)| *d < 20.0), "{stdout}");
+    // the chin marked 40 px off to the side: it heads the list
+    let mut points: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data("astronaut.points.json")).unwrap())
+            .unwrap();
+    let x = points["points"]["chin"][0].as_f64().unwrap();
+    points["points"]["chin"][0] = (x + 40.0).into();
+    let moved = dir.join("moved.json");
+    std::fs::write(&moved, points.to_string()).unwrap();
+    let (ok, stdout, err) = check(&moved, &dir.join("moved.png"));
+    assert!(ok, "{err}");
+    let first = stdout.lines().nth(1).unwrap_or_default();
+    assert!(first.starts_with("chin"), "{stdout}");
+    // points of another image size: a clear error, nothing written
+    points["image_size"] = serde_json::json!([640, 480]);
+    std::fs::write(&moved, points.to_string()).unwrap();
+    let bad = dir.join("bad.png");
+    let (ok, _, err) = check(&moved, &bad);
+    assert!(!ok && err.contains("512 x 512") && !bad.exists(), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn template_draws_every_point_of_the_view() {
     let dir = tempdir("template");
     let model = GenericModel::load().unwrap();

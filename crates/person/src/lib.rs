@@ -17,6 +17,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
+pub mod check;
 pub mod dir;
 mod font;
 pub mod glb;
