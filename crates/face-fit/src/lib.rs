@@ -664,7 +664,9 @@ fn side_to_front_scale(front: &PointsFile, side: &PointsFile) -> Result<Option<f
             .max_by(|a, b| misfit(a).total_cmp(&misfit(b)))
             .map_or(String::new(), |p| p.0.clone());
         return Err(FitError::Contradictory(format!(
-            "the front and side photos disagree on the heights of the points marked in both              (RMS misfit {rms:.1} px in the side photo, worst at {worst}): are they the same              person, with the head level in both?"
+            "the front and side photos disagree on the heights of the points marked in both \
+             (RMS misfit {rms:.1} px in the side photo, worst at {worst}): are the points \
+             labelled alike, and the head level in both photos?"
         )));
     }
     Ok(Some(ratio))
