@@ -270,7 +270,7 @@ fn bad_points_give_clear_errors() {
     let e = err(&front, Some(&other));
     println!("{e}");
     assert!(
-        matches!(e, FitError::Contradictory(ref s) if s.contains("disagree")),
+        matches!(e, FitError::Contradictory(ref s) if s.contains("disagree") && !s.contains("  ")),
         "{e}"
     );
     // K
