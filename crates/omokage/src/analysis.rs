@@ -9,7 +9,8 @@ use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
 use omokage_style_fit::{FitOptions, Utterance, voiced_vowel_mask};
 
 use crate::engine::{
-    Engine, EngineError, SayOptions, SentenceTiming, TimedPhoneme, Times, sentence_inputs,
+    Engine, EngineError, SayOptions, SentenceTiming, SpeechPlan, TimedPhoneme, Times,
+    sentence_inputs,
 };
 
 /// Fitting options for recordings, starting from `prior`: the free non-linguistic curve of a
@@ -134,16 +135,13 @@ pub struct RecordingTiming {
 }
 
 impl Engine {
-    /// Our synthesis of `text` (in `style`, at normal speed) aligned to the recording: per
-    /// phoneme of the synthesis, its (start, end) in the recording, seconds.
+    /// Our synthesis (`plan`, the reference) aligned to the recording: per phoneme of the
+    /// plan, its (start, end) in the recording, seconds.
     fn align_to_reference(
         &self,
         audio: &Audio,
-        text: &str,
-        style: &Style,
+        plan: SpeechPlan,
     ) -> Result<(Vec<(f64, f64)>, AlignReport), EngineError> {
-        let options = SayOptions::new(style.clone());
-        let plan = self.plan(text, &options)?;
         let reference_phonemes = plan.phonemes.clone();
         let reference = self.speak(plan)?;
         let ref_samples: Vec<f64> = reference.samples.iter().map(|&x| x as f64).collect();
@@ -175,24 +173,22 @@ impl Engine {
         timing: TimingSource<'_>,
         style: &Style,
     ) -> Result<RecordingTiming, EngineError> {
-        let options = SayOptions::new(style.clone());
-        let plan = self.plan(text, &options)?;
+        let plan = self.plan(text, &SayOptions::new(style.clone()))?;
+        let planned = plan.phonemes.clone();
         let (times, alignment) = match timing {
             TimingSource::Lab(lab) => {
-                let phonemes: Vec<(&str, bool)> = plan
-                    .phonemes
+                let phonemes: Vec<(&str, bool)> = planned
                     .iter()
                     .map(|p| (p.symbol.as_str(), p.mora.is_some()))
                     .collect();
                 (times_from_lab(&phonemes, lab, audio.duration_s())?, None)
             }
             TimingSource::Align => {
-                let (times, report) = self.align_to_reference(audio, text, style)?;
+                let (times, report) = self.align_to_reference(audio, plan)?;
                 (times, Some(report))
             }
         };
-        let phonemes = plan
-            .phonemes
+        let phonemes = planned
             .into_iter()
             .zip(times)
             .map(|(p, (start_s, end_s))| TimedPhoneme {
@@ -241,7 +237,8 @@ impl Engine {
                 (times_from_lab(&phonemes, lab, duration_s)?, None)
             }
             TimingSource::Align => {
-                let (times, report) = self.align_to_reference(audio, text, style)?;
+                let plan = self.plan(text, &SayOptions::new(style.clone()))?;
+                let (times, report) = self.align_to_reference(audio, plan)?;
                 (times, Some(report))
             }
         };
