@@ -4,7 +4,7 @@
 use omokage_generic_model::{GenericModel, View};
 use omokage_person::{
     BuildOptions, MarkedPhoto, Person, PersonError, Photo, PhotoError, Texture, build_person_from,
-    glb, synthetic,
+    check, glb, synthetic,
 };
 
 fn person(model: &GenericModel) -> Person {
@@ -133,6 +133,41 @@ fn the_hair_nobody_photographed_takes_the_photo_s_hair_colour() {
         distance(back, dark)
     );
     assert!(distance(back, blond) < 0.3 * distance(back, dark));
+}
+
+#[test]
+fn check_overlay_puts_exact_points_on_the_generic_ones_in_either_profile() {
+    // the generic head photographed: every marked point is exactly where the aligned
+    // generic point lands, for the front, a right profile and a (mirrored) left profile
+    let model = GenericModel::load().unwrap();
+    let tex = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )
+    .unwrap();
+    for (view, mirror) in [
+        (View::Front, false),
+        (View::Side, false),
+        (View::Side, true),
+    ] {
+        let (mut photo, mut points) =
+            synthetic::photograph(&model, &model.positions, &tex, view, 400).unwrap();
+        if mirror {
+            photo = photo.mirrored();
+            for q in points.points.values_mut() {
+                q[0] = 400.0 - q[0];
+            }
+        }
+        let fit = omokage_face_fit::align_view(&model, &points, view).unwrap();
+        assert_eq!(fit.mirrored, mirror);
+        let (w, h, rgba, misfits) = check::draw_check(&model, &photo, &points, &fit).unwrap();
+        assert_eq!(rgba.len(), (w * h * 4) as usize);
+        assert_eq!(misfits.len(), points.points.len());
+        let worst = misfits[0].distance_px;
+        println!("{view:?} mirrored {mirror}: {w} x {h}, worst misfit {worst:.2e} px");
+        assert!(worst < 1e-6, "{view:?} {mirror}: {worst}");
+    }
 }
 
 #[test]
