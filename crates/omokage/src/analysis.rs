@@ -2,7 +2,7 @@
 //! mora times (from an HTK label file, or by aligning it to our own synthesis of the same
 //! text), and the fitting input that `omokage-style-fit` takes.
 
-use omokage_accent::Sentence;
+use omokage_accent::{Sentence, Text};
 use omokage_align::{AlignConfig, AlignReport, LabEntry, MfccConfig, align_audio};
 use omokage_f0model::style::Style;
 use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
@@ -173,7 +173,19 @@ impl Engine {
         timing: TimingSource<'_>,
         style: &Style,
     ) -> Result<RecordingTiming, EngineError> {
-        let plan = self.plan(text, &SayOptions::new(style.clone()))?;
+        let analysed = self.front_end().analyze(text)?;
+        self.time_text(audio, &analysed, timing, style)
+    }
+
+    /// [`Engine::time_recording`] of an analysed transcript.
+    fn time_text(
+        &self,
+        audio: &Audio,
+        analysed: &Text,
+        timing: TimingSource<'_>,
+        style: &Style,
+    ) -> Result<RecordingTiming, EngineError> {
+        let plan = self.plan_text(analysed, &SayOptions::new(style.clone()))?;
         let planned = plan.phonemes.clone();
         let (times, alignment) = match timing {
             TimingSource::Lab(lab) => {
@@ -220,29 +232,30 @@ impl Engine {
                 analysed.sentences.len()
             )));
         }
+        self.prepare_one(audio, analysed, timing, style)
+    }
+
+    /// [`Engine::prepare_recording`] of an analysed transcript of one sentence.
+    fn prepare_one(
+        &self,
+        audio: &Audio,
+        analysed: Text,
+        timing: TimingSource<'_>,
+        style: &Style,
+    ) -> Result<PreparedRecording, EngineError> {
+        let timed = self.time_text(audio, &analysed, timing, style)?;
         let sentence = analysed
             .sentences
             .into_iter()
             .next()
             .ok_or_else(|| EngineError::Option("the transcript has no sentence".to_string()))?;
         let f0 = extract_f0(audio, &PitchConfig::default())?;
-        let duration_s = audio.duration_s();
-        let (phoneme_times, alignment) = match timing {
-            TimingSource::Lab(lab) => {
-                let phonemes: Vec<(&str, bool)> = sentence
-                    .phonemes
-                    .iter()
-                    .map(|p| (p.symbol.as_str(), p.mora.is_some()))
-                    .collect();
-                (times_from_lab(&phonemes, lab, duration_s)?, None)
-            }
-            TimingSource::Align => {
-                let plan = self.plan(text, &SayOptions::new(style.clone()))?;
-                let (times, report) = self.align_to_reference(audio, plan)?;
-                (times, Some(report))
-            }
-        };
-        prepared(sentence, phoneme_times, f0, alignment)
+        let times = timed
+            .phonemes
+            .iter()
+            .map(|p| (p.start_s, p.end_s))
+            .collect();
+        prepared(sentence, times, f0, timed.alignment)
     }
 
     /// Prepares a recording of any number of sentences for fitting: the whole transcript is
@@ -259,9 +272,9 @@ impl Engine {
     ) -> Result<Vec<PreparedRecording>, EngineError> {
         let analysed = self.front_end().analyze(text)?;
         if analysed.sentences.len() == 1 {
-            return Ok(vec![self.prepare_recording(audio, text, timing, style)?]);
+            return Ok(vec![self.prepare_one(audio, analysed, timing, style)?]);
         }
-        let timed = self.time_recording(audio, text, timing, style)?;
+        let timed = self.time_text(audio, &analysed, timing, style)?;
         let f0 = extract_f0(audio, &PitchConfig::default())?;
         let mut out = Vec::with_capacity(analysed.sentences.len());
         let mut next = 0;

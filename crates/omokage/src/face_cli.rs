@@ -315,20 +315,10 @@ fn check_cmd(a: CheckArgs, say: &dyn Fn(&str)) -> Result<()> {
     let points = read_points(&a.points)?;
     let photo =
         Photo::read(&a.photo).with_context(|| format!("cannot use {}", a.photo.display()))?;
-    if [photo.width, photo.height] != points.image_size {
-        bail!(
-            "{} is {} x {} pixels but {} says {} x {}",
-            a.photo.display(),
-            photo.width,
-            photo.height,
-            a.points.display(),
-            points.image_size[0],
-            points.image_size[1]
-        );
-    }
     let fit = omokage_face_fit::align_view(&model, &points, points.view)
         .with_context(|| format!("the points of {}", a.points.display()))?;
-    let (w, h, rgba, misfits) = check::draw_check(&model, &photo, &points, &fit)?;
+    let (w, h, rgba, misfits) = check::draw_check(&model, &photo, &points, &fit)
+        .with_context(|| format!("{} with {}", a.photo.display(), a.points.display()))?;
     omokage_render::write_png(&a.output, w, h, &rgba)
         .with_context(|| format!("could not write {}", a.output.display()))?;
     say(&format!(
