@@ -7,6 +7,7 @@
 pub mod analysis;
 pub mod engine;
 pub mod output;
+pub mod progress;
 pub mod styles;
 pub mod talking;
 

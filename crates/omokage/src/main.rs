@@ -5,20 +5,21 @@ mod face_cli;
 mod lipsync_cli;
 mod video_cli;
 
-use std::io::{IsTerminal, Read};
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use omokage::output::{check_writable, write_f0, write_timings, write_wav};
+use omokage::output::{check_distinct, commit_all, write_f0, write_timings, write_wav};
+use omokage::progress::ProgressLine;
 use omokage::{Engine, SayOptions, styles};
 use omokage_accent::{FrontEnd, Text};
 use omokage_data::{Cache, Progress, Quiet, StderrProgress, Voice as VoiceId};
 use omokage_synth::Voice;
 
-/// Japanese speech in a person's speaking style, and (soon) their talking face.
+/// Japanese speech in a person's speaking style, and their talking face built from two photos.
 #[derive(Parser)]
 #[command(name = "omokage", version, about, long_about = None)]
 struct Cli {
@@ -127,6 +128,12 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    // An interrupted run removes its temporary files and folders before it ends.
+    if let Err(e) = omokage_files::remove_temporaries_on_signal() {
+        eprintln!(
+            "omokage: warning: cannot watch for interruptions ({e}); an interrupted run may leave hidden temporary files"
+        );
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -202,25 +209,28 @@ fn parse_voice(name: &str) -> Result<VoiceId> {
 }
 
 fn read_input(input: &InputArgs) -> Result<String> {
+    use omokage_files::{Limit, input as files};
     if let Some(path) = &input.file {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        return String::from_utf8(bytes)
-            .map_err(|_| anyhow::anyhow!("{} is not UTF-8 text", path.display()));
+        return Ok(files::read_text(path, Limit::TEXT)?);
     }
     match input.text.as_deref() {
         Some("-") | None => {
             if input.text.is_none() && std::io::stdin().is_terminal() {
                 bail!("no text given: pass it as an argument, with --file, or on standard input");
             }
-            let mut s = String::new();
-            std::io::stdin()
-                .read_to_string(&mut s)
-                .context("cannot read standard input as UTF-8 text")?;
-            Ok(s)
+            Ok(files::read_text_from(
+                std::io::stdin().lock(),
+                Path::new("standard input"),
+                Limit::TEXT,
+            )?)
         }
         Some(t) => Ok(t.to_string()),
     }
+}
+
+/// The files among `paths` that exist (the inputs an output may not overwrite).
+fn existing<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) -> Vec<&'a Path> {
+    paths.into_iter().flatten().filter(|p| p.exists()).collect()
 }
 
 fn load_front_end(cache: &Cache, progress: &dyn Progress) -> Result<FrontEnd> {
@@ -232,13 +242,30 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     let started = Instant::now();
     let voice_id = parse_voice(&args.voice)?;
     let style = styles::resolve(args.style.as_deref(), voice_id.name())?;
+    let inputs = existing([
+        args.input.file.as_deref(),
+        args.style.as_deref().map(Path::new),
+        args.video.person.as_deref(),
+        Some(Path::new(&args.video.background)),
+    ]);
+    let outputs: Vec<&Path> = [
+        args.output.as_deref(),
+        args.timings.as_deref(),
+        args.f0.as_deref(),
+        args.video.display_plan.as_deref(),
+        args.video.frames.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    check_distinct(&inputs, &outputs)?;
     let text = read_input(&args.input)?;
     let (wav, video) = video_cli::plan_outputs(args.output.as_deref(), &args.video, true)?;
     for path in [args.timings.as_ref(), args.f0.as_ref()]
         .into_iter()
         .flatten()
     {
-        check_writable(path)?;
+        omokage::output::check_writable(path)?;
     }
     let options = SayOptions {
         style,
@@ -254,28 +281,28 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     let analysed: Text = engine.front_end().analyze(&text)?;
     let plan = engine.plan_text(&analysed, &options)?;
     let total = analysed.sentences.len();
-    let show = !quiet && total > 1;
+    let mut line = ProgressLine::new("speaking: sentence", quiet || total < 2);
     let speech = engine.speak_with_progress(plan, &mut |done, total| {
-        if show {
-            eprint!("\rspeaking: sentence {done}/{total}");
-        }
+        line.update(done as u64, total as u64, "");
     })?;
-    if show {
-        eprintln!();
-    }
+    line.finish();
+    // Everything is written before anything appears: the WAV, its timings and its F0 are
+    // committed together, after the video (which commits itself) succeeded.
+    let mut pending = Vec::new();
     if let Some(path) = &wav {
-        write_wav(path, &speech)?;
+        pending.push(write_wav(path, &speech)?);
     }
     if let Some(path) = &args.timings {
-        write_timings(path, &speech.plan)?;
+        pending.push(write_timings(path, &speech.plan)?);
     }
     if let Some(path) = &args.f0 {
-        write_f0(path, &speech.plan)?;
+        pending.push(write_f0(path, &speech.plan)?);
     }
     let rendered = match &video {
         Some(job) => video_cli::render(&speech, job, quiet)?,
         None => String::new(),
     };
+    commit_all(pending)?;
     if !quiet {
         let written: Vec<String> = args
             .output

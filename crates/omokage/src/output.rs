@@ -1,74 +1,50 @@
-//! Output files, each written to a temporary file beside its target and renamed into place,
-//! so a failure never leaves a half-written file.
+//! Output files, all through `omokage-files`: each is written to an exclusive temporary beside
+//! its target and renamed into place (devices and FIFOs are written through), so a failure or
+//! an interruption never leaves a half-written file. Companion outputs of one command are
+//! prepared first and committed together ([`commit_all`]).
 
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
+pub use omokage_files::{OutputFile, commit_all};
 
 use crate::engine::{Speech, SpeechPlan};
 
+/// The writer a `fill` closure writes into.
+pub type Sink<'a> = BufWriter<&'a mut OutputFile>;
+
 /// Writes `path` atomically: `fill` writes into a temporary file in the same folder, which is
 /// renamed onto `path` only when `fill` succeeded; otherwise it is removed.
-pub fn write_atomic(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<std::fs::File>) -> Result<()>,
-) -> Result<()> {
-    let tmp = temp_path(path)?;
-    let result = (|| -> Result<()> {
-        let file = std::fs::File::create(&tmp)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        let mut w = BufWriter::new(file);
-        fill(&mut w)?;
-        let file = w
-            .into_inner()
-            .map_err(|e| e.into_error())
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        file.sync_all()
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-/// Checks, before long work, that `path` can be written: its folder exists, it is not a
-/// folder, and a file can be created beside it (the probe is removed again).
-pub fn check_writable(path: &Path) -> Result<()> {
-    let tmp = temp_path(path)?;
-    std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", path.display()))?;
-    let _ = std::fs::remove_file(&tmp);
+pub fn write_atomic(path: &Path, fill: impl FnOnce(&mut Sink<'_>) -> Result<()>) -> Result<()> {
+    prepare(path, fill)?.commit()?;
     Ok(())
 }
 
-/// The temporary file beside `path` that [`write_atomic`] fills.
-fn temp_path(path: &Path) -> Result<PathBuf> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        bail!(
-            "cannot write {}: folder {} does not exist",
-            path.display(),
-            dir.display()
-        );
-    }
-    if path.is_dir() {
-        bail!("cannot write {}: it is a folder", path.display());
-    }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    Ok(dir.join(format!(".{name}.{}.tmp", std::process::id())))
+/// Writes `path` like [`write_atomic`] but leaves it uncommitted, for [`commit_all`].
+pub fn prepare(path: &Path, fill: impl FnOnce(&mut Sink<'_>) -> Result<()>) -> Result<OutputFile> {
+    omokage_files::prepare_file(path, |w| {
+        fill(w).with_context(|| format!("cannot write {}", path.display()))
+    })
 }
 
-/// 16-bit PCM mono WAV.
-pub fn write_wav(path: &Path, speech: &Speech) -> Result<()> {
-    write_atomic(path, |w| {
+/// Checks, before long work, that `path` can be written: its folder exists, it is not a
+/// folder or a device of the wrong kind, and a temporary can be created beside it (and is
+/// removed again).
+pub fn check_writable(path: &Path) -> Result<()> {
+    drop(OutputFile::create(path)?);
+    Ok(())
+}
+
+/// Refuses, before any work, outputs that would overwrite an input or each other (compared
+/// by file identity, so `a.wav`, `./a.wav` and a link to it are one file).
+pub fn check_distinct(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
+    Ok(omokage_files::check_distinct(inputs, outputs)?)
+}
+
+/// 16-bit PCM mono WAV (prepared, see [`commit_all`]).
+pub fn write_wav(path: &Path, speech: &Speech) -> Result<OutputFile> {
+    prepare(path, |w| {
         let spec = hound::WavSpec {
             channels: 1,
             sample_rate: speech.plan.sample_rate_hz,
@@ -85,12 +61,12 @@ pub fn write_wav(path: &Path, speech: &Speech) -> Result<()> {
 }
 
 /// Phoneme times as an HTK label file (start and end in 100 ns units, then the phoneme), or
-/// as JSON when the path ends in `.json`.
-pub fn write_timings(path: &Path, plan: &SpeechPlan) -> Result<()> {
+/// as JSON when the path ends in `.json` (prepared, see [`commit_all`]).
+pub fn write_timings(path: &Path, plan: &SpeechPlan) -> Result<OutputFile> {
     let json = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-    write_atomic(path, |w| {
+    prepare(path, |w| {
         if json {
             let doc = serde_json::json!({
                 "sample_rate_hz": plan.sample_rate_hz,
@@ -116,9 +92,10 @@ pub fn write_timings(path: &Path, plan: &SpeechPlan) -> Result<()> {
     })
 }
 
-/// The model F0 per frame: `time_s<TAB>f0_hz`, 0 on unvoiced frames, with a header line.
-pub fn write_f0(path: &Path, plan: &SpeechPlan) -> Result<()> {
-    write_atomic(path, |w| {
+/// The model F0 per frame: `time_s<TAB>f0_hz`, 0 on unvoiced frames, with a header line
+/// (prepared, see [`commit_all`]).
+pub fn write_f0(path: &Path, plan: &SpeechPlan) -> Result<OutputFile> {
+    prepare(path, |w| {
         writeln!(w, "time_s\tf0_hz")?;
         for (k, f) in plan.f0_hz.iter().enumerate() {
             writeln!(w, "{:.3}\t{:.2}", k as f64 * plan.frame_s, f)?;

@@ -1,7 +1,7 @@
 //! The video options shared by `omokage say` and `omokage lipsync`, and the rendering loop
 //! with its progress line.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -162,7 +162,7 @@ pub fn render(speech: &Speech, job: &VideoJob, quiet: bool) -> Result<String> {
     }
     let mut summary = String::new();
     for output in &job.outputs {
-        let show = !quiet && std::io::stderr().is_terminal();
+        let mut line = omokage::progress::ProgressLine::new("rendering: frame", quiet);
         let mut last = 0;
         let stats = talking::render_video(
             speech,
@@ -170,15 +170,13 @@ pub fn render(speech: &Speech, job: &VideoJob, quiet: bool) -> Result<String> {
             &job.options,
             output,
             &mut |done, total| {
-                if !quiet && (done == total || (show && done - last >= 5)) {
+                if done == total || done - last >= 5 {
                     last = done;
-                    eprint!("\rrendering: frame {done}/{total}");
+                    line.update(done as u64, total as u64, "");
                 }
             },
         )?;
-        if !quiet {
-            eprintln!();
-        }
+        line.finish();
         summary = format!(
             ", {} frames at {} fps, render {:.1} ms/frame, encode {:.1} ms/frame",
             stats.frames,

@@ -46,7 +46,7 @@ fn available() -> bool {
     if Command::new("open_jtalk").arg("-h").output().is_ok() && Path::new(DIC).is_dir() {
         return true;
     }
-    if std::env::var_os("OMOKAGE_SKIP_OPEN_JTALK").is_some() {
+    if std::env::var_os("OMOKAGE_SKIP_OPEN_JTALK").is_some() && std::env::var_os("CI").is_none() {
         eprintln!("SKIPPED: open_jtalk is not installed (OMOKAGE_SKIP_OPEN_JTALK is set)");
         return false;
     }

@@ -21,10 +21,13 @@ fn mouthish(r: u8, g: u8, b: u8) -> bool {
 }
 
 fn have_ffmpeg() -> bool {
-    Command::new("ffmpeg")
-        .arg("-version")
-        .output()
-        .is_ok_and(|o| o.status.success())
+    let found = ["ffmpeg", "ffprobe"].iter().all(|t| {
+        Command::new(t)
+            .arg("-version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    });
+    common::tool_available("ffmpeg", found, "apt-get install -y ffmpeg")
 }
 
 fn ffmpeg_raw(args: &[&str]) -> Vec<u8> {
@@ -165,7 +168,6 @@ fn measure_sync(out: &Path, vowels: &[f64]) -> (f64, f64, usize) {
 #[test]
 fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
     if !have_ffmpeg() {
-        eprintln!("SKIPPED: ffmpeg is not installed");
         return;
     }
     let dir = tempdir("sync");
@@ -501,10 +503,15 @@ fn serve(page: String, video: Vec<u8>) -> (u16, std::sync::Arc<std::sync::Mutex<
 
 #[test]
 fn mp4_plays_to_the_end_in_headless_chromium() {
-    let Some(chromium) = find_chromium() else {
-        eprintln!("SKIPPED: chromium is not installed");
+    let chromium = find_chromium();
+    if !common::tool_available(
+        "chromium",
+        chromium.is_some(),
+        "apt-get install -y chromium",
+    ) {
         return;
-    };
+    }
+    let Some(chromium) = chromium else { return };
     let dir = tempdir("chromium");
     let out = dir.join("play.mp4");
     let o = common::bin()
@@ -576,7 +583,6 @@ v.play().catch(e => report('error&play=' + encodeURIComponent(String(e))));
 #[test]
 fn lipsync_of_a_16_khz_recording_is_in_sync() {
     if !have_ffmpeg() {
-        eprintln!("SKIPPED: ffmpeg is not installed");
         return;
     }
     let dir = tempdir("lipsync");

@@ -106,3 +106,22 @@ pub fn as_recording(
         .collect();
     (audio, lab)
 }
+
+/// Whether a test may go on with an external tool (ffmpeg, Chromium, open_jtalk, npm):
+/// `found` is whether it was found. Missing on a developer's machine, the check is skipped
+/// with a loud notice; missing in CI (`CI` set), the test fails, so a green CI run means
+/// every check ran.
+pub fn tool_available(tool: &str, found: bool, install: &str) -> bool {
+    if found {
+        return true;
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("{tool} is missing in CI, where every check must run: {install}");
+    }
+    use std::io::Write;
+    let _ = writeln!(
+        std::io::stderr(),
+        "\n!!!!!!!! SKIPPED: {tool} is not available here, its checks did NOT run ({install}) !!!!!!!!\n"
+    );
+    false
+}
