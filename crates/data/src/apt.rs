@@ -298,7 +298,25 @@ pub(crate) fn download(
     let mut cmd = apt.command();
     with_opts(&mut cmd);
     cmd.arg("update");
-    tools::run(&mut cmd, progress)?;
+    tools::run(&mut cmd, tools::APT_UPDATE_TIMEOUT, progress)?;
+    // apt-get update exits 0 even when an index could not be fetched (only warning): the
+    // package list must be there.
+    let lists = state.join("lists");
+    let have_list = fs::read_dir(&lists)
+        .map(|d| {
+            d.flatten()
+                .any(|e| e.file_name().to_string_lossy().contains("_Packages"))
+        })
+        .unwrap_or(false);
+    if !have_list {
+        return Err(DataError::Fetch {
+            what: format!("the package index of {} {}", repo.uri, repo.suite),
+            attempts: vec![format!(
+                "`apt-get update` left no package list in {}",
+                lists.display()
+            )],
+        });
+    }
 
     progress.message(&format!(
         "Downloading the Debian package {package} with apt-get..."
@@ -306,16 +324,73 @@ pub(crate) fn download(
     let mut cmd = apt.command();
     with_opts(&mut cmd);
     cmd.arg("download").arg(package).current_dir(&dl);
-    tools::run(&mut cmd, progress)?;
-    let deb = fs::read_dir(&dl)
+    tools::run(&mut cmd, tools::APT_DOWNLOAD_TIMEOUT, progress)?;
+    let debs: Vec<PathBuf> = fs::read_dir(&dl)
         .map_err(|e| io_err(format!("reading {}", dl.display()), e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .find(|p| p.extension().is_some_and(|e| e == "deb"))
-        .ok_or_else(|| DataError::Missing {
-            file: format!("{package}_*.deb"),
+        .filter(|p| p.extension().is_some_and(|e| e == "deb"))
+        .collect();
+    let [deb] = debs.as_slice() else {
+        return Err(DataError::Missing {
+            file: format!("exactly one {package}_*.deb (found {})", debs.len()),
             package: package.into(),
-        })?;
-    Ok(deb)
+        });
+    };
+
+    // apt checked the file against the signed index; check it again against what the index
+    // says (size and SHA-256), so that nothing but that file is ever unpacked.
+    let mut cmd = Tool::find(&[&["apt-cache"]])
+        .ok_or_else(|| DataError::ToolMissing {
+            tool: "apt-cache".into(),
+        })?
+        .command();
+    with_opts(&mut cmd);
+    cmd.arg("show").arg(package);
+    let index = tools::run_output(&mut cmd, tools::LOCAL_TIMEOUT, false)?;
+    let name = deb
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let Some((size, sha256)) = indexed_file(&index, &name) else {
+        return Err(DataError::Format {
+            file: deb.display().to_string(),
+            message: format!("`apt-cache show {package}` lists no size and SHA-256 for it"),
+        });
+    };
+    let actual = fs::metadata(deb)
+        .map_err(|e| io_err(format!("reading {}", deb.display()), e))?
+        .len();
+    if actual != size {
+        return Err(DataError::Format {
+            file: deb.display().to_string(),
+            message: format!("has {actual} bytes, the package index says {size}"),
+        });
+    }
+    crate::verify_sha256(deb, &sha256)?;
+    Ok(deb.clone())
+}
+
+/// The `Size` and `SHA256` of the stanza of `apt-cache show` output whose `Filename` ends
+/// in `/file_name`.
+pub(crate) fn indexed_file(show: &str, file_name: &str) -> Option<(u64, String)> {
+    show.split("\n\n").find_map(|stanza| {
+        let field = |name: &str| {
+            stanza.lines().find_map(|l| {
+                l.strip_prefix(name)
+                    .and_then(|r| r.strip_prefix(':'))
+                    .map(|v| v.trim().to_string())
+            })
+        };
+        let filename = field("Filename")?;
+        if filename.rsplit('/').next() != Some(file_name) {
+            return None;
+        }
+        let sha = field("SHA256")?;
+        if sha.len() != 64 || !sha.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return None;
+        }
+        Some((field("Size")?.parse().ok()?, sha))
+    })
 }
 
 /// Unpacks the files of a `.deb` into `dest` (`dpkg-deb -x`).
@@ -325,7 +400,7 @@ pub(crate) fn extract(deb: &Path, dest: &Path, progress: &dyn Progress) -> Resul
     })?;
     let mut cmd = dpkg.command();
     cmd.arg("-x").arg(deb).arg(dest);
-    tools::run(&mut cmd, progress)
+    tools::run(&mut cmd, tools::LOCAL_TIMEOUT, progress)
 }
 
 #[cfg(test)]
@@ -391,6 +466,28 @@ Signed-By:
         let s = sources_text(&r, &["main", "contrib"]);
         assert!(s.contains("Components: main contrib\n"));
         assert!(s.contains("Signed-By: \n -----BEGIN PGP PUBLIC KEY BLOCK-----\n .\n abc\n"));
+    }
+
+    #[test]
+    fn finds_the_indexed_size_and_hash() {
+        let show = "Package: p\nVersion: 2\nFilename: pool/main/p/p/p_2_all.deb\nSize: 10\n\
+                    SHA256: 00000000000000000000000000000000000000000000000000000000000000ff\n\n\
+                    Package: p\nVersion: 1\nFilename: pool/main/p/p/p_1_all.deb\nSize: 766428\n\
+                    MD5sum: x\n\
+                    SHA256: b93783792cc0cf0eeeed0df43ff710c6eb16170f0fa2ab55f39cae49b398e328\n";
+        assert_eq!(
+            indexed_file(show, "p_1_all.deb"),
+            Some((
+                766428,
+                "b93783792cc0cf0eeeed0df43ff710c6eb16170f0fa2ab55f39cae49b398e328".into()
+            ))
+        );
+        assert_eq!(indexed_file(show, "p_2_all.deb").unwrap().0, 10);
+        assert_eq!(indexed_file(show, "all.deb"), None);
+        assert_eq!(
+            indexed_file("Filename: a/x.deb\nSize: 1\nSHA256: zz\n", "x.deb"),
+            None
+        );
     }
 
     #[test]

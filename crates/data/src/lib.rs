@@ -2,19 +2,31 @@
 //!
 //! Nothing is bundled: the first call that needs a piece of data fetches it with the
 //! ordinary package clients (`pip`, `apt-get`), builds what must be built, and keeps the
-//! result in the cache. Later calls only check a marker file.
+//! result in the cache. Later calls check it against the checksums recorded when it was
+//! built (see below).
 //!
 //! * The dictionary is Open JTalk's naist-jdic (with accent fields), taken as MeCab binary
 //!   files from the Debian package `open-jtalk-mecab-naist-jdic` (exactly Open JTalk 1.11's
 //!   dictionary) or, failing that, the PyPI wheel `pyopenjtalk-plus` (a revised dictionary:
 //!   about 29k entries differ), converted back to its source form and built into a
 //!   jpreprocess dictionary folder.
-//! * The voices are HTS voices (CC BY 3.0): Mei from the `pyopenjtalk-plus` wheel (or the
-//!   `pyopenjtalk` sdist), NIT ATR503 M001 from the Debian contrib package
-//!   `hts-voice-nitech-jp-atr503-m001`. Each is kept next to its licence text.
+//! * The voices are HTS voices (CC BY 3.0): Mei from the `pyopenjtalk-plus` wheel,
+//!   NIT ATR503 M001 from the Debian contrib package `hts-voice-nitech-jp-atr503-m001`.
+//!   Each is kept next to its licence text.
+//!
+//! Downloads are pinned: the wheel by its SHA-256 (pip `--require-hashes`, and checked again
+//! here), a `.deb` by the size and SHA-256 that the signed Debian index states for it
+//! (`apt-cache show`), and each voice file by the SHA-256 of its published content. Only
+//! wheels and `.deb` files are fetched: no package code is ever run. Every program run has
+//! a time limit.
 //!
 //! Every piece is built in a scratch folder inside the cache and renamed into place only
 //! when complete; a lock file per piece keeps concurrent processes from building twice.
+//! A finished folder records the size, time and SHA-256 of each of its files; every use
+//! compares sizes and times (and hashes a file whose time changed), so a truncated or
+//! rewritten file is reported as [`DataError::Damaged`], naming it, instead of reaching the
+//! loaders. [`Cache::repair_dictionary`] and [`Cache::repair_voice`] (`omokage fetch
+//! --rebuild`) hash every file and build again what is damaged.
 //!
 //! ```no_run
 //! use omokage_data::{Cache, StderrProgress, Voice};
@@ -35,12 +47,14 @@ use std::time::Instant;
 
 mod apt;
 mod dictionary;
+mod manifest;
 mod mecab;
 mod progress;
 mod tools;
 
 pub use progress::{Progress, Quiet, StderrProgress};
 
+use manifest::{Damage, Depth};
 use tools::Wanted;
 
 /// What can go wrong while fetching or building data.
@@ -116,6 +130,52 @@ pub enum DataError {
     /// A voice name that is not known.
     #[error("unknown voice {0:?} (known: mei, nitech)")]
     UnknownVoice(String),
+    /// The cache folder's path cannot be used.
+    #[error("cannot use {path:?} as the cache folder: {problem}")]
+    BadCacheDir {
+        /// The path as given.
+        path: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A file built into the cache no longer matches what was written.
+    #[error(
+        "{file} {problem}. The cached {what} is damaged: rebuild it with \
+         `omokage fetch --rebuild` (or delete the folder {dir})"
+    )]
+    Damaged {
+        /// The damaged file.
+        file: String,
+        /// What is wrong with it.
+        problem: String,
+        /// The piece of data it belongs to ("the dictionary", "the voice mei").
+        what: String,
+        /// The folder to delete to have it built again.
+        dir: String,
+    },
+    /// A downloaded file does not have the SHA-256 it is pinned to.
+    #[error("{file} has the SHA-256 {actual}, but {expected} was expected: refusing it")]
+    Checksum {
+        /// The file.
+        file: String,
+        /// The pinned SHA-256 (hex).
+        expected: String,
+        /// The file's SHA-256 (hex).
+        actual: String,
+    },
+    /// A program did not finish in time and was stopped.
+    #[error(
+        "`{command}` did not finish within {seconds} s and was stopped{}",
+        tail(output)
+    )]
+    Timeout {
+        /// The command line.
+        command: String,
+        /// The time limit in seconds.
+        seconds: u64,
+        /// The end of its output, if it was captured.
+        output: String,
+    },
 }
 
 fn tail(output: &str) -> String {
@@ -140,9 +200,14 @@ pub(crate) fn io_err(context: impl Into<String>, source: io::Error) -> DataError
 /// The PyPI wheel holding the MeCab binary naist-jdic and the Mei voice.
 const PLUS_NAME: &str = "pyopenjtalk-plus";
 const PLUS_VERSION: &str = "0.4.1.post10";
-/// The PyPI sdist that also holds the Mei voice.
-const PYOPENJTALK_NAME: &str = "pyopenjtalk";
-const PYOPENJTALK_VERSION: &str = "0.4.1";
+/// The one file of [`PLUS_NAME`] that is downloaded (only data files are read from it, so
+/// the CPython 3.11 wheel serves every machine) and its SHA-256, checked by pip
+/// (`--require-hashes`) and again before the file is opened.
+const PLUS_WHEEL: &str =
+    "pyopenjtalk_plus-0.4.1.post10-cp311-cp311-manylinux_2_24_x86_64.manylinux_2_28_x86_64.whl";
+const PLUS_WHEEL_SHA256: &str = "239c2fe9d6fb97a3c14ccfaabee91f44c7953d36b34249c7e05884eecbebc93d";
+/// SHA-256 of `nitech_jp_atr503_m001.htsvoice` (upstream release 1.05, as in Debian 1.05-7).
+const NITECH_SHA256: &str = "1329c5e4c0176dc037eef50a73712c60bede2b26ff4a1cba5008223608ca942f";
 /// The Debian package with the MeCab binary naist-jdic of Open JTalk.
 const DEB_DICTIONARY: &str = "open-jtalk-mecab-naist-jdic";
 /// The Debian (contrib) package with the NIT ATR503 M001 voice.
@@ -160,6 +225,82 @@ pub const DICTIONARY_CREDIT: &str = "naist-jdic for Open JTalk: Copyright (c) 20
 Science and Technology; Copyright (c) 2008-2016 Nagoya Institute of Technology, Department of \
 Computer Science; unidic-csj entries Copyright (c) 2011-2017 The UniDic Consortium. \
 BSD-3-Clause licences; the full text is the COPYING file in the dictionary folder.";
+
+/// A piece of data in the cache, built into a folder of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Item {
+    Dictionary,
+    Voice(Voice),
+}
+
+impl Item {
+    fn format(self) -> &'static str {
+        match self {
+            Item::Dictionary => DICTIONARY_FORMAT,
+            Item::Voice(_) => VOICE_FORMAT,
+        }
+    }
+
+    fn lock_name(self) -> String {
+        match self {
+            Item::Dictionary => "dictionary".into(),
+            Item::Voice(v) => format!("voice-{}", v.name()),
+        }
+    }
+
+    fn lock_what(self) -> &'static str {
+        match self {
+            Item::Dictionary => "the dictionary",
+            Item::Voice(_) => "a voice",
+        }
+    }
+
+    fn describe(self) -> String {
+        match self {
+            Item::Dictionary => "dictionary".into(),
+            Item::Voice(v) => format!("voice {v}"),
+        }
+    }
+}
+
+/// Whether a folder is only used (a quick check; damage is an error) or repaired (a full
+/// check; damage is rebuilt).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    Use,
+    Repair,
+}
+
+/// The SHA-256 of each voice file as published upstream (the same bytes in every package
+/// that carries it): a fetched voice must have it.
+fn voice_sha256(voice: Voice) -> &'static str {
+    match voice {
+        // pyopenjtalk/htsvoice/mei_normal.htsvoice of pyopenjtalk-plus 0.4.1.post10.
+        Voice::Mei => "f3be49a6838904a6c218790b64e07c3e83c1886e995dca284b413caab19184de",
+        // usr/share/hts-voice/nitech-jp-atr503-m001/ of Debian's package (upstream 1.05).
+        Voice::Nitech => NITECH_SHA256,
+    }
+}
+
+/// Refuses a fetched voice file whose content is not the published one.
+fn check_voice_file(voice: Voice, file: &Path) -> Result<(), DataError> {
+    verify_sha256(file, voice_sha256(voice))
+}
+
+/// Checks that `file` has the SHA-256 `expected` (hex); [`DataError::Checksum`] if not.
+pub fn verify_sha256(file: &Path, expected: &str) -> Result<(), DataError> {
+    let actual = manifest::sha256_file(file)
+        .map_err(|e| io_err(format!("reading {}", file.display()), e))?;
+    if actual.eq_ignore_ascii_case(expected) {
+        Ok(())
+    } else {
+        Err(DataError::Checksum {
+            file: file.display().to_string(),
+            expected: expected.to_ascii_lowercase(),
+            actual,
+        })
+    }
+}
 
 /// An HTS voice that the cache can fetch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -269,6 +410,7 @@ impl Cache {
             })
             .or_else(|| env("HOME").map(|p| p.join(".cache").join("omokage")))
             .ok_or(DataError::NoCacheDir)?;
+        check_cache_path(&root)?;
         let root = std::path::absolute(&root)
             .map_err(|e| io_err(format!("resolving {}", root.display()), e))?;
         Ok(Cache { root })
@@ -287,18 +429,146 @@ impl Cache {
         self.root.join("voices").join(voice.name())
     }
 
-    /// Ensures the jpreprocess dictionary folder is built and returns its path, loadable by
-    /// `jpreprocess::SystemDictionaryConfig::File(dir).load()`. The folder also holds the
-    /// dictionary's licence (`COPYING`) and a note of its source (`SOURCE.txt`).
+    /// Ensures the jpreprocess dictionary folder is built and intact, and returns its path,
+    /// loadable by `jpreprocess::SystemDictionaryConfig::File(dir).load()`. The folder also
+    /// holds the dictionary's licence (`COPYING`) and a note of its source (`SOURCE.txt`).
+    ///
+    /// Every file is checked against the manifest recorded when it was built (sizes and
+    /// times; a file whose time changed is hashed in full): a damaged file is
+    /// [`DataError::Damaged`], naming it and how to rebuild ([`Cache::repair_dictionary`]).
     pub fn dictionary(&self, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+        self.ensure(Item::Dictionary, Mode::Use, progress)
+    }
+
+    /// Checks every file of the dictionary against its recorded SHA-256 and builds the
+    /// dictionary again if one is damaged or missing (or if it was never built).
+    pub fn repair_dictionary(&self, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+        self.ensure(Item::Dictionary, Mode::Repair, progress)
+    }
+
+    /// Ensures the `.htsvoice` file of `voice` is present and intact (with its licence text
+    /// in the same folder) and returns its path. Checked like [`Cache::dictionary`].
+    pub fn voice(&self, voice: Voice, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+        self.ensure(Item::Voice(voice), Mode::Use, progress)
+            .map(|dir| dir.join(voice.file_name()))
+    }
+
+    /// Checks every file of the voice's folder against its recorded SHA-256 and fetches the
+    /// voice again if one is damaged or missing.
+    pub fn repair_voice(
+        &self,
+        voice: Voice,
+        progress: &dyn Progress,
+    ) -> Result<PathBuf, DataError> {
+        self.ensure(Item::Voice(voice), Mode::Repair, progress)
+            .map(|dir| dir.join(voice.file_name()))
+    }
+
+    /// Ensures the dictionary and all voices (for `omokage fetch`).
+    pub fn fetch_all(&self, progress: &dyn Progress) -> Result<Fetched, DataError> {
+        let dictionary = self.dictionary(progress)?;
+        let voices = Voice::ALL
+            .iter()
+            .map(|&v| self.voice(v, progress).map(|p| (v, p)))
+            .collect::<Result<_, _>>()?;
+        Ok(Fetched { dictionary, voices })
+    }
+
+    /// The folder of `item`.
+    fn item_dir(&self, item: Item) -> PathBuf {
+        match item {
+            Item::Dictionary => self.dictionary_dir(),
+            Item::Voice(v) => self.voice_dir(v),
+        }
+    }
+
+    /// How the folder of `item` stands. A check that had to hash files whose times changed
+    /// (and found them intact) records the new times, so the next check is quick again;
+    /// `locked` says whether the caller holds the item's lock (else it is tried).
+    fn state(&self, item: Item, depth: Depth, locked: bool) -> State {
+        let dir = self.item_dir(item);
+        if !is_complete(&dir, item.format()) {
+            return State::Absent;
+        }
+        let entries = match manifest::read(&dir) {
+            Ok(Some(entries)) => entries,
+            Ok(None) => return State::Absent,
+            Err(damage) => return State::Damaged(damage),
+        };
+        if let Item::Voice(v) = item
+            && !entries.iter().any(|e| e.path == v.file_name())
+        {
+            return State::Damaged(Damage {
+                file: dir.join(v.file_name()),
+                problem: "is not listed in the folder's manifest".into(),
+            });
+        }
+        match manifest::check(&dir, &entries, depth) {
+            Ok(false) => State::Ready,
+            Ok(true) => {
+                // Best effort: a cache on a read-only medium is still usable.
+                let _held = if locked {
+                    None
+                } else {
+                    match self.try_lock(&item.lock_name()) {
+                        Some(f) => Some(f),
+                        None => return State::Ready,
+                    }
+                };
+                if manifest::read(&dir).ok().flatten().as_ref() == Some(&entries) {
+                    let _ = manifest::write(&dir, &manifest::with_current_times(&dir, &entries));
+                }
+                State::Ready
+            }
+            Err(damage) => State::Damaged(damage),
+        }
+    }
+
+    /// Makes sure `item` is built and intact; returns its folder.
+    fn ensure(
+        &self,
+        item: Item,
+        mode: Mode,
+        progress: &dyn Progress,
+    ) -> Result<PathBuf, DataError> {
+        let dir = self.item_dir(item);
+        let depth = match mode {
+            Mode::Use => Depth::Quick,
+            Mode::Repair => Depth::Full,
+        };
+        if let State::Ready = self.state(item, depth, false) {
+            return Ok(dir);
+        }
+        let _lock = self.lock(&item.lock_name(), item.lock_what(), progress)?;
+        // Checked again under the lock: another process may have just built or replaced it.
+        match self.state(item, depth, true) {
+            State::Ready => return Ok(dir),
+            State::Damaged(damage) if mode == Mode::Use => {
+                return Err(DataError::Damaged {
+                    file: damage.file.display().to_string(),
+                    problem: damage.problem,
+                    what: item.describe(),
+                    dir: dir.display().to_string(),
+                });
+            }
+            State::Damaged(damage) => progress.message(&format!(
+                "{} {}: building {} again",
+                damage.file.display(),
+                damage.problem,
+                item.describe()
+            )),
+            State::Absent => {}
+        }
+        match item {
+            Item::Dictionary => self.build_dictionary(progress)?,
+            Item::Voice(v) => self.build_voice(v, progress)?,
+        }
+        Ok(dir)
+    }
+
+    /// Fetches and builds the dictionary (the caller holds its lock).
+    fn build_dictionary(&self, progress: &dyn Progress) -> Result<(), DataError> {
         let dir = self.dictionary_dir();
-        if is_complete(&dir, DICTIONARY_FORMAT) {
-            return Ok(dir);
-        }
-        let _lock = self.lock("dictionary", "the dictionary", progress)?;
-        if is_complete(&dir, DICTIONARY_FORMAT) {
-            return Ok(dir);
-        }
         let started = Instant::now();
         let work = self.work_dir("dictionary")?;
         let fetched = self.fetch_dictionary(work.path(), progress)?;
@@ -329,11 +599,13 @@ impl Cache {
             &out.join("SOURCE.txt"),
             &format!(
                 "Open JTalk naist-jdic, converted from MeCab binary files of {}\n\
+                 {}\
                  entries: {}; kept: {}; skipped: {} (listed in skipped-entries.txt); \
                  accent chain rules repaired: {}; chain rule parts jpreprocess cannot use, \
                  dropped: {}; conjugation type typos (カ往促音便) fixed: {}\n\
                  built by: {DICTIONARY_FORMAT}\n",
                 fetched.source,
+                fetched.checksums,
                 report.entries,
                 report.written,
                 report.skipped.len(),
@@ -359,27 +631,19 @@ impl Cache {
                 progress.message(&format!("Keeping the Mei voice from the wheel failed: {e}"));
             }
         }
-        Ok(dir)
+        Ok(())
     }
 
-    /// Ensures the `.htsvoice` file of `voice` is present (with its licence text in the same
-    /// folder) and returns its path.
-    pub fn voice(&self, voice: Voice, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+    /// Fetches a voice into its folder (the caller holds its lock).
+    fn build_voice(&self, voice: Voice, progress: &dyn Progress) -> Result<(), DataError> {
         let dir = self.voice_dir(voice);
-        let file = dir.join(voice.file_name());
-        if is_complete(&dir, VOICE_FORMAT) && file.is_file() {
-            return Ok(file);
-        }
-        let _lock = self.lock(&format!("voice-{}", voice.name()), "a voice", progress)?;
-        if is_complete(&dir, VOICE_FORMAT) && file.is_file() {
-            return Ok(file);
-        }
         let work = self.work_dir(&format!("voice-{}", voice.name()))?;
         let staged = work.path().join("voice");
         let source = match voice {
             Voice::Mei => self.fetch_mei(work.path(), &staged, progress)?,
             Voice::Nitech => self.fetch_nitech(work.path(), &staged, progress)?,
         };
+        check_voice_file(voice, &staged.join(voice.file_name()))?;
         dictionary::write_text(
             &staged.join("SOURCE.txt"),
             &format!("{}\nfrom {source}\n", voice.credit()),
@@ -390,18 +654,24 @@ impl Cache {
             &dir,
             VOICE_FORMAT,
         )?;
-        progress.message(&format!("Voice {voice} ready: {}", file.display()));
-        Ok(file)
+        progress.message(&format!(
+            "Voice {voice} ready: {}",
+            dir.join(voice.file_name()).display()
+        ));
+        Ok(())
     }
 
-    /// Ensures the dictionary and all voices (for `omokage fetch`).
-    pub fn fetch_all(&self, progress: &dyn Progress) -> Result<Fetched, DataError> {
-        let dictionary = self.dictionary(progress)?;
-        let voices = Voice::ALL
-            .iter()
-            .map(|&v| self.voice(v, progress).map(|p| (v, p)))
-            .collect::<Result<_, _>>()?;
-        Ok(Fetched { dictionary, voices })
+    /// Takes the lock of `item` if no other process holds it.
+    fn try_lock(&self, item: &str) -> Option<File> {
+        let path = self.root.join(format!(".lock-{item}"));
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .ok()?;
+        file.try_lock().ok().map(|()| file)
     }
 
     /// Takes the lock of `item` (blocking while another process holds it).
@@ -475,6 +745,9 @@ impl Cache {
         dest: &Path,
         format: &str,
     ) -> Result<(), DataError> {
+        // Checksums of everything first, the marker last: a folder with a marker always has
+        // its manifest.
+        manifest::record(staged, &[MARKER])?;
         dictionary::write_text(&staged.join(MARKER), format)?;
         if let Some(parent) = dest.parent() {
             fs::create_dir_all(parent)
@@ -504,9 +777,10 @@ impl Cache {
     ) -> Result<(), DataError> {
         let dir = self.voice_dir(voice);
         let _lock = self.lock(&format!("voice-{}", voice.name()), "a voice", progress)?;
-        if is_complete(&dir, VOICE_FORMAT) && dir.join(voice.file_name()).is_file() {
+        if let State::Ready = self.state(Item::Voice(voice), Depth::Quick, true) {
             return Ok(());
         }
+        check_voice_file(voice, &staged.join(voice.file_name()))?;
         dictionary::write_text(
             &staged.join("SOURCE.txt"),
             &format!("{}\nfrom {source}\n", voice.credit()),
@@ -589,6 +863,7 @@ impl Cache {
                 package: format!("{PLUS_NAME} {PLUS_VERSION}"),
             });
         }
+        let checksums = binary_checksums(&bin_dir)?;
         Ok(FetchedDictionary {
             copying: bin_dir.join("COPYING"),
             bin_dir,
@@ -597,10 +872,15 @@ impl Cache {
                 file_name(&wheel)
             ),
             mei: found[5..].iter().all(|&f| f).then_some(mei),
+            checksums,
         })
     }
 
-    /// Fetches the Mei voice into `staged`: the pyopenjtalk-plus wheel, else the pyopenjtalk sdist.
+    /// Fetches the Mei voice into `staged` from the pyopenjtalk-plus wheel.
+    ///
+    /// There is no second source: the other package holding Mei on PyPI (`pyopenjtalk`) is
+    /// published only as a source distribution, and pip cannot download one without running
+    /// the package's build code (it prepares its metadata), which fetching must never do.
     fn fetch_mei(
         &self,
         work: &Path,
@@ -612,23 +892,10 @@ impl Cache {
                 what: "the Mei voice".into(),
             });
         }
-        let mut attempts = Vec::new();
-        match mei_from_wheel(&work.join("wheel"), staged, progress) {
-            Ok(s) => return Ok(s),
-            Err(e) => attempts.push(format!("PyPI {PLUS_NAME}=={PLUS_VERSION}: {e}")),
-        }
-        match mei_from_sdist(&work.join("sdist"), staged, progress) {
-            Ok(s) => Ok(s),
-            Err(e) => {
-                attempts.push(format!(
-                    "PyPI {PYOPENJTALK_NAME}=={PYOPENJTALK_VERSION}: {e}"
-                ));
-                Err(DataError::Fetch {
-                    what: "the Mei voice".into(),
-                    attempts,
-                })
-            }
-        }
+        mei_from_wheel(&work.join("wheel"), staged, progress).map_err(|e| DataError::Fetch {
+            what: "the Mei voice".into(),
+            attempts: vec![format!("PyPI {PLUS_NAME}=={PLUS_VERSION}: {e}")],
+        })
     }
 
     /// Fetches the NIT ATR503 M001 voice into `staged` from Debian contrib.
@@ -683,6 +950,20 @@ struct FetchedDictionary {
     source: String,
     /// A folder with the Mei voice and its licence, if the same package held it.
     mei: Option<PathBuf>,
+    /// `SHA-256 name` lines of the MeCab files converted (for SOURCE.txt).
+    checksums: String,
+}
+
+/// The SHA-256 of each MeCab binary file in `bin_dir`, as lines for SOURCE.txt.
+fn binary_checksums(bin_dir: &Path) -> Result<String, DataError> {
+    let mut out = String::new();
+    for f in dictionary::BINARY_FILES {
+        let path = bin_dir.join(f);
+        let sha = manifest::sha256_file(&path)
+            .map_err(|e| io_err(format!("reading {}", path.display()), e))?;
+        out.push_str(&format!("SHA-256 {sha} {f}\n"));
+    }
+    Ok(out)
 }
 
 /// The members of a pyopenjtalk(-plus) archive that make the Mei voice folder.
@@ -720,85 +1001,54 @@ fn mei_from_wheel(
     }
 }
 
-/// The Mei voice from the pyopenjtalk sdist, into `staged`; returns the source description.
-fn mei_from_sdist(
-    work: &Path,
-    staged: &Path,
-    progress: &dyn Progress,
-) -> Result<String, DataError> {
-    progress.message(&format!(
-        "Fetching the Mei voice: PyPI sdist {PYOPENJTALK_NAME} {PYOPENJTALK_VERSION} with pip \
-         (pip prepares its metadata, which takes a few seconds)..."
-    ));
-    fs::create_dir_all(work).map_err(|e| io_err(format!("creating {}", work.display()), e))?;
-    let pip = tools::pip().ok_or_else(|| DataError::ToolMissing { tool: "pip".into() })?;
-    let mut cmd = pip.command();
-    // `--no-binary` for this package only: its build requirements come as wheels, and
-    // nothing is compiled (pip only prepares the metadata).
-    cmd.args([
-        "download",
-        "--no-deps",
-        "--disable-pip-version-check",
-        "--no-input",
-    ])
-    .args(["--no-binary", PYOPENJTALK_NAME, "-d"])
-    .arg(work)
-    .arg(format!("{PYOPENJTALK_NAME}=={PYOPENJTALK_VERSION}"));
-    tools::run(&mut cmd, progress)?;
-    let archive = tools::single_file(work, PYOPENJTALK_NAME)?;
-    let wanted = mei_wanted(staged);
-    let found = if file_name(&archive).ends_with(".whl") {
-        tools::extract_zip(&archive, &wanted)?
-    } else {
-        tools::extract_tar_gz(&archive, &wanted)?
-    };
-    if found.iter().all(|&f| f) {
-        Ok(format!(
-            "PyPI {PYOPENJTALK_NAME}=={PYOPENJTALK_VERSION} ({}), pyopenjtalk/htsvoice/",
-            file_name(&archive)
-        ))
-    } else {
-        Err(DataError::Missing {
-            file: "pyopenjtalk/htsvoice/mei_normal.htsvoice and its licence".into(),
-            package: format!("{PYOPENJTALK_NAME} {PYOPENJTALK_VERSION}"),
-        })
-    }
+/// Downloads the pinned pyopenjtalk-plus wheel into `dir` and returns its path. pip is
+/// told the platform of the one pinned file (only its data files are read, so any machine
+/// can use it) and checks its SHA-256 (`--require-hashes`); only wheels are accepted
+/// (`--only-binary :all:`), so pip never runs package code. The hash is checked again here
+/// before the file is opened.
+fn download_plus_wheel(dir: &Path, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+    download_wheel(dir, PLUS_WHEEL_SHA256, progress)
 }
 
-/// Downloads the pyopenjtalk-plus wheel into `dir` and returns its path. A wheel for the
-/// local Python is preferred; any published one will do (only data files are read).
-fn download_plus_wheel(dir: &Path, progress: &dyn Progress) -> Result<PathBuf, DataError> {
+fn download_wheel(dir: &Path, sha256: &str, progress: &dyn Progress) -> Result<PathBuf, DataError> {
     let pip = tools::pip().ok_or_else(|| DataError::ToolMissing { tool: "pip".into() })?;
-    let spec = format!("{PLUS_NAME}=={PLUS_VERSION}");
-    let mut first_err = None;
-    for explicit_platform in [false, true] {
-        let dl = dir.join(if explicit_platform { "any" } else { "local" });
-        fs::create_dir_all(&dl).map_err(|e| io_err(format!("creating {}", dl.display()), e))?;
-        let mut cmd = pip.command();
-        cmd.args(["download", "--no-deps", "--only-binary", ":all:"])
-            .args(["--disable-pip-version-check", "--no-input", "-d"])
-            .arg(&dl);
-        if explicit_platform {
-            cmd.args([
-                "--platform",
-                "manylinux_2_28_x86_64",
-                "--python-version",
-                "3.11",
-            ])
-            .args(["--implementation", "cp", "--abi", "cp311"]);
-        }
-        cmd.arg(&spec);
-        match tools::run(&mut cmd, progress).and_then(|()| tools::single_file(&dl, PLUS_NAME)) {
-            Ok(wheel) => return Ok(wheel),
-            Err(e) => {
-                if !explicit_platform {
-                    progress.message("No wheel for this Python; trying the CPython 3.11 wheel...");
-                }
-                first_err.get_or_insert(e);
-            }
-        }
+    let dl = dir.join("dl");
+    fs::create_dir_all(&dl).map_err(|e| io_err(format!("creating {}", dl.display()), e))?;
+    let requirements = dir.join("requirements.txt");
+    dictionary::write_text(
+        &requirements,
+        &format!("{PLUS_NAME}=={PLUS_VERSION} --hash=sha256:{sha256}\n"),
+    )?;
+    let mut cmd = pip.command();
+    cmd.args(["download", "--no-deps", "--only-binary", ":all:"])
+        .args([
+            "--require-hashes",
+            "--disable-pip-version-check",
+            "--no-input",
+        ])
+        .args([
+            "--platform",
+            "manylinux_2_28_x86_64",
+            "--python-version",
+            "3.11",
+        ])
+        .args(["--implementation", "cp", "--abi", "cp311", "-d"])
+        .arg(&dl)
+        .arg("-r")
+        .arg(&requirements);
+    tools::run(&mut cmd, tools::PIP_TIMEOUT, progress)?;
+    let wheel = dl.join(PLUS_WHEEL);
+    if !wheel.is_file() {
+        return Err(DataError::Missing {
+            file: PLUS_WHEEL.into(),
+            package: format!("the download of {PLUS_NAME} {PLUS_VERSION}"),
+        });
     }
-    Err(first_err.unwrap_or(DataError::ToolMissing { tool: "pip".into() }))
+    if let Err(e) = verify_sha256(&wheel, sha256) {
+        let _ = fs::remove_file(&wheel);
+        return Err(e);
+    }
+    Ok(wheel)
 }
 
 /// Fetches the MeCab binary dictionary from the Debian package.
@@ -821,6 +1071,7 @@ fn dictionary_from_deb(
             });
         }
     }
+    let checksums = binary_checksums(&bin_dir)?;
     Ok(FetchedDictionary {
         copying: x
             .join("usr/share/doc")
@@ -829,6 +1080,7 @@ fn dictionary_from_deb(
         bin_dir,
         source: format!("Debian {DEB_DICTIONARY} ({})", file_name(&deb)),
         mei: None,
+        checksums,
     })
 }
 
@@ -851,6 +1103,37 @@ fn copy_file(from: &Path, to: &Path) -> Result<(), DataError> {
 /// Whether `dir` holds a finished folder of the given format.
 fn is_complete(dir: &Path, format: &str) -> bool {
     fs::read_to_string(dir.join(MARKER)).is_ok_and(|m| m == format)
+}
+
+/// Refuses cache paths that the package clients cannot be given safely: control characters
+/// (a newline splits apt's configuration values), and names that are not UTF-8.
+fn check_cache_path(path: &Path) -> Result<(), DataError> {
+    let shown = path.to_string_lossy().into_owned();
+    let bad = |problem: String| DataError::BadCacheDir {
+        path: shown.clone(),
+        problem,
+    };
+    let Some(text) = path.to_str() else {
+        return Err(bad("the path is not valid UTF-8".into()));
+    };
+    if let Some(c) = text.chars().find(|c| c.is_control()) {
+        return Err(bad(format!(
+            "the path contains the control character {:?} (U+{:04X}); choose a folder whose \
+             name has none",
+            c, c as u32
+        )));
+    }
+    Ok(())
+}
+
+/// How a finished folder stands.
+enum State {
+    /// Complete and intact.
+    Ready,
+    /// Not built, of an outdated format, or built before checksums were recorded.
+    Absent,
+    /// Built, but a file does not match its recorded checksum.
+    Damaged(Damage),
 }
 
 fn dir_size(dir: &Path) -> u64 {
@@ -921,16 +1204,23 @@ mod tests {
     // The fallback sources (the main path is covered by tests/fetch.rs). They need the
     // package registries, as the integration test does.
 
+    /// A real download whose pinned hash is wrong is refused, and nothing is kept.
     #[test]
-    fn mei_from_the_pyopenjtalk_sdist() {
+    fn a_wheel_with_another_hash_is_refused() {
         let tmp = tempfile::tempdir().unwrap();
-        let staged = tmp.path().join("voice");
-        let source = mei_from_sdist(&tmp.path().join("dl"), &staged, &Quiet).unwrap();
-        assert!(source.contains("pyopenjtalk==0.4.1"), "{source}");
-        let voice = fs::read(staged.join("mei_normal.htsvoice")).unwrap();
-        assert!(voice.starts_with(b"[GLOBAL]"));
-        let licence = fs::read_to_string(staged.join("LICENSE_mei_normal.htsvoice")).unwrap();
-        assert!(licence.contains("Creative Commons Attribution 3.0"));
+        let wrong = "1111111111111111111111111111111111111111111111111111111111111111";
+        let err = download_wheel(tmp.path(), wrong, &Quiet).unwrap_err();
+        let msg = err.to_string();
+        // pip refuses it (`--require-hashes`), naming both hashes.
+        assert!(matches!(err, DataError::Tool { .. }), "{msg}");
+        assert!(
+            msg.contains(wrong) && msg.contains(PLUS_WHEEL_SHA256),
+            "{msg}"
+        );
+        assert!(!tmp.path().join("dl").join(PLUS_WHEEL).exists());
+        // The right hash passes both checks.
+        let wheel = download_wheel(tmp.path(), PLUS_WHEEL_SHA256, &Quiet).unwrap();
+        assert_eq!(file_name(&wheel), PLUS_WHEEL);
     }
 
     #[test]

@@ -1,11 +1,30 @@
 //! Running the package clients (pip, apt-get, dpkg-deb) and unpacking what they fetch.
+//!
+//! Every program is run with a time limit and stopped when it overruns it; its output is
+//! kept (the last [`OUTPUT_CAP`] bytes of each stream) for the error message.
 
 use std::fs::{self, File};
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
 
 use crate::{DataError, Progress, io_err};
+
+/// Time limit of a `pip download` (a 33 MB wheel: about a minute on a slow line).
+pub(crate) const PIP_TIMEOUT: Duration = Duration::from_secs(15 * 60);
+/// Time limit of an `apt-get update` of one package list.
+pub(crate) const APT_UPDATE_TIMEOUT: Duration = Duration::from_secs(5 * 60);
+/// Time limit of an `apt-get download` of one package (at most 16 MB).
+pub(crate) const APT_DOWNLOAD_TIMEOUT: Duration = Duration::from_secs(10 * 60);
+/// Time limit of a local program (`dpkg-deb -x`, `apt-cache show`).
+pub(crate) const LOCAL_TIMEOUT: Duration = Duration::from_secs(2 * 60);
+/// Time limit of a `--version` probe.
+const PROBE_TIMEOUT: Duration = Duration::from_secs(30);
+/// Bytes of each output stream kept for error messages.
+pub(crate) const OUTPUT_CAP: usize = 256 * 1024;
 
 /// A command-line program, possibly with leading arguments (`python3 -m pip`).
 #[derive(Debug, Clone)]
@@ -14,18 +33,22 @@ pub(crate) struct Tool {
 }
 
 impl Tool {
-    /// The first candidate that runs `--version` successfully.
+    /// The first candidate that runs `--version` successfully (within a time limit).
     pub(crate) fn find(candidates: &[&[&str]]) -> Option<Tool> {
         candidates.iter().find_map(|argv| {
             let (prog, args) = argv.split_first()?;
-            let ok = Command::new(prog)
+            let child = Command::new(prog)
                 .args(args)
                 .arg("--version")
                 .stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .stderr(Stdio::null())
-                .status()
-                .is_ok_and(|s| s.success());
+                .spawn()
+                .ok()?;
+            let ok = wait_limited(child, PROBE_TIMEOUT)
+                .ok()
+                .flatten()
+                .is_some_and(|s| s.success());
             ok.then(|| Tool {
                 argv: argv.iter().map(|s| s.to_string()).collect(),
             })
@@ -59,49 +82,160 @@ fn describe(cmd: &Command) -> String {
     s
 }
 
-/// Runs `cmd` to completion. Its output goes to stderr if the reporter shows tool output,
-/// else it is captured and the end of it is put in the error on failure.
-pub(crate) fn run(cmd: &mut Command, progress: &dyn Progress) -> Result<(), DataError> {
-    let command = describe(cmd);
-    cmd.stdin(Stdio::null());
-    let spawn_err = |e: io::Error| DataError::Io {
-        context: format!("running `{command}`"),
-        source: e,
-    };
-    let (status, output) = if progress.show_tool_output() {
-        cmd.stdout(Stdio::from(io::stderr()))
-            .stderr(Stdio::inherit());
-        (cmd.status().map_err(spawn_err)?, String::new())
-    } else {
-        let out = cmd.output().map_err(spawn_err)?;
-        let mut text = String::from_utf8_lossy(&out.stdout).into_owned();
-        text.push_str(&String::from_utf8_lossy(&out.stderr));
-        (out.status, text)
-    };
-    if status.success() {
-        return Ok(());
+/// Waits for `child` at most `limit`; a child still running then is killed and reaped, and
+/// `Ok(None)` returned.
+fn wait_limited(mut child: Child, limit: Duration) -> io::Result<Option<ExitStatus>> {
+    let deadline = Instant::now() + limit;
+    let mut pause = Duration::from_millis(5);
+    loop {
+        if let Some(status) = child.try_wait()? {
+            return Ok(Some(status));
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            kill_tree(&mut child);
+            let _ = child.wait();
+            return Ok(None);
+        }
+        thread::sleep(pause.min(deadline - now));
+        pause = (pause * 2).min(Duration::from_millis(100));
     }
-    let lines: Vec<&str> = output.lines().filter(|l| !l.trim().is_empty()).collect();
-    let tail = lines[lines.len().saturating_sub(12)..].join("\n");
-    Err(DataError::Tool {
-        command,
-        status: status.to_string(),
-        output: tail,
-    })
 }
 
-/// The only regular file in `dir` (what a `pip download -d dir` saved).
-pub(crate) fn single_file(dir: &Path, what: &str) -> Result<PathBuf, DataError> {
-    let mut files: Vec<PathBuf> = fs::read_dir(dir)
-        .map_err(|e| io_err(format!("reading {}", dir.display()), e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file())
-        .collect();
-    files.sort();
-    files.pop().ok_or_else(|| DataError::Missing {
-        file: "the downloaded archive".into(),
-        package: what.into(),
-    })
+/// Kills `child` and every process it started (found through `/proc` by parent id before
+/// the child dies, since its children are then adopted by another process).
+fn kill_tree(child: &mut Child) {
+    let root = child.id();
+    let mut parents = Vec::new();
+    if let Ok(dir) = fs::read_dir("/proc") {
+        for e in dir.flatten() {
+            let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
+                continue;
+            };
+            // /proc/PID/stat: "pid (comm) state ppid ..."; comm may hold spaces or ')'.
+            let Ok(stat) = fs::read_to_string(e.path().join("stat")) else {
+                continue;
+            };
+            let ppid = stat
+                .rsplit_once(')')
+                .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+                .and_then(|p| p.parse::<u32>().ok());
+            if let Some(ppid) = ppid {
+                parents.push((pid, ppid));
+            }
+        }
+    }
+    let mut tree = vec![root];
+    let mut i = 0;
+    while i < tree.len() {
+        let parent = tree[i];
+        tree.extend(
+            parents
+                .iter()
+                .filter(|&&(pid, ppid)| ppid == parent && !tree.contains(&pid))
+                .map(|&(pid, _)| pid)
+                .collect::<Vec<_>>(),
+        );
+        i += 1;
+    }
+    let _ = child.kill();
+    for &pid in &tree[1..] {
+        if let Ok(pid) = libc::pid_t::try_from(pid) {
+            // SAFETY: kill(2) takes no pointers; a pid that has gone is an ESRCH error.
+            unsafe {
+                libc::kill(pid, libc::SIGKILL);
+            }
+        }
+    }
+}
+
+/// Reads a stream to its end in a thread, keeping its last [`OUTPUT_CAP`] bytes.
+fn collect(mut r: impl Read + Send + 'static) -> mpsc::Receiver<Vec<u8>> {
+    let (tx, rx) = mpsc::channel();
+    thread::spawn(move || {
+        let mut kept = Vec::new();
+        let mut buf = [0u8; 8192];
+        while let Ok(n) = r.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            kept.extend_from_slice(&buf[..n]);
+            if kept.len() > 2 * OUTPUT_CAP {
+                kept.drain(..kept.len() - OUTPUT_CAP);
+            }
+        }
+        if kept.len() > OUTPUT_CAP {
+            kept.drain(..kept.len() - OUTPUT_CAP);
+        }
+        let _ = tx.send(kept);
+    });
+    rx
+}
+
+/// The end of a program's output: its last 12 non-empty lines.
+fn last_lines(output: &str) -> String {
+    let lines: Vec<&str> = output.lines().filter(|l| !l.trim().is_empty()).collect();
+    lines[lines.len().saturating_sub(12)..].join("\n")
+}
+
+/// Runs `cmd` to completion, stopping it after `limit`. Its output goes to stderr if the
+/// reporter shows tool output, else it is captured and the end of it is put in the error on
+/// failure.
+pub(crate) fn run(
+    cmd: &mut Command,
+    limit: Duration,
+    progress: &dyn Progress,
+) -> Result<(), DataError> {
+    run_output(cmd, limit, progress.show_tool_output()).map(|_| ())
+}
+
+/// Runs `cmd` like [`run`] and returns its standard output (captured unless `show`).
+pub(crate) fn run_output(
+    cmd: &mut Command,
+    limit: Duration,
+    show: bool,
+) -> Result<String, DataError> {
+    let command = describe(cmd);
+    cmd.stdin(Stdio::null());
+    if show {
+        cmd.stdout(Stdio::from(io::stderr()))
+            .stderr(Stdio::inherit());
+    } else {
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
+    }
+    let mut child = cmd.spawn().map_err(|e| DataError::Io {
+        context: format!("running `{command}`"),
+        source: e,
+    })?;
+    let out = child.stdout.take().map(collect);
+    let err = child.stderr.take().map(collect);
+    let status = wait_limited(child, limit).map_err(|e| DataError::Io {
+        context: format!("waiting for `{command}`"),
+        source: e,
+    })?;
+    // A program's own children may keep the pipes open after it was stopped: wait a little.
+    let grace = Duration::from_secs(if status.is_some() { 30 } else { 2 });
+    let take = |rx: Option<mpsc::Receiver<Vec<u8>>>| {
+        rx.and_then(|rx| rx.recv_timeout(grace).ok())
+            .map(|b| String::from_utf8_lossy(&b).into_owned())
+            .unwrap_or_default()
+    };
+    let stdout = take(out);
+    let mut text = stdout.clone();
+    text.push_str(&take(err));
+    match status {
+        Some(s) if s.success() => Ok(stdout),
+        Some(s) => Err(DataError::Tool {
+            command,
+            status: s.to_string(),
+            output: last_lines(&text),
+        }),
+        None => Err(DataError::Timeout {
+            command,
+            seconds: limit.as_secs(),
+            output: last_lines(&text),
+        }),
+    }
 }
 
 /// A file wanted from an archive: the member whose path is `suffix` or ends in `/suffix`,
@@ -156,33 +290,6 @@ pub(crate) fn extract_zip(archive: &Path, wanted: &[Wanted]) -> Result<Vec<bool>
     Ok(found)
 }
 
-/// Extracts `wanted` members of a `.tar.gz` (a source distribution); returns which were found.
-pub(crate) fn extract_tar_gz(archive: &Path, wanted: &[Wanted]) -> Result<Vec<bool>, DataError> {
-    let file =
-        File::open(archive).map_err(|e| io_err(format!("opening {}", archive.display()), e))?;
-    let read_err = |e: io::Error| io_err(format!("reading {}", archive.display()), e);
-    let mut tar = tar::Archive::new(flate2::read::GzDecoder::new(file));
-    let mut found = vec![false; wanted.len()];
-    for entry in tar.entries().map_err(read_err)? {
-        let entry = entry.map_err(read_err)?;
-        if !entry.header().entry_type().is_file() {
-            continue;
-        }
-        let name = entry
-            .path()
-            .map_err(read_err)?
-            .to_string_lossy()
-            .into_owned();
-        if let Some(k) = wanted.iter().position(|w| matches(&name, &w.suffix))
-            && !found[k]
-        {
-            copy_to(entry, &wanted[k].dest)?;
-            found[k] = true;
-        }
-    }
-    Ok(found)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -205,7 +312,7 @@ mod tests {
     }
 
     #[test]
-    fn extracts_from_zip_and_tar() {
+    fn extracts_from_zip() {
         let dir = tempfile::tempdir().unwrap();
         let zpath = dir.path().join("a.whl");
         {
@@ -228,28 +335,56 @@ mod tests {
         ];
         assert_eq!(extract_zip(&zpath, &want).unwrap(), vec![true, false]);
         assert_eq!(fs::read(dir.path().join("out/x.bin")).unwrap(), b"hello");
-
-        let tpath = dir.path().join("a.tar.gz");
-        {
-            let gz = flate2::write::GzEncoder::new(
-                File::create(&tpath).unwrap(),
-                flate2::Compression::fast(),
-            );
-            let mut b = tar::Builder::new(gz);
-            let mut h = tar::Header::new_gnu();
-            h.set_size(3);
-            h.set_mode(0o644);
-            h.set_cksum();
-            b.append_data(&mut h, "p-1.0/pkg/data/x.bin", &b"abc"[..])
-                .unwrap();
-            b.into_inner().unwrap().finish().unwrap();
-        }
-        assert_eq!(extract_tar_gz(&tpath, &want).unwrap(), vec![true, false]);
-        assert_eq!(fs::read(dir.path().join("out/x.bin")).unwrap(), b"abc");
     }
 
     #[test]
     fn missing_tool_is_none() {
         assert!(Tool::find(&[&["omokage-no-such-program-xyz"]]).is_none());
+    }
+
+    #[test]
+    fn overrunning_programs_are_stopped() {
+        let started = Instant::now();
+        let mut cmd = Command::new("sh");
+        cmd.args(["-c", "echo started; sleep 30"]);
+        let err = run_output(&mut cmd, Duration::from_secs(1), false).unwrap_err();
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            started.elapsed()
+        );
+        let msg = err.to_string();
+        assert!(matches!(err, DataError::Timeout { .. }), "{msg}");
+        assert!(
+            msg.contains("did not finish within 1 s") && msg.ends_with("started"),
+            "{msg}"
+        );
+
+        let mut cmd = Command::new("sh");
+        cmd.args(["-c", "echo out; echo bad >&2; exit 3"]);
+        let msg = run_output(&mut cmd, Duration::from_secs(30), false)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("exit status: 3") && msg.ends_with("out\nbad"),
+            "{msg}"
+        );
+        let mut cmd = Command::new("sh");
+        cmd.args(["-c", "echo fine"]);
+        assert_eq!(
+            run_output(&mut cmd, Duration::from_secs(30), false).unwrap(),
+            "fine\n"
+        );
+    }
+
+    #[test]
+    fn endless_output_is_capped() {
+        // `yes` writes without end: memory stays bounded and the limit stops it.
+        let mut cmd = Command::new("yes");
+        let err = run_output(&mut cmd, Duration::from_millis(500), false).unwrap_err();
+        let DataError::Timeout { output, .. } = err else {
+            panic!("{err}")
+        };
+        assert_eq!(output.lines().count(), 12);
     }
 }

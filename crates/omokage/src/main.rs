@@ -45,6 +45,10 @@ enum Command {
         /// Which voice to fetch besides the dictionary: mei, nitech or all.
         #[arg(long, default_value = "all")]
         voice: String,
+        /// Check every cached file against the SHA-256 recorded when it was built, and
+        /// build again what is damaged or missing.
+        #[arg(long)]
+        rebuild: bool,
     },
     /// Fit our F0 model to a recording (analysis-by-synthesis) and print how well it fits.
     Analyze(analyze_cli::AnalyzeArgs),
@@ -164,17 +168,25 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Say(args) => say(&cache, progress, cli.quiet, args),
         Command::Text(args) => text(&cache, progress, args),
-        Command::Fetch { voice } => {
+        Command::Fetch { voice, rebuild } => {
             let voices = match voice.as_str() {
                 "all" => vec![VoiceId::Mei, VoiceId::Nitech],
                 v => vec![parse_voice(v)?],
             };
-            let dict = cache.dictionary(progress)?;
+            let dict = if rebuild {
+                cache.repair_dictionary(progress)?
+            } else {
+                cache.dictionary(progress)?
+            };
             if !cli.quiet {
                 eprintln!("dictionary: {}", dict.display());
             }
             for v in voices {
-                let path = cache.voice(v, progress)?;
+                let path = if rebuild {
+                    cache.repair_voice(v, progress)?
+                } else {
+                    cache.voice(v, progress)?
+                };
                 if !cli.quiet {
                     eprintln!("voice {}: {}", v.name(), path.display());
                 }

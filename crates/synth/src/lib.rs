@@ -64,6 +64,166 @@ pub enum SynthError {
     },
 }
 
+/// The largest `.htsvoice` file [`Voice::load`] reads, in bytes (published voices are 1 to
+/// 20 MB).
+pub const MAX_VOICE_BYTES: u64 = 256 << 20;
+
+/// Why [`from_bytes`] failed.
+enum LoadError {
+    Parse(String),
+    Option(String),
+}
+
+/// Reads a voice file: a regular file (not a FIFO or device) of at most [`MAX_VOICE_BYTES`].
+fn read_bounded(path: &Path) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    // Checked before opening: opening a FIFO would wait for a writer.
+    if !std::fs::metadata(path)
+        .map_err(|e| e.to_string())?
+        .is_file()
+    {
+        return Err("not a regular file".into());
+    }
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let meta = file.metadata().map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err("not a regular file".into());
+    }
+    if meta.len() > MAX_VOICE_BYTES {
+        return Err(format!(
+            "{} bytes is too large for an HTS voice (at most {MAX_VOICE_BYTES})",
+            meta.len()
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_VOICE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > MAX_VOICE_BYTES {
+        return Err(format!("larger than {MAX_VOICE_BYTES} bytes"));
+    }
+    Ok(bytes)
+}
+
+/// The value of `KEY:value` in a header section.
+fn header_value<'a>(section: &'a str, key: &str) -> Option<&'a str> {
+    section.lines().find_map(|l| {
+        l.strip_prefix(key)
+            .and_then(|r| r.strip_prefix(':'))
+            .map(str::trim)
+    })
+}
+
+/// Checks the layout of an `.htsvoice` file before it is parsed: what jbonsai's parser
+/// would index without checking.
+fn check_structure(bytes: &[u8]) -> Result<(), String> {
+    const DATA: &[u8] = b"\n[DATA]\n";
+    if !bytes.starts_with(b"[GLOBAL]\n") {
+        return Err("not an HTS voice: it does not start with [GLOBAL]".into());
+    }
+    let data_at = bytes
+        .windows(DATA.len())
+        .position(|w| w == DATA)
+        .ok_or("the file has no [DATA] section (truncated?)")?;
+    let data_len = bytes.len() - (data_at + DATA.len());
+    let head = std::str::from_utf8(&bytes[..data_at])
+        .map_err(|_| "the header sections are not UTF-8 text".to_string())?;
+    let section = |name: &str| -> Result<&str, String> {
+        let tag = format!("[{name}]\n");
+        let start = head
+            .find(&tag)
+            .ok_or_else(|| format!("the file has no [{name}] section"))?;
+        let body = &head[start + tag.len()..];
+        Ok(body.find("\n[").map_or(body, |end| &body[..end]))
+    };
+    let global = section("GLOBAL")?;
+    let position = section("POSITION")?;
+    section("STREAM")?;
+    let number = |key: &str, range: std::ops::RangeInclusive<usize>| -> Result<usize, String> {
+        let v = header_value(global, key).ok_or_else(|| format!("[GLOBAL] has no {key}"))?;
+        v.parse::<usize>()
+            .ok()
+            .filter(|n| range.contains(n))
+            .ok_or_else(|| {
+                format!(
+                    "[GLOBAL] {key}:{v} is not a number from {} to {}",
+                    range.start(),
+                    range.end()
+                )
+            })
+    };
+    let rate = number("SAMPLING_FREQUENCY", 8_000..=192_000)?;
+    number("FRAME_PERIOD", 1..=rate / 10)?;
+    number("NUM_STATES", 1..=64)?;
+    number("NUM_STREAMS", 3..=16)?;
+    let streams = header_value(global, "STREAM_TYPE").ok_or("[GLOBAL] has no STREAM_TYPE")?;
+    if streams.split(',').count() < 3 {
+        return Err(format!(
+            "[GLOBAL] STREAM_TYPE:{streams} lists fewer than the 3 streams needed \
+             (spectrum, log-F0, low-pass filter)"
+        ));
+    }
+    for line in position.lines().filter(|l| !l.trim().is_empty()) {
+        let Some((key, value)) = line.split_once(':') else {
+            return Err(format!("[POSITION] line {line:?} has no ':'"));
+        };
+        for range in value.split(',') {
+            let parsed = range.split_once('-').and_then(|(a, b)| {
+                Some((
+                    a.trim().parse::<usize>().ok()?,
+                    b.trim().parse::<usize>().ok()?,
+                ))
+            });
+            match parsed {
+                Some((a, b)) if a <= b && b < data_len => {}
+                Some((a, b)) => {
+                    return Err(format!(
+                        "[POSITION] {key} {a}-{b} lies outside the {data_len} bytes of [DATA] \
+                         (the file is truncated or damaged)"
+                    ));
+                }
+                None => return Err(format!("[POSITION] {key} has a bad range {range:?}")),
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parses a checked voice file and reads its synthesis options (may panic on malformed data
+/// the checks did not catch: the caller catches that).
+fn from_bytes(bytes: Vec<u8>) -> Result<Voice, LoadError> {
+    let engine =
+        jbonsai::Engine::load_from_bytes([bytes]).map_err(|e| LoadError::Parse(e.to_string()))?;
+    let global = engine.voices.global_metadata();
+    // Streams: 0 spectrum, 1 log-F0, 2 low-pass filter (all shipped voices have three).
+    if global.num_streams < 3 || global.stream_type.len() < 3 {
+        return Err(LoadError::Parse(
+            "the voice needs spectrum, log-F0 and low-pass filter streams".into(),
+        ));
+    }
+    let mut stage = 0;
+    let mut use_log_gain = false;
+    for option in &engine.voices.stream_metadata(0).option {
+        match option.split_once('=') {
+            Some(("GAMMA", v)) => {
+                stage = v.parse().map_err(|_| LoadError::Option(option.clone()))?
+            }
+            Some(("LN_GAIN", v)) => use_log_gain = v == "1",
+            _ => {}
+        }
+    }
+    if engine.condition.get_sampling_frequency() == 0 || engine.condition.get_fperiod() == 0 {
+        return Err(LoadError::Parse(
+            "the sampling rate or frame period is zero".into(),
+        ));
+    }
+    Ok(Voice {
+        engine,
+        stage,
+        use_log_gain,
+    })
+}
+
 /// A loaded HTS voice with its synthesis settings.
 #[derive(Clone)]
 pub struct Voice {
@@ -93,38 +253,37 @@ impl Plan {
 }
 
 impl Voice {
-    /// Loads an `.htsvoice` file.
+    /// Loads an `.htsvoice` file (a regular file of at most [`MAX_VOICE_BYTES`] bytes).
+    ///
+    /// The file's structure is checked before the parser sees it: the four sections, the
+    /// header values it relies on (sampling rate, frame period, states, streams) and that
+    /// every byte range of `[POSITION]` lies inside `[DATA]` (a truncated file fails here,
+    /// naming the range). A malformation the checks miss that makes the parser panic is
+    /// caught and returned as [`SynthError::Voice`] too: loading never panics.
     pub fn load(path: &Path) -> Result<Voice, SynthError> {
         let fail = |message: String| SynthError::Voice {
             path: path.display().to_string(),
             message,
         };
-        let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
-        let engine = jbonsai::Engine::load_from_bytes([bytes]).map_err(|e| fail(e.to_string()))?;
-        let mut stage = 0;
-        let mut use_log_gain = false;
-        for option in &engine.voices.stream_metadata(0).option {
-            match option.split_once('=') {
-                Some(("GAMMA", v)) => {
-                    stage = v
-                        .parse()
-                        .map_err(|_| SynthError::VoiceOption(option.clone()))?
-                }
-                Some(("LN_GAIN", v)) => use_log_gain = v == "1",
-                _ => {}
+        let bytes = read_bounded(path).map_err(fail)?;
+        check_structure(&bytes).map_err(fail)?;
+        let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| from_bytes(bytes)));
+        match loaded {
+            Ok(result) => result.map_err(|e| match e {
+                LoadError::Parse(m) => fail(m),
+                LoadError::Option(o) => SynthError::VoiceOption(o),
+            }),
+            Err(panic) => {
+                let what = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "no message".into());
+                Err(fail(format!(
+                    "the file is malformed: the HTS voice parser failed ({what})"
+                )))
             }
         }
-        // Streams: 0 spectrum, 1 log-F0, 2 low-pass filter (all shipped voices have three).
-        if engine.voices.global_metadata().num_streams < 3 {
-            return Err(fail(
-                "the voice needs spectrum, log-F0 and low-pass filter streams".into(),
-            ));
-        }
-        Ok(Voice {
-            engine,
-            stage,
-            use_log_gain,
-        })
     }
 
     /// Output sample rate in Hz.
