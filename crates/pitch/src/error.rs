@@ -54,6 +54,28 @@ pub enum PitchError {
         reason: String,
     },
 
+    /// The file cannot be used as an input: not a regular file (a FIFO, a device, a
+    /// folder) or larger than the limit for recordings. The message names the file.
+    #[error(transparent)]
+    File(omokage_files::FilesError),
+
+    /// The recording is longer than the reader accepts
+    /// ([`MAX_RECORDING_S`](crate::MAX_RECORDING_S) or the limit given to
+    /// [`read_wav_limited`](crate::read_wav_limited)).
+    #[error(
+        "{}: the recording is {duration_s:.1} s long, at most {max_s:.1} s are read; \
+         split it into shorter files",
+        path.display()
+    )]
+    RecordingTooLong {
+        /// The file being read.
+        path: PathBuf,
+        /// Its length, in seconds.
+        duration_s: f64,
+        /// The limit, in seconds.
+        max_s: f64,
+    },
+
     /// The WAV file is valid but holds no samples at all.
     #[error("{}: the WAV file contains zero samples", path.display())]
     NoSamples {

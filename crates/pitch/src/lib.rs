@@ -35,4 +35,7 @@ mod wav;
 
 pub use error::PitchError;
 pub use f0::{F0Track, FRAME_S, MIN_F0_FLOOR_HZ, Method, PitchConfig, cents, extract_f0};
-pub use wav::{Audio, read_wav};
+pub use wav::{
+    Audio, MAX_CHANNELS, MAX_RECORDING_S, MAX_SAMPLE_RATE_HZ, MIN_SAMPLE_RATE_HZ, read_wav,
+    read_wav_limited,
+};

@@ -142,14 +142,14 @@ fn non_wav_files_are_not_wav_errors() {
 }
 
 #[test]
-fn compressed_and_64_bit_float_wavs_are_unsupported() {
+fn compressed_and_16_bit_float_wavs_are_unsupported() {
     let dir = TempDir::new();
     for (name, tag, bits, says) in [
         ("mulaw.wav", 7u16, 8u16, "mu-law"),
         ("alaw.wav", 6, 8, "A-law"),
         ("adpcm.wav", 2, 4, "ADPCM"),
         ("ima.wav", 0x11, 4, "IMA ADPCM"),
-        ("f64.wav", 3, 64, "64-bit float"),
+        ("f16.wav", 3, 16, "16-bit float"),
         ("int12.wav", 1, 12, "12-bit integer"),
     ] {
         let path = dir.path(name);
@@ -162,6 +162,18 @@ fn compressed_and_64_bit_float_wavs_are_unsupported() {
         let msg = err.to_string();
         assert!(msg.contains(name) && msg.contains(says), "{name}: {msg}");
     }
+}
+
+#[test]
+fn handmade_64_bit_float_wav_is_read() {
+    let dir = TempDir::new();
+    let path = dir.path("f64.wav");
+    let data: Vec<u8> = [0.25f64, -0.75, 3.0]
+        .iter()
+        .flat_map(|s| s.to_le_bytes())
+        .collect();
+    std::fs::write(&path, raw_wav(3, 1, 8000, 64, &data)).unwrap();
+    assert_eq!(read_wav(&path).unwrap().samples, vec![0.25, -0.75, 1.0]);
 }
 
 #[test]

@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+pub mod wavgen;
+
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
