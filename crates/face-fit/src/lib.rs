@@ -119,7 +119,48 @@ pub struct PointsFile {
     /// `[width, height]` of the photo, pixels.
     pub image_size: [u32; 2],
     pub view: View,
+    /// Pixel position `[x, y]` of each marked point, by name; a name given twice is refused.
+    #[serde(deserialize_with = "unique_points")]
     pub points: BTreeMap<String, [f64; 2]>,
+}
+
+/// Deserializes the `points` object, refusing a point name that occurs twice (JSON allows
+/// repeated keys; a plain map would silently keep the last one).
+fn unique_points<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<BTreeMap<String, [f64; 2]>, D::Error> {
+    struct Unique;
+    impl<'de> serde::de::Visitor<'de> for Unique {
+        type Value = BTreeMap<String, [f64; 2]>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of point names and [x, y] pixel positions")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut a: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            use serde::de::Error;
+            while let Some(name) = a.next_key::<String>()? {
+                let at: Vec<f64> = a
+                    .next_value()
+                    .map_err(|e| A::Error::custom(format!("the point {name:?}: {e}")))?;
+                let at: [f64; 2] = at.try_into().map_err(|v: Vec<f64>| {
+                    A::Error::custom(format!(
+                        "the point {name:?} has {} coordinates, [x, y] expected",
+                        v.len()
+                    ))
+                })?;
+                if out.insert(name.clone(), at).is_some() {
+                    return Err(A::Error::custom(format!(
+                        "the point {name:?} is given twice"
+                    )));
+                }
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Unique)
 }
 
 impl PointsFile {

@@ -49,3 +49,24 @@ fn points_files_round_trip_and_validate() {
                      "points": { "chin": [99.0, 3.0] } }"#);
     assert!(e.to_string().contains("chin"), "{e}");
 }
+
+#[test]
+fn a_point_given_twice_is_refused_by_name() {
+    // JSON allows repeated keys and a plain map keeps the last one silently
+    let e = PointsFile::from_json(
+        r#"{ "photo": "f", "image_size": [64, 48], "view": "side",
+             "points": { "chin": [5.0, 3.0], "nasion": [20.0, 10.0], "chin": [6.0, 30.0] } }"#,
+    )
+    .unwrap_err();
+    assert!(matches!(e, FitError::Json(_)), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("\"chin\"") && msg.contains("twice"), "{msg}");
+    // a point with three coordinates or a string is named too
+    for bad in [r#"[1.0, 2.0, 3.0]"#, r#""left""#, "[1e999, 2]"] {
+        let text = format!(
+            r#"{{ "photo": "f", "image_size": [64, 48], "view": "side", "points": {{ "chin": {bad} }} }}"#
+        );
+        let msg = PointsFile::from_json(&text).unwrap_err().to_string();
+        assert!(msg.contains("\"chin\""), "{bad}: {msg}");
+    }
+}

@@ -4,9 +4,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use std::io::Write;
+
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use omokage_generic_model::{GenericModel, View};
+use omokage_person::files::OutputFile;
 use omokage_person::{
     BuildOptions, Person, Photo, ViewPaths, build_person, check, glb, preview, read_points,
     template,
@@ -172,20 +175,23 @@ pub fn run(args: FaceArgs, quiet: bool) -> Result<()> {
     }
 }
 
-fn check_output_file(path: &Path) -> Result<()> {
-    if path.is_dir() {
-        bail!("{}: is a directory; give a file name", path.display());
-    }
-    if let Some(p) = path.parent()
-        && !p.as_os_str().is_empty()
-        && !p.is_dir()
-    {
-        bail!(
-            "{}: the folder {} does not exist",
-            path.display(),
-            p.display()
-        );
-    }
+/// Starts a PNG output before any long work (refusing a folder, a missing folder, an
+/// output that is one of the inputs) and returns it; [`write_png_to`] finishes it.
+fn start_output(path: &Path, inputs: &[&Path]) -> Result<OutputFile> {
+    omokage_person::files::check_distinct(inputs, &[path])?;
+    Ok(OutputFile::create(path)?)
+}
+
+/// Encodes RGBA8 pixels as PNG into `out` and commits it (atomically; nothing is left
+/// behind on failure).
+fn write_png_to(mut out: OutputFile, w: u32, h: u32, rgba: &[u8]) -> Result<()> {
+    let png = omokage_render::encode_png(w, h, rgba)
+        .with_context(|| format!("could not encode {}", out.path().display()))?;
+    out.write_all(&png)
+        .with_context(|| format!("could not write {}", out.path().display()))?;
+    let shown = out.path().to_path_buf();
+    out.commit()
+        .with_context(|| format!("could not write {}", shown.display()))?;
     Ok(())
 }
 
@@ -217,18 +223,17 @@ fn fit(a: FitArgs, say: &dyn Fn(&str)) -> Result<()> {
         affine: true,
         texture_size: a.texture_size,
     };
-    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
     let front = ViewPaths {
-        photo: abs(&a.front),
-        points: abs(&a.front_points),
+        photo: a.front.clone(),
+        points: a.front_points.clone(),
     };
     let side = a
         .side
         .as_ref()
         .zip(a.side_points.as_ref())
         .map(|(p, j)| ViewPaths {
-            photo: abs(p),
-            points: abs(j),
+            photo: p.clone(),
+            points: j.clone(),
         });
     let person = build_person(&model, &front, side.as_ref(), &options, &mut |m| say(m))
         .context("could not build the person's head")?;
@@ -253,6 +258,23 @@ fn fit(a: FitArgs, say: &dyn Fn(&str)) -> Result<()> {
     Ok(())
 }
 
+/// The files of a person directory (inputs that an output may not overwrite).
+fn person_files(dir: &Path) -> Vec<PathBuf> {
+    [
+        omokage_person::dir::INFO_FILE,
+        omokage_person::dir::MESH_FILE,
+        omokage_person::dir::TEXTURE_FILE,
+    ]
+    .iter()
+    .map(|f| dir.join(f))
+    .collect()
+}
+
+/// Borrows a list of paths.
+fn refs(paths: &[PathBuf]) -> Vec<&Path> {
+    paths.iter().map(PathBuf::as_path).collect()
+}
+
 fn load_person(dir: &Path) -> Result<Person> {
     Person::load(dir)
         .with_context(|| format!("could not load the person directory {}", dir.display()))
@@ -262,7 +284,7 @@ fn render(a: RenderArgs, say: &dyn Fn(&str)) -> Result<()> {
     if !(16..=4096).contains(&a.size) {
         bail!("--size {} is not in 16..=4096", a.size);
     }
-    check_output_file(&a.output)?;
+    let out = start_output(&a.output, &refs(&person_files(&a.person)))?;
     let person = load_person(&a.person)?;
     say(&format!(
         "rendering {} ({} px views)",
@@ -270,14 +292,13 @@ fn render(a: RenderArgs, say: &dyn Fn(&str)) -> Result<()> {
         a.size
     ));
     let (w, h, rgba) = preview::render_preview(&person, a.size, &a.shape)?;
-    omokage_render::write_png(&a.output, w, h, &rgba)
-        .with_context(|| format!("could not write {}", a.output.display()))?;
+    write_png_to(out, w, h, &rgba)?;
     say(&format!("wrote {} ({w} x {h})", a.output.display()));
     Ok(())
 }
 
 fn export(a: ExportArgs, say: &dyn Fn(&str)) -> Result<()> {
-    check_output_file(&a.output)?;
+    omokage_person::files::check_distinct(&refs(&person_files(&a.person)), &[a.output.as_path()])?;
     let person = load_person(&a.person)?;
     glb::export_glb(&person, &a.output)
         .with_context(|| format!("could not export {}", a.output.display()))?;
@@ -292,15 +313,14 @@ fn export(a: ExportArgs, say: &dyn Fn(&str)) -> Result<()> {
 }
 
 fn template_cmd(a: TemplateArgs, say: &dyn Fn(&str)) -> Result<()> {
-    check_output_file(&a.output)?;
+    let out = start_output(&a.output, &[])?;
     let model = load_model()?;
     let view = match a.view {
         ViewArg::Front => View::Front,
         ViewArg::Side => View::Side,
     };
     let (w, h, rgba, labels) = template::draw_template(&model, view, a.size)?;
-    omokage_render::write_png(&a.output, w, h, &rgba)
-        .with_context(|| format!("could not write {}", a.output.display()))?;
+    write_png_to(out, w, h, &rgba)?;
     say(&format!(
         "wrote {} ({} points, {w} x {h})",
         a.output.display(),
@@ -310,7 +330,7 @@ fn template_cmd(a: TemplateArgs, say: &dyn Fn(&str)) -> Result<()> {
 }
 
 fn check_cmd(a: CheckArgs, say: &dyn Fn(&str)) -> Result<()> {
-    check_output_file(&a.output)?;
+    let out = start_output(&a.output, &[a.photo.as_path(), a.points.as_path()])?;
     let model = load_model()?;
     let points = read_points(&a.points)?;
     let photo =
@@ -319,8 +339,7 @@ fn check_cmd(a: CheckArgs, say: &dyn Fn(&str)) -> Result<()> {
         .with_context(|| format!("the points of {}", a.points.display()))?;
     let (w, h, rgba, misfits) = check::draw_check(&model, &photo, &points, &fit)
         .with_context(|| format!("{} with {}", a.photo.display(), a.points.display()))?;
-    omokage_render::write_png(&a.output, w, h, &rgba)
-        .with_context(|| format!("could not write {}", a.output.display()))?;
+    write_png_to(out, w, h, &rgba)?;
     say(&format!(
         "wrote {} ({:?} view, {} points, alignment residual {:.1} px RMS)",
         a.output.display(),

@@ -24,8 +24,8 @@
 //! photo_coverage = 0.41             # skin texels mostly from the photos
 //!
 //! [front]                           # and [side] when there is a side photo
-//! photo = "/path/front.jpg"
-//! points = "/path/front.points.json"
+//! photo = "front.jpg"               # file names only: no folder is recorded
+//! points = "front.points.json"
 //! image_size = [512, 512]
 //! scale_px_per_m = 702.3            # weak-perspective alignment: pixel = s * (x, -y) + t
 //! translation_px = [225.1, 108.3]
@@ -33,12 +33,16 @@
 //! rms_residual_px = 3.2
 //! ```
 //!
-//! [`Person::save`] writes everything into a temporary sibling directory, then renames it
-//! into place (an existing person directory is replaced; any other existing, non-empty
-//! path is refused). [`Person::load`] validates every file.
+//! [`Person::save`] writes everything into an exclusive temporary sibling folder, then puts
+//! it in place in one atomic exchange ([`omokage_files::OutputDir`]): an existing person
+//! directory (or an empty folder) is replaced, anything else is refused, and concurrent
+//! writers of the same directory each leave a complete one. [`Person::load`] reads every
+//! file bounded and regular-only, and validates it; a folder holding anything but the
+//! person's files (hidden files aside) is refused, naming the stray entry.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+use omokage_files::{Limit, OutputDir, input};
 use serde::{Deserialize, Serialize};
 
 use crate::meshfile::HeadMesh;
@@ -46,8 +50,11 @@ use crate::{Person, PersonError};
 
 /// Version of the person directory layout.
 pub const FORMAT_VERSION: u32 = 1;
+/// The description file of a person directory.
 pub const INFO_FILE: &str = "person.toml";
+/// The mesh file of a person directory.
 pub const MESH_FILE: &str = "mesh.bin";
+/// The texture file of a person directory.
 pub const TEXTURE_FILE: &str = "texture.png";
 
 /// `person.toml`.
@@ -83,8 +90,12 @@ pub struct FitInfo {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SourceView {
+    /// The photo's file name (no folder: the person directory does not record where the
+    /// user keeps their photos).
     pub photo: String,
+    /// The points file's file name (no folder).
     pub points: String,
+    /// `[width, height]` of the upright photo, pixels.
     pub image_size: [u32; 2],
     /// Pixels per metre.
     pub scale_px_per_m: f64,
@@ -114,48 +125,187 @@ impl PersonInfo {
         if !file_name_ok(&self.mesh) || !file_name_ok(&self.texture) {
             return Err("mesh and texture must be plain file names in the directory".into());
         }
-        if !(self.fit.k_per_metre.is_finite() && self.fit.k_per_metre > 0.0) {
-            return Err(format!("fit.k_per_metre = {}", self.fit.k_per_metre));
+        let positive = |name: &str, x: f64| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {x} (a positive number is expected)"))
+            }
+        };
+        positive("fit.k_per_metre", self.fit.k_per_metre)?;
+        positive("fit.k_times_head_height", self.fit.k_times_head_height)?;
+        if !(16..=8192).contains(&self.fit.texture_size) {
+            return Err(format!(
+                "fit.texture_size = {} (16 to 8192 pixels)",
+                self.fit.texture_size
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.fit.photo_coverage) {
+            return Err(format!(
+                "fit.photo_coverage = {} (a fraction 0 to 1)",
+                self.fit.photo_coverage
+            ));
+        }
+        let expected: &[&str] = if self.side.is_some() {
+            &["front", "side"]
+        } else {
+            &["front"]
+        };
+        if self.views != expected {
+            return Err(format!(
+                "views = {:?}, but the file describes {:?}",
+                self.views, expected
+            ));
+        }
+        for (which, v) in
+            std::iter::once(("front", &self.front)).chain(self.side.iter().map(|s| ("side", s)))
+        {
+            if v.image_size[0] == 0 || v.image_size[1] == 0 {
+                return Err(format!("{which}.image_size = {:?}", v.image_size));
+            }
+            positive(&format!("{which}.scale_px_per_m"), v.scale_px_per_m)?;
+            if !v.translation_px.iter().all(|x| x.is_finite()) {
+                return Err(format!("{which}.translation_px = {:?}", v.translation_px));
+            }
+            if !(v.rms_residual_px.is_finite() && v.rms_residual_px >= 0.0) {
+                return Err(format!("{which}.rms_residual_px = {}", v.rms_residual_px));
+            }
         }
         Ok(())
     }
 }
 
-/// A read error naming the file: [`PersonError::Missing`] when it does not exist.
-pub(crate) fn io_read(path: &Path, source: std::io::Error) -> PersonError {
-    if source.kind() == std::io::ErrorKind::NotFound {
-        PersonError::Missing {
-            path: path.to_path_buf(),
+/// Whether the folder `dir` may be replaced by a person directory: it is empty, or holds
+/// only a person directory's files (with its `person.toml`). A folder with anything else in
+/// it (the user's photos, another program's files) is never replaced.
+fn replaceable(dir: &Path) -> Result<(), String> {
+    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot list it: {e}"))?;
+    let mut has_info = false;
+    for e in entries {
+        let e = e.map_err(|e| format!("cannot list it: {e}"))?;
+        let name = e.file_name();
+        match name.to_str() {
+            Some(INFO_FILE) => has_info = true,
+            Some(MESH_FILE) | Some(TEXTURE_FILE) => {}
+            _ => {
+                return Err(format!(
+                    "exists and is not a person directory (it holds {:?}); refusing to replace it",
+                    name
+                ));
+            }
         }
+    }
+    if has_info
+        || std::fs::read_dir(dir)
+            .map(|mut d| d.next().is_none())
+            .unwrap_or(false)
+    {
+        Ok(())
     } else {
-        PersonError::Read {
-            path: path.to_path_buf(),
-            source,
-        }
+        Err("exists and is not a person directory (no person.toml); refusing to replace it".into())
     }
 }
 
+/// Reads a file of a person directory (bounded, regular files only); a missing file is
+/// [`PersonError::Missing`].
+pub(crate) fn read_member(path: &Path, limit: Limit) -> Result<Vec<u8>, PersonError> {
+    input::read(path, limit).map_err(|e| match e {
+        omokage_files::FilesError::Io { source, .. }
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            PersonError::Missing {
+                path: path.to_path_buf(),
+            }
+        }
+        e => PersonError::File(e),
+    })
+}
+
 impl Person {
-    /// Loads and validates a person directory.
+    /// Loads and validates a person directory: every file is read bounded and regular-only
+    /// ([`Limit::SETTINGS`], [`Limit::MESH`], [`Limit::IMAGE`]).
+    ///
+    /// # Errors
+    /// [`PersonError`] naming the file and the problem: missing, not a regular file, too
+    /// large, corrupt (wrong types, counts, non-finite or implausible values, a broken PNG),
+    /// or a stray entry in the folder.
     pub fn load(dir: &Path) -> Result<Person, PersonError> {
+        match std::fs::metadata(dir) {
+            Ok(m) if m.is_dir() => {}
+            Ok(_) => {
+                return Err(PersonError::Corrupt {
+                    path: dir.to_path_buf(),
+                    message: "is not a folder (a person directory is a folder)".into(),
+                });
+            }
+            Err(e) => {
+                return Err(PersonError::Read {
+                    path: dir.to_path_buf(),
+                    source: e,
+                });
+            }
+        }
         let info_path = dir.join(INFO_FILE);
-        let text = std::fs::read_to_string(&info_path).map_err(|e| io_read(&info_path, e))?;
+        let text = String::from_utf8(read_member(&info_path, Limit::SETTINGS)?).map_err(|e| {
+            PersonError::Corrupt {
+                path: info_path.clone(),
+                message: format!(
+                    "is not UTF-8 text (invalid bytes at byte {})",
+                    e.utf8_error().valid_up_to()
+                ),
+            }
+        })?;
         let info: PersonInfo = toml::from_str(&text).map_err(|e| PersonError::Corrupt {
             path: info_path.clone(),
-            message: e.to_string(),
+            message: e.to_string().trim_end().to_string(),
         })?;
         info.validate().map_err(|message| PersonError::Corrupt {
             path: info_path.clone(),
             message,
         })?;
+        let listing = std::fs::read_dir(dir).map_err(|source| PersonError::Read {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        for e in listing {
+            let e = e.map_err(|source| PersonError::Read {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+            let name = e.file_name();
+            let known = name.to_str().is_some_and(|n| {
+                n == INFO_FILE || n == info.mesh || n == info.texture || n.starts_with('.')
+            });
+            if !known {
+                return Err(PersonError::Corrupt {
+                    path: e.path(),
+                    message: format!(
+                        "is not part of a person directory (expected only {INFO_FILE}, {} and {})",
+                        info.mesh, info.texture
+                    ),
+                });
+            }
+        }
         let mesh_path = dir.join(&info.mesh);
         let mesh = HeadMesh::read(&mesh_path)?;
         let tex_path = dir.join(&info.texture);
-        let bytes = std::fs::read(&tex_path).map_err(|e| io_read(&tex_path, e))?;
+        let bytes = read_member(&tex_path, Limit::IMAGE)?;
         let texture = omokage_render::decode_png(&bytes).map_err(|e| PersonError::Corrupt {
             path: tex_path.clone(),
-            message: e.to_string(),
+            message: format!("not a usable PNG texture: {e}"),
         })?;
+        if texture.width() != info.fit.texture_size || texture.height() != info.fit.texture_size {
+            return Err(PersonError::Corrupt {
+                path: tex_path,
+                message: format!(
+                    "is {} x {} px, {INFO_FILE} says {} x {}",
+                    texture.width(),
+                    texture.height(),
+                    info.fit.texture_size,
+                    info.fit.texture_size
+                ),
+            });
+        }
         Ok(Person {
             info,
             mesh,
@@ -164,85 +314,34 @@ impl Person {
     }
 
     /// Writes the person directory atomically (see the module documentation).
+    ///
+    /// # Errors
+    /// [`PersonError::Invalid`] for an invalid mesh or description, [`PersonError::File`]
+    /// when the folder cannot be written or may not be replaced.
     pub fn save(&self, dir: &Path) -> Result<(), PersonError> {
         self.mesh
             .validate()
             .map_err(|m| PersonError::Invalid(format!("mesh: {m}")))?;
         self.info.validate().map_err(PersonError::Invalid)?;
-        let name = dir
-            .file_name()
-            .ok_or_else(|| {
-                PersonError::Invalid(format!("{}: not a directory name", dir.display()))
-            })?
-            .to_string_lossy()
-            .into_owned();
-        let parent = match dir.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
+        let text = toml::to_string_pretty(&self.info)
+            .map_err(|e| PersonError::Invalid(format!("person.toml: {e}")))?;
+        let png = omokage_render::encode_png(
+            self.texture.width(),
+            self.texture.height(),
+            self.texture.rgba(),
+        )?;
+        let out = OutputDir::create(dir, replaceable)?;
+        let write = |file: &str, bytes: &[u8]| -> Result<(), PersonError> {
+            let p = out.path().join(file);
+            std::fs::write(&p, bytes).map_err(|source| PersonError::Write {
+                path: dir.join(file),
+                source,
+            })
         };
-        let werr = |path: &Path| {
-            let path = path.to_path_buf();
-            move |source| PersonError::Write { path, source }
-        };
-        // refuse to replace something that is not a person directory
-        let replace = match std::fs::symlink_metadata(dir) {
-            Ok(m) if m.is_dir() => {
-                let empty = std::fs::read_dir(dir).map_err(werr(dir))?.next().is_none();
-                if !empty && !dir.join(INFO_FILE).is_file() {
-                    return Err(PersonError::NotAPersonDir {
-                        path: dir.to_path_buf(),
-                    });
-                }
-                true
-            }
-            Ok(_) => {
-                return Err(PersonError::NotAPersonDir {
-                    path: dir.to_path_buf(),
-                });
-            }
-            Err(_) => false,
-        };
-        let pid = std::process::id();
-        let tmp = parent.join(format!(".{name}.tmp-{pid}"));
-        let _ = std::fs::remove_dir_all(&tmp);
-        let result = (|| -> Result<(), PersonError> {
-            std::fs::create_dir(&tmp).map_err(werr(&tmp))?;
-            let text = toml::to_string_pretty(&self.info)
-                .map_err(|e| PersonError::Invalid(format!("person.toml: {e}")))?;
-            let write = |file: &str, bytes: &[u8]| -> Result<(), PersonError> {
-                let p = tmp.join(file);
-                let mut f = std::fs::File::create(&p).map_err(werr(&p))?;
-                std::io::Write::write_all(&mut f, bytes).map_err(werr(&p))?;
-                f.sync_all().map_err(werr(&p))
-            };
-            write(INFO_FILE, text.as_bytes())?;
-            write(&self.info.mesh, &self.mesh.to_bytes())?;
-            let png = omokage_render::encode_png(
-                self.texture.width(),
-                self.texture.height(),
-                self.texture.rgba(),
-            )?;
-            write(&self.info.texture, &png)?;
-            if replace {
-                let old = parent.join(format!(".{name}.old-{pid}"));
-                let _ = std::fs::remove_dir_all(&old);
-                std::fs::rename(dir, &old).map_err(werr(dir))?;
-                if let Err(e) = std::fs::rename(&tmp, dir) {
-                    let _ = std::fs::rename(&old, dir);
-                    return Err(PersonError::Write {
-                        path: dir.to_path_buf(),
-                        source: e,
-                    });
-                }
-                let _ = std::fs::remove_dir_all(&old);
-            } else {
-                std::fs::rename(&tmp, dir).map_err(werr(dir))?;
-            }
-            Ok(())
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_dir_all(&tmp);
-        }
-        result
+        write(INFO_FILE, text.as_bytes())?;
+        write(&self.info.mesh, &self.mesh.to_bytes())?;
+        write(&self.info.texture, &png)?;
+        out.commit()?;
+        Ok(())
     }
 }

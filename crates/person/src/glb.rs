@@ -157,34 +157,14 @@ pub fn glb_bytes(person: &Person) -> Result<Vec<u8>, PersonError> {
     Ok(out)
 }
 
-/// Writes the `.glb` atomically (temporary file in the same folder, then rename).
+/// Writes the `.glb` through [`omokage_files::write_bytes`] (atomic, never destroying the
+/// old file on failure). A mesh without triangles is refused (it would be an invalid glTF).
+///
+/// # Errors
+/// [`PersonError::Invalid`] for an unusable mesh, [`PersonError::File`] when the file cannot
+/// be written.
 pub fn export_glb(person: &Person, path: &Path) -> Result<(), PersonError> {
     let bytes = glb_bytes(person)?;
-    write_atomic(path, &bytes)
-}
-
-/// Writes `bytes` to a temporary sibling of `path`, then renames it into place.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PersonError> {
-    let werr = |source| PersonError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| PersonError::Invalid(format!("{}: not a file name", path.display())))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let r = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        std::io::Write::write_all(&mut f, bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = r {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(werr(e));
-    }
+    omokage_files::write_bytes(path, &bytes)?;
     Ok(())
 }

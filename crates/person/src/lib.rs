@@ -33,6 +33,8 @@ use std::path::{Path, PathBuf};
 pub use dir::{PersonInfo, SourceView};
 pub use meshfile::{HeadMesh, Shape};
 use omokage_face_fit::{FitError, FitOptions, PointsFile, ViewFit};
+/// The shared file input and output module, re-exported for callers of this crate.
+pub use omokage_files as files;
 use omokage_generic_model::{GenericModel, View};
 pub use omokage_render::Texture;
 pub use photo::{MAX_PHOTO_PIXELS, MAX_PHOTO_SIDE, Photo, PhotoError};
@@ -45,6 +47,8 @@ pub const DEFAULT_TEXTURE_SIZE: u32 = 1024;
 pub enum PersonError {
     #[error(transparent)]
     Photo(#[from] PhotoError),
+    #[error(transparent)]
+    File(#[from] omokage_files::FilesError),
     #[error("{path}: cannot read: {source}")]
     Read {
         path: PathBuf,
@@ -78,8 +82,6 @@ pub enum PersonError {
     Corrupt { path: PathBuf, message: String },
     #[error("{path} is missing (not a person directory?)")]
     Missing { path: PathBuf },
-    #[error("{path} exists and is not a person directory; refusing to replace it")]
-    NotAPersonDir { path: PathBuf },
     #[error("rendering failed: {0}")]
     Render(#[from] omokage_render::RenderError),
     #[error("the generic head could not be loaded: {0}")]
@@ -103,7 +105,7 @@ pub struct Person {
 pub struct MarkedPhoto<'a> {
     pub photo: &'a Photo,
     pub points: &'a PointsFile,
-    /// Where the photo and points came from (stored in `person.toml`).
+    /// Where the photo and points came from (their file names are stored in `person.toml`).
     pub photo_path: PathBuf,
     pub points_path: PathBuf,
 }
@@ -133,12 +135,10 @@ impl Default for BuildOptions {
     }
 }
 
-/// Reads and validates a points file.
+/// Reads and validates a points file: a regular UTF-8 file of at most
+/// [`omokage_files::Limit::SETTINGS`] bytes.
 pub fn read_points(path: &Path) -> Result<PointsFile, PersonError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PersonError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = omokage_files::input::read_text(path, omokage_files::Limit::SETTINGS)?;
     PointsFile::from_json(&text).map_err(|source| PersonError::Points {
         path: path.to_path_buf(),
         source,
@@ -290,8 +290,8 @@ pub fn build_person_from(
             .collect(),
     };
     let source = |m: &MarkedPhoto, f: &ViewFit| SourceView {
-        photo: m.photo_path.display().to_string(),
-        points: m.points_path.display().to_string(),
+        photo: file_name_of(&m.photo_path),
+        points: file_name_of(&m.points_path),
         image_size: [m.photo.width, m.photo.height],
         scale_px_per_m: f.scale,
         translation_px: f.translation,
@@ -323,6 +323,12 @@ pub fn build_person_from(
         mesh,
         texture: tex.texture,
     })
+}
+
+/// The last component of `path` (what `person.toml` records of an input: never its folder).
+fn file_name_of(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(|| "unnamed".into(), |n| n.to_string_lossy().into_owned())
 }
 
 /// The person's texture coordinates: the generic head's, except that each eyeball gets its

@@ -17,6 +17,8 @@
 
 use std::path::Path;
 
+use omokage_files::Limit;
+
 use crate::PersonError;
 
 const MAGIC: &[u8; 4] = b"OMPM";
@@ -26,6 +28,10 @@ pub const MESH_VERSION: u32 = 1;
 const MAX_VERTICES: u32 = 1 << 22;
 const MAX_TRIANGLES: u32 = 1 << 23;
 const MAX_SHAPES: u32 = 1024;
+/// Largest accepted coordinate or displacement, metres: a head is well inside 10 m.
+const MAX_COORDINATE_M: f32 = 10.0;
+/// Largest accepted texture coordinate magnitude.
+const MAX_UV: f32 = 16.0;
 
 /// A mouth shape (or blink): sparse displacements from the neutral mesh, metres.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,6 +76,12 @@ impl HeadMesh {
     /// Checks indices, lengths, finiteness and shape names.
     pub fn validate(&self) -> Result<(), String> {
         let nv = self.positions.len();
+        if nv < 3 || self.triangles.is_empty() {
+            return Err(format!(
+                "{nv} vertices and {} triangles: a head needs at least one triangle",
+                self.triangles.len()
+            ));
+        }
         if self.uvs.len() != nv {
             return Err(format!("{} uvs for {nv} vertices", self.uvs.len()));
         }
@@ -86,10 +98,24 @@ impl HeadMesh {
         {
             return Err(format!("triangle {t:?} refers to a missing vertex"));
         }
-        if self.positions.iter().flatten().any(|x| !x.is_finite())
-            || self.uvs.iter().flatten().any(|x| !x.is_finite())
+        if let Some(i) = self.positions.iter().position(|p| {
+            p.iter()
+                .any(|x| !x.is_finite() || x.abs() > MAX_COORDINATE_M)
+        }) {
+            return Err(format!(
+                "vertex {i} is at {:?} m (finite coordinates within {MAX_COORDINATE_M} m are expected)",
+                self.positions[i]
+            ));
+        }
+        if let Some(i) = self
+            .uvs
+            .iter()
+            .position(|p| p.iter().any(|x| !x.is_finite() || x.abs() > MAX_UV))
         {
-            return Err("non-finite vertex data".into());
+            return Err(format!(
+                "vertex {i} has the texture coordinates {:?}",
+                self.uvs[i]
+            ));
         }
         let mut names = std::collections::HashSet::new();
         for s in &self.shapes {
@@ -101,8 +127,10 @@ impl HeadMesh {
                 if v as usize >= nv || last.is_some_and(|l| l >= v) {
                     return Err(format!("shape {}: bad vertex {v}", s.name));
                 }
-                if d.iter().any(|x| !x.is_finite()) {
-                    return Err(format!("shape {}: non-finite displacement", s.name));
+                if d.iter()
+                    .any(|x| !x.is_finite() || x.abs() > MAX_COORDINATE_M)
+                {
+                    return Err(format!("shape {}: vertex {v} moves by {d:?} m", s.name));
                 }
                 last = Some(v);
             }
@@ -173,7 +201,11 @@ impl HeadMesh {
         let (nv, nt) = (nv as usize, nt as usize);
         let need = nv * 20 + nt * 13;
         if body.len() < 20 + need {
-            return Err("truncated".into());
+            return Err(format!(
+                "truncated: {nv} vertices and {nt} triangles need at least {} bytes, the file has {}",
+                28 + need,
+                bytes.len()
+            ));
         }
         let mut positions = Vec::with_capacity(nv);
         for _ in 0..nv {
@@ -210,7 +242,10 @@ impl HeadMesh {
             shapes.push(Shape { name, deltas });
         }
         if c.at != body.len() {
-            return Err(format!("{} trailing bytes", body.len() - c.at));
+            return Err(format!(
+                "{} bytes after the last mouth shape (padded or spliced)",
+                body.len() - c.at
+            ));
         }
         let mesh = HeadMesh {
             positions,
@@ -223,9 +258,13 @@ impl HeadMesh {
         Ok(mesh)
     }
 
-    /// Reads `mesh.bin`.
+    /// Reads `mesh.bin`: a regular file of at most [`Limit::MESH`] bytes, validated.
+    ///
+    /// # Errors
+    /// [`PersonError::File`] when it cannot be read, [`PersonError::Corrupt`] naming the file
+    /// and the problem.
     pub fn read(path: &Path) -> Result<HeadMesh, PersonError> {
-        let bytes = std::fs::read(path).map_err(|source| crate::dir::io_read(path, source))?;
+        let bytes = crate::dir::read_member(path, Limit::MESH)?;
         HeadMesh::from_bytes(&bytes).map_err(|message| PersonError::Corrupt {
             path: path.to_path_buf(),
             message,

@@ -1,45 +1,74 @@
-//! Photos: PNG or JPEG, checked for size from the header before any pixel is decoded.
+//! Photos: PNG or JPEG, read through the bounded input reader, checked for size from the
+//! header before any pixel is decoded, checked for truncation (the decoders fill a cut-off
+//! image with grey instead of failing), and turned upright by their EXIF orientation (all
+//! eight values), so pixel positions in a points file refer to the photo as it is shown.
 
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
-use image::ImageReader;
+use image::{DynamicImage, ImageDecoder, ImageReader};
+use omokage_files::{FilesError, Limit, input};
 
 /// Largest accepted photo side, pixels.
 pub const MAX_PHOTO_SIDE: u32 = 8192;
 /// Largest accepted photo area, pixels (50 megapixels).
 pub const MAX_PHOTO_PIXELS: u64 = 50_000_000;
 
-/// Why a photo could not be read.
+/// Why a photo could not be read. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum PhotoError {
-    #[error("{path}: cannot read the photo: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The file could not be read (missing, not a regular file, too large, ...).
+    #[error("cannot read the photo: {0}")]
+    File(#[from] FilesError),
+    /// The bytes are neither PNG nor JPEG.
     #[error("{path}: not a PNG or JPEG image")]
-    NotAnImage { path: PathBuf },
+    NotAnImage {
+        /// The photo.
+        path: PathBuf,
+    },
+    /// Larger than [`MAX_PHOTO_SIDE`] or [`MAX_PHOTO_PIXELS`].
     #[error(
         "{path}: the photo is {width} x {height} px, too large (at most {MAX_PHOTO_SIDE} px a side and {} megapixels); scale it down first",
         MAX_PHOTO_PIXELS / 1_000_000
     )]
     TooLarge {
+        /// The photo.
         path: PathBuf,
+        /// Width, pixels.
         width: u32,
+        /// Height, pixels.
         height: u32,
     },
+    /// Zero width or height.
     #[error("{path}: the photo has no pixels")]
-    Empty { path: PathBuf },
+    Empty {
+        /// The photo.
+        path: PathBuf,
+    },
+    /// The file ends before the image does.
+    #[error("{path}: the photo is truncated ({message}); copy it again from its source")]
+    Truncated {
+        /// The photo.
+        path: PathBuf,
+        /// What is missing.
+        message: String,
+    },
+    /// The decoder refused the bytes.
     #[error("{path}: cannot decode the photo: {message}")]
-    Decode { path: PathBuf, message: String },
+    Decode {
+        /// The photo.
+        path: PathBuf,
+        /// The decoder's message.
+        message: String,
+    },
 }
 
-/// An RGB8 photo, rows top to bottom.
+/// An RGB8 photo, upright, rows top to bottom.
 #[derive(Clone, PartialEq, Eq)]
 pub struct Photo {
+    /// Width, pixels (after the EXIF orientation).
     pub width: u32,
+    /// Height, pixels (after the EXIF orientation).
     pub height: u32,
     /// `width * height * 3` bytes (sRGB).
     pub rgb: Vec<u8>,
@@ -52,48 +81,74 @@ impl std::fmt::Debug for Photo {
 }
 
 impl Photo {
-    /// Reads a PNG or JPEG file (detected from its content, not its name).
+    /// Reads a PNG or JPEG file (detected from its content, not its name): a regular file of
+    /// at most [`Limit::IMAGE`] bytes, turned upright by its EXIF orientation.
+    ///
+    /// # Errors
+    /// [`PhotoError`] naming `path` and the problem.
     pub fn read(path: &Path) -> Result<Photo, PhotoError> {
-        let bytes = std::fs::read(path).map_err(|source| PhotoError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = input::read(path, Limit::IMAGE)?;
         Photo::decode(&bytes, path)
     }
 
-    /// Decodes PNG or JPEG bytes; `path` is only used in errors.
+    /// Decodes PNG or JPEG bytes and applies their EXIF orientation; `path` is only used in
+    /// errors. Grey, palette, 16-bit and CMYK images are converted to RGB; transparent pixels
+    /// are composited over white.
+    ///
+    /// # Errors
+    /// [`PhotoError`] naming `path`: not an image, too large, truncated, undecodable.
     pub fn decode(bytes: &[u8], path: &Path) -> Result<Photo, PhotoError> {
         let p = || path.to_path_buf();
+        let decode_err = |e: image::ImageError| PhotoError::Decode {
+            path: p(),
+            message: e.to_string(),
+        };
         let reader = || {
             ImageReader::new(Cursor::new(bytes))
                 .with_guessed_format()
-                .map_err(|source| PhotoError::Io { path: p(), source })
+                .map_err(|e| PhotoError::Decode {
+                    path: p(),
+                    message: e.to_string(),
+                })
         };
         let r = reader()?;
-        match r.format() {
-            Some(image::ImageFormat::Png) | Some(image::ImageFormat::Jpeg) => {}
-            _ => return Err(PhotoError::NotAnImage { path: p() }),
+        let format = r.format();
+        if !matches!(
+            format,
+            Some(image::ImageFormat::Png) | Some(image::ImageFormat::Jpeg)
+        ) {
+            return Err(PhotoError::NotAnImage { path: p() });
         }
-        let (width, height) = r.into_dimensions().map_err(|e| PhotoError::Decode {
-            path: p(),
-            message: e.to_string(),
-        })?;
+        // the size from the header alone, before any pixel is decoded
+        let (width, height) = r.into_dimensions().map_err(decode_err)?;
         check_size(width, height, path)?;
+        let complete = if format == Some(image::ImageFormat::Png) {
+            png_complete(bytes)
+        } else {
+            jpeg_complete(bytes)
+        };
+        complete.map_err(|message| PhotoError::Truncated { path: p(), message })?;
         let mut r = reader()?;
         let mut limits = image::Limits::default();
         limits.max_image_width = Some(MAX_PHOTO_SIDE);
         limits.max_image_height = Some(MAX_PHOTO_SIDE);
+        limits.max_alloc = Some(MAX_PHOTO_PIXELS * 8 + (64 << 20));
         r.limits(limits);
-        let img = r.decode().map_err(|e| PhotoError::Decode {
-            path: p(),
-            message: e.to_string(),
-        })?;
-        let rgb = img.to_rgb8();
-        let (w, h) = rgb.dimensions();
+        let mut decoder = r.into_decoder().map_err(decode_err)?;
+        let orientation = decoder
+            .orientation()
+            .unwrap_or(image::metadata::Orientation::NoTransforms);
+        let mut img = DynamicImage::from_decoder(decoder).map_err(decode_err)?;
+        img.apply_orientation(orientation);
+        let rgb = if img.color().has_alpha() {
+            over_white(&img.to_rgba8())
+        } else {
+            img.to_rgb8().into_raw()
+        };
         Ok(Photo {
-            width: w,
-            height: h,
-            rgb: rgb.into_raw(),
+            width: img.width(),
+            height: img.height(),
+            rgb,
         })
     }
 
@@ -180,4 +235,131 @@ fn check_size(width: u32, height: u32, path: &Path) -> Result<(), PhotoError> {
         });
     }
     Ok(())
+}
+
+/// RGBA8 pixels composited over white, as RGB8.
+fn over_white(rgba: &image::RgbaImage) -> Vec<u8> {
+    let mut out = Vec::with_capacity(rgba.len() / 4 * 3);
+    for px in rgba.pixels() {
+        let a = px[3] as u32;
+        for k in 0..3 {
+            out.push(((px[k] as u32 * a + 255 * (255 - a) + 127) / 255) as u8);
+        }
+    }
+    out
+}
+
+/// Checks that a PNG file is whole: its chunks follow one another up to `IEND`. (A PNG cut
+/// inside its image data decodes with the missing rows left grey, or fails late.)
+fn png_complete(b: &[u8]) -> Result<(), String> {
+    let mut at = 8usize;
+    let mut seen_data = false;
+    loop {
+        let Some(head) = b.get(at..at + 8) else {
+            return Err(format!(
+                "it ends at byte {} inside the chunk list, before the IEND chunk",
+                b.len()
+            ));
+        };
+        let len = u32::from_be_bytes([head[0], head[1], head[2], head[3]]) as usize;
+        let kind = &head[4..8];
+        let end = at
+            .checked_add(12)
+            .and_then(|e| e.checked_add(len))
+            .ok_or("a chunk length is impossible")?;
+        if end > b.len() {
+            return Err(format!(
+                "the {} chunk at byte {at} needs {} bytes, the file has {}",
+                String::from_utf8_lossy(kind),
+                end - at,
+                b.len() - at
+            ));
+        }
+        if kind == b"IDAT" {
+            seen_data = true;
+        }
+        if kind == b"IEND" {
+            return if seen_data {
+                Ok(())
+            } else {
+                Err("it has no image data".into())
+            };
+        }
+        at = end;
+    }
+}
+
+/// Checks that a JPEG file is whole: its segments follow one another and the entropy-coded
+/// data of its scans runs up to an end-of-image marker. (The JPEG decoder fills a cut-off
+/// scan with grey without an error.)
+fn jpeg_complete(b: &[u8]) -> Result<(), String> {
+    let mut at = 2usize; // after SOI
+    let mut scans = 0;
+    loop {
+        // find the next marker (fill bytes 0xFF may precede it)
+        while b.get(at) == Some(&0xFF) && b.get(at + 1) == Some(&0xFF) {
+            at += 1;
+        }
+        let (Some(&ff), Some(&m)) = (b.get(at), b.get(at + 1)) else {
+            return Err(format!(
+                "it ends at byte {} without an end-of-image marker{}",
+                b.len(),
+                if scans > 0 {
+                    " (the image data is cut off)"
+                } else {
+                    ""
+                }
+            ));
+        };
+        if ff != 0xFF {
+            return Err(format!("no segment marker at byte {at}"));
+        }
+        at += 2;
+        match m {
+            0xD9 => {
+                return if scans > 0 {
+                    Ok(())
+                } else {
+                    Err("it has no image data".into())
+                };
+            }
+            0x01 | 0xD0..=0xD7 => continue,
+            _ => {}
+        }
+        let Some(len) = b
+            .get(at..at + 2)
+            .map(|l| u16::from_be_bytes([l[0], l[1]]) as usize)
+        else {
+            return Err(format!(
+                "it ends at byte {} inside a segment header",
+                b.len()
+            ));
+        };
+        if len < 2 || at + len > b.len() {
+            return Err(format!(
+                "the segment at byte {} needs {len} bytes, the file has {}",
+                at - 2,
+                b.len() - at
+            ));
+        }
+        at += len;
+        if m == 0xDA {
+            scans += 1;
+            // entropy-coded data up to the next marker that is not a stuffed byte or a restart
+            loop {
+                match b.get(at..at + 2) {
+                    None => {
+                        return Err(format!(
+                            "it ends at byte {} inside the image data (scan {scans})",
+                            b.len()
+                        ));
+                    }
+                    Some([0xFF, n]) if *n != 0x00 && !(0xD0..=0xD7).contains(n) && *n != 0xFF => {
+                        break;
+                    }
+                    _ => at += 1,
+                }
+            }
+        }
+    }
 }
