@@ -8,6 +8,7 @@
 //! The morphological analysis, reading rules (numbers, Latin letters, symbols) and accent
 //! phrase rules are those of `jpreprocess`, a Rust port of Open JTalk's front end.
 
+mod normalize;
 mod split;
 mod tone;
 
@@ -16,10 +17,12 @@ use std::path::Path;
 
 use jpreprocess::{DefaultTokenizer, JPreprocess, SystemDictionaryConfig};
 use jpreprocess_core::pronunciation::phoneme::Consonant;
+use jpreprocess_core::pronunciation::{Mora as JMora, Pronunciation};
 use jpreprocess_jpcommon::{Utterance, utterance_to_features};
 use jpreprocess_njd::NJDNode;
 use serde::Serialize;
 
+pub use normalize::{escape_invisible, for_analysis, is_invisible};
 pub use split::{MAX_SENTENCE_CHARS, MAX_TEXT_CHARS, split_sentences};
 pub use tone::{Tone, tone_pattern};
 
@@ -220,17 +223,69 @@ impl FrontEnd {
     }
 
     /// Analyses one sentence (no splitting). `Ok(None)` when it has no mora.
+    ///
+    /// As Open JTalk does, what cannot be pronounced is skipped rather than refused: invisible
+    /// and control characters are removed first (see [`for_analysis`]), symbols without a
+    /// reading say nothing, and a long-vowel mark with no vowel to lengthen (at the start, or
+    /// right after a pause, as in the kaomoji `(^ー^)`) is dropped.
     pub fn analyze_sentence(&self, sentence: &str) -> Result<Option<Sentence>, AccentError> {
         let fail = |message: String| AccentError::Analysis {
             sentence: sentence.to_string(),
             message,
         };
+        let cleaned = for_analysis(sentence);
+        if cleaned.trim().is_empty() {
+            return Ok(None);
+        }
         let mut njd = self
             .jpreprocess
-            .text_to_njd(sentence)
+            .text_to_njd(&cleaned)
             .map_err(|e| fail(e.to_string()))?;
         njd.preprocess();
+        drop_unattached_long_vowels(&mut njd.nodes);
+        njd.remove_silent_node();
         build_sentence(sentence, &njd.nodes).map_err(fail)
+    }
+}
+
+/// Removes every long-vowel mark (ー) that has no mora before it in its breath group: at the
+/// start of the sentence or right after a pause there is no vowel to lengthen. Open JTalk
+/// skips such a mark the same way ("First mora should not be long vowel symbol"). A word left
+/// without moras is then removed by the caller; if it headed an accent phrase, the next word
+/// of that phrase takes its place as head.
+fn drop_unattached_long_vowels(nodes: &mut [NJDNode]) {
+    let mut has_mora = false;
+    for i in 0..nodes.len() {
+        let pron = nodes[i].get_pron();
+        if pron.is_touten() || pron.is_question() {
+            has_mora = false;
+            continue;
+        }
+        let moras = pron.moras();
+        let mut kept: Vec<JMora> = Vec::with_capacity(moras.len());
+        let mut dropped = 0;
+        for mora in moras {
+            let long = matches!(mora.phonemes().0, Some(Consonant::Long));
+            if long && !has_mora {
+                dropped += 1;
+                continue;
+            }
+            has_mora = true;
+            kept.push(mora.clone());
+        }
+        if dropped == 0 {
+            continue;
+        }
+        let accent = pron.accent().saturating_sub(dropped);
+        let emptied = kept.is_empty();
+        nodes[i].set_pron(Pronunciation::new(kept, accent));
+        if emptied
+            && nodes[i].get_chain_flag() != Some(true)
+            && let Some(next) = nodes.get_mut(i + 1)
+            && next.get_chain_flag() == Some(true)
+        {
+            next.set_chain_flag(false);
+        }
     }
 }
 

@@ -8,14 +8,14 @@ pub const MAX_TEXT_CHARS: usize = 100_000;
 pub const MAX_SENTENCE_CHARS: usize = 200;
 
 fn is_terminal(c: char) -> bool {
-    matches!(c, '。' | '．' | '！' | '？' | '!' | '?' | '\n' | '\r')
+    matches!(c, '。' | '．' | '！' | '？' | '!' | '?') || crate::normalize::is_line_break(c)
 }
 
 fn is_soft_break(c: char) -> bool {
     matches!(c, '、' | '，' | ',' | ' ' | '　' | '\t')
 }
 
-/// Splits `text` after sentence-final punctuation (。．！？!? and line breaks; an ASCII `.`
+/// Splits `text` after sentence-final punctuation (。．！？!? and line breaks of any kind; an ASCII `.`
 /// only when white space or the end follows, so that `3.14` stays whole), keeping the
 /// punctuation with its sentence. Empty pieces are dropped; long pieces are cut (see
 /// [`MAX_SENTENCE_CHARS`]).
@@ -31,7 +31,7 @@ pub fn split_sentences(text: &str) -> Vec<String> {
                 && !next.is_some_and(|n| n == '.' || is_terminal(n));
         // Keep runs like "？！" or "。」" together with the sentence they close.
         let closes_more = next.is_some_and(|n| {
-            matches!(n, '」' | '』' | '）' | ')' | '"' | '”') || (is_terminal(n) && n != '\n')
+            matches!(n, '」' | '』' | '）' | ')' | '"' | '”') || (is_terminal(n) && !crate::normalize::is_line_break(n))
         });
         if ends && !closes_more {
             push_piece(&mut out, &cur);

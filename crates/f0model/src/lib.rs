@@ -107,6 +107,52 @@ pub enum F0Error {
         /// What the value must be, e.g. `"finite and > 0"`.
         requirement: &'static str,
     },
+    /// A style or speaker value is outside the range this model accepts as plausible speech.
+    #[error("`{field}` = {value} {unit} is out of range: allowed {min} to {max} {unit}")]
+    OutOfRange {
+        /// Name of the field, e.g. `"base_f0_hz"`.
+        field: &'static str,
+        /// The offending value, in `unit`.
+        value: f64,
+        /// Smallest allowed value, in `unit`.
+        min: f64,
+        /// Largest allowed value, in `unit`.
+        max: f64,
+        /// The field's unit (`"Hz"`, `"log-Hz"`, `"1/s"`, `"s"`, `"log-Hz/s"`).
+        unit: &'static str,
+    },
+    /// A generated F0 value is not finite or outside the plausible range of a voice. Names the
+    /// frame and the parts of the model that made it, so that the style field to blame can be
+    /// found.
+    #[error(
+        "the F0 contour leaves the plausible range {min_hz} to {max_hz} Hz at frame {frame} \
+         ({time_s:.3} s): F0 = {f0_hz:.1} Hz from base_f0_hz = {base_f0_hz} Hz, rise channel \
+         x1 = {x1:.3} log-Hz, fall channel x2 = {x2:.3} log-Hz, non-linguistic force \
+         n = {n:.3} log-Hz, shift {shift:.3} log-Hz; lower the style's base_f0_hz, forces or \
+         non-linguistic rules"
+    )]
+    ContourOutOfRange {
+        /// Frame index (frame `k` is at `k * FRAME_S` seconds).
+        frame: usize,
+        /// Time of the frame, seconds.
+        time_s: f64,
+        /// The F0 there, in Hz (may be NaN or infinite).
+        f0_hz: f64,
+        /// Smallest plausible F0, Hz.
+        min_hz: f64,
+        /// Largest plausible F0, Hz.
+        max_hz: f64,
+        /// `Fb` of the style, Hz.
+        base_f0_hz: f64,
+        /// Rise-channel displacement at the frame, log-Hz.
+        x1: f64,
+        /// Fall-channel displacement at the frame, log-Hz.
+        x2: f64,
+        /// Non-linguistic force at the frame, log-Hz.
+        n: f64,
+        /// Constant shift added after the model (e.g. a pitch shift), log-Hz.
+        shift: f64,
+    },
     /// The non-linguistic input does not have the requested number of frames.
     #[error("non-linguistic input has {got} frames, expected {expected}")]
     LengthMismatch {
@@ -313,24 +359,25 @@ fn check_finite_forces(values: &[f64]) -> Result<()> {
 
 /// Speaker parameters of the model. Serialisable; missing fields take the [`Default`] values
 /// and unknown fields are rejected. Deserialised values are not checked: call
-/// [`SpeakerParams::validate`] (the generating functions do).
+/// [`SpeakerParams::validate`] (the generating functions do); the ranges are
+/// [`SPEAKER_BOUNDS`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SpeakerParams {
-    /// `Fb`, in Hz: the F0 when neither force acts (`x1 = x2 = 0`). Finite, `> 0`.
+    /// `Fb`, in Hz: the F0 when neither force acts (`x1 = x2 = 0`). 30 to 1000 Hz.
     pub base_f0_hz: f64,
-    /// `A_H`, in log-Hz: force of a High mora on the rise channel. Finite, `>= 0`.
+    /// `A_H`, in log-Hz: force of a High mora on the rise channel. 0 to 2 log-Hz.
     pub rise_force: f64,
-    /// `A_L`, in log-Hz: force of a Low mora on the fall channel. Finite, `>= 0`.
+    /// `A_L`, in log-Hz: force of a Low mora on the fall channel. 0 to 2 log-Hz.
     pub fall_force: f64,
     /// `w1`, in 1/s: natural angular frequency of the (critically damped) rise channel.
-    /// Finite, `> 0`.
+    /// 1 to 300 /s.
     pub rise_rate: f64,
     /// `w2`, in 1/s: natural angular frequency of the (critically damped) fall channel.
-    /// Finite, `> 0`.
+    /// 1 to 300 /s.
     pub fall_rate: f64,
     /// `delta`, in seconds: how much earlier than its mora each linguistic force starts (and
-    /// ends). Finite, `>= 0`.
+    /// ends). 0 to 0.3 s.
     pub lead_s: f64,
 }
 
@@ -359,15 +406,101 @@ impl Default for SpeakerParams {
     }
 }
 
+/// The plausible range of one style field: values outside it are refused by `validate`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    /// Name of the field, as in the style TOML.
+    pub field: &'static str,
+    /// Smallest allowed value, in `unit`.
+    pub min: f64,
+    /// Largest allowed value, in `unit`.
+    pub max: f64,
+    /// The field's unit.
+    pub unit: &'static str,
+}
+
+impl Bound {
+    /// Checks `value` (in the field's unit): finite and within `min..=max`, else
+    /// [`F0Error::OutOfRange`] naming the field, the value and the range.
+    pub fn check(&self, value: f64) -> Result<()> {
+        if value.is_finite() && (self.min..=self.max).contains(&value) {
+            Ok(())
+        } else {
+            Err(F0Error::OutOfRange {
+                field: self.field,
+                value,
+                min: self.min,
+                max: self.max,
+                unit: self.unit,
+            })
+        }
+    }
+}
+
+/// Plausible ranges of the [`SpeakerParams`] fields, in the order of the struct. They are
+/// wider than any human voice needs (and contain the search ranges of the style fitter):
+/// `base_f0_hz` 30 to 1000 Hz (a bass's floor to a child's or soprano's height), forces 0 to
+/// 2 log-Hz (a factor of 7.4, 35 semitones), rates 1 to 300 /s (a rise taking seconds to one
+/// taking 5 ms), lead 0 to 0.3 s (about two moras).
+pub const SPEAKER_BOUNDS: [Bound; 6] = [
+    Bound {
+        field: "base_f0_hz",
+        min: 30.0,
+        max: 1000.0,
+        unit: "Hz",
+    },
+    Bound {
+        field: "rise_force",
+        min: 0.0,
+        max: 2.0,
+        unit: "log-Hz",
+    },
+    Bound {
+        field: "fall_force",
+        min: 0.0,
+        max: 2.0,
+        unit: "log-Hz",
+    },
+    Bound {
+        field: "rise_rate",
+        min: 1.0,
+        max: 300.0,
+        unit: "1/s",
+    },
+    Bound {
+        field: "fall_rate",
+        min: 1.0,
+        max: 300.0,
+        unit: "1/s",
+    },
+    Bound {
+        field: "lead_s",
+        min: 0.0,
+        max: 0.3,
+        unit: "s",
+    },
+];
+
+/// The F0 range (Hz) a generated contour must stay in to be spoken: below 20 Hz a voice is a
+/// series of clicks, above 4000 Hz it is a whistle no voice makes (the highest sung notes are
+/// near 2 kHz; a two-octave pitch shift of a high voice still fits).
+pub const PLAUSIBLE_F0_HZ: (f64, f64) = (20.0, 4000.0);
+
 impl SpeakerParams {
-    /// Checks every field; the error names the first bad one.
+    /// Checks every field against [`SPEAKER_BOUNDS`]; the error names the first bad field,
+    /// its value and the allowed range.
     pub fn validate(&self) -> Result<()> {
-        check_positive("base_f0_hz", self.base_f0_hz)?;
-        check_non_negative("rise_force", self.rise_force)?;
-        check_non_negative("fall_force", self.fall_force)?;
-        check_positive("rise_rate", self.rise_rate)?;
-        check_positive("fall_rate", self.fall_rate)?;
-        check_non_negative("lead_s", self.lead_s)?;
+        let values = [
+            self.base_f0_hz,
+            self.rise_force,
+            self.fall_force,
+            self.rise_rate,
+            self.fall_rate,
+            self.lead_s,
+        ];
+        for (bound, value) in SPEAKER_BOUNDS.iter().zip(values) {
+            bound.check(value)?;
+        }
         Ok(())
     }
 
@@ -389,17 +522,6 @@ fn check_positive(field: &'static str, value: f64) -> Result<()> {
     }
 }
 
-fn check_non_negative(field: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(F0Error::InvalidParam {
-            field,
-            value,
-            requirement: "finite and >= 0",
-        })
-    }
-}
 
 /// A generated contour: per-frame values at the instants `k * FRAME_S` seconds.
 #[derive(Debug, Clone, PartialEq)]
@@ -441,6 +563,39 @@ impl Contour {
     /// Time of frame `k`, in seconds (`k * FRAME_S`).
     pub fn time_s(&self, k: usize) -> f64 {
         frame_time_s(k)
+    }
+
+    /// Checks that `ln_f0 + shift` (log-Hz) is finite and within `range_hz` (Hz, e.g.
+    /// [`PLAUSIBLE_F0_HZ`]) on every frame where `checked(k)` is true (e.g. the voiced ones).
+    /// The error names the first bad frame and the parts that made it: `params` and `nonling`
+    /// must be those the contour was generated from.
+    pub fn check_range(
+        &self,
+        params: &SpeakerParams,
+        nonling: &NonLinguisticInput,
+        shift: f64,
+        range_hz: (f64, f64),
+        checked: impl Fn(usize) -> bool,
+    ) -> Result<()> {
+        let (lo, hi) = (range_hz.0.ln(), range_hz.1.ln());
+        for (frame, &v) in self.ln_f0.iter().enumerate() {
+            let v = v + shift;
+            if checked(frame) && !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(F0Error::ContourOutOfRange {
+                    frame,
+                    time_s: frame_time_s(frame),
+                    f0_hz: v.exp(),
+                    min_hz: range_hz.0,
+                    max_hz: range_hz.1,
+                    base_f0_hz: params.base_f0_hz,
+                    x1: self.x1[frame],
+                    x2: self.x2[frame],
+                    n: nonling.values.get(frame).copied().unwrap_or(f64::NAN),
+                    shift,
+                });
+            }
+        }
+        Ok(())
     }
 }
 

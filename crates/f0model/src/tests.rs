@@ -510,11 +510,43 @@ fn invalid_speaker_params_are_rejected_naming_the_field() {
         let mut p = SpeakerParams::default();
         break_it(&mut p);
         match p.validate() {
-            Err(F0Error::InvalidParam { field, .. }) => assert_eq!(field, name),
-            other => panic!("{name}: expected InvalidParam, got {other:?}"),
+            Err(F0Error::OutOfRange { field, .. }) => assert_eq!(field, name),
+            other => panic!("{name}: expected OutOfRange, got {other:?}"),
         }
         let r = generate(&p, &sample_moras(), &NonLinguisticInput::zeros(n), n);
-        assert!(matches!(r, Err(F0Error::InvalidParam { field, .. }) if field == name));
+        assert!(matches!(r, Err(F0Error::OutOfRange { field, .. }) if field == name));
+    }
+    // Implausible but finite values are refused too, naming field, value and range.
+    let p = SpeakerParams {
+        base_f0_hz: 30000.0,
+        ..SpeakerParams::default()
+    };
+    let text = p.validate().unwrap_err().to_string();
+    assert!(
+        text.contains("base_f0_hz") && text.contains("30000") && text.contains("1000 Hz"),
+        "{text}"
+    );
+    let p = SpeakerParams {
+        rise_force: 40.0,
+        ..SpeakerParams::default()
+    };
+    let text = p.validate().unwrap_err().to_string();
+    assert!(text.contains("rise_force") && text.contains("log-Hz"), "{text}");
+    // The bounds themselves are accepted.
+    for (i, bound) in SPEAKER_BOUNDS.iter().enumerate() {
+        for value in [bound.min, bound.max] {
+            let mut p = SpeakerParams::default();
+            let field = match i {
+                0 => &mut p.base_f0_hz,
+                1 => &mut p.rise_force,
+                2 => &mut p.fall_force,
+                3 => &mut p.rise_rate,
+                4 => &mut p.fall_rate,
+                _ => &mut p.lead_s,
+            };
+            *field = value;
+            p.validate().unwrap();
+        }
     }
     assert!(matches!(
         frame_response(-3.0, &[0.0]),
@@ -566,4 +598,38 @@ fn zero_frames_gives_empty_contour() {
     )
     .unwrap();
     assert!(c.is_empty());
+}
+
+#[test]
+fn a_contour_out_of_range_names_the_frame_and_its_parts() {
+    let p = SpeakerParams {
+        base_f0_hz: 900.0,
+        rise_force: 2.0,
+        ..SpeakerParams::default()
+    };
+    let ling = sample_moras();
+    let n_frames = 260;
+    let nl = NonLinguisticInput::from_values(vec![1.5; n_frames]).unwrap();
+    let c = generate(&p, &ling, &nl, n_frames).unwrap();
+    let err = c
+        .check_range(&p, &nl, 0.0, PLAUSIBLE_F0_HZ, |_| true)
+        .unwrap_err();
+    let F0Error::ContourOutOfRange {
+        frame, f0_hz, n, ..
+    } = err
+    else {
+        panic!("{err:?}");
+    };
+    assert!(f0_hz > PLAUSIBLE_F0_HZ.1 && n == 1.5, "{err:?}");
+    assert!(err.to_string().contains("base_f0_hz = 900 Hz"), "{err}");
+    // Frames not checked (unvoiced ones, say) do not count.
+    assert!(
+        c.check_range(&p, &nl, 0.0, PLAUSIBLE_F0_HZ, |k| k < frame)
+            .is_ok()
+    );
+    // The default voice stays inside.
+    let d = SpeakerParams::default();
+    let z = NonLinguisticInput::zeros(n_frames);
+    let c = generate(&d, &ling, &z, n_frames).unwrap();
+    c.check_range(&d, &z, 0.0, PLAUSIBLE_F0_HZ, |_| true).unwrap();
 }

@@ -22,6 +22,16 @@ pub enum EngineError {
     /// An option is out of range, or inputs do not fit together.
     #[error("{0}")]
     Option(String),
+    /// The F0 contour of a sentence left the plausible range of a voice.
+    #[error("sentence {sentence} ({text:?}): {source}")]
+    Contour {
+        /// 1-based index of the sentence in the text.
+        sentence: usize,
+        /// The sentence, shortened for the message.
+        text: String,
+        /// What the F0 model produced there.
+        source: omokage_f0model::F0Error,
+    },
     /// F0 extraction failed.
     #[error(transparent)]
     Pitch(#[from] omokage_pitch::PitchError),
@@ -179,7 +189,17 @@ impl Engine {
             let plan = self.voice.plan(sentence.labels(), options.speed)?;
             let offset_s = out.f0_hz.len() as f64 * frame_s;
             let timing = SentenceTiming::new(sentence, &plan, frame_s);
-            let ln_f0 = sentence_ln_f0(sentence, &timing, &plan, &options.style, shift)?;
+            let ln_f0 = sentence_ln_f0(sentence, &timing, &plan, &options.style, shift)
+                .map_err(|e| match e {
+                    EngineError::F0(source @ omokage_f0model::F0Error::ContourOutOfRange { .. }) => {
+                        EngineError::Contour {
+                            sentence: index + 1,
+                            text: shorten(&sentence.text),
+                            source,
+                        }
+                    }
+                    other => other,
+                })?;
 
             let mora_base = out.moras.len();
             for (m, mora) in sentence.moras.iter().enumerate() {
@@ -386,7 +406,17 @@ pub(crate) fn sentence_inputs(
     Ok((linguistic, shape))
 }
 
-/// Our model's log-F0 (natural log of Hz) for every frame of a planned sentence.
+/// At most 40 characters of `text` (an ellipsis marks a cut), for messages.
+fn shorten(text: &str) -> String {
+    let mut out: String = text.chars().take(40).collect();
+    if text.chars().nth(40).is_some() {
+        out.push('…');
+    }
+    out
+}
+
+/// Our model's log-F0 (natural log of Hz) for every frame of a planned sentence, checked to
+/// stay within [`omokage_f0model::PLAUSIBLE_F0_HZ`] on the voiced frames.
 fn sentence_ln_f0(
     sentence: &Sentence,
     timing: &SentenceTiming,
@@ -399,5 +429,12 @@ fn sentence_ln_f0(
     let contour =
         omokage_f0model::generate(&style.speaker, &linguistic, &nonlinguistic, timing.frames)?;
     debug_assert_eq!(contour.ln_f0.len(), plan.frames());
+    contour.check_range(
+        &style.speaker,
+        &nonlinguistic,
+        shift,
+        omokage_f0model::PLAUSIBLE_F0_HZ,
+        |k| plan.voiced.get(k).copied().unwrap_or(true),
+    )?;
     Ok(contour.ln_f0.iter().map(|v| v + shift).collect())
 }

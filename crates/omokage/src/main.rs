@@ -300,7 +300,21 @@ fn text(cache: &Cache, progress: &dyn Progress, args: TextArgs) -> Result<()> {
     let front = load_front_end(cache, progress)?;
     let analysed = front.analyze(&input)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&analysed)?);
+        // serde_json escapes C0 controls only; DEL, C1 controls (U+009B acts as CSI on some
+        // terminals) and direction overrides are escaped here, as JSON \u escapes.
+        let json = serde_json::to_string_pretty(&analysed)?;
+        let mut out = String::with_capacity(json.len());
+        for c in json.chars() {
+            if c != '\n' && omokage_accent::is_invisible(c) {
+                let mut units = [0u16; 2];
+                for unit in c.encode_utf16(&mut units) {
+                    out.push_str(&format!("\\u{unit:04x}"));
+                }
+            } else {
+                out.push(c);
+            }
+        }
+        println!("{out}");
         return Ok(());
     }
     for (i, s) in analysed.sentences.iter().enumerate() {
@@ -308,7 +322,13 @@ fn text(cache: &Cache, progress: &dyn Progress, args: TextArgs) -> Result<()> {
             omokage_accent::SentenceKind::Statement => "statement",
             omokage_accent::SentenceKind::Question => "question",
         };
-        println!("sentence {} ({kind}): {}", i + 1, s.text);
+        // The sentence as given may hold escape sequences or direction overrides: print
+        // them as visible escapes so they cannot act on the terminal.
+        println!(
+            "sentence {} ({kind}): {}",
+            i + 1,
+            omokage_accent::escape_invisible(&s.text)
+        );
         for (b, bg) in s.breath_groups.iter().enumerate() {
             if b > 0 {
                 println!("  (pause)");
@@ -317,9 +337,9 @@ fn text(cache: &Cache, progress: &dyn Progress, args: TextArgs) -> Result<()> {
                 let moras = &s.moras[ap.moras.clone()];
                 let kana: Vec<&str> = moras.iter().map(|m| m.kana.as_str()).collect();
                 let tones: String = moras.iter().map(|m| m.tone.letter()).collect();
-                let words: Vec<&str> = s.words[ap.words.clone()]
+                let words: Vec<String> = s.words[ap.words.clone()]
                     .iter()
-                    .map(|w| w.surface.as_str())
+                    .map(|w| omokage_accent::escape_invisible(&w.surface))
                     .collect();
                 println!(
                     "  {:<24} {:<10} accent {:<2} {}{}",

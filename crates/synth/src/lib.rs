@@ -54,8 +54,13 @@ pub enum SynthError {
         /// Frames in the contour.
         got: usize,
     },
-    /// An F0 value on a voiced frame is not a usable frequency.
-    #[error("the F0 contour has an invalid value {value} at frame {frame}")]
+    /// An F0 value on a voiced frame is not a usable frequency (natural log of Hz outside
+    /// 1 to 12, i.e. 2.7 Hz to 163 kHz, or not finite).
+    #[error(
+        "the F0 contour has an unusable value at frame {frame}: {value} log-Hz ({hz} Hz), \
+         a voiced frame needs 1 to 12 log-Hz (2.7 Hz to 163 kHz)",
+        hz = .value.exp()
+    )]
     F0Value {
         /// The frame.
         frame: usize,

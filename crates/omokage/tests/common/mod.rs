@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod texts;
+
 use std::sync::OnceLock;
 
 use omokage::Engine;
