@@ -60,6 +60,22 @@ pub struct AlignConfig {
     /// [`align`]. Default 0.66 to 1.52 in 7 steps of x1.15 (Mei against the male
     /// nitech voice picks 1.32; the reverse 0.66 to 0.76).
     pub warps: Vec<f64>,
+    /// Check that the recording follows the transcript's order: align it a second time to
+    /// the reference reversed in time (same sounds, wrong order) and compare. Default true.
+    pub check_order: bool,
+    /// Reliable only if the path cost against the reference is at most this fraction of
+    /// the path cost against the reversed reference ([`AlignReport::order_ratio`]).
+    /// Default 0.8 (see the crate docs for the measured spread).
+    pub max_order_ratio: f64,
+    /// Reliable only if no window of [`order_window_s`](Self::order_window_s) of speech has
+    /// a local order ratio above this ([`AlignReport::worst_window_order_ratio`]): catches
+    /// a few changed words in an otherwise right transcript. Default 1.0.
+    pub max_window_order_ratio: f64,
+    /// Length of the windows of the local order check, seconds of recording. Default 1.0.
+    pub order_window_s: f64,
+    /// Least reference length of one chunk of [`align_long`](crate::align_long), seconds.
+    /// Default 30.
+    pub chunk_s: f64,
 }
 
 impl Default for AlignConfig {
@@ -76,6 +92,11 @@ impl Default for AlignConfig {
             max_stall_s: 0.6,
             min_peak_db: -50.0,
             warps: vec![0.66, 0.76, 0.87, 1.0, 1.15, 1.32, 1.52],
+            check_order: true,
+            max_order_ratio: 0.8,
+            max_window_order_ratio: 1.0,
+            order_window_s: 1.0,
+            chunk_s: 30.0,
         }
     }
 }
@@ -111,6 +132,21 @@ pub struct AlignReport {
     pub path_slope_stats: PathSlopeStats,
     /// Loudest recording frame, dB.
     pub peak_db: f64,
+    /// Mean local distance along the best path against the reference reversed in time:
+    /// what matching the same sounds in the wrong order costs (NaN when
+    /// [`AlignConfig::check_order`] is off).
+    pub reversed_mean_cost: f64,
+    /// `mean_cost / reversed_mean_cost`: well below 1 when the recording follows the
+    /// transcript, about 1 for another text, above 1 for speech reversed in time (NaN when
+    /// the check is off).
+    pub order_ratio: f64,
+    /// The largest local order ratio over windows of [`AlignConfig::order_window_s`] of
+    /// speech (frames within 30 dB of the loudest), comparing the two paths' costs at the
+    /// same recording frames (NaN when the check is off or the recording has no such
+    /// window).
+    pub worst_window_order_ratio: f64,
+    /// Start of that window in the recording, seconds (NaN when there is none).
+    pub worst_window_s: f64,
     /// False if any check failed; `problems` says which.
     pub reliable: bool,
     /// Why the alignment is unreliable (empty when reliable).
@@ -190,23 +226,32 @@ pub fn align_audio(
             ..mfcc_config.clone()
         },
     );
-    let mut best: Option<Alignment> = None;
+    let mut best: Option<(Alignment, Features)> = None;
     for (warp, reference) in config.warps.iter().zip(mfcc_warped(
         reference,
         reference_rate_hz,
         mfcc_config,
         &config.warps,
     )) {
-        let mut a = align(&rec, &reference, reference_boundaries_s, config)?;
+        let mut a = align_forward(&rec, &reference, reference_boundaries_s, config)?;
         a.warp = *warp;
         if best
             .as_ref()
-            .is_none_or(|b| a.report.cost_ratio < b.report.cost_ratio)
+            .is_none_or(|(b, _)| a.report.cost_ratio < b.report.cost_ratio)
         {
-            best = Some(a);
+            best = Some((a, reference));
         }
     }
-    Ok(best.expect("at least one warp"))
+    let (mut a, reference) = best.ok_or_else(|| AlignError::Config("no warps".into()))?;
+    if config.check_order {
+        check_order(&rec, &reference, &mut a, config);
+    }
+    Ok(a)
+}
+
+/// Band cells of an alignment of `n` against `m` frames (an upper bound).
+pub(crate) fn band_cells(n: usize, m: usize, hop: f64, config: &AlignConfig) -> usize {
+    Band::cells_estimate(n, m, band_width(n, m, hop, config))
 }
 
 fn band_width(n: usize, m: usize, hop: f64, config: &AlignConfig) -> usize {
@@ -229,7 +274,119 @@ fn band_width(n: usize, m: usize, hop: f64, config: &AlignConfig) -> usize {
 /// [`AlignError::NoFrames`], [`AlignError::Incompatible`], [`AlignError::BadBoundary`],
 /// [`AlignError::TooLong`] (more than `max_cells`), [`AlignError::NoPath`] (with
 /// [`StepPattern::SymmetricP1`] and lengths more than 2x apart), [`AlignError::Config`].
+///
+/// With [`AlignConfig::check_order`] the recording is aligned a second time, to the
+/// reference reversed in time, and the two costs are compared ([`AlignReport::order_ratio`]).
 pub fn align(
+    recording: &Features,
+    reference: &Features,
+    reference_boundaries_s: &[f64],
+    config: &AlignConfig,
+) -> Result<Alignment, AlignError> {
+    let mut a = align_forward(recording, reference, reference_boundaries_s, config)?;
+    if config.check_order {
+        check_order(recording, reference, &mut a, config);
+    }
+    Ok(a)
+}
+
+/// The reference's frames in reverse order: the statics reversed in time, the deltas also
+/// negated (what the features of the time-reversed audio are, up to the window edges).
+fn reversed(f: &Features) -> Features {
+    let nc = f.config.cepstra.min(f.dim);
+    let mut data = Vec::with_capacity(f.data.len());
+    for k in (0..f.len()).rev() {
+        let frame = f.frame(k);
+        data.extend_from_slice(&frame[..nc]);
+        data.extend(frame[nc..].iter().map(|v| -v));
+    }
+    Features {
+        hop_s: f.hop_s,
+        dim: f.dim,
+        data,
+        energy_db: f.energy_db.iter().rev().copied().collect(),
+        duration_s: f.duration_s,
+        config: f.config.clone(),
+    }
+}
+
+/// Aligns the recording to the reversed reference and records how the forward path's cost
+/// compares, overall and over windows of speech; adds a problem when the recording does
+/// not follow the transcript.
+fn check_order(
+    recording: &Features,
+    reference: &Features,
+    a: &mut Alignment,
+    config: &AlignConfig,
+) {
+    let backwards = reversed(reference);
+    let Ok(null) = align_forward(recording, &backwards, &[], config) else {
+        return; // same lengths as the forward alignment, so this does not happen
+    };
+    let r = &mut a.report;
+    r.reversed_mean_cost = null.report.mean_cost;
+    r.order_ratio = if null.report.mean_cost > 0.0 {
+        r.mean_cost / null.report.mean_cost
+    } else {
+        1.0
+    };
+    // Windows of speech: frames within 30 dB of the loudest.
+    let hop = recording.hop_s;
+    let speech: Vec<bool> = recording
+        .energy_db
+        .iter()
+        .map(|&e| e > r.peak_db - 30.0)
+        .collect();
+    let w = ((config.order_window_s / hop).round() as usize).max(1);
+    let step = (w / 4).max(1);
+    let n = a.frame_cost.len();
+    let (mut worst, mut worst_at) = (f64::NAN, f64::NAN);
+    let mut start = 0;
+    while start < n {
+        let end = (start + w).min(n);
+        let (mut f, mut b, mut count) = (0.0, 0.0, 0usize);
+        for k in start..end {
+            if speech[k] {
+                f += a.frame_cost[k];
+                b += null.frame_cost[k];
+                count += 1;
+            }
+        }
+        if count * 2 >= w && b > 0.0 {
+            let ratio = f / b;
+            if worst.is_nan() || ratio > worst {
+                worst = ratio;
+                worst_at = start as f64 * hop;
+            }
+        }
+        if end == n {
+            break;
+        }
+        start += step;
+    }
+    r.worst_window_order_ratio = worst;
+    r.worst_window_s = worst_at;
+    if r.order_ratio.is_nan() || r.order_ratio > config.max_order_ratio {
+        r.problems.push(format!(
+            "the recording does not follow the transcript (it matches the transcript's \
+             reference no better than the same reference reversed in time: order ratio \
+             {:.2} > {:.2}): a wrong transcript, or speech reversed in time",
+            r.order_ratio, config.max_order_ratio
+        ));
+    } else if worst > config.max_window_order_ratio {
+        r.problems.push(format!(
+            "around {:.1} s to {:.1} s the recording does not follow the transcript (local \
+             order ratio {worst:.2} > {:.2}): words there differ from the transcript?",
+            worst_at,
+            worst_at + config.order_window_s,
+            config.max_window_order_ratio
+        ));
+    }
+    r.reliable = r.problems.is_empty();
+}
+
+/// [`align`] without the order check.
+fn align_forward(
     recording: &Features,
     reference: &Features,
     reference_boundaries_s: &[f64],
@@ -394,6 +551,10 @@ pub fn align(
             cost_ratio,
             path_slope_stats,
             peak_db,
+            reversed_mean_cost: f64::NAN,
+            order_ratio: f64::NAN,
+            worst_window_order_ratio: f64::NAN,
+            worst_window_s: f64::NAN,
             reliable: problems.is_empty(),
             problems,
         },

@@ -122,6 +122,24 @@ pub enum AlignError {
         reference_frames: usize,
     },
 
+    /// The recording is more than twice or less than half as long as the reference, so no
+    /// path can pair them (checked before any reference audio is made).
+    #[error(
+        "the recording ({recording_s:.1} s) and the transcript read by our voice \
+         ({reference_s:.1} s) differ in length by more than 2x: a wrong or incomplete transcript?"
+    )]
+    LengthMismatch {
+        /// Recording length, seconds.
+        recording_s: f64,
+        /// Reference length, seconds.
+        reference_s: f64,
+    },
+
+    /// A piece of the reference could not be made or is not as announced (see
+    /// [`align_long`](crate::align_long)), or a chunk of the recording cannot be aligned.
+    #[error("{0}")]
+    Reference(String),
+
     /// A configuration value is out of range.
     #[error("bad configuration: {0}")]
     Config(String),

@@ -80,6 +80,7 @@
 mod align;
 mod error;
 mod lab;
+mod long;
 mod mfcc;
 
 pub use align::{
@@ -87,4 +88,5 @@ pub use align::{
 };
 pub use error::AlignError;
 pub use lab::{HTK_UNITS_PER_S, LabEntry, format_lab, parse_lab, read_lab, write_lab};
+pub use long::{LongAlignment, ReferencePiece, align_long};
 pub use mfcc::{Features, MfccConfig, mfcc};

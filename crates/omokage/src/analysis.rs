@@ -3,14 +3,13 @@
 //! text), and the fitting input that `omokage-style-fit` takes.
 
 use omokage_accent::{Sentence, Text};
-use omokage_align::{AlignConfig, AlignReport, LabEntry, MfccConfig, align_audio};
+use omokage_align::{AlignConfig, AlignReport, LabEntry, MfccConfig, ReferencePiece, align_long};
 use omokage_f0model::style::Style;
 use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
 use omokage_style_fit::{FitOptions, Utterance, voiced_vowel_mask};
 
 use crate::engine::{
-    Engine, EngineError, SayOptions, SentenceTiming, SpeechPlan, TimedPhoneme, Times,
-    sentence_inputs,
+    Engine, EngineError, SayOptions, SentenceTiming, TimedPhoneme, Times, sentence_inputs,
 };
 
 /// Fitting options for recordings, starting from `prior`: the free non-linguistic curve of a
@@ -47,47 +46,315 @@ pub enum TimingSource<'a> {
     Align,
 }
 
-/// Symbols equal up to devoicing (our front end may devoice a vowel the speaker voiced).
-fn same_phoneme(a: &str, b: &str) -> bool {
-    a == b || (a.len() == 1 && a.eq_ignore_ascii_case(b))
+/// The phoneme of a label symbol: the symbol itself, or the centre of a full-context label
+/// (`xx^sil-k+o=...` is `k`).
+fn phoneme_of(symbol: &str) -> &str {
+    match (symbol.find('-'), symbol.find('+')) {
+        (Some(a), Some(b)) if a < b => &symbol[a + 1..b],
+        _ => symbol,
+    }
 }
 
 fn is_silence(symbol: &str) -> bool {
-    matches!(symbol, "sil" | "pau" | "sp" | "silB" | "silE")
+    matches!(
+        phoneme_of(symbol).to_ascii_lowercase().as_str(),
+        "sil" | "pau" | "sp" | "silb" | "sile" | "#" | "spau" | "q_sil"
+    )
+}
+
+/// A phoneme symbol as compared: devoiced vowels (`A I U E O`, or `a`..`o` where we
+/// devoice) compare as voiced, `q` / `Q` (another tool's geminate) as `cl`, `n` / `ng`
+/// at a syllable end is kept apart from `N` only by the cost table.
+fn canonical(symbol: &str) -> String {
+    let symbol = phoneme_of(symbol);
+    match symbol {
+        "A" | "I" | "U" | "E" | "O" => symbol.to_ascii_lowercase(),
+        "q" | "Q" | "cl" | "xtu" => "cl".to_string(),
+        _ => symbol.to_string(),
+    }
+}
+
+fn is_vowel(symbol: &str) -> bool {
+    matches!(symbol, "a" | "i" | "u" | "e" | "o")
+}
+
+/// Consonant pairs that readings of the same text disagree on: は / へ read as `h` or `w`
+/// / `e`, を as `o` or `w o`, ん as `N` or `n` / `m` / `ng`, じ / ぢ, ず / づ.
+fn close_consonants(a: &str, b: &str) -> bool {
+    let pair = |x: &str, y: &str| (a == x && b == y) || (a == y && b == x);
+    pair("h", "w")
+        || pair("N", "n")
+        || pair("N", "m")
+        || pair("N", "ng")
+        || pair("j", "dy")
+        || pair("z", "dz")
+        || pair("j", "zy")
+        || pair("sh", "sy")
+        || pair("ch", "ty")
+        || pair("ts", "tsu")
+        || pair("f", "fu")
+}
+
+/// Edit costs between our phonemes and a label file's (both without silences, canonical).
+fn substitution_cost(ours: &str, theirs: &str) -> f64 {
+    if ours == theirs {
+        0.0
+    } else if close_consonants(ours, theirs) {
+        0.3
+    } else if is_vowel(ours) && is_vowel(theirs) {
+        // は read `w a` against `h a`-style readings differ in the consonant only; vowels
+        // differ between readings (へ `e` / `he`, long vowels `o u` / `o o`).
+        0.6
+    } else if is_vowel(ours) != is_vowel(theirs) {
+        1.6
+    } else {
+        0.8
+    }
+}
+
+/// Cost of a phoneme present on one side only, given its neighbour on the same side: a
+/// vowel after the same vowel (a long vowel written `e e` or `e:` one way and `e` the
+/// other), a geminate, a moraic nasal or a `w` / `h` of は / へ are cheap.
+fn indel_cost(symbol: &str, previous: Option<&str>) -> f64 {
+    if is_vowel(symbol) && previous == Some(symbol) {
+        0.2
+    } else if matches!(symbol, "cl" | "N" | "w" | "h" | "y") {
+        0.5
+    } else if is_vowel(symbol) {
+        0.8
+    } else {
+        1.0
+    }
+}
+
+/// How one of our phonemes and the label's relate after alignment.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Edit {
+    /// Ours `i` is timed by label entry `j` (equal or substituted).
+    Pair(usize, usize),
+    /// Ours `i` has no label entry.
+    OnlyOurs(usize),
+    /// Label entry `j` has none of ours.
+    OnlyTheirs(usize),
+}
+
+/// Aligns two phoneme sequences by weighted edit distance; returns the edits in order and
+/// the total cost.
+fn align_phonemes(ours: &[String], theirs: &[String]) -> (Vec<Edit>, f64) {
+    let (n, m) = (ours.len(), theirs.len());
+    fn prev(v: &[String], k: usize) -> Option<&str> {
+        (k > 0).then(|| v[k - 1].as_str())
+    }
+    let w = m + 1;
+    let mut cost = vec![f64::INFINITY; (n + 1) * w];
+    let mut from = vec![0u8; (n + 1) * w];
+    cost[0] = 0.0;
+    for i in 0..=n {
+        for j in 0..=m {
+            let here = i * w + j;
+            if i > 0 && j > 0 {
+                let c = cost[(i - 1) * w + j - 1] + substitution_cost(&ours[i - 1], &theirs[j - 1]);
+                if c < cost[here] {
+                    cost[here] = c;
+                    from[here] = 0;
+                }
+            }
+            if i > 0 {
+                let c = cost[(i - 1) * w + j] + indel_cost(&ours[i - 1], prev(ours, i - 1));
+                if c < cost[here] {
+                    cost[here] = c;
+                    from[here] = 1;
+                }
+            }
+            if j > 0 {
+                let c = cost[i * w + j - 1] + indel_cost(&theirs[j - 1], prev(theirs, j - 1));
+                if c < cost[here] {
+                    cost[here] = c;
+                    from[here] = 2;
+                }
+            }
+        }
+    }
+    let mut edits = Vec::with_capacity(n.max(m));
+    let (mut i, mut j) = (n, m);
+    while i > 0 || j > 0 {
+        match from[i * w + j] {
+            0 if i > 0 && j > 0 => {
+                edits.push(Edit::Pair(i - 1, j - 1));
+                i -= 1;
+                j -= 1;
+            }
+            1 if i > 0 => {
+                edits.push(Edit::OnlyOurs(i - 1));
+                i -= 1;
+            }
+            _ if j > 0 => {
+                edits.push(Edit::OnlyTheirs(j - 1));
+                j -= 1;
+            }
+            _ => {
+                edits.push(Edit::OnlyOurs(i - 1));
+                i -= 1;
+            }
+        }
+    }
+    edits.reverse();
+    (edits, cost[n * w + m])
+}
+
+/// Where two phoneme sequences disagree grossly, or `None`: more than 2 + 15 % of the
+/// longer side in edit cost, or a stretch of 4 consecutive edits that are not cheap
+/// (substitutions between unrelated sounds, or lone phonemes that are not a long vowel's
+/// second half, a geminate or a moraic nasal).
+fn gross_disagreement(
+    ours: &[String],
+    theirs: &[String],
+    edits: &[Edit],
+    total: f64,
+) -> Option<usize> {
+    let limit = 2.0 + 0.15 * ours.len().max(theirs.len()) as f64;
+    let mut run = 0usize;
+    let mut first_bad = None;
+    for (k, e) in edits.iter().enumerate() {
+        let c = match *e {
+            Edit::Pair(i, j) => substitution_cost(&ours[i], &theirs[j]),
+            Edit::OnlyOurs(i) => indel_cost(&ours[i], (i > 0).then(|| ours[i - 1].as_str())),
+            Edit::OnlyTheirs(j) => indel_cost(&theirs[j], (j > 0).then(|| theirs[j - 1].as_str())),
+        };
+        if c >= 0.6 {
+            if run == 0 {
+                first_bad = Some(k);
+            }
+            run += 1;
+            if run >= 4 {
+                return first_bad;
+            }
+        } else {
+            run = 0;
+        }
+    }
+    if total > limit {
+        // Point at the first non-matching edit.
+        return edits.iter().position(|e| match *e {
+            Edit::Pair(i, j) => ours[i] != theirs[j],
+            _ => true,
+        });
+    }
+    None
 }
 
 /// Phoneme times from a label file for a phoneme list of `(symbol, spoken)` (spoken: not a
-/// silence): the spoken phonemes must match the label's non-silent entries one to one
-/// (devoicing aside); silences take the gaps between them (of two silences in a row, the
-/// first takes the gap and the second is empty).
+/// silence). The label's non-silent phonemes are matched to ours by a weighted edit
+/// distance (another tool's reading differs in details: devoiced vowels written in upper or
+/// lower case, long vowels as one phoneme or two, は as `h a` or `w a`, `q` for `cl`); a
+/// phoneme of ours without a label counterpart shares the span of its neighbour's label, a
+/// label entry without one of ours is added to its neighbour's span. Silences take the gaps
+/// between spoken phonemes (of two silences in a row, the first takes the gap and the
+/// second is empty). Gross disagreement is an error that says where.
 fn times_from_lab(
     phonemes: &[(&str, bool)],
     lab: &[LabEntry],
     duration_s: f64,
 ) -> Result<Vec<(f64, f64)>, EngineError> {
     let spoken: Vec<&LabEntry> = lab.iter().filter(|e| !is_silence(&e.symbol)).collect();
-    let ours: Vec<usize> = (0..phonemes.len()).filter(|&i| phonemes[i].1).collect();
-    if spoken.len() != ours.len()
-        || !spoken
+    let ours_at: Vec<usize> = (0..phonemes.len()).filter(|&i| phonemes[i].1).collect();
+    let ours: Vec<String> = ours_at.iter().map(|&i| canonical(phonemes[i].0)).collect();
+    let theirs: Vec<String> = spoken.iter().map(|e| canonical(&e.symbol)).collect();
+    if theirs.is_empty() && !ours.is_empty() {
+        return Err(EngineError::Option(
+            "the label file has no spoken phonemes (only silences), the text has some".into(),
+        ));
+    }
+    let (edits, total) = align_phonemes(&ours, &theirs);
+    if let Some(k) = gross_disagreement(&ours, &theirs, &edits, total) {
+        // Show a few phonemes either side of the place on both sides.
+        let (lo, hi) = (k.saturating_sub(4), (k + 6).min(edits.len()));
+        let mut mine = Vec::new();
+        let mut label = Vec::new();
+        let mut at_s = f64::NAN;
+        for e in &edits[lo..hi] {
+            let (a, b) = match *e {
+                Edit::Pair(i, j) => (ours[i].as_str(), spoken[j].symbol.as_str()),
+                Edit::OnlyOurs(i) => (ours[i].as_str(), "-"),
+                Edit::OnlyTheirs(j) => ("-", spoken[j].symbol.as_str()),
+            };
+            mine.push(a);
+            label.push(b);
+        }
+        for e in &edits[k..] {
+            if let Edit::Pair(_, j) | Edit::OnlyTheirs(j) = *e {
+                at_s = spoken[j].start_s;
+                break;
+            }
+        }
+        let ours_index = edits[..=k]
             .iter()
-            .zip(&ours)
-            .all(|(e, &i)| same_phoneme(&e.symbol, phonemes[i].0))
-    {
-        let theirs: Vec<&str> = spoken.iter().map(|e| e.symbol.as_str()).collect();
-        let mine: Vec<&str> = ours.iter().map(|&i| phonemes[i].0).collect();
+            .filter(|e| !matches!(e, Edit::OnlyTheirs(_)))
+            .count();
         return Err(EngineError::Option(format!(
-            "the label file's phonemes do not match the text: label has [{}], the text reads [{}]",
-            theirs.join(" "),
-            mine.join(" ")
+            "the label file's phonemes disagree with the text from phoneme {ours_index} of \
+             the text{}: the text reads [{}], the label has [{}] (edit cost {total:.1} over \
+             {} phonemes)",
+            if at_s.is_finite() {
+                format!(" (label time {at_s:.2} s)")
+            } else {
+                String::new()
+            },
+            mine.join(" "),
+            label.join(" "),
+            ours.len().max(theirs.len()),
         )));
     }
-    let mut times = vec![(f64::NAN, f64::NAN); phonemes.len()];
-    for (e, &i) in spoken.iter().zip(&ours) {
-        times[i] = (e.start_s, e.end_s);
+    // Groups: each pair starts one; a lone phoneme on either side joins the group before
+    // it (or the first group).
+    let mut groups: Vec<(Vec<usize>, Vec<usize>)> = Vec::new();
+    let mut pending: (Vec<usize>, Vec<usize>) = (Vec::new(), Vec::new());
+    for e in &edits {
+        match *e {
+            Edit::Pair(i, j) => {
+                let (mut a, mut b) = std::mem::take(&mut pending);
+                a.push(i);
+                b.push(j);
+                a.sort_unstable();
+                b.sort_unstable();
+                groups.push((a, b));
+            }
+            Edit::OnlyOurs(i) => match groups.last_mut() {
+                Some(g) => g.0.push(i),
+                None => pending.0.push(i),
+            },
+            Edit::OnlyTheirs(j) => match groups.last_mut() {
+                Some(g) => g.1.push(j),
+                None => pending.1.push(j),
+            },
+        }
     }
-    // Silences: from the previous phoneme's end to the next one's start.
+    if !pending.0.is_empty() || !pending.1.is_empty() {
+        // No pair at all: everything in one group.
+        groups.push(pending);
+    }
+    let mut times = vec![(f64::NAN, f64::NAN); phonemes.len()];
+    for (a, b) in &groups {
+        let start = b
+            .iter()
+            .map(|&j| spoken[j].start_s)
+            .fold(f64::INFINITY, f64::min);
+        let end = b
+            .iter()
+            .map(|&j| spoken[j].end_s)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if a.is_empty() || !start.is_finite() || !end.is_finite() {
+            continue;
+        }
+        let step = (end - start) / a.len() as f64;
+        for (k, &i) in a.iter().enumerate() {
+            times[ours_at[i]] = (start + k as f64 * step, start + (k + 1) as f64 * step);
+        }
+    }
+    // Silences (and anything left untimed): from the previous phoneme's end to the next
+    // one's start.
     for i in 0..times.len() {
-        if !phonemes[i].1 {
+        if !times[i].0.is_finite() {
             let start = if i == 0 { 0.0 } else { times[i - 1].1 };
             let end = times[i + 1..]
                 .iter()
@@ -135,32 +402,75 @@ pub struct RecordingTiming {
 }
 
 impl Engine {
-    /// Our synthesis (`plan`, the reference) aligned to the recording: per phoneme of the
-    /// plan, its (start, end) in the recording, seconds.
+    /// Our synthesis of `analysed` (the reference) aligned to the recording, sentence by
+    /// sentence in chunks ([`align_long`]): the planned phonemes of the whole text and, per
+    /// phoneme, its (start, end) in the recording, seconds. The lengths are compared before
+    /// any audio is made, and at most two chunks of reference audio exist at a time.
     fn align_to_reference(
         &self,
         audio: &Audio,
-        plan: SpeechPlan,
-    ) -> Result<(Vec<(f64, f64)>, AlignReport), EngineError> {
-        let reference_phonemes = plan.phonemes.clone();
-        let reference = self.speak(plan)?;
-        let ref_samples: Vec<f64> = reference.samples.iter().map(|&x| x as f64).collect();
-        let mut bounds: Vec<f64> = reference_phonemes.iter().map(|p| p.start_s).collect();
-        bounds.push(reference_phonemes.last().map_or(0.0, |p| p.end_s));
-        let aligned = align_audio(
+        analysed: &Text,
+        options: &SayOptions,
+    ) -> Result<(Vec<TimedPhoneme>, Vec<(f64, f64)>, AlignReport), EngineError> {
+        let mut plans = Vec::with_capacity(analysed.sentences.len());
+        let mut planned = Vec::new();
+        let mut durations = Vec::with_capacity(analysed.sentences.len());
+        let mut offset_s = 0.0;
+        let mut mora_base = 0;
+        for sentence in &analysed.sentences {
+            let one = Text {
+                sentences: vec![sentence.clone()],
+            };
+            let plan = self.plan_text(&one, options)?;
+            planned.extend(plan.phonemes.iter().map(|p| TimedPhoneme {
+                start_s: p.start_s + offset_s,
+                end_s: p.end_s + offset_s,
+                mora: p.mora.map(|m| m + mora_base),
+                symbol: p.symbol.clone(),
+            }));
+            offset_s += plan.duration_s();
+            mora_base += plan.moras.len();
+            durations.push(plan.duration_s());
+            plans.push(Some(plan));
+        }
+        let aligned = align_long(
             &audio.samples,
             audio.sample_rate_hz,
-            &ref_samples,
-            reference.plan.sample_rate_hz,
-            &bounds,
+            &durations,
+            |k| -> Result<ReferencePiece, EngineError> {
+                let plan = plans[k].take().ok_or_else(|| {
+                    EngineError::Option(format!("sentence {k} was asked for twice"))
+                })?;
+                let mut boundaries_s: Vec<f64> = plan.phonemes.iter().map(|p| p.start_s).collect();
+                boundaries_s.push(plan.phonemes.last().map_or(0.0, |p| p.end_s));
+                let speech = self.speak(plan)?;
+                Ok(ReferencePiece {
+                    samples: speech.samples.iter().map(|&x| f64::from(x)).collect(),
+                    rate_hz: speech.plan.sample_rate_hz,
+                    boundaries_s,
+                })
+            },
             &MfccConfig::default(),
             &AlignConfig::default(),
         )?;
+        // Each sentence gave one boundary per phoneme plus its end: the phoneme times are
+        // consecutive pairs within a sentence.
         let b = &aligned.boundaries_s;
-        let times = (0..reference_phonemes.len())
-            .map(|i| (b[i], b[i + 1]))
-            .collect();
-        Ok((times, aligned.report))
+        let mut times = Vec::with_capacity(planned.len());
+        let mut k = 0;
+        for sentence in &analysed.sentences {
+            let n = sentence.phonemes.len();
+            for p in 0..n {
+                times.push((b[k + p], b[k + p + 1]));
+            }
+            k += n + 1;
+        }
+        if times.len() != planned.len() || k != b.len() {
+            return Err(EngineError::Option(
+                "the alignment does not cover the transcript's phonemes".into(),
+            ));
+        }
+        Ok((planned, times, aligned.report))
     }
 
     /// Times every phoneme of a recording's transcript (any number of sentences) in the
@@ -185,19 +495,21 @@ impl Engine {
         timing: TimingSource<'_>,
         style: &Style,
     ) -> Result<RecordingTiming, EngineError> {
-        let plan = self.plan_text(analysed, &SayOptions::new(style.clone()))?;
-        let planned = plan.phonemes.clone();
-        let (times, alignment) = match timing {
+        let options = SayOptions::new(style.clone());
+        let (planned, times, alignment) = match timing {
             TimingSource::Lab(lab) => {
+                let planned = self.plan_text(analysed, &options)?.phonemes;
                 let phonemes: Vec<(&str, bool)> = planned
                     .iter()
                     .map(|p| (p.symbol.as_str(), p.mora.is_some()))
                     .collect();
-                (times_from_lab(&phonemes, lab, audio.duration_s())?, None)
+                let times = times_from_lab(&phonemes, lab, audio.duration_s())?;
+                (planned, times, None)
             }
             TimingSource::Align => {
-                let (times, report) = self.align_to_reference(audio, plan)?;
-                (times, Some(report))
+                let (planned, times, report) =
+                    self.align_to_reference(audio, analysed, &options)?;
+                (planned, times, Some(report))
             }
         };
         let phonemes = planned
@@ -351,4 +663,98 @@ fn prepared(
         utterance,
         alignment,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Our phonemes of a reading, with silences at the ends and at `pau`.
+    fn ours(reading: &str) -> Vec<(&str, bool)> {
+        reading
+            .split_whitespace()
+            .map(|p| (p, !is_silence(p)))
+            .collect()
+    }
+
+    /// A label file of `symbols`, 0.1 s each from 0.
+    fn lab(symbols: &str) -> Vec<LabEntry> {
+        symbols
+            .split_whitespace()
+            .enumerate()
+            .map(|(k, s)| LabEntry {
+                start_s: k as f64 * 0.1,
+                end_s: (k + 1) as f64 * 0.1,
+                symbol: s.to_string(),
+            })
+            .collect()
+    }
+
+    fn near(a: (f64, f64), b: (f64, f64)) -> bool {
+        (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9
+    }
+
+    fn check_times(times: &[(f64, f64)], duration_s: f64) {
+        let mut prev = 0.0;
+        for &(s, e) in times {
+            assert!(
+                s.is_finite() && e.is_finite() && s >= prev - 1e-9 && e >= s,
+                "{times:?}"
+            );
+            prev = e;
+        }
+        assert!(prev <= duration_s + 1e-9);
+    }
+
+    #[test]
+    fn identical_labels_give_their_times() {
+        let p = ours("sil k o N n i ch i w a sil");
+        let l = lab("sil k o N n i ch i w a sil");
+        let t = times_from_lab(&p, &l, 1.1).unwrap();
+        assert!(near(t[1], (0.1, 0.2)) && near(t[9], (0.9, 1.0)) && near(t[10], (1.0, 1.1)));
+    }
+
+    #[test]
+    fn jsut_style_variants_are_matched() {
+        // Ours: "今日は" as k y o o w a, "です" with a devoiced U, a geminate cl.
+        let p = ours("sil ky o o w a pau d e s U sil");
+        // JSUT-like: long vowel as one phoneme, は as h a, devoiced vowel in lower case,
+        // silB/silE and sp.
+        let l = lab("silB ky o h a sp d e s u silE");
+        let t = times_from_lab(&p, &l, 1.1).unwrap();
+        check_times(&t, 1.1);
+        // `o o` share the label's one `o` (0.2 to 0.3).
+        assert!(
+            (t[2].0 - 0.2).abs() < 1e-9 && (t[3].1 - 0.3).abs() < 1e-9,
+            "{t:?}"
+        );
+        assert!((t[2].1 - 0.25).abs() < 1e-9);
+        // w takes h's time.
+        assert!(near(t[4], (0.3, 0.4)), "{t:?}");
+        // U takes u's.
+        assert!(near(t[10], (0.9, 1.0)), "{t:?}");
+        // The pause takes sp's gap; the final silence the rest.
+        assert!(near(t[6], (0.5, 0.6)) && near(t[11], (1.0, 1.1)), "{t:?}");
+        // `e e` in the label against one `e` of ours; `q` against `cl`; full-context labels.
+        let p = ours("sil s e N s e e k i cl t e sil");
+        let l = lab("sil s e N s e e e k i q t e sil");
+        let t = times_from_lab(&p, &l, 1.4).unwrap();
+        check_times(&t, 1.4);
+        let p = ours("sil k a sil");
+        let l = lab("xx^xx-sil+k=a xx^sil-k+a=sil sil^k-a+sil=xx k^a-sil+xx=xx");
+        let t = times_from_lab(&p, &l, 0.4).unwrap();
+        assert!(near(t[1], (0.1, 0.2)), "{t:?}");
+    }
+
+    #[test]
+    fn gross_disagreement_says_where() {
+        let p = ours("sil k o N n i ch i w a pau a r i g a t o o sil");
+        let l = lab("sil k o N n i ch i w a pau s a y o o n a r a sil");
+        let err = times_from_lab(&p, &l, 2.1).unwrap_err().to_string();
+        assert!(err.contains("disagree with the text from phoneme"), "{err}");
+        assert!(err.contains("label time "), "{err}");
+        // A label of another sentence entirely.
+        let l = lab("sil m i z u g a n o m i t a i sil");
+        assert!(times_from_lab(&p, &l, 2.1).is_err());
+    }
 }

@@ -89,7 +89,14 @@ fn read_recording(path: &Path) -> Result<omokage_pitch::Audio> {
     omokage_pitch::read_wav(path).with_context(|| format!("cannot use {}", path.display()))
 }
 
-fn report_lines(r: &FitReport) -> String {
+/// A JSON number, or null for NaN and infinities.
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// The fit's figures; `alignment_problems` (why the alignment is unreliable) make the
+/// verdict NO as well.
+fn report_lines(r: &FitReport, alignment_problems: &[String]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -108,10 +115,14 @@ fn report_lines(r: &FitReport) -> String {
         "  frames compared: {} voiced vowel frames of {}",
         r.n_voiced_vowel_frames, r.n_frames
     );
-    if r.reliable {
+    let mut reasons: Vec<String> = alignment_problems
+        .iter()
+        .map(|p| format!("alignment: {p}"))
+        .collect();
+    reasons.extend(r.reasons.iter().map(|x| x.to_string()));
+    if r.reliable && reasons.is_empty() {
         let _ = writeln!(s, "  reliable: yes");
     } else {
-        let reasons: Vec<String> = r.reasons.iter().map(|x| x.to_string()).collect();
         let _ = writeln!(s, "  reliable: NO ({})", reasons.join("; "));
     }
     s
@@ -210,12 +221,31 @@ pub fn analyze(
     } else {
         "aligned"
     };
+    let alignment_problems: Vec<String> = prepared
+        .alignment
+        .as_ref()
+        .map_or_else(Vec::new, |a| a.problems.clone());
+    if !alignment_problems.is_empty() {
+        eprintln!(
+            "omokage: warning: {}: the alignment to the transcript is unreliable ({}); the \
+             figures below are not to be trusted",
+            args.recording.display(),
+            alignment_problems.join("; ")
+        );
+    }
     if args.json {
         let doc = serde_json::json!({
             "recording": args.recording,
             "text": args.text,
             "timing": timing,
+            "reliable": report.reliable && alignment_problems.is_empty(),
             "alignment_reliable": prepared.alignment.as_ref().map(|a| a.reliable),
+            "alignment_problems": alignment_problems,
+            "alignment": prepared.alignment.as_ref().map(|a| serde_json::json!({
+                "cost_ratio": finite(a.cost_ratio),
+                "order_ratio": finite(a.order_ratio),
+                "worst_window_order_ratio": finite(a.worst_window_order_ratio),
+            })),
             "fitted": !args.no_fit,
             "style": if args.no_fit { Some(style.name.clone()) } else { None },
             "report": report,
@@ -238,7 +268,7 @@ pub fn analyze(
                 " fitted".to_string()
             }
         );
-        print!("{}", report_lines(&report));
+        print!("{}", report_lines(&report, &alignment_problems));
         println!(
             "  speaker: Fb {:.1} Hz, rise force {:.3}, fall force {:.3}, rates {:.1}/{:.1} /s, lead {:.0} ms",
             speaker.base_f0_hz,
@@ -298,6 +328,7 @@ pub fn learn(
     let engine = load_engine_for(cache, progress, &args.voice)?;
     let mut utterances = Vec::new();
     let mut names = Vec::new();
+    let mut skipped = Vec::new();
     for (i, (wav, txt, lab)) in pairs.iter().enumerate() {
         if !quiet {
             eprint!(
@@ -310,6 +341,24 @@ pub fn learn(
         let text = std::fs::read_to_string(txt)
             .with_context(|| format!("cannot read {}", txt.display()))?;
         let prepared = prepare(&engine, wav, text.trim(), lab.as_deref(), &prior, true)?;
+        if let Some(a) = prepared
+            .first()
+            .and_then(|p| p.alignment.as_ref())
+            .filter(|a| !a.reliable)
+        {
+            if !quiet {
+                eprintln!();
+            }
+            eprintln!(
+                "omokage: warning: skipping {}: it does not align to {} ({}); check that \
+                 the transcript is the recording's",
+                wav.display(),
+                txt.display(),
+                a.problems.join("; ")
+            );
+            skipped.push(wav.clone());
+            continue;
+        }
         let stem = wav
             .file_stem()
             .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
@@ -322,6 +371,13 @@ pub fn learn(
                 stem.clone()
             });
         }
+    }
+    if utterances.is_empty() {
+        bail!(
+            "no recording in {} aligns to its transcript ({} skipped): nothing to learn from",
+            dir.display(),
+            skipped.len()
+        );
     }
     if !quiet {
         eprintln!();
@@ -346,7 +402,7 @@ pub fn learn(
     style.description = format!(
         "Learned by analysis-by-synthesis from {} sentences in {} recordings in {}.",
         utterances.len(),
-        pairs.len(),
+        pairs.len() - skipped.len(),
         dir.display()
     );
     println!(
@@ -354,9 +410,12 @@ pub fn learn(
         "recording", "fit %", "CV %", "cents"
     );
     for (i, r) in reports.iter().enumerate() {
-        let cv_pct = cv.get(i).map_or(f64::NAN, |c| c.mean_abs_rel_dev_pct);
+        let cv_pct = cv.get(i).map_or_else(
+            || "-".to_string(),
+            |c| format!("{:.2}", c.mean_abs_rel_dev_pct),
+        );
         println!(
-            "{:<16} {:>9.2} {:>9.2} {:>9.1}  {}",
+            "{:<16} {:>9.2} {:>9} {:>9.1}  {}",
             names[i],
             r.mean_abs_rel_dev_pct,
             cv_pct,
@@ -367,11 +426,26 @@ pub fn learn(
     let mean = |v: &[FitReport]| {
         v.iter().map(|r| r.mean_abs_rel_dev_pct).sum::<f64>() / v.len().max(1) as f64
     };
-    println!(
-        "mean absolute relative deviation: fit {:.2} %, cross-validated ({folds} folds) {:.2} %",
-        mean(&reports),
-        mean(&cv)
-    );
+    if cv.is_empty() {
+        println!(
+            "mean absolute relative deviation: fit {:.2} %, cross-validated: - \
+             (cross-validation needs at least 2 sentences)",
+            mean(&reports)
+        );
+    } else {
+        println!(
+            "mean absolute relative deviation: fit {:.2} %, cross-validated ({folds} folds) \
+             {:.2} %",
+            mean(&reports),
+            mean(&cv)
+        );
+    }
+    if !skipped.is_empty() {
+        println!(
+            "skipped {} recording(s) whose alignment to the transcript is unreliable",
+            skipped.len()
+        );
+    }
     let text = styles::to_toml(&style)?;
     write_atomic(output, |w| Ok(w.write_all(text.as_bytes())?))?;
     if !quiet {

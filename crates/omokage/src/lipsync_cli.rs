@@ -16,8 +16,16 @@ pub struct LipsyncArgs {
     /// The recording (WAV: any rate, 8-32 bit, mono or stereo).
     pub recording: PathBuf,
     /// Its transcript (Japanese; any number of sentences).
-    #[arg(long)]
-    pub text: String,
+    #[arg(
+        long,
+        required_unless_present = "text_file",
+        conflicts_with = "text_file"
+    )]
+    pub text: Option<String>,
+    /// Read the transcript from a UTF-8 text file instead (for long recordings; at most
+    /// 16 MB).
+    #[arg(long, value_name = "FILE")]
+    pub text_file: Option<PathBuf>,
     /// Phoneme times as an HTK label file; without it the recording is aligned to our own
     /// synthesis of the text automatically.
     #[arg(long, value_name = "FILE")]
@@ -27,7 +35,7 @@ pub struct LipsyncArgs {
         long,
         short = 'o',
         value_name = "FILE",
-        required_unless_present = "frames"
+        required_unless_present_any = ["frames", "display_plan"]
     )]
     pub output: Option<PathBuf>,
     #[command(flatten)]
@@ -60,6 +68,49 @@ fn resample(samples: &[f64], from_hz: u32, to_hz: u32) -> Vec<f32> {
         .collect()
 }
 
+/// Largest transcript file `--text-file` reads, bytes (about 5 hours of speech).
+const MAX_TEXT_FILE_BYTES: u64 = 16 << 20;
+
+/// The transcript from `--text` or `--text-file`.
+fn transcript(args: &LipsyncArgs) -> Result<String> {
+    if let Some(text) = &args.text {
+        return Ok(text.clone());
+    }
+    let Some(path) = &args.text_file else {
+        bail!("give the transcript: --text TEXT or --text-file FILE");
+    };
+    let meta =
+        std::fs::metadata(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if !meta.is_file() {
+        bail!("cannot read {}: not a regular file", path.display());
+    }
+    if meta.len() > MAX_TEXT_FILE_BYTES {
+        bail!(
+            "cannot read {}: {} bytes, more than the {} MB a transcript may have",
+            path.display(),
+            meta.len(),
+            MAX_TEXT_FILE_BYTES >> 20
+        );
+    }
+    let mut text = String::new();
+    std::io::Read::read_to_string(
+        &mut std::io::Read::take(
+            std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?,
+            MAX_TEXT_FILE_BYTES + 1,
+        ),
+        &mut text,
+    )
+    .with_context(|| format!("cannot read {} (UTF-8 text expected)", path.display()))?;
+    if text.len() as u64 > MAX_TEXT_FILE_BYTES {
+        bail!(
+            "cannot read {}: it grew beyond {} MB",
+            path.display(),
+            MAX_TEXT_FILE_BYTES >> 20
+        );
+    }
+    Ok(text)
+}
+
 /// Runs `omokage lipsync`.
 pub fn run(
     cache: &omokage_data::Cache,
@@ -72,6 +123,7 @@ pub fn run(
     let Some(job) = job else {
         bail!("give a video to write: -o out.mp4, -o out.gif or --frames DIR");
     };
+    let text = transcript(&args)?;
     let audio = omokage_pitch::read_wav(&args.recording)
         .with_context(|| format!("cannot use {}", args.recording.display()))?;
     let id: omokage_data::Voice = args
@@ -92,12 +144,7 @@ pub fn run(
         None => TimingSource::Align,
     };
     let timed = engine
-        .time_recording(
-            &audio,
-            &args.text,
-            timing,
-            &styles::default_style(id.name()),
-        )
+        .time_recording(&audio, &text, timing, &styles::default_style(id.name()))
         .with_context(|| format!("cannot time {}", args.recording.display()))?;
     if let Some(a) = timed.alignment.as_ref().filter(|a| !a.reliable) {
         eprintln!(
@@ -107,17 +154,25 @@ pub fn run(
             a.problems.join("; ")
         );
     }
+    let duration_s = audio.duration_s();
     let phonemes = timed.phonemes;
+    let aligned_s = started.elapsed().as_secs_f64();
     let speech = Speech {
         plan: SpeechPlan::from_phonemes(phonemes, VIDEO_AUDIO_HZ),
-        samples: resample(&audio.samples, audio.sample_rate_hz, VIDEO_AUDIO_HZ),
+        // Sound only for the videos (a display plan alone needs none).
+        samples: if job.outputs.is_empty() {
+            Vec::new()
+        } else {
+            resample(&audio.samples, audio.sample_rate_hz, VIDEO_AUDIO_HZ)
+        },
     };
+    drop(audio.samples);
     let summary = video_cli::render(&speech, &job, quiet)?;
     if !quiet {
         eprintln!(
-            "lip-synced {} ({:.2} s{summary}, {:.2} s)",
+            "lip-synced {} ({:.2} s{summary}, {:.2} s, of which timing {aligned_s:.2} s)",
             args.recording.display(),
-            audio.duration_s(),
+            duration_s,
             started.elapsed().as_secs_f64()
         );
     }
