@@ -117,4 +117,16 @@ pub enum RenderError {
     /// PNG encoding or decoding failed.
     #[error("PNG: {0}")]
     Png(String),
+    /// A file could not be read or written (not found, not a regular file, too large, a
+    /// missing folder, a full disk, ...); the message names the path.
+    #[error(transparent)]
+    File(#[from] omokage_files::FilesError),
+    /// A PNG file could not be decoded (broken, truncated, too large to decode).
+    #[error("{}: not a usable PNG image: {reason}", path.display())]
+    PngFile {
+        /// The file as the caller named it.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
 }

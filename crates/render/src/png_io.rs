@@ -1,7 +1,10 @@
-//! PNG encoding and decoding (pure Rust `png` crate), atomic file writes.
+//! PNG encoding and decoding (pure Rust `png` crate); files are read and written through
+//! `omokage-files` (bounded regular-file input, atomic output).
 
-use std::io::{Cursor, Write};
+use std::io::Cursor;
 use std::path::Path;
+
+use omokage_files::{Limit, input};
 
 use crate::texture::Texture;
 use crate::{MAX_TEXTURE_SIZE, RenderError};
@@ -40,8 +43,14 @@ pub fn encode_png(width: u32, height: u32, rgba: &[u8]) -> Result<Vec<u8>, Rende
     Ok(out)
 }
 
-/// Writes RGBA8 pixels as a PNG file at `path`: to a temporary file in the same folder,
-/// then renamed into place, so `path` is never half-written.
+/// Writes `width x height` RGBA8 pixels as a PNG file at `path` through
+/// [`omokage_files::write_bytes`]: to an exclusive hidden temporary in the same folder, then
+/// renamed into place, so `path` is never half-written; a character device (`/dev/null`) or
+/// a FIFO is written through, and a folder is refused.
+///
+/// # Errors
+/// [`RenderError::InvalidImageSize`], [`RenderError::RgbaSizeMismatch`], or
+/// [`RenderError::File`] naming `path` when it cannot be written.
 pub fn write_png(
     path: impl AsRef<Path>,
     width: u32,
@@ -50,34 +59,16 @@ pub fn write_png(
 ) -> Result<(), RenderError> {
     let path = path.as_ref();
     let bytes = encode_png(width, height, rgba)?;
-    let io = |source| RenderError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| io(std::io::Error::other("not a file path")))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
+    omokage_files::write_bytes(path, &bytes)?;
     Ok(())
 }
 
 /// Decodes a PNG (any colour type and bit depth) into an RGBA8 texture (wrap: clamp).
-/// Images with a side above [`MAX_TEXTURE_SIZE`] are rejected before decoding.
+/// Images with a side above [`MAX_TEXTURE_SIZE`] are rejected before decoding, and the
+/// decoder allocates at most `MAX_TEXTURE_SIZE^2 * 4` bytes (a decompression bomb stops
+/// there). A PNG that ends before its last chunk (`IEND`) is refused as truncated.
 pub fn decode_png(bytes: &[u8]) -> Result<Texture, RenderError> {
-    let png_err = |e: png::DecodingError| RenderError::Png(e.to_string());
+    let png_err = |e: png::DecodingError| RenderError::Png(describe(e));
     let mut dec = png::Decoder::new(Cursor::new(bytes));
     dec.set_transformations(png::Transformations::normalize_to_color8());
     dec.set_limits(png::Limits {
@@ -94,8 +85,24 @@ pub fn decode_png(bytes: &[u8]) -> Result<Texture, RenderError> {
     let size = reader
         .output_buffer_size()
         .ok_or_else(|| RenderError::Png("image too large".into()))?;
+    // Deflate expands at most 1032-fold, and the 8-bit expansion of a 1-bit palette image
+    // into RGBA at most 32-fold: a header claiming more than that is not believed (a tiny
+    // file never makes the decoder allocate a gigabyte).
+    let plausible = bytes
+        .len()
+        .saturating_mul(1032 * 32)
+        .saturating_add(1 << 16);
+    if size > plausible {
+        return Err(RenderError::Png(format!(
+            "the header claims a {width}x{height} image, more than {} bytes of compressed \
+             data can hold (a damaged or hostile file)",
+            bytes.len()
+        )));
+    }
     let mut buf = vec![0u8; size];
     let info = reader.next_frame(&mut buf).map_err(png_err)?;
+    // the chunks after the image data, up to IEND: a missing end is a truncated file
+    reader.finish().map_err(png_err)?;
     buf.truncate(info.buffer_size());
     let n = width as usize * height as usize;
     let rgba = match info.color_type {
@@ -122,14 +129,38 @@ pub fn decode_png(bytes: &[u8]) -> Result<Texture, RenderError> {
     Texture::new(width, height, rgba)
 }
 
-/// Reads a PNG file into an RGBA8 texture; see [`decode_png`].
+/// A decoding error in words; running out of data is called a truncated file.
+fn describe(e: png::DecodingError) -> String {
+    match e {
+        png::DecodingError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            "the PNG data ends early (a truncated file)".to_string()
+        }
+        png::DecodingError::LimitsExceeded => format!(
+            "the image would need more memory than the limit of a {MAX_TEXTURE_SIZE}x\
+             {MAX_TEXTURE_SIZE} texture"
+        ),
+        other => other.to_string(),
+    }
+}
+
+/// Reads a PNG file into an RGBA8 texture; see [`decode_png`]. The file is read through
+/// `omokage_files::input` with `Limit::IMAGE`: a regular file of at most 256 MiB (a FIFO, a
+/// device or a folder is refused at once, never waited on), and a file that shrinks while it
+/// is read is reported as truncated.
+///
+/// # Errors
+/// [`RenderError::File`] when the file cannot be read, [`RenderError::PngFile`] naming
+/// `path` when it is not a usable PNG image, [`RenderError::InvalidTextureSize`].
 pub fn read_png(path: impl AsRef<Path>) -> Result<Texture, RenderError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| RenderError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    decode_png(&bytes)
+    let bytes = input::read(path, Limit::IMAGE)?;
+    decode_png(&bytes).map_err(|e| match e {
+        RenderError::Png(reason) => RenderError::PngFile {
+            path: path.to_path_buf(),
+            reason,
+        },
+        other => other,
+    })
 }
 
 #[cfg(test)]
@@ -163,10 +194,9 @@ mod tests {
             .collect();
         assert_eq!(leftovers.len(), 1, "{leftovers:?}");
         let bad = dir.join("no-such-dir").join("b.png");
-        assert!(matches!(
-            write_png(&bad, 1, 1, &[0; 4]),
-            Err(RenderError::Io { .. })
-        ));
+        let e = write_png(&bad, 1, 1, &[0; 4]).unwrap_err();
+        assert!(matches!(e, RenderError::File(_)), "{e:?}");
+        assert!(e.to_string().contains("no-such-dir"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

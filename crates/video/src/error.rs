@@ -75,6 +75,10 @@ pub enum VideoError {
         "output directory {0} is not empty and holds files other than frame_*.png; refusing to replace it"
     )]
     DirNotEmpty(PathBuf),
+    /// The output cannot be written: a folder or a block device in its place, a missing
+    /// folder, a FIFO nobody reads, a full disk, ... (the message names the path).
+    #[error(transparent)]
+    File(#[from] omokage_files::FilesError),
     /// Reading or writing a file failed.
     #[error("I/O error on {path}: {source}")]
     Io {

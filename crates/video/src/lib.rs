@@ -12,9 +12,12 @@
 //!   muxide writes no edit list, so the codec delay stays on the track's timeline (AAC's
 //!   1024-sample priming, Opus's 312-sample pre-skip); the writer drops that many leading
 //!   input samples to compensate (21.3 ms / 6.5 ms of the usually silent start).
-//! - Every file is written to a temporary sibling and renamed into place on success.
+//! - Every file goes through `omokage-files`: an MP4, a GIF or a PNG is written to an
+//!   exclusive hidden temporary beside the target and renamed into place on success (a
+//!   device such as `/dev/null` or a FIFO is written through, never replaced); a PNG
+//!   sequence is built in a temporary folder that takes the target folder's place. The
+//!   temporaries are removed on an error, on a drop and on SIGINT/SIGTERM.
 
-mod atomic;
 mod color;
 pub use color::rgba_to_i420;
 mod error;

@@ -1,11 +1,11 @@
 //! Streaming MP4 writer: H.264 (OpenH264) video + AAC-LC (rusty_aac) or Opus (opus-rs) audio,
 //! muxed by muxide with `moov` before `mdat` (fast start).
 
-use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use muxide::api::{AacProfile, Muxer, MuxerBuilder};
+use omokage_files::OutputFile;
 use openh264::OpenH264API;
 use openh264::encoder::{
     BitRate, Complexity, Encoder, EncoderConfig, FrameRate, FrameType, IntraFramePeriod, QpRange,
@@ -13,7 +13,6 @@ use openh264::encoder::{
 };
 use openh264::formats::YUVSlices;
 
-use crate::atomic::TempFile;
 use crate::color::rgba_to_i420;
 use crate::error::{Result, VideoError};
 
@@ -235,9 +234,13 @@ pub struct Mp4Stats {
 /// of leading samples is dropped: 1024 for AAC (21.3 ms at 48 kHz), 312 for Opus (6.5 ms);
 /// speech output starts with silence, so nothing audible is lost.
 ///
-/// [`Mp4Writer::finish`] encodes the audio, writes the file
-/// (`moov` first) to a temporary name and renames it into place. Dropped without `finish`
-/// (or failing), it removes the temporary file: nothing half-written is left behind.
+/// [`Mp4Writer::finish`] encodes the audio, writes the file (`moov` first) to an exclusive
+/// hidden temporary ([`omokage_files::OutputFile`]) and renames it into place; a character
+/// device (`/dev/null`) or a FIFO target is written through instead, and a folder, a block
+/// device or a socket is refused by [`Mp4Writer::create`]. Dropped without `finish` (or
+/// failing, or interrupted by SIGINT/SIGTERM once the binary installed
+/// `omokage_files::remove_temporaries_on_signal`), it removes the temporary file: nothing
+/// half-written is left behind.
 ///
 /// Encoded frames are held in memory until `finish` (the fast-start layout needs the sample
 /// tables before the media data): about bitrate x duration, e.g. 1.3 MB for 10 s at 640x640.
@@ -245,8 +248,7 @@ pub struct Mp4Writer {
     video: VideoConfig,
     audio: Option<AudioConfig>,
     path: PathBuf,
-    temp: TempFile,
-    file: File,
+    out: OutputFile,
     encoder: Encoder,
     muxer: Muxer<Vec<u8>>,
     y: Vec<u8>,
@@ -335,14 +337,13 @@ impl Mp4Writer {
             .map_err(|e| VideoError::Mux(e.to_string()))?;
 
         // Create the temporary last, so a configuration error leaves nothing behind.
-        let (temp, file) = TempFile::create(&path)?;
+        let out = OutputFile::create(&path)?;
         let (w, h) = (video.width as usize, video.height as usize);
         Ok(Self {
             video,
             audio,
             path,
-            temp,
-            file,
+            out,
             encoder,
             muxer,
             y: vec![0; w * h],
@@ -416,8 +417,7 @@ impl Mp4Writer {
             video,
             audio,
             path,
-            temp,
-            file,
+            mut out,
             mut muxer,
             frames,
             samples,
@@ -437,11 +437,8 @@ impl Mp4Writer {
             .finish_in_place()
             .map_err(|e| VideoError::Mux(e.to_string()))?;
         let bytes = muxer.into_writer();
-        let mut file = file;
-        file.write_all(&bytes).map_err(VideoError::io(&path))?;
-        file.sync_all().map_err(VideoError::io(&path))?;
-        drop(file);
-        temp.commit()?;
+        out.write_all(&bytes).map_err(VideoError::io(&path))?;
+        out.commit()?;
         Ok(Mp4Stats {
             video_frames: frames,
             audio_packets,

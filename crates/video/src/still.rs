@@ -1,4 +1,4 @@
-//! GIF and PNG-sequence writers (no audio), both atomic.
+//! GIF and PNG-sequence writers (no audio), both atomic, on `omokage-files`.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -9,7 +9,8 @@ use image::codecs::gif::{GifEncoder, Repeat};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{Delay, Frame, ImageEncoder, RgbaImage};
 
-use crate::atomic::{TempFile, temp_sibling, write_atomic};
+use omokage_files::{OutputDir, OutputFile};
+
 use crate::error::{Result, VideoError};
 use crate::mp4::{MAX_FPS, validate_size};
 
@@ -29,12 +30,15 @@ fn check_frame(rgba: &[u8], width: u32, height: u32, index: u64) -> Result<()> {
 
 /// Streaming animated-GIF writer (loops forever). GIF delays are whole centiseconds, so
 /// frame `k` starts at `round(100 k / fps) / 100` s (exact for 25, 50 or 100 fps).
+///
+/// The GIF goes to an exclusive hidden temporary beside the target
+/// ([`omokage_files::OutputFile`]), renamed into place by [`GifWriter::finish`]; a device or
+/// FIFO target is written through. Dropped without `finish`, it leaves nothing behind.
 pub struct GifWriter {
     width: u32,
     height: u32,
     fps: u32,
     frames: u64,
-    temp: TempFile,
     path: PathBuf,
     out: SharedWriter,
     encoder: GifEncoder<SharedWriter>,
@@ -43,7 +47,7 @@ pub struct GifWriter {
 /// A writer shared with the GIF encoder, which writes its trailer only when dropped; the
 /// first I/O error is remembered so `finish` can report it.
 #[derive(Clone)]
-struct SharedWriter(Arc<Mutex<(BufWriter<File>, Option<std::io::Error>)>>);
+struct SharedWriter(Arc<Mutex<(BufWriter<OutputFile>, Option<std::io::Error>)>>);
 
 impl Write for SharedWriter {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
@@ -76,7 +80,12 @@ impl std::fmt::Debug for GifWriter {
 }
 
 impl GifWriter {
-    /// Creates the temporary file next to `path`.
+    /// Creates the temporary file next to `path` (`width` x `height` pixels, `fps` frames
+    /// per second).
+    ///
+    /// # Errors
+    /// [`VideoError::BadSize`], [`VideoError::BadFps`], or [`VideoError::File`] when `path`
+    /// cannot be an output (a folder, a missing folder, ...).
     pub fn create(path: impl AsRef<Path>, width: u32, height: u32, fps: u32) -> Result<Self> {
         let path = path.as_ref();
         validate_size(width, height)?;
@@ -90,7 +99,7 @@ impl GifWriter {
         if fps == 0 || fps > MAX_FPS {
             return Err(VideoError::BadFps(fps));
         }
-        let (temp, file) = TempFile::create(path)?;
+        let file = OutputFile::create(path)?;
         // Speed 10 of 1..=30: NeuQuant quality good enough for a preview, ~3x faster than 1.
         let out = SharedWriter(Arc::new(Mutex::new((BufWriter::new(file), None))));
         let mut encoder = GifEncoder::new_with_speed(out.clone(), 10);
@@ -102,7 +111,6 @@ impl GifWriter {
             height,
             fps,
             frames: 0,
-            temp,
             path: path.to_path_buf(),
             out,
             encoder,
@@ -120,9 +128,20 @@ impl GifWriter {
         let image = RgbaImage::from_raw(self.width, self.height, rgba.to_vec())
             .expect("length checked above");
         let frame = Frame::from_parts(image, 0, 0, Delay::from_numer_denom_ms(cs * 10, 1));
-        self.encoder
-            .encode_frame(frame)
-            .map_err(|e| VideoError::Image(e.to_string()))?;
+        if let Err(e) = self.encoder.encode_frame(frame) {
+            // an I/O error (a full disk) is reported as such, naming the file
+            let io = self
+                .out
+                .0
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .1
+                .take();
+            return Err(match io {
+                Some(io) => VideoError::io(&self.path)(io),
+                None => VideoError::Image(format!("{}: {e}", self.path.display())),
+            });
+        }
         self.frames += 1;
         Ok(())
     }
@@ -133,22 +152,26 @@ impl GifWriter {
             return Err(VideoError::NoFrames);
         }
         let GifWriter {
-            temp,
             encoder,
             frames,
             out,
             path,
             ..
         } = self;
-        drop(encoder); // writes the GIF trailer
-        let mut g = out.0.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(e) = g.1.take() {
+        drop(encoder); // writes the GIF trailer and drops its handle on `out`
+        let Ok(shared) = Arc::try_unwrap(out.0) else {
+            return Err(VideoError::Image(
+                "the GIF encoder kept its output open after finishing".into(),
+            ));
+        };
+        let (writer, error) = shared.into_inner().unwrap_or_else(|p| p.into_inner());
+        if let Some(e) = error {
             return Err(VideoError::io(&path)(e));
         }
-        g.0.flush().map_err(VideoError::io(&path))?;
-        g.0.get_ref().sync_all().map_err(VideoError::io(&path))?;
-        drop(g);
-        temp.commit()?;
+        let file = writer
+            .into_inner()
+            .map_err(|e| VideoError::io(&path)(e.into_error()))?;
+        file.commit()?;
         Ok(frames)
     }
 }
@@ -179,100 +202,107 @@ fn is_frame_name(name: &str) -> bool {
         .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
 }
 
-/// Streaming PNG-sequence writer: frames go into a temporary sibling directory which
-/// replaces `dir` on `finish`. An existing `dir` is replaced only if it is empty or holds
-/// nothing but `frame_*.png` files (an earlier run); otherwise `finish` refuses.
+/// Streaming PNG-sequence writer: frames go into a hidden temporary folder beside `dir`
+/// ([`omokage_files::OutputDir`]) which takes `dir`'s place on `finish`, in one atomic
+/// exchange. An existing `dir` is replaced only if it is empty or holds nothing but
+/// `frame_*.png` files (an earlier run); anything else is refused with
+/// [`VideoError::DirNotEmpty`], by `create` and again by `finish`. Dropped without `finish`
+/// (or on SIGINT/SIGTERM, once the binary installed the handler), the temporary folder and
+/// its frames are removed.
 #[derive(Debug)]
 pub struct PngSequenceWriter {
     dir: PathBuf,
-    temp: PathBuf,
+    out: OutputDir,
     width: u32,
     height: u32,
     frames: u64,
-    committed: bool,
 }
 
 impl PngSequenceWriter {
-    /// Creates the temporary directory next to `dir`.
+    /// Creates the temporary folder next to `dir` for frames of `width` x `height` pixels.
+    ///
+    /// # Errors
+    /// [`VideoError::BadSize`], [`VideoError::DirNotEmpty`] for a folder holding other files,
+    /// [`VideoError::File`] for a file in the folder's place or a missing parent folder.
     pub fn create(dir: impl AsRef<Path>, width: u32, height: u32) -> Result<Self> {
         let dir = dir.as_ref().to_path_buf();
         validate_size(width, height)?;
         check_replaceable(&dir)?;
-        let temp = temp_sibling(&dir);
-        std::fs::create_dir(&temp).map_err(VideoError::io(&dir))?;
+        let out = OutputDir::create(&dir, |d| {
+            only_frames(d).map_err(|e| match e {
+                VideoError::DirNotEmpty(_) => {
+                    "is not empty and holds files other than frame_*.png".to_string()
+                }
+                other => other.to_string(),
+            })
+        })?;
         Ok(Self {
             dir,
-            temp,
+            out,
             width,
             height,
             frames: 0,
-            committed: false,
         })
     }
 
-    /// Writes the next frame as `frame_NNNNNN.png` (RGBA, 8 bit).
+    /// Writes the next frame as `frame_NNNNNN.png` (RGBA, 8 bit) into the temporary folder.
     pub fn push_frame(&mut self, rgba: &[u8]) -> Result<()> {
         check_frame(rgba, self.width, self.height, self.frames)?;
-        let path = self.temp.join(png_frame_name(self.frames));
-        let file = File::create(&path).map_err(VideoError::io(&path))?;
-        PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub)
+        let name = png_frame_name(self.frames);
+        let path = self.out.path().join(&name);
+        let shown = self.dir.join(&name);
+        // The folder is our own fresh temporary: a new file in it cannot be a planted link.
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .map_err(VideoError::io(&shown))?;
+        let mut w = BufWriter::new(file);
+        PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Sub)
             .write_image(
                 rgba,
                 self.width,
                 self.height,
                 image::ExtendedColorType::Rgba8,
             )
-            .map_err(|e| VideoError::Image(e.to_string()))?;
+            .map_err(|e| VideoError::Image(format!("{}: {e}", shown.display())))?;
+        w.flush().map_err(VideoError::io(&shown))?;
         self.frames += 1;
         Ok(())
     }
 
     /// Moves the finished sequence into place; returns the number of frames.
-    pub fn finish(mut self) -> Result<u64> {
+    pub fn finish(self) -> Result<u64> {
         if self.frames == 0 {
             return Err(VideoError::NoFrames);
         }
+        // Someone may have put other files into the target while the frames were rendered.
         check_replaceable(&self.dir)?;
-        if self.dir.exists() {
-            let old = temp_sibling(&self.dir);
-            std::fs::rename(&self.dir, &old).map_err(VideoError::io(&self.dir))?;
-            if let Err(e) = std::fs::rename(&self.temp, &self.dir) {
-                let _ = std::fs::rename(&old, &self.dir);
-                return Err(VideoError::io(&self.dir)(e));
-            }
-            let _ = std::fs::remove_dir_all(&old);
-        } else {
-            std::fs::rename(&self.temp, &self.dir).map_err(VideoError::io(&self.dir))?;
-        }
-        self.committed = true;
+        self.out.commit()?;
         Ok(self.frames)
     }
 }
 
-impl Drop for PngSequenceWriter {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = std::fs::remove_dir_all(&self.temp);
-        }
+/// Refuses a target folder that holds anything but frame files (a missing one is fine).
+fn check_replaceable(dir: &Path) -> Result<()> {
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => only_frames(dir),
+        _ => Ok(()),
     }
 }
 
-fn check_replaceable(dir: &Path) -> Result<()> {
-    match std::fs::read_dir(dir) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(VideoError::io(dir)(e)),
-        Ok(entries) => {
-            for entry in entries {
-                let entry = entry.map_err(VideoError::io(dir))?;
-                let ok = entry.file_type().is_ok_and(|t| t.is_file())
-                    && entry.file_name().to_str().is_some_and(is_frame_name);
-                if !ok {
-                    return Err(VideoError::DirNotEmpty(dir.to_path_buf()));
-                }
-            }
-            Ok(())
+/// Whether folder `dir` holds nothing but `frame_*.png` files.
+fn only_frames(dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(dir).map_err(VideoError::io(dir))?;
+    for entry in entries {
+        let entry = entry.map_err(VideoError::io(dir))?;
+        let ok = entry.file_type().is_ok_and(|t| t.is_file())
+            && entry.file_name().to_str().is_some_and(is_frame_name);
+        if !ok {
+            return Err(VideoError::DirNotEmpty(dir.to_path_buf()));
         }
     }
+    Ok(())
 }
 
 /// Writes `frames` as `dir/frame_000000.png`, ... (atomically, see [`PngSequenceWriter`]).
@@ -289,14 +319,15 @@ pub fn write_png_frames<F: AsRef<[u8]>>(
     w.finish().map(|_| ())
 }
 
-/// Writes one RGBA image as a PNG file, atomically.
+/// Writes one RGBA image of `width` x `height` pixels as a PNG file, atomically (see
+/// [`omokage_files::write_file`]).
 pub fn write_png(path: impl AsRef<Path>, rgba: &[u8], width: u32, height: u32) -> Result<()> {
     let path = path.as_ref();
     validate_size(width, height)?;
     check_frame(rgba, width, height, 0)?;
-    write_atomic(path, |file| {
-        PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub)
+    omokage_files::write_file(path, |w| {
+        PngEncoder::new_with_quality(w, CompressionType::Fast, FilterType::Sub)
             .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
-            .map_err(|e| VideoError::Image(e.to_string()))
+            .map_err(|e| VideoError::Image(format!("{}: {e}", path.display())))
     })
 }

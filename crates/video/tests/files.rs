@@ -103,10 +103,11 @@ fn finish_without_frames_fails_cleanly() {
 }
 
 #[test]
-fn unwritable_output_is_an_io_error() {
+fn unwritable_output_is_a_file_error_naming_it() {
     let out = std::path::Path::new("/nonexistent-omokage-dir/out.mp4");
     let e = Mp4Writer::create(out, VideoConfig::new(64, 48, 25), None).unwrap_err();
-    assert!(matches!(e, VideoError::Io { .. }), "{e}");
+    assert!(matches!(e, VideoError::File(_)), "{e}");
+    assert!(e.to_string().contains("does not exist"), "{e}");
     assert!(
         e.to_string().contains("/nonexistent-omokage-dir/out.mp4"),
         "{e}"
