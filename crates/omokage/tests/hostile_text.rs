@@ -230,25 +230,38 @@ fn reference_range(speed: f64) -> (f64, f64) {
     voiced_range(&plan.f0_hz)
 }
 
+/// Asserts that our F0 over `plan` stays within the range of the voice's own (HTS) F0 for
+/// the same text, widened by 4 semitones each way, and reports both.
+fn assert_within_voice_range(what: &str, plan: &omokage::SpeechPlan) {
+    let (lo, hi) = voiced_range(&plan.f0_hz);
+    let (voice_lo, voice_hi) = voiced_range(&plan.voice_f0_hz());
+    let (ref_lo, ref_hi) = reference_range(1.0);
+    eprintln!(
+        "{what}: {:.1} s, F0 {lo:.0} to {hi:.0} Hz; the voice's own F0 {voice_lo:.0} to \
+         {voice_hi:.0} Hz; a short sentence {ref_lo:.0} to {ref_hi:.0} Hz",
+        plan.duration_s()
+    );
+    let margin = 2f64.powf(4.0 / 12.0);
+    assert!(
+        lo >= voice_lo / margin && hi <= voice_hi * margin,
+        "{what}: F0 {lo:.0} to {hi:.0} Hz leaves the voice's {voice_lo:.0} to {voice_hi:.0} Hz"
+    );
+}
+
 #[test]
 fn a_35_second_sentence_without_punctuation_is_spoken_within_the_voice_range() {
     let engine = common::engine();
     let text = "今日は朝から雨が降っていたので駅まで歩いて行くのをやめてバスに乗ったのですがバスも\
                 混んでいて座れなかったので結局いつもより疲れてしまい会社に着いてからもしばらくは\
                 何もする気になれずにぼんやりと窓の外を眺めながら温かいコーヒーを飲んでいました\
-                そのあと同僚と昼ご飯を食べに行って午後からは会議の資料を作りました";
+                そのあと同僚と昼ご飯を食べに行って午後からは会議の資料を作りましたが途中で\
+                パソコンが動かなくなってしまったので情報システム部の人に来てもらって直してもらい\
+                ようやく夕方になって資料が完成したので課長に見せたところもう少し図を増やした方が\
+                いいと言われてしまい結局家に帰ったのは夜の十時を過ぎてからでした";
     let speech = engine.say(text, &options(1.0)).unwrap();
     let duration = speech.plan.duration_s();
-    assert!(duration > 30.0, "only {duration:.1} s");
-    let (lo, hi) = voiced_range(&speech.plan.f0_hz);
-    let (ref_lo, ref_hi) = reference_range(1.0);
-    eprintln!(
-        "{duration:.1} s unpunctuated: F0 {lo:.0} to {hi:.0} Hz (a short sentence: \
-         {ref_lo:.0} to {ref_hi:.0} Hz)"
-    );
-    // No runaway declination: the long sentence stays within a few semitones of the range
-    // of a short one (Mei's default style: about 250 to 430 Hz).
-    assert!(lo > 0.75 * ref_lo && hi < 1.25 * ref_hi, "{lo} to {hi} Hz");
+    assert!(duration > 33.0, "only {duration:.1} s");
+    assert_within_voice_range("unpunctuated", &speech.plan);
     assert!(speech.samples.iter().any(|&x| x.abs() > 0.05));
 }
 
@@ -262,11 +275,8 @@ fn a_hundred_characters_at_a_quarter_speed_are_spoken_within_the_voice_range() {
         .collect();
     let speech = engine.say(&text, &options(0.25)).unwrap();
     let duration = speech.plan.duration_s();
-    let (lo, hi) = voiced_range(&speech.plan.f0_hz);
-    let (ref_lo, ref_hi) = reference_range(0.25);
-    eprintln!("100 characters at speed 0.25: {duration:.1} s, F0 {lo:.0} to {hi:.0} Hz");
     assert!(duration > 40.0, "only {duration:.1} s");
-    assert!(lo > 0.75 * ref_lo && hi < 1.25 * ref_hi, "{lo} to {hi} Hz");
+    assert_within_voice_range("100 characters at speed 0.25", &speech.plan);
 }
 
 #[test]
@@ -281,12 +291,7 @@ fn long_numbers_are_spoken_at_any_speed() {
             let plan = engine
                 .plan(text, &options(speed))
                 .unwrap_or_else(|e| panic!("{text} at {speed}: {e}"));
-            let (lo, hi) = voiced_range(&plan.f0_hz);
-            let (ref_lo, ref_hi) = reference_range(speed);
-            assert!(
-                lo > 0.75 * ref_lo && hi < 1.25 * ref_hi,
-                "{text} at {speed}: {lo} to {hi} Hz"
-            );
+            assert_within_voice_range(&format!("{text} at speed {speed}"), &plan);
         }
     }
 }

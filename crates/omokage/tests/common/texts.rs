@@ -296,7 +296,7 @@ pub fn hostile_text(rng: &mut Rng) -> String {
             let mut s = String::new();
             for _ in 0..pieces {
                 s.push_str(&piece(rng));
-                s.push_str(rng.pick(SEPARATORS));
+                s.push_str(rng.pick::<&str>(SEPARATORS));
             }
             s
         }
