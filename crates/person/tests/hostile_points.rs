@@ -236,8 +236,7 @@ fn a_points_file_for_another_size_of_photo_names_both_files() {
         &Default::default(),
         &mut |_| {},
     )
-    .err()
-    .expect("a size mismatch is refused")
+    .expect_err("a size mismatch is refused")
     .to_string();
     assert!(
         e.contains("front.json") && e.contains("front.png") && e.contains("[200, 256]"),
