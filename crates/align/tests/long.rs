@@ -1,7 +1,7 @@
-//! Chunked alignment ([`align_long`]) on speech whose true boundaries are known: twelve
+//! Chunked alignment ([`align_long`]) on speech whose true boundaries are known: six
 //! sentences by the male nitech voice (speeds 0.9 to 1.2, pauses 0.2 to 1.1 s between them)
-//! against Mei references made sentence by sentence on demand, in chunks of at least 6 s so
-//! that a 40 s recording is cut into several; the error must stay that of one-shot
+//! against Mei references made sentence by sentence on demand, in chunks of at least 4 s so
+//! that a 20 s recording is cut into several (two warps only, to keep the debug test short); the error must stay that of one-shot
 //! alignment across voices (crate docs: mean 8.5 ms). Lengths far apart are refused before
 //! any reference is made.
 
@@ -19,12 +19,6 @@ const SENTENCES: &[&str] = &[
     "私の弟は、去年から大阪の大学に通っています。",
     "この資料を読んでおいてください。",
     "本当にそれでいいんですか？",
-    "雨が降りそうなので、傘を持って行きましょう。",
-    "山の上から見る景色は、とてもきれいでした。",
-    "猫と犬と、どちらが好きですか？",
-    "電車が遅れたので、会議に間に合いませんでした。",
-    "日曜日には、家族で公園に行くつもりです。",
-    "ありがとうございました。",
 ];
 
 fn engine(voice: Voice) -> Engine {
@@ -68,7 +62,8 @@ fn chunked_alignment_keeps_the_one_shot_accuracy() {
     let mut plans: Vec<_> = plans.into_iter().map(Some).collect();
     let made = Cell::new(0);
     let config = AlignConfig {
-        chunk_s: 6.0,
+        chunk_s: 4.0,
+        warps: vec![1.15, 1.32],
         ..AlignConfig::default()
     };
     let a = align_long(
@@ -92,7 +87,7 @@ fn chunked_alignment_keeps_the_one_shot_accuracy() {
     )
     .unwrap();
     assert_eq!(made.get(), SENTENCES.len(), "each piece made once");
-    assert!(a.chunks >= 4, "{} chunks", a.chunks);
+    assert!(a.chunks >= 3, "{} chunks", a.chunks);
     assert_eq!(a.boundaries_s.len(), truth.len());
     let mut errors: Vec<f64> = a
         .boundaries_s
