@@ -31,7 +31,8 @@ pub fn split_sentences(text: &str) -> Vec<String> {
                 && !next.is_some_and(|n| n == '.' || is_terminal(n));
         // Keep runs like "？！" or "。」" together with the sentence they close.
         let closes_more = next.is_some_and(|n| {
-            matches!(n, '」' | '』' | '）' | ')' | '"' | '”') || (is_terminal(n) && !crate::normalize::is_line_break(n))
+            matches!(n, '」' | '』' | '）' | ')' | '"' | '”')
+                || (is_terminal(n) && !crate::normalize::is_line_break(n))
         });
         if ends && !closes_more {
             push_piece(&mut out, &cur);

@@ -345,10 +345,14 @@ fn check_order(
     while start < n {
         let end = (start + w).min(n);
         let (mut f, mut b, mut count) = (0.0, 0.0, 0usize);
-        for k in start..end {
-            if speech[k] {
-                f += a.frame_cost[k];
-                b += null.frame_cost[k];
+        for ((&is_speech, &cost), &null_cost) in speech[start..end]
+            .iter()
+            .zip(&a.frame_cost[start..end])
+            .zip(&null.frame_cost[start..end])
+        {
+            if is_speech {
+                f += cost;
+                b += null_cost;
                 count += 1;
             }
         }

@@ -25,6 +25,11 @@ pub enum AlignError {
         source: std::io::Error,
     },
 
+    /// A label file cannot be read or written (not a regular file, too large, a missing
+    /// folder, a full disk, ...); the message names the path.
+    #[error(transparent)]
+    File(#[from] omokage_files::FilesError),
+
     /// A line of a label file is not `start end symbol`.
     #[error("{}: bad line {line}: {reason}", path.display())]
     BadLine {

@@ -1,6 +1,5 @@
 //! HTK label files (`.lab`): `start end symbol` per line, times in 100 ns units.
 
-use std::io::{ErrorKind, Write};
 use std::path::{Path, PathBuf};
 
 use crate::AlignError;
@@ -30,15 +29,13 @@ pub struct LabEntry {
 /// the previous one ends; [`AlignError::EmptyLab`] when there are no labels.
 pub fn read_lab(path: impl AsRef<Path>) -> Result<Vec<LabEntry>, AlignError> {
     let path = path.as_ref();
-    let text = std::fs::read(path).map_err(|source| match source.kind() {
-        ErrorKind::NotFound => AlignError::NotFound {
+    if !path.exists() && std::fs::symlink_metadata(path).is_err() {
+        return Err(AlignError::NotFound {
             path: path.to_path_buf(),
-        },
-        _ => AlignError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-    })?;
+        });
+    }
+    // regular files only, at most 16 MiB (a label file of hours of speech is a few MB)
+    let text = omokage_files::input::read(path, omokage_files::Limit::SETTINGS)?;
     let text = String::from_utf8_lossy(&text);
     parse(&text, path)
 }
@@ -177,38 +174,16 @@ pub fn format_lab(entries: &[LabEntry]) -> Result<String, AlignError> {
     Ok(out)
 }
 
-/// Writes labels as an HTK label file (see [`format_lab`]), through a temporary file in the
-/// same folder renamed into place.
+/// Writes labels as an HTK label file (see [`format_lab`]) through
+/// [`omokage_files::write_bytes`]: an exclusive temporary in the same folder renamed into
+/// place (a device or FIFO target is written through, never replaced).
 ///
 /// # Errors
-/// As [`format_lab`], and [`AlignError::Io`].
+/// As [`format_lab`], and [`AlignError::File`] naming the path.
 pub fn write_lab(path: impl AsRef<Path>, entries: &[LabEntry]) -> Result<(), AlignError> {
     let path = path.as_ref();
     let text = format_lab(entries)?;
-    let io = |source| AlignError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file_name = path.file_name().ok_or_else(|| {
-        io(std::io::Error::new(
-            ErrorKind::InvalidInput,
-            "not a file path",
-        ))
-    })?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(file_name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
+    omokage_files::write_bytes(path, text.as_bytes())?;
     Ok(())
 }
 

@@ -73,7 +73,7 @@ pub fn align_long<E: std::fmt::Display>(
             piece_durations_s[k]
         )));
     }
-    if !(config.chunk_s > 0.0) {
+    if config.chunk_s.is_nan() || config.chunk_s <= 0.0 {
         return Err(AlignError::Config(format!(
             "chunk_s must be positive, not {}",
             config.chunk_s
@@ -82,7 +82,11 @@ pub fn align_long<E: std::fmt::Display>(
     let rate = f64::from(recording_rate_hz);
     let recording_s = recording.len() as f64 / rate;
     let reference_s: f64 = piece_durations_s.iter().sum();
-    if !(reference_s > 0.0) || recording_s > 2.0 * reference_s || recording_s < 0.5 * reference_s {
+    if reference_s.is_nan()
+        || reference_s <= 0.0
+        || recording_s > 2.0 * reference_s
+        || recording_s < 0.5 * reference_s
+    {
         return Err(AlignError::LengthMismatch {
             recording_s,
             reference_s,

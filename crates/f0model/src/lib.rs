@@ -522,7 +522,6 @@ fn check_positive(field: &'static str, value: f64) -> Result<()> {
     }
 }
 
-
 /// A generated contour: per-frame values at the instants `k * FRAME_S` seconds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contour {

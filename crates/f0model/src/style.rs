@@ -268,10 +268,7 @@ impl Downtrend {
             .or(restarts.first())
             .copied()
             .unwrap_or(t);
-        (
-            self.steps[bg],
-            (t - anchor).clamp(0.0, MAX_DOWNTREND_S),
-        )
+        (self.steps[bg], (t - anchor).clamp(0.0, MAX_DOWNTREND_S))
     }
 }
 
@@ -481,10 +478,8 @@ mod tests {
         for shape in [unpunctuated(50, 0.7), unpunctuated(1, 60.0)] {
             let n = p.curve(&shape).unwrap();
             let (lo, hi) = range(&n);
-            let floor = p.phrase_start
-                - p.declination_per_s * MAX_DOWNTREND_S
-                - p.final_lowering
-                - 1e-9;
+            let floor =
+                p.phrase_start - p.declination_per_s * MAX_DOWNTREND_S - p.final_lowering - 1e-9;
             assert!(lo >= floor, "n falls to {lo}, floor {floor}");
             assert!(hi <= p.phrase_start + p.accent_phrase_reset + 1e-9);
         }
@@ -525,7 +520,7 @@ mod tests {
         let (lo, _) = range(&p.curve(&shape).unwrap());
         // At most 10 steps (one per 0.5 s within MAX_DOWNTREND_S); each group declines until
         // the next one starts, 0.5 s later.
-        let steps = (MAX_DOWNTREND_S / 0.5) as f64;
+        let steps = MAX_DOWNTREND_S / 0.5;
         let floor = p.phrase_start
             - p.later_phrase_step * steps
             - p.declination_per_s * 0.5

@@ -531,7 +531,10 @@ fn invalid_speaker_params_are_rejected_naming_the_field() {
         ..SpeakerParams::default()
     };
     let text = p.validate().unwrap_err().to_string();
-    assert!(text.contains("rise_force") && text.contains("log-Hz"), "{text}");
+    assert!(
+        text.contains("rise_force") && text.contains("log-Hz"),
+        "{text}"
+    );
     // The bounds themselves are accepted.
     for (i, bound) in SPEAKER_BOUNDS.iter().enumerate() {
         for value in [bound.min, bound.max] {
@@ -631,5 +634,6 @@ fn a_contour_out_of_range_names_the_frame_and_its_parts() {
     let d = SpeakerParams::default();
     let z = NonLinguisticInput::zeros(n_frames);
     let c = generate(&d, &ling, &z, n_frames).unwrap();
-    c.check_range(&d, &z, 0.0, PLAUSIBLE_F0_HZ, |_| true).unwrap();
+    c.check_range(&d, &z, 0.0, PLAUSIBLE_F0_HZ, |_| true)
+        .unwrap();
 }

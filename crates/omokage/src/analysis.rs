@@ -401,6 +401,10 @@ pub struct RecordingTiming {
     pub alignment: Option<AlignReport>,
 }
 
+/// The planned phonemes of a text, each phoneme's (start, end) in the recording in seconds,
+/// and how the alignment went.
+type AlignedReference = (Vec<TimedPhoneme>, Vec<(f64, f64)>, AlignReport);
+
 impl Engine {
     /// Our synthesis of `analysed` (the reference) aligned to the recording, sentence by
     /// sentence in chunks ([`align_long`]): the planned phonemes of the whole text and, per
@@ -411,7 +415,7 @@ impl Engine {
         audio: &Audio,
         analysed: &Text,
         options: &SayOptions,
-    ) -> Result<(Vec<TimedPhoneme>, Vec<(f64, f64)>, AlignReport), EngineError> {
+    ) -> Result<AlignedReference, EngineError> {
         let mut plans = Vec::with_capacity(analysed.sentences.len());
         let mut planned = Vec::new();
         let mut durations = Vec::with_capacity(analysed.sentences.len());

@@ -8,10 +8,12 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use omokage::Engine;
 use omokage::analysis::{PreparedRecording, TimingSource};
-use omokage::output::write_atomic;
+use omokage::output::{check_distinct, check_writable, existing, write_atomic};
+use omokage::progress::ProgressLine;
 use omokage::styles;
 use omokage_f0model::style::Style;
 use omokage_f0model::{Contour, LinguisticInput, Tone};
+use omokage_files::{Limit, input};
 use omokage_style_fit::{FitReport, cross_validate_with, evaluate_style, fit_style};
 
 /// Arguments of `omokage analyze`.
@@ -182,6 +184,15 @@ pub fn analyze(
     if args.no_fit && args.style.is_none() {
         bail!("--no-fit needs --style (the style to evaluate)");
     }
+    if let Some(plot) = &args.plot {
+        let inputs = existing([
+            Some(args.recording.as_path()),
+            args.lab.as_deref(),
+            args.style.as_deref().map(Path::new),
+        ]);
+        check_distinct(&inputs, &[plot.as_path()])?;
+        check_writable(plot)?;
+    }
     let style = styles::resolve(args.style.as_deref(), &args.voice)?;
     let engine = load_engine_for(cache, progress, &args.voice)?;
     let sentences = engine.front_end().analyze(&args.text)?.sentences.len();
@@ -302,7 +313,6 @@ pub fn learn(
     if args.folds < 2 {
         bail!("--folds must be at least 2");
     }
-    omokage::output::check_writable(output)?;
     let mut pairs = Vec::new();
     let entries =
         std::fs::read_dir(dir).with_context(|| format!("cannot read folder {}", dir.display()))?;
@@ -324,31 +334,29 @@ pub fn learn(
     if pairs.is_empty() {
         bail!("{} has no .wav recordings", dir.display());
     }
+    let inputs: Vec<&Path> = pairs
+        .iter()
+        .flat_map(|(wav, txt, lab)| [Some(wav.as_path()), Some(txt.as_path()), lab.as_deref()])
+        .flatten()
+        .collect();
+    check_distinct(&inputs, &[output.as_path()])?;
+    check_writable(output)?;
     let prior = styles::default_style(&args.voice);
     let engine = load_engine_for(cache, progress, &args.voice)?;
     let mut utterances = Vec::new();
     let mut names = Vec::new();
     let mut skipped = Vec::new();
+    let mut line = ProgressLine::new("analysing: recording", quiet);
     for (i, (wav, txt, lab)) in pairs.iter().enumerate() {
-        if !quiet {
-            eprint!(
-                "\ranalysing {}/{}: {}   ",
-                i + 1,
-                pairs.len(),
-                wav.display()
-            );
-        }
-        let text = std::fs::read_to_string(txt)
-            .with_context(|| format!("cannot read {}", txt.display()))?;
+        line.update(i as u64 + 1, pairs.len() as u64, &wav.display().to_string());
+        let text = input::read_text(txt, Limit::TEXT)?;
         let prepared = prepare(&engine, wav, text.trim(), lab.as_deref(), &prior, true)?;
         if let Some(a) = prepared
             .first()
             .and_then(|p| p.alignment.as_ref())
             .filter(|a| !a.reliable)
         {
-            if !quiet {
-                eprintln!();
-            }
+            line.finish();
             eprintln!(
                 "omokage: warning: skipping {}: it does not align to {} ({}); check that \
                  the transcript is the recording's",
@@ -379,8 +387,8 @@ pub fn learn(
             skipped.len()
         );
     }
+    line.finish();
     if !quiet {
-        eprintln!();
         eprintln!(
             "fitting the style to {} sentences from {} recordings...",
             utterances.len(),

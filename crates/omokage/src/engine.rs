@@ -189,17 +189,18 @@ impl Engine {
             let plan = self.voice.plan(sentence.labels(), options.speed)?;
             let offset_s = out.f0_hz.len() as f64 * frame_s;
             let timing = SentenceTiming::new(sentence, &plan, frame_s);
-            let ln_f0 = sentence_ln_f0(sentence, &timing, &plan, &options.style, shift)
-                .map_err(|e| match e {
-                    EngineError::F0(source @ omokage_f0model::F0Error::ContourOutOfRange { .. }) => {
-                        EngineError::Contour {
-                            sentence: index + 1,
-                            text: shorten(&sentence.text),
-                            source,
-                        }
-                    }
+            let ln_f0 = sentence_ln_f0(sentence, &timing, &plan, &options.style, shift).map_err(
+                |e| match e {
+                    EngineError::F0(
+                        source @ omokage_f0model::F0Error::ContourOutOfRange { .. },
+                    ) => EngineError::Contour {
+                        sentence: index + 1,
+                        text: shorten(&sentence.text),
+                        source,
+                    },
                     other => other,
-                })?;
+                },
+            )?;
 
             let mora_base = out.moras.len();
             for (m, mora) in sentence.moras.iter().enumerate() {

@@ -1,12 +1,14 @@
 //! `omokage lipsync`: a talking head driven by a recording instead of our synthesis.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use omokage::analysis::TimingSource;
+use omokage::output::{check_distinct, existing};
 use omokage::{Engine, Speech, SpeechPlan, styles};
+use omokage_files::{Limit, input};
 
 use crate::video_cli::{self, VideoArgs};
 
@@ -68,10 +70,8 @@ fn resample(samples: &[f64], from_hz: u32, to_hz: u32) -> Vec<f32> {
         .collect()
 }
 
-/// Largest transcript file `--text-file` reads, bytes (about 5 hours of speech).
-const MAX_TEXT_FILE_BYTES: u64 = 16 << 20;
-
-/// The transcript from `--text` or `--text-file`.
+/// The transcript from `--text` or `--text-file` (a regular UTF-8 file of at most 16 MiB,
+/// about 5 hours of speech).
 fn transcript(args: &LipsyncArgs) -> Result<String> {
     if let Some(text) = &args.text {
         return Ok(text.clone());
@@ -79,36 +79,7 @@ fn transcript(args: &LipsyncArgs) -> Result<String> {
     let Some(path) = &args.text_file else {
         bail!("give the transcript: --text TEXT or --text-file FILE");
     };
-    let meta =
-        std::fs::metadata(path).with_context(|| format!("cannot read {}", path.display()))?;
-    if !meta.is_file() {
-        bail!("cannot read {}: not a regular file", path.display());
-    }
-    if meta.len() > MAX_TEXT_FILE_BYTES {
-        bail!(
-            "cannot read {}: {} bytes, more than the {} MB a transcript may have",
-            path.display(),
-            meta.len(),
-            MAX_TEXT_FILE_BYTES >> 20
-        );
-    }
-    let mut text = String::new();
-    std::io::Read::read_to_string(
-        &mut std::io::Read::take(
-            std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?,
-            MAX_TEXT_FILE_BYTES + 1,
-        ),
-        &mut text,
-    )
-    .with_context(|| format!("cannot read {} (UTF-8 text expected)", path.display()))?;
-    if text.len() as u64 > MAX_TEXT_FILE_BYTES {
-        bail!(
-            "cannot read {}: it grew beyond {} MB",
-            path.display(),
-            MAX_TEXT_FILE_BYTES >> 20
-        );
-    }
-    Ok(text)
+    Ok(input::read_text(path, Limit::SETTINGS)?)
 }
 
 /// Runs `omokage lipsync`.
@@ -123,6 +94,22 @@ pub fn run(
     let Some(job) = job else {
         bail!("give a video to write: -o out.mp4, -o out.gif or --frames DIR");
     };
+    let inputs = existing([
+        Some(args.recording.as_path()),
+        args.text_file.as_deref(),
+        args.lab.as_deref(),
+        args.video.person.as_deref(),
+        Some(Path::new(&args.video.background)),
+    ]);
+    let outputs: Vec<&Path> = [
+        args.output.as_deref(),
+        args.video.display_plan.as_deref(),
+        args.video.frames.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    check_distinct(&inputs, &outputs)?;
     let text = transcript(&args)?;
     let audio = omokage_pitch::read_wav(&args.recording)
         .with_context(|| format!("cannot use {}", args.recording.display()))?;

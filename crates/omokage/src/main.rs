@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use omokage::output::{check_distinct, commit_all, write_f0, write_timings, write_wav};
+use omokage::output::{check_distinct, commit_all, existing, write_f0, write_timings, write_wav};
 use omokage::progress::ProgressLine;
 use omokage::{Engine, SayOptions, styles};
 use omokage_accent::{FrontEnd, Text};
@@ -238,11 +238,6 @@ fn read_input(input: &InputArgs) -> Result<String> {
         }
         Some(t) => Ok(t.to_string()),
     }
-}
-
-/// The files among `paths` that exist (the inputs an output may not overwrite).
-fn existing<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) -> Vec<&'a Path> {
-    paths.into_iter().flatten().filter(|p| p.exists()).collect()
 }
 
 fn load_front_end(cache: &Cache, progress: &dyn Progress) -> Result<FrontEnd> {

@@ -42,6 +42,11 @@ pub fn check_distinct(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
     Ok(omokage_files::check_distinct(inputs, outputs)?)
 }
 
+/// The files among `paths` that exist (the inputs an output may not overwrite).
+pub fn existing<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) -> Vec<&'a Path> {
+    paths.into_iter().flatten().filter(|p| p.exists()).collect()
+}
+
 /// 16-bit PCM mono WAV (prepared, see [`commit_all`]).
 pub fn write_wav(path: &Path, speech: &Speech) -> Result<OutputFile> {
     prepare(path, |w| {

@@ -119,7 +119,7 @@ pub fn resolve(arg: Option<&str>, voice: &str) -> Result<Style> {
 
 /// Reads and validates a style TOML file.
 pub fn load(path: &Path) -> Result<Style> {
-    let text = std::fs::read_to_string(path)
+    let text = omokage_files::input::read_text(path, omokage_files::Limit::SETTINGS)
         .with_context(|| format!("cannot read style file {}", path.display()))?;
     let style: Style =
         toml::from_str(&text).with_context(|| format!("invalid style file {}", path.display()))?;

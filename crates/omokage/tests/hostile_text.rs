@@ -60,7 +60,11 @@ fn run(engine: &Engine, text: &str, speed: f64, synthesize: bool) -> Result<Outc
             .plan_text(&analysed, &options(speed))
             .map_err(|e| format!("plan at speed {speed}: {e}"))?;
         let duration = plan.duration_s();
-        if let Some(bad) = plan.f0_hz.iter().find(|&&f| f != 0.0 && !(60.0..1200.0).contains(&f)) {
+        if let Some(bad) = plan
+            .f0_hz
+            .iter()
+            .find(|&&f| f != 0.0 && !(60.0..1200.0).contains(&f))
+        {
             return Err(format!("F0 {bad} Hz at speed {speed}"));
         }
         if synthesize {
@@ -123,7 +127,12 @@ fn hostile_texts_are_spoken_or_refused_clearly() {
         failures.len(),
         started.elapsed().as_secs_f64()
     );
-    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
     // The set is hostile but mostly speakable (measured: see the report in the log above).
     assert!(spoke > set.len() / 2 && refused > 50, "{spoke} / {refused}");
 }
@@ -165,7 +174,11 @@ fn kana(text: &str) -> String {
     analysed
         .sentences
         .iter()
-        .flat_map(|s| s.moras.iter().map(|m| m.kana.trim_end_matches('’').to_string()))
+        .flat_map(|s| {
+            s.moras
+                .iter()
+                .map(|m| m.kana.trim_end_matches('’').to_string())
+        })
         .collect()
 }
 
@@ -188,12 +201,19 @@ fn a_kaomoji_long_vowel_mark_is_skipped_not_fatal() {
 fn control_and_invisible_characters_are_skipped() {
     // open_jtalk reads "[31m" of an escape sequence as "サンジュウイチエム" and ignores ESC.
     assert_eq!(kana("\u{1b}[31m赤\u{1b}[0m"), kana("[31m赤[0m"));
-    assert_eq!(kana("こん\u{200b}に\u{feff}ちは\u{202e}"), kana("こんにちは"));
+    assert_eq!(
+        kana("こん\u{200b}に\u{feff}ちは\u{202e}"),
+        kana("こんにちは")
+    );
     assert_eq!(kana("はい\u{0}\u{7}\u{7f}\u{9b}"), kana("はい"));
     // Line and paragraph separators end sentences like a line break.
-    let analysed = common::front_end().analyze("はい\u{2028}いいえ\u{85}どうも").unwrap();
+    let analysed = common::front_end()
+        .analyze("はい\u{2028}いいえ\u{85}どうも")
+        .unwrap();
     assert_eq!(analysed.sentences.len(), 3);
-    let err = common::front_end().analyze("\u{1b}\u{7}\u{200b}").unwrap_err();
+    let err = common::front_end()
+        .analyze("\u{1b}\u{7}\u{200b}")
+        .unwrap_err();
     assert!(matches!(err, AccentError::NothingSpeakable { .. }), "{err}");
     assert!(matches!(
         common::front_end().analyze(" \t\n\u{3000}"),
@@ -209,7 +229,8 @@ fn emoji_and_other_scripts_are_skipped_within_japanese() {
     for nothing in ["🙂🙂", "Привет", "안녕하세요", "!!!", "。。。"] {
         let err = common::front_end().analyze(nothing).unwrap_err();
         assert!(
-            err.to_string().contains("nothing in the text can be spoken"),
+            err.to_string()
+                .contains("nothing in the text can be spoken"),
             "{nothing}: {err}"
         );
     }
@@ -219,7 +240,9 @@ fn emoji_and_other_scripts_are_skipped_within_japanese() {
 fn voiced_range(f0: &[f64]) -> (f64, f64) {
     f0.iter()
         .filter(|&&f| f > 0.0)
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &f| (lo.min(f), hi.max(f)))
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &f| {
+            (lo.min(f), hi.max(f))
+        })
 }
 
 /// The range a short ordinary sentence spans with the same style and speed.
@@ -268,11 +291,12 @@ fn a_35_second_sentence_without_punctuation_is_spoken_within_the_voice_range() {
 #[test]
 fn a_hundred_characters_at_a_quarter_speed_are_spoken_within_the_voice_range() {
     let engine = common::engine();
-    let text: String = "駅前の新しいパン屋は朝七時から開いています私の弟は去年から大阪の大学に通っています"
-        .chars()
-        .cycle()
-        .take(100)
-        .collect();
+    let text: String =
+        "駅前の新しいパン屋は朝七時から開いています私の弟は去年から大阪の大学に通っています"
+            .chars()
+            .cycle()
+            .take(100)
+            .collect();
     let speech = engine.say(&text, &options(0.25)).unwrap();
     let duration = speech.plan.duration_s();
     assert!(duration > 40.0, "only {duration:.1} s");
@@ -303,11 +327,23 @@ fn style_values_out_of_bounds_name_the_field_value_and_range() {
     let dir = common::tempdir("hostile-style");
     let wav = dir.join("out.wav");
     let cases = [
-        ("[speaker]\nbase_f0_hz = 30000.0\n", "`base_f0_hz` = 30000 Hz is out of range: allowed 30 to 1000 Hz"),
-        ("[speaker]\nrise_force = 50.0\n", "`rise_force` = 50 log-Hz is out of range: allowed 0 to 2 log-Hz"),
+        (
+            "[speaker]\nbase_f0_hz = 30000.0\n",
+            "`base_f0_hz` = 30000 Hz is out of range: allowed 30 to 1000 Hz",
+        ),
+        (
+            "[speaker]\nrise_force = 50.0\n",
+            "`rise_force` = 50 log-Hz is out of range: allowed 0 to 2 log-Hz",
+        ),
         ("[speaker]\nlead_s = 2.0\n", "`lead_s` = 2 s"),
-        ("[nonlinguistic]\ndeclination_per_s = 8.0\n", "`declination_per_s` = 8 log-Hz/s"),
-        ("[nonlinguistic]\nquestion_rise_s = 0.0\n", "`question_rise_s` = 0 s"),
+        (
+            "[nonlinguistic]\ndeclination_per_s = 8.0\n",
+            "`declination_per_s` = 8 log-Hz/s",
+        ),
+        (
+            "[nonlinguistic]\nquestion_rise_s = 0.0\n",
+            "`question_rise_s` = 0 s",
+        ),
     ];
     for (toml, message) in cases {
         let style = dir.join("style.toml");
@@ -359,19 +395,30 @@ fn a_contour_out_of_range_names_the_sentence_and_its_parts() {
 #[test]
 fn the_text_command_prints_escapes_instead_of_control_characters() {
     for json in [false, true] {
-        let mut args = vec!["--quiet", "text", "\u{1b}[2J\u{1b}]0;x\u{7}こんにちは\u{202e}\u{9b}"];
+        let mut args = vec![
+            "--quiet",
+            "text",
+            "\u{1b}[2J\u{1b}]0;x\u{7}こんにちは\u{202e}\u{9b}",
+        ];
         if json {
             args.push("--json");
         }
         let out = common::bin().args(&args).output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let stdout = String::from_utf8(out.stdout).unwrap();
         let bad: Vec<char> = stdout
             .chars()
             .filter(|&c| c != '\n' && omokage_accent::is_invisible(c))
             .collect();
         assert!(bad.is_empty(), "json {json}: raw {bad:?} in {stdout}");
-        assert!(stdout.contains("コ ン ニ チ ワ") || stdout.contains("コ"), "{stdout}");
+        assert!(
+            stdout.contains("コ ン ニ チ ワ") || stdout.contains("コ"),
+            "{stdout}"
+        );
         let escape = if json { "\\u001b" } else { "\\u{1b}" };
         assert!(stdout.contains(escape), "json {json}: {stdout}");
     }

@@ -106,7 +106,7 @@ fn every_truncation_and_damage_is_refused_naming_the_file() {
         s ^= s << 17;
         let mut x = png.clone();
         let at = 8 + (s as usize % (x.len() - 8));
-        x[at] ^= 1 << (s >> 40) % 8;
+        x[at] ^= 1 << ((s >> 40) % 8);
         let p = d.join(format!("flip-{i:03}.png"));
         std::fs::write(&p, &x).unwrap();
         if read_png(&p).is_err() {

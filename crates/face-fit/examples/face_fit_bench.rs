@@ -1,5 +1,5 @@
 //! Times a front + side fit of the generic head (release: `cargo run --release -p
-//! omokage-face-fit --example fit_bench`). Target: under 1 s including the texture (the
+//! omokage-face-fit --example face_fit_bench`). Target: under 1 s including the texture (the
 //! texture step is not written yet).
 
 use std::time::Instant;
