@@ -293,8 +293,19 @@ fn front_and_side_photos_texture_the_sides_of_the_head() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Installs the npm `gltf-validator` package (once per cache folder) and returns the folder.
+/// Installs the npm `gltf-validator` package (once per cache folder) and returns the folder;
+/// `None` (the check skipped) only outside CI.
 fn gltf_validator() -> Option<PathBuf> {
+    let found = install_gltf_validator();
+    let install = "needs node and npm, which install gltf-validator from the npm registry";
+    if common::tool_available("gltf-validator", found.is_some(), install) {
+        found
+    } else {
+        None
+    }
+}
+
+fn install_gltf_validator() -> Option<PathBuf> {
     let dir = std::env::temp_dir().join("omokage-gltf-validator");
     if dir
         .join("node_modules/gltf-validator/package.json")

@@ -58,7 +58,8 @@ pub fn synthetic_audio() -> Vec<f32> {
 }
 
 /// True when ffmpeg and ffprobe are usable. Absent: panics with instructions, unless
-/// `OMOKAGE_SKIP_FFMPEG=1`, in which case it prints a loud notice and returns false.
+/// `OMOKAGE_SKIP_FFMPEG=1` outside CI, in which case it prints a loud notice and returns
+/// false. With `CI` set a missing ffmpeg always fails, so a green CI run decoded every MP4.
 pub fn have_ffmpeg() -> bool {
     let ok = |tool: &str| {
         Command::new(tool)
@@ -69,7 +70,9 @@ pub fn have_ffmpeg() -> bool {
     if ok("ffprobe") && ok("ffmpeg") {
         return true;
     }
-    if std::env::var("OMOKAGE_SKIP_FFMPEG").as_deref() == Ok("1") {
+    if std::env::var("OMOKAGE_SKIP_FFMPEG").as_deref() == Ok("1")
+        && std::env::var_os("CI").is_none()
+    {
         // Written to the real stderr (not the test harness's captured one) so it is seen.
         use std::io::Write;
         let _ = writeln!(
@@ -81,7 +84,8 @@ pub fn have_ffmpeg() -> bool {
     }
     panic!(
         "ffmpeg/ffprobe not found on PATH: these tests decode the MP4 to check it. \
-         Install it (apt-get install -y ffmpeg) or set OMOKAGE_SKIP_FFMPEG=1 to skip."
+         Install it (apt-get install -y ffmpeg) or set OMOKAGE_SKIP_FFMPEG=1 to skip (not \
+         honoured when CI is set)."
     );
 }
 
