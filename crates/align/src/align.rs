@@ -65,7 +65,7 @@ pub struct AlignConfig {
     pub check_order: bool,
     /// Reliable only if the path cost against the reference is at most this fraction of
     /// the path cost against the reversed reference ([`AlignReport::order_ratio`]).
-    /// Default 0.8 (see the crate docs for the measured spread).
+    /// Default 0.85 (see the crate docs for the measured spread).
     pub max_order_ratio: f64,
     /// Reliable only if no window of [`order_window_s`](Self::order_window_s) of speech has
     /// a local order ratio above this ([`AlignReport::worst_window_order_ratio`]): catches
@@ -73,6 +73,11 @@ pub struct AlignConfig {
     pub max_window_order_ratio: f64,
     /// Length of the windows of the local order check, seconds of recording. Default 1.0.
     pub order_window_s: f64,
+    /// Reliable only if [`AlignReport::free_ratio`] is at most this. Default 1.62 (measured
+    /// on 100 pairs across voices, speeds, 16 kHz and noise: the right transcript 1.04 to
+    /// 1.54, another sentence 1.64 and up, a transcript with a word or two changed 1.46 and
+    /// up, 13 of 15 above 1.62; see the crate docs).
+    pub max_free_ratio: f64,
     /// Least reference length of one chunk of [`align_long`](crate::align_long), seconds.
     /// Default 30.
     pub chunk_s: f64,
@@ -93,9 +98,10 @@ impl Default for AlignConfig {
             min_peak_db: -50.0,
             warps: vec![0.66, 0.76, 0.87, 1.0, 1.15, 1.32, 1.52],
             check_order: true,
-            max_order_ratio: 0.8,
+            max_order_ratio: 0.85,
             max_window_order_ratio: 1.0,
             order_window_s: 1.0,
+            max_free_ratio: 1.62,
             chunk_s: 30.0,
         }
     }
@@ -147,6 +153,13 @@ pub struct AlignReport {
     pub worst_window_order_ratio: f64,
     /// Start of that window in the recording, seconds (NaN when there is none).
     pub worst_window_s: f64,
+    /// The "free match" ratio over the recording's speech frames (within 30 dB of the
+    /// loudest): the path's cost there over the cost of matching each recording frame to
+    /// whichever reference frame fits it best, in any order (a free loop over the
+    /// reference's own sounds). Near 1 when the recording says the transcript; words that
+    /// differ make the path pay for sounds the reference has elsewhere or not at all (NaN
+    /// when the check is off).
+    pub free_ratio: f64,
     /// False if any check failed; `problems` says which.
     pub reliable: bool,
     /// Why the alignment is unreliable (empty when reliable).
@@ -370,12 +383,37 @@ fn check_order(
     }
     r.worst_window_order_ratio = worst;
     r.worst_window_s = worst_at;
+    // The free match: each recording frame against its best reference frame, anywhere.
+    let metric = Metric::new(recording, reference, config.distance);
+    let m = reference.len();
+    let free: Vec<f64> = (0..n)
+        .map(|i| {
+            (0..m)
+                .map(|j| metric.dist(i, j))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let (path_sum, free_sum) = (0..n)
+        .filter(|&k| speech[k])
+        .fold((0.0, 0.0), |(p, f), k| (p + a.frame_cost[k], f + free[k]));
+    r.free_ratio = if free_sum > 0.0 {
+        path_sum / free_sum
+    } else {
+        f64::NAN
+    };
     if r.order_ratio.is_nan() || r.order_ratio > config.max_order_ratio {
         r.problems.push(format!(
             "the recording does not follow the transcript (it matches the transcript's \
              reference no better than the same reference reversed in time: order ratio \
              {:.2} > {:.2}): a wrong transcript, or speech reversed in time",
             r.order_ratio, config.max_order_ratio
+        ));
+    } else if r.free_ratio > config.max_free_ratio {
+        r.problems.push(format!(
+            "the recording does not say the transcript (its sounds fit the transcript's \
+             reference in order far worse than out of order: free match ratio {:.2} > \
+             {:.2}): words missing, added or changed?",
+            r.free_ratio, config.max_free_ratio
         ));
     } else if worst > config.max_window_order_ratio {
         r.problems.push(format!(
@@ -448,10 +486,12 @@ fn align_forward(
         });
     }
     let metric = Metric::new(recording, reference, config.distance);
-    let (path, band_mean_cost) = dtw(&metric, &band, config.step).ok_or(AlignError::NoPath {
-        recording_frames: n,
-        reference_frames: m,
-    })?;
+    let silent = silent_frames(reference);
+    let (path, band_mean_cost) =
+        dtw(&metric, &band, config.step, &silent).ok_or(AlignError::NoPath {
+            recording_frames: n,
+            reference_frames: m,
+        })?;
 
     // Per-frame costs along the path.
     let mut frame_sum = vec![0.0; n];
@@ -512,7 +552,7 @@ fn align_forward(
         );
     }
 
-    let path_slope_stats = slope_stats(&path, &g, n, m, hop);
+    let path_slope_stats = slope_stats(&path, &g, n, m, hop, &silent);
     let peak_db = recording
         .energy_db
         .iter()
@@ -559,6 +599,7 @@ fn align_forward(
             order_ratio: f64::NAN,
             worst_window_order_ratio: f64::NAN,
             worst_window_s: f64::NAN,
+            free_ratio: f64::NAN,
             reliable: problems.is_empty(),
             problems,
         },
@@ -708,9 +749,32 @@ const FROM_DIAG: u8 = 0;
 const FROM_UP: u8 = 1; // (i-1, j) in Symmetric2; (i-2, j-1) via (i-1, j) in P1
 const FROM_LEFT: u8 = 2; // (i, j-1) in Symmetric2; (i-1, j-2) via (i, j-1) in P1
 const FROM_NONE: u8 = 3;
+const FROM_PAUSE: u8 = 4; // (i-1, j) at a silent reference frame, in P1
+
+/// Reference frames that are silence: more than 40 dB below the loudest reference frame.
+/// A recording's pause of any length may stay on one of them (the reference's `sil` or
+/// `pau`) without the slope limit, so pauses longer than the reference's are absorbed there
+/// instead of stretching the speech around them.
+fn silent_frames(reference: &Features) -> Vec<bool> {
+    let peak = reference
+        .energy_db
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    reference
+        .energy_db
+        .iter()
+        .map(|&e| e < peak - 40.0)
+        .collect()
+}
 
 /// Runs the DP; returns the path (start to end) and the mean local distance over the band.
-fn dtw(metric: &Metric, band: &Band, step: StepPattern) -> Option<(Vec<(usize, usize)>, f64)> {
+fn dtw(
+    metric: &Metric,
+    band: &Band,
+    step: StepPattern,
+    silent: &[bool],
+) -> Option<(Vec<(usize, usize)>, f64)> {
     let n = band.lo.len();
     let m = metric.b.len();
     let mut back = vec![FROM_NONE; band.cells];
@@ -764,7 +828,17 @@ fn dtw(metric: &Metric, band: &Band, step: StepPattern) -> Option<(Vec<(usize, u
                             f64::INFINITY
                         };
                         let _ = left;
-                        pick(diag + 2.0 * d, up, side)
+                        let (best, code) = pick(diag + 2.0 * d, up, side);
+                        let pause = if i > 0 && silent[j] {
+                            r1.cost(j) + d
+                        } else {
+                            f64::INFINITY
+                        };
+                        if pause < best {
+                            (pause, FROM_PAUSE)
+                        } else {
+                            (best, code)
+                        }
                     }
                 }
             };
@@ -801,6 +875,7 @@ fn dtw(metric: &Metric, band: &Band, step: StepPattern) -> Option<(Vec<(usize, u
                 i -= 2;
                 j -= 1;
             }
+            (StepPattern::SymmetricP1, FROM_PAUSE) if i >= 1 => i -= 1,
             (StepPattern::SymmetricP1, FROM_LEFT) if i >= 1 && j >= 2 => {
                 path.push((i, j - 1));
                 i -= 1;
@@ -824,13 +899,24 @@ fn pick(diag: f64, up: f64, left: f64) -> (f64, u8) {
     }
 }
 
-fn slope_stats(path: &[(usize, usize)], g: &[f64], n: usize, m: usize, hop: f64) -> PathSlopeStats {
+/// The path's shape; a recording's pause held on a silent reference frame is not a stall.
+fn slope_stats(
+    path: &[(usize, usize)],
+    g: &[f64],
+    n: usize,
+    m: usize,
+    hop: f64,
+    silent: &[bool],
+) -> PathSlopeStats {
     let mut diagonal = 0usize;
     let (mut run_i, mut run_j, mut longest) = (0usize, 0usize, 0usize);
     for w in path.windows(2) {
         let (di, dj) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
         if di > 0 && dj > 0 {
             diagonal += 1;
+            run_i = 0;
+            run_j = 0;
+        } else if di > 0 && silent[w[1].1] {
             run_i = 0;
             run_j = 0;
         } else if di > 0 {

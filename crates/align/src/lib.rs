@@ -61,6 +61,20 @@
 //! the same text across voices, 0.68 to 0.78 for a different sentence, 0.79 to 0.83 for
 //! white noise; silence is caught by its level. Threshold 0.6.
 //!
+//! A recording that does not say its transcript is caught by two more checks
+//! ([`AlignConfig::check_order`]): the *order ratio*, the path cost against the reference
+//! over the path cost against the same reference reversed in time (the same sounds in the
+//! wrong order: about 1 for another sentence, above 1 for reversed speech; threshold 0.85),
+//! and the *free match ratio*, the path cost over the cost of matching every recording frame
+//! to its best reference frame in any order (a free loop over the reference's sounds: a word
+//! or two changed push it up; threshold 1.62). On 100 (recording, transcript) pairs made by
+//! Debian's open_jtalk and our male voice at several speeds, pitches, intonation scales, 16
+//! kHz and noise (`omokage` crate, tests/mismatch.rs; 50 right, 35 another sentence, 15 with
+//! a word or two changed), 0 right pairs and 48 of 50 wrong ones were flagged, and with the
+//! same sentences under other recording conditions (the check that the thresholds carry
+//! over) 1 and 47; reversed speech 10 of 10 both times. The misses are changed words in
+//! noisy recordings.
+//!
 //! Speed (`cargo run --release -p omokage-align --example align_bench`): about 0.023 s per
 //! second of speech for [`align_audio`] (seven warps), 0.002 s for one [`align`] on
 //! precomputed features, on the shared 2-core development machine.
@@ -69,13 +83,14 @@
 //! - Measured on synthetic speech only; a person's recording differs from our synthesis
 //!   more than nitech differs from Mei (prosody, reductions, breaths), so expect larger
 //!   errors and check `report.reliable`.
-//! - The P = 1 slope limit cannot follow a local tempo change beyond 2x: a pause much longer
-//!   (or shorter) than the reference's `pau`, or long leading / trailing silence, is spread
-//!   over its neighbours. Trim long silences first, or use [`StepPattern::Symmetric2`]. Whole
-//!   recordings more than 2x longer or shorter than the reference have no path
-//!   ([`AlignError::NoPath`]).
-//! - Align sentence by sentence: memory grows with length times band (a 10 s sentence is
-//!   about 2 MB; the default limit of 200 million cells is about 100 s against 100 s).
+//! - The P = 1 slope limit cannot follow a local tempo change beyond 2x, except that a
+//!   recording's pause of any length may rest on a silent reference frame (a `sil` or
+//!   `pau`, 40 dB below the reference's peak): a pause much shorter than the reference's is
+//!   still spread over its neighbours. Whole recordings more than 2x longer or shorter than
+//!   the reference have no path ([`AlignError::NoPath`]).
+//! - One [`align`] uses memory of length times band (a 10 s sentence is about 2 MB; the
+//!   default limit of 200 million cells is about 100 s against 100 s): longer recordings go
+//!   through [`align_long`], which aligns chunks of whole sentences.
 
 mod align;
 mod error;

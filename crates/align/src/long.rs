@@ -300,6 +300,7 @@ struct Combined {
     order_ratio: f64,
     worst_window: f64,
     worst_window_s: f64,
+    free_ratio: f64,
     slope_p10: f64,
     slope_p90: f64,
     diagonal: f64,
@@ -330,6 +331,7 @@ impl Combined {
             self.worst_window = r.worst_window_order_ratio;
             self.worst_window_s = span.0 + r.worst_window_s;
         }
+        self.free_ratio += w * r.free_ratio;
         let s = &r.path_slope_stats;
         self.slope_p10 = self.slope_p10.min(s.slope_p10);
         self.slope_p90 = self.slope_p90.max(s.slope_p90);
@@ -363,6 +365,7 @@ impl Combined {
             order_ratio: self.order_ratio / f,
             worst_window_order_ratio: self.worst_window,
             worst_window_s: self.worst_window_s,
+            free_ratio: self.free_ratio / f,
             reliable: self.problems.is_empty(),
             problems: self.problems,
         }

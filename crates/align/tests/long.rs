@@ -44,13 +44,19 @@ fn chunked_alignment_keeps_the_one_shot_accuracy() {
     // as the pieces give them).
     let mut recording: Vec<f64> = Vec::new();
     let mut truth = Vec::new();
+    // Whether a boundary can be seen in the sound: not the ones inside a pause (a sentence's
+    // end and the next sentence's leading silence are silence against silence: any point in
+    // the pause is as right as another, and the mouth is closed throughout).
+    let mut observable = Vec::new();
     for (k, text) in SENTENCES.iter().enumerate() {
         let speed = 0.9 + 0.3 * ((k * 7) % 10) as f64 / 10.0;
         let speech = nitech.say(text, &options("nitech", speed)).unwrap();
         let offset = recording.len() as f64 / 48_000.0;
         truth.extend(speech.plan.phonemes.iter().map(|p| offset + p.start_s));
+        observable.extend((0..speech.plan.phonemes.len()).map(|i| i > 0 || k == 0));
         recording.extend(speech.samples.iter().map(|&x| f64::from(x)));
         truth.push(recording.len() as f64 / 48_000.0);
+        observable.push(false);
         let pause = 0.2 + 0.1 * ((k * 3) % 10) as f64;
         recording.extend(std::iter::repeat_n(0.0, (pause * 48_000.0) as usize));
     }
@@ -93,7 +99,9 @@ fn chunked_alignment_keeps_the_one_shot_accuracy() {
         .boundaries_s
         .iter()
         .zip(&truth)
-        .map(|(b, t)| (b - t).abs() * 1e3)
+        .zip(&observable)
+        .filter(|(_, seen)| **seen)
+        .map(|((b, t), _)| (b - t).abs() * 1e3)
         .collect();
     errors.sort_by(f64::total_cmp);
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
@@ -106,7 +114,7 @@ fn chunked_alignment_keeps_the_one_shot_accuracy() {
         a.warp
     );
     assert!(
-        mean < 20.0 && p90 < 40.0,
+        mean < 20.0 && p90 < 40.0 && errors[errors.len() - 1] < 250.0,
         "mean {mean:.1} ms, p90 {p90:.1} ms"
     );
     assert!(a.report.reliable, "{:?}", a.report.problems);

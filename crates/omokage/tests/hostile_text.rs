@@ -141,13 +141,16 @@ fn hostile_texts_are_spoken_or_refused_clearly() {
 fn a_seeded_subset_is_synthesized() {
     let engine = common::engine();
     let set = texts::hostile_texts(texts::SEED, texts::COUNT);
+    // Synthesis runs at about 30x real time in a debug build: the subset keeps to texts of
+    // under 60 characters (the long ones are planned by the test above and synthesized by
+    // the ignored full comparison with open_jtalk).
+    let short: Vec<&String> = set.iter().filter(|t| t.chars().count() < 60).collect();
     let mut rng = Rng::new(texts::SEED ^ 2);
     let mut failures = Vec::new();
     let mut spoke = 0;
-    // Synthesis runs at about 30x real time in a debug build; keep the subset short.
     let mut budget_s = 120.0;
     for _ in 0..60 {
-        let text = rng.pick(&set);
+        let text = *rng.pick(&short);
         let speed = *rng.pick(SPEEDS);
         match run(engine, text, speed, true) {
             Ok(Outcome::Spoke(s)) => {

@@ -164,7 +164,7 @@ fn bad_recordings_are_errors_or_flagged() {
         .prepare_recording(&audio, text, TimingSource::Lab(&lab), &style)
         .err()
         .expect("mismatched labels must fail");
-    assert!(err.to_string().contains("do not match"), "{err}");
+    assert!(err.to_string().contains("disagree"), "{err}");
 }
 
 #[test]

@@ -131,7 +131,9 @@ fn check_structure(bytes: &[u8]) -> Result<(), String> {
         .position(|w| w == DATA)
         .ok_or("the file has no [DATA] section (truncated?)")?;
     let data_len = bytes.len() - (data_at + DATA.len());
-    let head = std::str::from_utf8(&bytes[..data_at])
+    // the header up to and with the newline before [DATA] (an empty last section still ends
+    // in its tag's newline)
+    let head = std::str::from_utf8(&bytes[..=data_at])
         .map_err(|_| "the header sections are not UTF-8 text".to_string())?;
     let section = |name: &str| -> Result<&str, String> {
         let tag = format!("[{name}]\n");
