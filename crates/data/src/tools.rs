@@ -63,6 +63,16 @@ impl Tool {
     }
 }
 
+/// The first Python (`python3`, else `python`) that has pip, as the bare interpreter: run
+/// pip with `-m pip`, and programs with the same interpreter, so both see the same packages.
+pub(crate) fn python_with_pip() -> Option<Tool> {
+    ["python3", "python"].iter().find_map(|&py| {
+        Tool::find(&[&[py, "-m", "pip"]]).map(|_| Tool {
+            argv: vec![py.to_string()],
+        })
+    })
+}
+
 /// pip, run through the first Python that has it.
 pub(crate) fn pip() -> Option<Tool> {
     Tool::find(&[
@@ -195,6 +205,41 @@ pub(crate) fn run_output(
     limit: Duration,
     show: bool,
 ) -> Result<String, DataError> {
+    let ran = run_limited(cmd, limit, show)?;
+    match ran.status {
+        Some(s) if s.success() => Ok(ran.stdout),
+        Some(s) => Err(DataError::Tool {
+            command: ran.command,
+            status: s.to_string(),
+            output: ran.tail,
+        }),
+        None => Err(DataError::Timeout {
+            command: ran.command,
+            seconds: limit.as_secs(),
+            output: ran.tail,
+        }),
+    }
+}
+
+/// A program that ran to its end (or was stopped).
+pub(crate) struct Ran {
+    /// The command line.
+    pub(crate) command: String,
+    /// How it ended; `None` if it overran its time limit and was stopped.
+    pub(crate) status: Option<ExitStatus>,
+    /// Its standard output (captured, at most [`OUTPUT_CAP`] bytes).
+    pub(crate) stdout: String,
+    /// The end of its output, both streams: its last 12 non-empty lines.
+    pub(crate) tail: String,
+}
+
+/// Runs `cmd` to completion, stopping it after `limit`, and tells how it ended (output
+/// captured unless `show`); only a failure to start or wait for it is an error.
+pub(crate) fn run_limited(
+    cmd: &mut Command,
+    limit: Duration,
+    show: bool,
+) -> Result<Ran, DataError> {
     let command = describe(cmd);
     cmd.stdin(Stdio::null());
     if show {
@@ -223,19 +268,12 @@ pub(crate) fn run_output(
     let stdout = take(out);
     let mut text = stdout.clone();
     text.push_str(&take(err));
-    match status {
-        Some(s) if s.success() => Ok(stdout),
-        Some(s) => Err(DataError::Tool {
-            command,
-            status: s.to_string(),
-            output: last_lines(&text),
-        }),
-        None => Err(DataError::Timeout {
-            command,
-            seconds: limit.as_secs(),
-            output: last_lines(&text),
-        }),
-    }
+    Ok(Ran {
+        command,
+        status,
+        stdout,
+        tail: last_lines(&text),
+    })
 }
 
 /// A file wanted from an archive: the member whose path is `suffix` or ends in `/suffix`,
