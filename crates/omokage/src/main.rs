@@ -41,7 +41,8 @@ enum Command {
     Say(SayArgs),
     /// Show how a text is read: accent phrases and the High/Low of every mora.
     Text(TextArgs),
-    /// Fetch and build the dictionary and voices now (otherwise done on first use).
+    /// Fetch and build the dictionary, voices and face models now (otherwise done on first
+    /// use).
     Fetch {
         /// Which voice to fetch besides the dictionary: mei, nitech or all.
         #[arg(long, default_value = "all")]
@@ -197,6 +198,14 @@ fn run(cli: Cli) -> Result<()> {
                 if !cli.quiet {
                     eprintln!("voice {}: {}", v.name(), path.display());
                 }
+            }
+            let face = if rebuild {
+                cache.repair_face_models(progress)?
+            } else {
+                cache.face_models(progress)?
+            };
+            if !cli.quiet {
+                eprintln!("face models: {}", face.dir.display());
             }
             Ok(())
         }
