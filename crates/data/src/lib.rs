@@ -534,7 +534,8 @@ impl Cache {
             .map(FaceModels::in_dir)
     }
 
-    /// Ensures the dictionary and all voices (for `omokage fetch`).
+    /// Ensures the dictionary and all voices: the speech data (`omokage fetch` also ensures
+    /// the face models, with [`Cache::face_models`]).
     pub fn fetch_all(&self, progress: &dyn Progress) -> Result<Fetched, DataError> {
         let dictionary = self.dictionary(progress)?;
         let voices = Voice::ALL
