@@ -78,8 +78,13 @@ pub struct AlignConfig {
     /// 1.54, another sentence 1.64 and up, a transcript with a word or two changed 1.46 and
     /// up, 13 of 15 above 1.62; see the crate docs).
     pub max_free_ratio: f64,
+    /// How far from the path's reference frame the free match may look, seconds of
+    /// reference either way. Default 5 (all of a sentence of up to 5 s, wherever the
+    /// frame is in it).
+    pub free_reach_s: f64,
     /// Least reference length of one chunk of [`align_long`](crate::align_long), seconds.
-    /// Default 30.
+    /// Default 15 (a window of two chunks, about 30 s of reference against up to 75 s of
+    /// recording, stays well inside [`max_cells`](Self::max_cells)).
     pub chunk_s: f64,
 }
 
@@ -102,7 +107,8 @@ impl Default for AlignConfig {
             max_window_order_ratio: 1.0,
             order_window_s: 1.0,
             max_free_ratio: 1.62,
-            chunk_s: 30.0,
+            free_reach_s: 5.0,
+            chunk_s: 15.0,
         }
     }
 }
@@ -155,8 +161,9 @@ pub struct AlignReport {
     pub worst_window_s: f64,
     /// The "free match" ratio over the recording's speech frames (within 30 dB of the
     /// loudest): the path's cost there over the cost of matching each recording frame to
-    /// whichever reference frame fits it best, in any order (a free loop over the
-    /// reference's own sounds). Near 1 when the recording says the transcript; words that
+    /// whichever reference frame fits it best, in any order, within
+    /// [`AlignConfig::free_reach_s`] of where the path puts it (a free loop over the
+    /// reference's sounds nearby). Near 1 when the recording says the transcript; words that
     /// differ make the path pay for sounds the reference has elsewhere or not at all (NaN
     /// when the check is off).
     pub free_ratio: f64,
@@ -383,12 +390,20 @@ fn check_order(
     }
     r.worst_window_order_ratio = worst;
     r.worst_window_s = worst_at;
-    // The free match: each recording frame against its best reference frame, anywhere.
+    // The free match: each recording frame against its best reference frame in any order
+    // within `free_reach_s` of where the path puts it (so the figure does not depend on how
+    // long the reference is: a long one offers more sounds to match freely).
     let metric = Metric::new(recording, reference, config.distance);
     let m = reference.len();
+    let reach = ((config.free_reach_s / reference.hop_s).round() as usize).max(1);
+    let mut at = vec![0usize; n];
+    for &(i, j) in &a.path {
+        at[i] = j;
+    }
     let free: Vec<f64> = (0..n)
         .map(|i| {
-            (0..m)
+            let (lo, hi) = (at[i].saturating_sub(reach), (at[i] + reach).min(m - 1));
+            (lo..=hi)
                 .map(|j| metric.dist(i, j))
                 .fold(f64::INFINITY, f64::min)
         })
@@ -408,7 +423,9 @@ fn check_order(
              {:.2} > {:.2}): a wrong transcript, or speech reversed in time",
             r.order_ratio, config.max_order_ratio
         ));
-    } else if r.free_ratio > config.max_free_ratio {
+    } else if r.free_ratio > config.max_free_ratio && r.cost_ratio >= 0.1 {
+        // (a path that costs under a tenth of the band is the transcript's, whatever the
+        // free match finds: with costs near zero their ratio means nothing)
         r.problems.push(format!(
             "the recording does not say the transcript (its sounds fit the transcript's \
              reference in order far worse than out of order: free match ratio {:.2} > \

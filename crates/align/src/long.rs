@@ -169,7 +169,10 @@ pub fn align_long<E: std::fmt::Display>(
             let mut samples = Vec::new();
             let mut bounds = Vec::new();
             for p in ps {
-                let offset = samples.len() as f64 / f64::from(ref_rate);
+                // where the piece starts; never before the previous piece's last boundary
+                // (its end: the two agree up to rounding, and boundaries must not decrease)
+                let offset = (samples.len() as f64 / f64::from(ref_rate))
+                    .max(bounds.last().copied().unwrap_or(0.0));
                 if p.rate_hz == ref_rate {
                     samples.extend_from_slice(&p.samples);
                 } else {

@@ -454,7 +454,8 @@ fn open_jtalk_voice() -> Option<PathBuf> {
     None
 }
 
-/// Whether `open_jtalk` writes any audio for `text` (a WAV with samples). Each run gets 60 s.
+/// Whether `open_jtalk` speaks `text` (exits with success, having written a WAV with sound
+/// in it). Each run gets 60 s.
 fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
     let txt = dir.join("in.txt");
     let wav = dir.join("out.wav");
@@ -472,7 +473,10 @@ fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
         .expect("run open_jtalk");
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
-        if child.try_wait().expect("wait for open_jtalk").is_some() {
+        if let Some(status) = child.try_wait().expect("wait for open_jtalk") {
+            if !status.success() {
+                return false;
+            }
             break;
         }
         if Instant::now() > deadline {
@@ -482,8 +486,14 @@ fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    // A WAV header is 44 bytes; anything beyond is samples.
-    std::fs::metadata(&wav).is_ok_and(|m| m.len() > 44 + 2 * 480)
+    // Audio means sound: open_jtalk writes a canonical 44-byte header, then 16-bit samples;
+    // a file of silence (what it writes for a text of spaces) is not speech.
+    std::fs::read(&wav).is_ok_and(|bytes| {
+        bytes.len() > 44 + 2 * 480
+            && bytes[44..]
+                .chunks_exact(2)
+                .any(|s| i16::from_le_bytes([s[0], s[1]]).unsigned_abs() > 300)
+    })
 }
 
 /// Runs both over `set`: (open_jtalk speaks, omokage speaks, open_jtalk speaks but omokage
@@ -501,8 +511,13 @@ fn compare(set: &[&String], synthesize: bool) -> Option<(usize, usize, Vec<Strin
         ours += us as usize;
         if oj && !us {
             missing.push(format!(
-                "{:?}: {:?}",
+                "{:?} ({} chars: {}): {:?}",
                 shown(text),
+                text.chars().count(),
+                text.chars()
+                    .take(20)
+                    .flat_map(char::escape_unicode)
+                    .collect::<String>(),
                 run(engine, text, 1.0, synthesize)
             ));
         }
