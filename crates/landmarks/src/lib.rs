@@ -1,0 +1,607 @@
+//! Front-photo feature points (work in progress).
+#![deny(missing_docs)]
+
+#[cfg(test)]
+mod debug;
+mod detect;
+mod mesh;
+mod points;
+mod sample;
+
+use std::collections::BTreeMap;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use tract_onnx::prelude::*;
+
+use detect::{ANCHORS, DETECTOR_SIDE, Detection, REGRESSOR_WIDTH};
+use mesh::{Crop, MESH_POINTS, MESH_SIDE};
+use sample::{Affine, Border};
+
+/// Side of the segmentation model's square input (and output), pixels.
+const SEGMENTATION_SIDE: usize = 256;
+
+/// Smallest accepted image side, pixels.
+pub const MIN_IMAGE_SIDE_PX: u32 = 80;
+/// Largest accepted image side, pixels (as in a points file).
+pub const MAX_IMAGE_SIDE_PX: u32 = 65_535;
+/// Smallest accepted face: the detection box's width, photo pixels.
+pub const MIN_FACE_WIDTH_PX: f64 = 80.0;
+/// Smallest detector score that counts as a face (MediaPipe's default).
+pub const MIN_DETECTION_SCORE: f64 = 0.5;
+/// Smallest face-mesh presence score (sigmoid of its logit) accepted (MediaPipe's).
+pub const MIN_PRESENCE_SCORE: f64 = 0.5;
+
+/// An RGB photo borrowed from the caller: 8 bits per channel, rows top to bottom, no padding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Image<'a> {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width * height * 3` bytes: R, G, B of each pixel, row by row.
+    pub rgb: &'a [u8],
+}
+
+impl<'a> Image<'a> {
+    /// An image, checking that `rgb` holds exactly `width * height` RGB pixels.
+    pub fn new(width: u32, height: u32, rgb: &'a [u8]) -> Result<Self, LandmarkError> {
+        let img = Image { width, height, rgb };
+        img.check_layout()?;
+        Ok(img)
+    }
+
+    fn check_layout(&self) -> Result<(), LandmarkError> {
+        let expected = self.width as u64 * self.height as u64 * 3;
+        if self.rgb.len() as u64 != expected {
+            return Err(LandmarkError::BadImage {
+                width: self.width,
+                height: self.height,
+                len: self.rgb.len(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Why no points were found.
+#[derive(Debug, thiserror::Error)]
+pub enum LandmarkError {
+    /// A model file could not be read, is not the expected model, or tract refused it.
+    #[error("face model {path}: {message}")]
+    Model {
+        /// The model file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The RGB buffer does not match the stated size.
+    #[error("image {width} x {height} needs {} bytes of RGB, got {len}", *width as u64 * *height as u64 * 3)]
+    BadImage {
+        /// Stated width, pixels.
+        width: u32,
+        /// Stated height, pixels.
+        height: u32,
+        /// Bytes given.
+        len: usize,
+    },
+    /// The image is smaller than [`MIN_IMAGE_SIDE_PX`] or larger than [`MAX_IMAGE_SIDE_PX`].
+    #[error(
+        "the image is {width} x {height} px: each side must be {MIN_IMAGE_SIDE_PX} ..= {MAX_IMAGE_SIDE_PX} px"
+    )]
+    ImageSize {
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+    },
+    /// The detector found no face.
+    #[error(
+        "no face found in the {width} x {height} px photo (best detector score {best_score:.2}, {MIN_DETECTION_SCORE} needed)"
+    )]
+    NoFace {
+        /// Photo width, pixels.
+        width: u32,
+        /// Photo height, pixels.
+        height: u32,
+        /// Best score of any anchor, 0..1.
+        best_score: f64,
+    },
+    /// The (largest) face is too small for reliable points.
+    #[error(
+        "the face is {width_px:.0} px wide, less than {MIN_FACE_WIDTH_PX} px: use a larger photo or one taken closer"
+    )]
+    FaceTooSmall {
+        /// Width of the detection box, photo pixels.
+        width_px: f64,
+    },
+    /// The face mesh does not see a face in the detected box: a drawing, an animal, a
+    /// profile given as a front photo, a face covered by something.
+    #[error(
+        "the face mesh does not see a front face (presence {presence:.2}, {MIN_PRESENCE_SCORE} needed; detector score {detection_score:.2}): is it a real face seen from the front?"
+    )]
+    NotAFace {
+        /// Face-presence score, 0..1.
+        presence: f64,
+        /// Detector score of the face, 0..1.
+        detection_score: f64,
+    },
+    /// tract failed while running a model, or a model gave non-finite numbers.
+    #[error("face model {model}: {message}")]
+    Inference {
+        /// Which model.
+        model: &'static str,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// The front-view feature points, in the order of the generic head's list
+/// (`assets/generic-head/head.json`). [`FrontPoints::points`] has every one of them.
+pub const FRONT_POINT_NAMES: [&str; 32] = [
+    "eye_l_inner",
+    "eye_l_outer",
+    "eye_r_inner",
+    "eye_r_outer",
+    "brow_l_inner",
+    "brow_l_outer",
+    "brow_l_top",
+    "brow_r_inner",
+    "brow_r_outer",
+    "brow_r_top",
+    "nose_tip",
+    "nose_l_wing",
+    "nose_r_wing",
+    "subnasale",
+    "mouth_l_corner",
+    "mouth_r_corner",
+    "upper_lip",
+    "lower_lip",
+    "chin",
+    "jaw_l_1",
+    "jaw_l_2",
+    "jaw_l_3",
+    "cheekbone_l",
+    "temple_l",
+    "jaw_r_1",
+    "jaw_r_2",
+    "jaw_r_3",
+    "cheekbone_r",
+    "temple_r",
+    "neck_l",
+    "neck_r",
+    "head_top",
+];
+
+/// How a point was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// A mesh point, or the midpoint of two (eyes, brows, nose, mouth).
+    Mesh,
+    /// Interpolated along the mesh's face oval (chin, jaw, cheekbones, temples).
+    Outline,
+    /// Found on the selfie segmentation's silhouette (head top, neck).
+    Silhouette,
+    /// Placed by the generic head's proportions because the silhouette did not show it.
+    Proportions,
+}
+
+/// One named point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    /// Photo x, pixels to the right of the left edge (pixel centres at `i + 0.5`).
+    pub x: f64,
+    /// Photo y, pixels down from the top edge (pixel centres at `j + 0.5`).
+    pub y: f64,
+    /// How much to trust it, 0..1: at most 0.95 on the mesh, lower on the outline, at most
+    /// 0.45 for points estimated from the silhouette, 0.25 from proportions alone.
+    pub confidence: f64,
+    /// How it was found.
+    pub source: Source,
+}
+
+/// Something the caller should know about a result that was still given.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Warning {
+    /// The detector found several faces; the largest was used.
+    SeveralFaces {
+        /// Faces found.
+        faces: usize,
+    },
+    /// The head is turned left or right; the points assume a front view.
+    Turned {
+        /// Yaw estimated from the mesh's depth, degrees (positive: the subject's left side
+        /// is farther from the camera).
+        yaw_deg: f64,
+    },
+    /// The head is tilted sideways in the picture (face fit aligns the photo without
+    /// rotation).
+    Tilted {
+        /// Angle of the eye line from the horizontal, degrees (positive: clockwise on screen).
+        roll_deg: f64,
+    },
+    /// The silhouette did not show this point; it was placed by proportions.
+    NoSilhouette {
+        /// The point's name.
+        point: &'static str,
+    },
+    /// The point fell outside the photo and was moved onto its edge (confidence at most 0.1).
+    OutsidePhoto {
+        /// The point's name.
+        point: &'static str,
+    },
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Warning::SeveralFaces { faces } => {
+                write!(f, "{faces} faces found: the largest was used")
+            }
+            Warning::Turned { yaw_deg } => write!(
+                f,
+                "the head is turned by about {:.0} degrees: a front photo should face the camera",
+                yaw_deg.abs()
+            ),
+            Warning::Tilted { roll_deg } => write!(
+                f,
+                "the head is tilted by about {:.0} degrees: the eyes should be level",
+                roll_deg.abs()
+            ),
+            Warning::NoSilhouette { point } => write!(
+                f,
+                "{point}: not found on the person's silhouette, placed by the face's proportions"
+            ),
+            Warning::OutsidePhoto { point } => {
+                write!(f, "{point}: outside the photo, moved onto its edge")
+            }
+        }
+    }
+}
+
+/// The result of [`Models::front`].
+#[derive(Debug, Clone)]
+pub struct FrontPoints {
+    /// `[width, height]` of the photo, pixels.
+    pub image_size: [u32; 2],
+    /// Every name of [`FRONT_POINT_NAMES`] with its point.
+    pub points: BTreeMap<&'static str, Point>,
+    /// Faces the detector found (the largest was used).
+    pub faces: usize,
+    /// The detector's score of the face used, 0..1.
+    pub detection_score: f64,
+    /// The face mesh's face-presence score, 0..1.
+    pub presence_score: f64,
+    /// The detection box of the face used, `[left, top, right, bottom]`, photo pixels.
+    pub face_box: [f64; 4],
+    /// The 468 points of MediaPipe's face mesh, photo pixels `[x, y, z]` (z: relative depth
+    /// in the same scale, negative toward the camera).
+    pub mesh: Vec<[f64; 3]>,
+    /// What the caller should know (several faces, a turned or tilted head, points placed
+    /// by proportions).
+    pub warnings: Vec<Warning>,
+}
+
+impl FrontPoints {
+    /// The point named `name`, if it is a front-view name.
+    pub fn get(&self, name: &str) -> Option<&Point> {
+        self.points.get(name)
+    }
+
+    /// The points as a points file for face fit, with the confidences beside them:
+    /// `{ "photo", "image_size", "view": "front", "points": { name: [x, y] },
+    /// "confidence": { name: c } }` (pixels to 0.01, confidences to 0.001).
+    pub fn to_points_json(&self, photo: &str) -> String {
+        let round = |v: f64, k: f64| (v * k).round() / k;
+        let points: BTreeMap<&str, [f64; 2]> = self
+            .points
+            .iter()
+            .map(|(&n, p)| (n, [round(p.x, 100.0), round(p.y, 100.0)]))
+            .collect();
+        let confidence: BTreeMap<&str, f64> = self
+            .points
+            .iter()
+            .map(|(&n, p)| (n, round(p.confidence, 1000.0)))
+            .collect();
+        let value = serde_json::json!({
+            "photo": photo,
+            "image_size": self.image_size,
+            "view": "front",
+            "points": points,
+            "confidence": confidence,
+        });
+        // A `Value` of strings and finite numbers always serialises.
+        serde_json::to_string_pretty(&value).unwrap_or_default()
+    }
+}
+
+type Plan = Arc<TypedRunnableModel>;
+
+/// The three MediaPipe models, loaded and optimised once; [`Models::front`] can be called any
+/// number of times (and from several threads).
+#[derive(Debug, Clone)]
+pub struct Models {
+    detector: Plan,
+    mesh: Plan,
+    segmentation: Plan,
+}
+
+/// Loads an ONNX model with a fixed `[1, side_h, side_w, 3]` input and checks the element
+/// counts of its outputs.
+fn load_model(path: &Path, input: [usize; 4], outputs: &[usize]) -> Result<Plan, LandmarkError> {
+    let err = |message: String| LandmarkError::Model {
+        path: path.to_path_buf(),
+        message,
+    };
+    if !path.is_file() {
+        return Err(err("not found (or not a file)".into()));
+    }
+    let plan = tract_onnx::onnx()
+        .model_for_path(path)
+        .and_then(|m| m.with_input_fact(0, f32::fact(input).into()))
+        .and_then(|m| m.into_optimized())
+        .and_then(|m| {
+            let mut got = Vec::new();
+            for i in 0..m.outputs.len() {
+                let fact = m.output_fact(i)?;
+                got.push(
+                    fact.shape
+                        .as_concrete()
+                        .map(|s| s.iter().product::<usize>()),
+                );
+            }
+            let want: Vec<_> = outputs.iter().map(|&n| Some(n)).collect();
+            if got != want {
+                return Err(TractError::msg(format!(
+                    "outputs of {got:?} elements, expected {want:?}: not the expected model"
+                )));
+            }
+            m.into_runnable()
+        })
+        .map_err(|e| err(format!("{e:#}")))?;
+    Ok(plan)
+}
+
+/// Runs a plan on one NHWC input and returns its outputs as float vectors.
+fn run(
+    plan: &Plan,
+    model: &'static str,
+    shape: [usize; 4],
+    data: &[f32],
+) -> Result<Vec<Vec<f32>>, LandmarkError> {
+    let err = |e: TractError| LandmarkError::Inference {
+        model,
+        message: format!("{e:#}"),
+    };
+    let input = Tensor::from_shape(&shape, data).map_err(err)?;
+    let outputs = plan.run(tvec!(input.into())).map_err(err)?;
+    let mut out = Vec::with_capacity(outputs.len());
+    for o in outputs.iter() {
+        let v = o
+            .try_as_plain_ram()
+            .and_then(|p| p.as_slice::<f32>().map(|s| s.to_vec()))
+            .map_err(err)?;
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(LandmarkError::Inference {
+                model,
+                message: "non-finite output".into(),
+            });
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
+/// The raw findings of [`Models::analyse`], before the named points.
+#[derive(Debug, Clone)]
+pub(crate) struct Analysis {
+    pub image_size: [u32; 2],
+    pub faces: Vec<Detection>,
+    pub face: Detection,
+    pub mesh: Vec<[f64; 3]>,
+    pub presence: f64,
+    pub mask: Mask,
+}
+
+/// The person probability of the selfie segmentation, on its 256 x 256 grid stretched over
+/// the photo.
+#[derive(Debug, Clone)]
+pub(crate) struct Mask {
+    prob: Vec<f32>,
+    /// Photo pixels per mask pixel, x and y.
+    scale: [f64; 2],
+}
+
+impl Mask {
+    /// Bilinear person probability at photo position `(x, y)` (pixels); 0 outside the photo.
+    pub fn at(&self, x: f64, y: f64) -> f64 {
+        let n = SEGMENTATION_SIDE;
+        let (u, v) = (x / self.scale[0], y / self.scale[1]);
+        if !(0.0..=n as f64).contains(&u) || !(0.0..=n as f64).contains(&v) {
+            return 0.0;
+        }
+        let fu = (u - 0.5).clamp(0.0, n as f64 - 1.0);
+        let fv = (v - 0.5).clamp(0.0, n as f64 - 1.0);
+        let (i0, j0) = (fu.floor() as usize, fv.floor() as usize);
+        let (i1, j1) = ((i0 + 1).min(n - 1), (j0 + 1).min(n - 1));
+        let (tu, tv) = (fu - i0 as f64, fv - j0 as f64);
+        let p = |i: usize, j: usize| self.prob[j * n + i] as f64;
+        let top = p(i0, j0) * (1.0 - tu) + p(i1, j0) * tu;
+        let bottom = p(i0, j1) * (1.0 - tu) + p(i1, j1) * tu;
+        top * (1.0 - tv) + bottom * tv
+    }
+}
+
+impl Models {
+    /// Loads the converted MediaPipe models (see `crates/data/src/convert_tflite.md`):
+    /// `face_detection_short_range.onnx`, `face_landmark.onnx`, `selfie_segmentation.onnx`.
+    pub fn load(
+        detector: &Path,
+        mesh: &Path,
+        segmentation: &Path,
+    ) -> Result<Models, LandmarkError> {
+        Ok(Models {
+            detector: load_model(
+                detector,
+                [1, DETECTOR_SIDE, DETECTOR_SIDE, 3],
+                &[ANCHORS * REGRESSOR_WIDTH, ANCHORS],
+            )?,
+            mesh: load_model(mesh, [1, MESH_SIDE, MESH_SIDE, 3], &[MESH_POINTS * 3, 1])?,
+            segmentation: load_model(
+                segmentation,
+                [1, SEGMENTATION_SIDE, SEGMENTATION_SIDE, 3],
+                &[SEGMENTATION_SIDE * SEGMENTATION_SIDE],
+            )?,
+        })
+    }
+
+    /// Finds the front-view feature points of the largest face in a front photo.
+    pub fn front(&self, image: Image<'_>) -> Result<FrontPoints, LandmarkError> {
+        let a = self.analyse(image)?;
+        let (points, mut pose_warnings) = points::front_points(&a);
+        let mut warnings = Vec::new();
+        if a.faces.len() > 1 {
+            warnings.push(Warning::SeveralFaces {
+                faces: a.faces.len(),
+            });
+        }
+        warnings.append(&mut pose_warnings);
+        let [cx, cy] = a.face.centre;
+        let [w, h] = a.face.size;
+        Ok(FrontPoints {
+            image_size: [image.width, image.height],
+            points,
+            faces: a.faces.len(),
+            detection_score: a.face.score,
+            presence_score: a.presence,
+            face_box: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
+            mesh: a.mesh,
+            warnings,
+        })
+    }
+
+    /// Detector, mesh and segmentation on a photo.
+    pub(crate) fn analyse(&self, img: Image<'_>) -> Result<Analysis, LandmarkError> {
+        img.check_layout()?;
+        let (w, h) = (img.width, img.height);
+        let side_ok = |s: u32| (MIN_IMAGE_SIDE_PX..=MAX_IMAGE_SIDE_PX).contains(&s);
+        if !side_ok(w) || !side_ok(h) {
+            return Err(LandmarkError::ImageSize {
+                width: w,
+                height: h,
+            });
+        }
+
+        // Detector.
+        let lb = detect::letterbox(w, h);
+        let input = sample::warp(
+            &img,
+            DETECTOR_SIDE,
+            DETECTOR_SIDE,
+            &lb,
+            Border::Black,
+            1.0 / 127.5,
+            -1.0,
+        );
+        let out = run(
+            &self.detector,
+            "face detector",
+            [1, DETECTOR_SIDE, DETECTOR_SIDE, 3],
+            &input,
+        )?;
+        let (regressors, scores) = if out[0].len() == ANCHORS {
+            (&out[1], &out[0])
+        } else {
+            (&out[0], &out[1])
+        };
+        let (candidates, best_score) = detect::decode(regressors, scores, &lb, MIN_DETECTION_SCORE);
+        let faces = detect::weighted_nms(candidates);
+        let Some(face) = faces
+            .iter()
+            .max_by(|a, b| (a.size[0] * a.size[1]).total_cmp(&(b.size[0] * b.size[1])))
+            .cloned()
+        else {
+            return Err(LandmarkError::NoFace {
+                width: w,
+                height: h,
+                best_score,
+            });
+        };
+        if face.size[0] < MIN_FACE_WIDTH_PX {
+            return Err(LandmarkError::FaceTooSmall {
+                width_px: face.size[0],
+            });
+        }
+
+        // Mesh.
+        // Mesh: first on the detection's crop, then again on the crop the first mesh gives
+        // (level with its eye corners, around all its points), as MediaPipe does from the
+        // second video frame on: the detector's eye keypoints are only roughly level.
+        let first = Crop::from_detection(&face);
+        let (first_mesh, presence) = self.run_mesh(&img, &first)?;
+        if presence < MIN_PRESENCE_SCORE {
+            return Err(LandmarkError::NotAFace {
+                presence,
+                detection_score: face.score,
+            });
+        }
+        let crop = mesh::crop_from_mesh(&first_mesh);
+        let (mesh, second_presence) = self.run_mesh(&img, &crop)?;
+        let presence = presence.min(second_presence);
+        if presence < MIN_PRESENCE_SCORE {
+            return Err(LandmarkError::NotAFace {
+                presence,
+                detection_score: face.score,
+            });
+        }
+
+        // Segmentation.
+        let scale = [
+            w as f64 / SEGMENTATION_SIDE as f64,
+            h as f64 / SEGMENTATION_SIDE as f64,
+        ];
+        let map = Affine {
+            origin: [0.0, 0.0],
+            du: [scale[0], 0.0],
+            dv: [0.0, scale[1]],
+        };
+        let n = SEGMENTATION_SIDE;
+        let input = sample::warp(&img, n, n, &map, Border::Replicate, 1.0 / 255.0, 0.0);
+        let mut out = run(
+            &self.segmentation,
+            "selfie segmentation",
+            [1, n, n, 3],
+            &input,
+        )?;
+        let mask = Mask {
+            prob: out.swap_remove(0),
+            scale,
+        };
+        Ok(Analysis {
+            image_size: [w, h],
+            faces,
+            face,
+            mesh,
+            presence,
+            mask,
+        })
+    }
+
+    fn run_mesh(
+        &self,
+        img: &Image<'_>,
+        crop: &Crop,
+    ) -> Result<(Vec<[f64; 3]>, f64), LandmarkError> {
+        let n = MESH_SIDE;
+        let input = sample::warp(img, n, n, &crop.map(n), Border::Replicate, 1.0 / 255.0, 0.0);
+        let out = run(&self.mesh, "face mesh", [1, n, n, 3], &input)?;
+        let (points, logit) = if out[0].len() == 1 {
+            (&out[1], out[0][0])
+        } else {
+            (&out[0], out[1][0])
+        };
+        Ok((mesh::to_photo(points, crop), detect::sigmoid(logit as f64)))
+    }
+}
