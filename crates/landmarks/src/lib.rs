@@ -1,8 +1,112 @@
-//! Front-photo feature points (work in progress).
+//! Feature points of a front photo, found automatically: MediaPipe's face detector
+//! (BlazeFace short range), its 468-point face mesh and its selfie segmentation, converted to
+//! ONNX (`crates/data/src/convert_tflite.md`) and run in pure Rust with `tract-onnx`.
+//!
+//! The principal types: [`Models`] (the three networks, loaded and optimised once),
+//! [`Image`] (an RGB photo the caller owns), [`FrontPoints`] (every front-view point of the
+//! generic head by name, [`FRONT_POINT_NAMES`], with a [`Point`]'s position, confidence and
+//! [`Source`], plus the faces found, the scores and [`Warning`]s) and [`LandmarkError`].
+//!
+//! # Data flow ([`Models::front`])
+//!
+//! 1. **Detector**: the photo fitted into 128 x 128 (aspect kept, centred, black around,
+//!    range -1..1); 896 anchors decoded to boxes and 6 keypoints, score = sigmoid, those of at
+//!    least [`MIN_DETECTION_SCORE`] merged by weighted non-maximum suppression (IoU 0.3). The
+//!    largest face is used ([`Warning::SeveralFaces`] if there are others); narrower than
+//!    [`MIN_FACE_WIDTH_PX`] is [`LandmarkError::FaceTooSmall`].
+//! 2. **Mesh**, twice: a square crop of the photo (bilinear, supersampled when shrinking,
+//!    border replicated) 1.5 times the detection box, rotated level with the detector's eye
+//!    keypoints, into the 192 x 192 model; then again on the crop the first mesh gives
+//!    (level with its outer eye corners, 1.5 times the box around all its points), as
+//!    MediaPipe does when tracking. The 468 points are mapped back to photo pixels. A
+//!    face-presence score under [`MIN_PRESENCE_SCORE`] is [`LandmarkError::NotAFace`].
+//! 3. **Segmentation**: the photo stretched to 256 x 256; the person probability, read
+//!    bilinearly, outlines the head and neck.
+//! 4. **Named points** from the mesh, its face oval, the silhouette and the generic head's
+//!    proportions (the table below).
+//!
+//! Positions are photo pixels as in face fit's points files: x to the right, y down, (0, 0)
+//! the image's top-left corner, pixel centres at half-integers. "l" is the subject's left:
+//! the image's right in a front photo.
+//!
+//! # Which point is which
+//!
+//! Heights are measured in the face's frame: perpendicular to the line through the outer eye
+//! corners, from that line ("eye line"), so a tilted head keeps its proportions. `E->S` is
+//! the eye line's distance to the subnasale. The fractions of `E->S` are the generic head's
+//! (`assets/generic-head/head.json`): its earlobe's bottom is at 0.90 `E->S` below the eye
+//! line, the cheekbone points 0.25 below, the temples 0.56 above. MediaPipe mesh indices
+//! are those of its canonical face mesh; each was checked by eye on the astronaut test photo
+//! (an overlay of all 468 numbered points; `src/debug.rs`).
+//!
+//! | point | from | mesh indices |
+//! | --- | --- | --- |
+//! | `eye_r_outer`, `eye_r_inner`, `eye_l_inner`, `eye_l_outer` | mesh | 33, 133, 362, 263 |
+//! | `brow_r_outer`, `brow_r_inner` | midpoint of the brow's upper and lower edge | 70 + 46, 107 + 55 |
+//! | `brow_l_outer`, `brow_l_inner` | same | 300 + 276, 336 + 285 |
+//! | `brow_r_top` | highest of the midpoints 70 + 46, 63 + 53, 105 + 52, 66 + 65, 107 + 55 | |
+//! | `brow_l_top` | same, 300 + 276, 293 + 283, 334 + 282, 296 + 295, 336 + 285 | |
+//! | `nose_tip` | mesh: the most forward nose point (1 is below it, under the tip) | 4 |
+//! | `nose_r_wing`, `nose_l_wing` | mesh: the ala's outer edge (129 / 358 lie higher, on the crease beside it; 98 / 327 lower, by the nostril) | 64, 294 |
+//! | `subnasale` | mesh | 2 |
+//! | `mouth_r_corner`, `mouth_l_corner` | mesh: outer lip contour's corners | 61, 291 |
+//! | `upper_lip`, `lower_lip` | mesh: outer lip contour on the midline | 0, 17 |
+//! | `chin` | face oval's bottom | 152 |
+//! | `jaw_*_1`, `_2`, `_3` | face oval at 0.2, 0.5, 0.75 of the height from the chin to the earlobe's bottom (eye line + 0.90 `E->S`) | oval |
+//! | `cheekbone_*` | face oval at eye line + 0.25 `E->S` | oval |
+//! | `temple_*` | face oval at eye line - 0.56 `E->S` | oval |
+//! | `head_top` | silhouette's top above the forehead's top (10), on the face's vertical; lowered by 1 cm of hair, kept within 2 cm of the generic head's proportion (scaled by eye line to chin), never above the silhouette | 10 |
+//! | `neck_r`, `neck_l` | silhouette's edges on the line 2.5 cm below the chin (scaled as above), from the chin's vertical outward; if an edge is missing or beyond 0.4 ..= 1.6 of the generic neck's half-width (scaled by the eye corners' distance), that generic width | |
+//!
+//! The face oval is MediaPipe's ordered silhouette: 10, 338, 297, 332, 284, 251, 389, 356,
+//! 454, 323, 361, 288, 397, 365, 379, 378, 400, 377, 152 (chin) down the subject's left
+//! (image right), then 148, 176, 149, 150, 136, 172, 58, 132, 93, 234, 127, 162, 21, 54, 103,
+//! 67, 109 up the right; points are interpolated linearly between its vertices.
+//!
+//! # Confidence
+//!
+//! `c = sqrt(presence x detection score)`; mesh points `0.95 c`; outline points (chin, jaw,
+//! cheekbones, temples) `0.8 c`, on the side turned away from the camera also times
+//! `1 - yaw / 45 deg` (at least 0.3); silhouette points `0.45 c`; points placed by
+//! proportions alone `0.25 c`; points that fell outside the photo (moved onto its edge) at
+//! most 0.1.
+//!
+//! # Example
+//!
+//! ```no_run
+//! use std::path::Path;
+//! use omokage_landmarks::{Image, Models};
+//!
+//! let dir = Path::new("/tmp/lm/onnx");
+//! let models = Models::load(
+//!     &dir.join("face_detection_short_range.onnx"),
+//!     &dir.join("face_landmark.onnx"),
+//!     &dir.join("selfie_segmentation.onnx"),
+//! )?;
+//! let (width, height) = (512, 512);
+//! let rgb = vec![128u8; (width * height * 3) as usize]; // a decoded photo
+//! let found = models.front(Image::new(width, height, &rgb)?)?;
+//! let tip = &found.points["nose_tip"];
+//! println!("nose tip at ({:.1}, {:.1}) px, confidence {:.2}", tip.x, tip.y, tip.confidence);
+//! for w in &found.warnings {
+//!     eprintln!("warning: {w}");
+//! }
+//! std::fs::write("front.points.json", found.to_points_json("front.jpg"))?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![deny(missing_docs)]
 
 #[cfg(test)]
 mod debug;
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn models_can_be_shared_between_threads() {
+        fn send_sync<T: Send + Sync>() {}
+        send_sync::<crate::Models>();
+        send_sync::<crate::FrontPoints>();
+    }
+}
 mod detect;
 mod mesh;
 mod points;
@@ -46,6 +150,14 @@ pub struct Image<'a> {
 
 impl<'a> Image<'a> {
     /// An image, checking that `rgb` holds exactly `width * height` RGB pixels.
+    ///
+    /// ```
+    /// use omokage_landmarks::{Image, LandmarkError};
+    ///
+    /// let rgb = vec![0u8; 4 * 2 * 3];
+    /// assert!(Image::new(4, 2, &rgb).is_ok());
+    /// assert!(matches!(Image::new(4, 3, &rgb), Err(LandmarkError::BadImage { len: 24, .. })));
+    /// ```
     pub fn new(width: u32, height: u32, rgb: &'a [u8]) -> Result<Self, LandmarkError> {
         let img = Image { width, height, rgb };
         img.check_layout()?;
@@ -364,32 +476,37 @@ fn load_model(path: &Path, input: [usize; 4], outputs: &[usize]) -> Result<Plan,
     Ok(plan)
 }
 
-/// Runs a plan on one NHWC input and returns its outputs as float vectors.
+/// Runs a plan on one NHWC input and returns its outputs as float vectors, in the order of
+/// `sizes` (their element counts, all different).
 fn run(
     plan: &Plan,
     model: &'static str,
     shape: [usize; 4],
     data: &[f32],
+    sizes: &[usize],
 ) -> Result<Vec<Vec<f32>>, LandmarkError> {
-    let err = |e: TractError| LandmarkError::Inference {
-        model,
-        message: format!("{e:#}"),
-    };
+    let fail = |message: String| LandmarkError::Inference { model, message };
+    let err = |e: TractError| fail(format!("{e:#}"));
     let input = Tensor::from_shape(&shape, data).map_err(err)?;
     let outputs = plan.run(tvec!(input.into())).map_err(err)?;
-    let mut out = Vec::with_capacity(outputs.len());
+    let mut got = Vec::with_capacity(outputs.len());
     for o in outputs.iter() {
         let v = o
             .try_as_plain_ram()
             .and_then(|p| p.as_slice::<f32>().map(|s| s.to_vec()))
             .map_err(err)?;
         if v.iter().any(|x| !x.is_finite()) {
-            return Err(LandmarkError::Inference {
-                model,
-                message: "non-finite output".into(),
-            });
+            return Err(fail("non-finite output".into()));
         }
-        out.push(v);
+        got.push(v);
+    }
+    let mut out = Vec::with_capacity(sizes.len());
+    for &n in sizes {
+        let k = got.iter().position(|v| v.len() == n).ok_or_else(|| {
+            let lens: Vec<_> = got.iter().map(Vec::len).collect();
+            fail(format!("outputs of {lens:?} elements, none of {n}"))
+        })?;
+        out.push(got.swap_remove(k));
     }
     Ok(out)
 }
@@ -496,7 +613,7 @@ impl Models {
 
         // Detector.
         let lb = detect::letterbox(w, h);
-        let input = sample::warp(
+        let input = sample::resample(
             &img,
             DETECTOR_SIDE,
             DETECTOR_SIDE,
@@ -510,13 +627,9 @@ impl Models {
             "face detector",
             [1, DETECTOR_SIDE, DETECTOR_SIDE, 3],
             &input,
+            &[ANCHORS * REGRESSOR_WIDTH, ANCHORS],
         )?;
-        let (regressors, scores) = if out[0].len() == ANCHORS {
-            (&out[1], &out[0])
-        } else {
-            (&out[0], &out[1])
-        };
-        let (candidates, best_score) = detect::decode(regressors, scores, &lb, MIN_DETECTION_SCORE);
+        let (candidates, best_score) = detect::decode(&out[0], &out[1], &lb, MIN_DETECTION_SCORE);
         let faces = detect::weighted_nms(candidates);
         let Some(face) = faces
             .iter()
@@ -568,12 +681,13 @@ impl Models {
             dv: [0.0, scale[1]],
         };
         let n = SEGMENTATION_SIDE;
-        let input = sample::warp(&img, n, n, &map, Border::Replicate, 1.0 / 255.0, 0.0);
+        let input = sample::resample(&img, n, n, &map, Border::Replicate, 1.0 / 255.0, 0.0);
         let mut out = run(
             &self.segmentation,
             "selfie segmentation",
             [1, n, n, 3],
             &input,
+            &[n * n],
         )?;
         let mask = Mask {
             prob: out.swap_remove(0),
@@ -596,12 +710,16 @@ impl Models {
     ) -> Result<(Vec<[f64; 3]>, f64), LandmarkError> {
         let n = MESH_SIDE;
         let input = sample::warp(img, n, n, &crop.map(n), Border::Replicate, 1.0 / 255.0, 0.0);
-        let out = run(&self.mesh, "face mesh", [1, n, n, 3], &input)?;
-        let (points, logit) = if out[0].len() == 1 {
-            (&out[1], out[0][0])
-        } else {
-            (&out[0], out[1][0])
-        };
-        Ok((mesh::to_photo(points, crop), detect::sigmoid(logit as f64)))
+        let out = run(
+            &self.mesh,
+            "face mesh",
+            [1, n, n, 3],
+            &input,
+            &[MESH_POINTS * 3, 1],
+        )?;
+        Ok((
+            mesh::to_photo(&out[0], crop),
+            detect::sigmoid(out[1][0] as f64),
+        ))
     }
 }

@@ -99,6 +99,94 @@ pub(crate) fn warp(
     out
 }
 
+/// Source pixels and their coverage for each output cell of an axis: cell `i` covers
+/// `[origin + i * step, origin + (i + 1) * step)`, clipped to `[0, len)`.
+fn coverage(origin: f64, step: f64, cells: usize, len: u32) -> Vec<Vec<(usize, f32)>> {
+    (0..cells)
+        .map(|i| {
+            let a = (origin + i as f64 * step).max(0.0);
+            let b = (origin + (i + 1) as f64 * step).min(len as f64);
+            let mut out = Vec::new();
+            if b > a {
+                for p in a.floor() as usize..(b.ceil() as usize).min(len as usize) {
+                    let w = (b.min(p as f64 + 1.0) - a.max(p as f64)).max(0.0);
+                    if w > 0.0 {
+                        out.push((p, w as f32));
+                    }
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+/// Like [`warp`] for a map without rotation that shrinks the photo (one tensor pixel spans
+/// at least one photo pixel each way): each tensor pixel is the mean of the photo pixels it
+/// covers, weighted by the area covered (a box filter). With [`Border::Black`] the part
+/// outside the photo counts as black; with [`Border::Replicate`] it is left out.
+pub(crate) fn shrink(
+    img: &Image<'_>,
+    width: usize,
+    height: usize,
+    map: &Affine,
+    border: Border,
+    scale: f32,
+    offset: f32,
+) -> Vec<f32> {
+    let (sx, sy) = (map.du[0], map.dv[1]);
+    let cols = coverage(map.origin[0], sx, width, img.width);
+    let rows = coverage(map.origin[1], sy, height, img.height);
+    let stride = img.width as usize * 3;
+    let mut out = Vec::with_capacity(width * height * 3);
+    for (j, row) in rows.iter().enumerate() {
+        for (i, col) in cols.iter().enumerate() {
+            let mut sum = [0.0f32; 3];
+            let mut total = 0.0f32;
+            for &(y, wy) in row {
+                let line = &img.rgb[y * stride..(y + 1) * stride];
+                for &(x, wx) in col {
+                    let w = wx * wy;
+                    let px = &line[x * 3..x * 3 + 3];
+                    sum[0] += w * px[0] as f32;
+                    sum[1] += w * px[1] as f32;
+                    sum[2] += w * px[2] as f32;
+                    total += w;
+                }
+            }
+            let norm = match border {
+                Border::Black => (sx * sy) as f32,
+                Border::Replicate => total,
+            };
+            if norm > 0.0 && (total > 0.0 || border == Border::Black) {
+                out.extend(sum.map(|s| s / norm * scale + offset));
+            } else {
+                // Wholly outside the photo, replicated: the nearest edge pixel.
+                let [x, y] = map.apply(i as f64 + 0.5, j as f64 + 0.5);
+                out.extend(bilinear(img, x, y, border).map(|s| s * scale + offset));
+            }
+        }
+    }
+    out
+}
+
+/// [`shrink`] when the map is unrotated and shrinks, else [`warp`].
+pub(crate) fn resample(
+    img: &Image<'_>,
+    width: usize,
+    height: usize,
+    map: &Affine,
+    border: Border,
+    scale: f32,
+    offset: f32,
+) -> Vec<f32> {
+    let unrotated = map.du[1] == 0.0 && map.dv[0] == 0.0;
+    if unrotated && map.du[0] >= 1.0 && map.dv[1] >= 1.0 {
+        shrink(img, width, height, map, border, scale, offset)
+    } else {
+        warp(img, width, height, map, border, scale, offset)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,5 +218,38 @@ mod tests {
         assert_eq!(black, vec![0.0; 3]);
         let edge = warp(&img, 1, 1, &map, Border::Replicate, 1.0, 0.0);
         assert_eq!(edge, vec![200.0; 3]);
+    }
+
+    #[test]
+    fn shrink_averages_the_covered_pixels() {
+        // 4 x 2 photo: left half 0, right half 200; shrunk to 2 x 1.
+        let mut rgb = vec![0u8; 4 * 2 * 3];
+        for y in 0..2 {
+            for x in 2..4 {
+                for c in 0..3 {
+                    rgb[(y * 4 + x) * 3 + c] = 200;
+                }
+            }
+        }
+        let img = Image::new(4, 2, &rgb).unwrap();
+        let map = Affine {
+            origin: [0.0, 0.0],
+            du: [2.0, 0.0],
+            dv: [0.0, 2.0],
+        };
+        assert_eq!(
+            shrink(&img, 2, 1, &map, Border::Black, 1.0, 0.0),
+            vec![0.0, 0.0, 0.0, 200.0, 200.0, 200.0]
+        );
+        // Shifted by half a cell: one pixel of 0 and one of 200 in the first; the second is
+        // half outside (black) with Border::Black, all 200 with Border::Replicate.
+        let map = Affine {
+            origin: [1.0, 0.0],
+            ..map
+        };
+        let black = shrink(&img, 2, 1, &map, Border::Black, 1.0, 0.0);
+        assert_eq!(black, vec![100.0, 100.0, 100.0, 100.0, 100.0, 100.0]);
+        let kept = shrink(&img, 2, 1, &map, Border::Replicate, 1.0, 0.0);
+        assert_eq!(kept, vec![100.0, 100.0, 100.0, 200.0, 200.0, 200.0]);
     }
 }
