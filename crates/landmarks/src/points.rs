@@ -289,7 +289,8 @@ const HEAD_TOP_TOLERANCE_M: f64 = 0.02;
 
 /// Walks from `start` (face frame) along `dir` (unit, face frame) while the silhouette holds
 /// (probability >= 0.5, gaps up to `max_gap` px bridged), up to `max_len` px; returns the
-/// distance to the silhouette's edge, or `None` if `start` is outside it or the walk ran out.
+/// distance to the silhouette's edge, or `None` if `start` is outside it, the walk ran out,
+/// or it reached the photo's border first (the silhouette is cut off there).
 fn scan(
     a: &Analysis,
     frame: &Frame,
@@ -299,8 +300,10 @@ fn scan(
     max_gap: f64,
 ) -> Option<f64> {
     const STEP: f64 = 0.5;
+    let (w, h) = (a.image_size[0] as f64, a.image_size[1] as f64);
+    let at = |t: f64| frame.photo(start[0] + t * dir[0], start[1] + t * dir[1]);
     let prob = |t: f64| {
-        let p = frame.photo(start[0] + t * dir[0], start[1] + t * dir[1]);
+        let p = at(t);
         a.mask.at(p[0], p[1])
     };
     if prob(0.0) < 0.5 {
@@ -309,6 +312,10 @@ fn scan(
     let mut last_inside = 0.0;
     let mut t = STEP;
     while t <= max_len {
+        let [x, y] = at(t);
+        if !(0.0..=w).contains(&x) || !(0.0..=h).contains(&y) {
+            return None;
+        }
         if prob(t) >= 0.5 {
             last_inside = t;
         } else if t - last_inside > max_gap {

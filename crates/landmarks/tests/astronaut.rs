@@ -258,3 +258,98 @@ fn the_points_json_is_a_front_points_file_for_face_fit() {
         .unwrap();
     assert!(omokage_face_fit::PointsFile::from_json(&json).is_err());
 }
+
+/// `img` turned by `deg` degrees clockwise on screen about its centre (bilinear, grey
+/// outside), and the map of photo positions into the turned image.
+fn rotate(img: &image::RgbImage, deg: f64) -> (image::RgbImage, impl Fn(f64, f64) -> (f64, f64)) {
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let (s, c) = deg.to_radians().sin_cos();
+    let (cx, cy) = (w / 2.0, h / 2.0);
+    let sample = |x: f64, y: f64, ch: usize| -> f64 {
+        let (fx, fy) = (x - 0.5, y - 0.5);
+        if fx < 0.0 || fy < 0.0 || fx > w - 1.0 || fy > h - 1.0 {
+            return 128.0;
+        }
+        let (x0, y0) = (fx.floor() as u32, fy.floor() as u32);
+        let (x1, y1) = (
+            (x0 + 1).min(img.width() - 1),
+            (y0 + 1).min(img.height() - 1),
+        );
+        let (tx, ty) = (fx - x0 as f64, fy - y0 as f64);
+        let p = |x: u32, y: u32| img.get_pixel(x, y)[ch] as f64;
+        (p(x0, y0) * (1.0 - tx) + p(x1, y0) * tx) * (1.0 - ty)
+            + (p(x0, y1) * (1.0 - tx) + p(x1, y1) * tx) * ty
+    };
+    let out = image::RgbImage::from_fn(img.width(), img.height(), |i, j| {
+        // Inverse rotation of the output pixel's centre.
+        let (dx, dy) = (i as f64 + 0.5 - cx, j as f64 + 0.5 - cy);
+        let (x, y) = (cx + c * dx + s * dy, cy - s * dx + c * dy);
+        image::Rgb([0, 1, 2].map(|ch| sample(x, y, ch).round() as u8))
+    });
+    let forward = move |x: f64, y: f64| {
+        let (dx, dy) = (x - cx, y - cy);
+        (cx + c * dx - s * dy, cy + s * dx + c * dy)
+    };
+    (out, forward)
+}
+
+#[test]
+fn a_tilted_photo_gives_turned_points_and_a_warning() {
+    let Some(models) = models() else { return };
+    let img = astronaut();
+    let a = models.front(view(&img)).unwrap();
+    let (turned, forward) = rotate(&img, 20.0);
+    let b = models.front(view(&turned)).unwrap();
+    let roll = b.warnings.iter().find_map(|w| match w {
+        Warning::Tilted { roll_deg } => Some(*roll_deg),
+        _ => None,
+    });
+    eprintln!("warnings {:?}", b.warnings);
+    let roll = roll.expect("a Tilted warning");
+    assert!((roll - 23.0).abs() < 4.0, "roll {roll:.1}"); // 20 + the face's own ~3
+    let iod = {
+        let (r, l) = (a.points["eye_r_outer"], a.points["eye_l_outer"]);
+        (l.x - r.x).hypot(l.y - r.y)
+    };
+    let mut errors: Vec<(f64, &str)> = FRONT_POINT_NAMES
+        .iter()
+        .map(|&name| {
+            let (p, q) = (a.points[name], b.points[name]);
+            let (x, y) = forward(p.x, p.y);
+            ((q.x - x).hypot(q.y - y), name)
+        })
+        .collect();
+    errors.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let median = errors[errors.len() / 2].0;
+    let (worst, name) = errors[errors.len() - 1];
+    eprintln!("turned by 20 degrees: median {median:.2} px, worst {worst:.2} px ({name})");
+    assert!(median < 0.04 * iod, "median {median:.2} px");
+    assert!(worst < 0.15 * iod, "{name}: {worst:.2} px");
+}
+
+#[test]
+fn a_head_cut_off_at_the_top_gets_a_head_top_on_the_border_with_low_confidence() {
+    let Some(models) = models() else { return };
+    let img = astronaut();
+    let cut = image::imageops::crop_imm(&img, 0, 30, 512, 482).to_image();
+    let found = models.front(view(&cut)).unwrap();
+    let top = found.points["head_top"];
+    eprintln!("head_top {top:?}, warnings {:?}", found.warnings);
+    assert_eq!(top.source, Source::Proportions);
+    assert_eq!(top.y, 0.0);
+    assert!(top.confidence <= 0.1);
+    assert!(
+        found
+            .warnings
+            .contains(&Warning::NoSilhouette { point: "head_top" })
+    );
+    assert!(
+        found
+            .warnings
+            .contains(&Warning::OutsidePhoto { point: "head_top" })
+    );
+    let json = found.to_points_json("cut.jpg");
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    v.as_object_mut().unwrap().remove("confidence");
+    omokage_face_fit::PointsFile::from_json(&v.to_string()).unwrap();
+}
