@@ -231,4 +231,19 @@ fn draw_mesh_indices() {
         }
     }
     c.save("mesh_face.png");
+
+    // The named points (green) against the hand-placed ones (red).
+    let found = models.front(img).unwrap();
+    let mut c = Canvas::zoom(&img, x0, y0, 800, 1000, z);
+    for p in hand.values() {
+        let [x, y] = to(*p);
+        c.line([x - 6.0, y], [x + 6.0, y], [255, 0, 0]);
+        c.line([x, y - 6.0], [x, y + 6.0], [255, 0, 0]);
+    }
+    for p in found.points.values() {
+        let [x, y] = to([p.x, p.y]);
+        c.dot(x, y, 3, [0, 255, 0]);
+    }
+    c.save("points_front.png");
+    eprintln!("{}", found.to_points_json("astronaut.jpg"));
 }

@@ -417,15 +417,24 @@ impl FrontPoints {
             .iter()
             .map(|(&n, p)| (n, round(p.confidence, 1000.0)))
             .collect();
-        let value = serde_json::json!({
-            "photo": photo,
-            "image_size": self.image_size,
-            "view": "front",
-            "points": points,
-            "confidence": confidence,
-        });
-        // A `Value` of strings and finite numbers always serialises.
-        serde_json::to_string_pretty(&value).unwrap_or_default()
+        /// The file's fields, in the order face fit writes them.
+        #[derive(serde::Serialize)]
+        struct File<'a> {
+            photo: &'a str,
+            image_size: [u32; 2],
+            view: &'a str,
+            points: BTreeMap<&'a str, [f64; 2]>,
+            confidence: BTreeMap<&'a str, f64>,
+        }
+        let file = File {
+            photo,
+            image_size: self.image_size,
+            view: "front",
+            points,
+            confidence,
+        };
+        // Strings and finite numbers always serialise.
+        serde_json::to_string_pretty(&file).unwrap_or_default()
     }
 }
 
