@@ -76,7 +76,8 @@ pub struct AlignConfig {
     /// Reliable only if [`AlignReport::free_ratio`] is at most this. Default 1.62 (measured
     /// on 100 pairs across voices, speeds, 16 kHz and noise: the right transcript 1.04 to
     /// 1.54, another sentence 1.64 and up, a transcript with a word or two changed 1.46 and
-    /// up, 13 of 15 above 1.62; see the crate docs).
+    /// up, 13 of 15 above 1.62; see the crate docs). Not applied when the path costs under
+    /// a tenth of the band ([`AlignReport::cost_ratio`] < 0.1: our own voice).
     pub max_free_ratio: f64,
     /// How far from the path's reference frame the free match may look, seconds of
     /// reference either way. Default 5 (all of a sentence of up to 5 s, wherever the
@@ -424,8 +425,8 @@ fn check_order(
             r.order_ratio, config.max_order_ratio
         ));
     } else if r.free_ratio > config.max_free_ratio && r.cost_ratio >= 0.1 {
-        // (a path that costs under a tenth of the band is the transcript's, whatever the
-        // free match finds: with costs near zero their ratio means nothing)
+        // (a path that costs under a tenth of the band matches too well for the ratio of
+        // two costs near zero to mean anything: the recording is our own voice)
         r.problems.push(format!(
             "the recording does not say the transcript (its sounds fit the transcript's \
              reference in order far worse than out of order: free match ratio {:.2} > \

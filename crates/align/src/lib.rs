@@ -67,13 +67,15 @@
 //! wrong order: about 1 for another sentence, above 1 for reversed speech; threshold 0.85),
 //! and the *free match ratio*, the path cost over the cost of matching every recording frame
 //! to its best reference frame in any order (a free loop over the reference's sounds: a word
-//! or two changed push it up; threshold 1.62). On 100 (recording, transcript) pairs made by
-//! Debian's open_jtalk and our male voice at several speeds, pitches, intonation scales, 16
-//! kHz and noise (`omokage` crate, tests/mismatch.rs; 50 right, 35 another sentence, 15 with
-//! a word or two changed), 0 right pairs and 48 of 50 wrong ones were flagged, and with the
+//! or two changed push it up; threshold 1.62, looking within 5 s of the path, and only when
+//! the path costs at least a tenth of the band). On 100 (recording, transcript) pairs made
+//! by Debian's open_jtalk and our male voice at several speeds, pitches, intonation scales,
+//! 16 kHz and noise (`omokage` crate, tests/mismatch.rs; 50 right, 35 another sentence, 15
+//! with a word or two changed), 0 right pairs and 47 of 50 wrong ones were flagged; with the
 //! same sentences under other recording conditions (the check that the thresholds carry
-//! over) 1 and 47; reversed speech 10 of 10 both times. The misses are changed words in
-//! noisy recordings.
+//! over) 1 and 45; reversed speech 10 of 10 both times. Every other sentence is caught; the
+//! misses are a word or two changed, in noisy recordings or in Mei's own voice (whose
+//! path is too cheap for the free match to judge).
 //!
 //! Speed (`cargo run --release -p omokage-align --example align_bench`): about 0.023 s per
 //! second of speech for [`align_audio`] (seven warps), 0.002 s for one [`align`] on

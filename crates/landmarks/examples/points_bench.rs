@@ -1,22 +1,15 @@
 //! Times `Models::front` on a 1024 x 1024 photo (the astronaut test photo enlarged):
 //! `cargo run --release -p omokage-landmarks --example points_bench`. The models come from
-//! `OMOKAGE_FACE_MODELS` (default /tmp/lm/onnx).
+//! the cache (fetched and converted on first use, as `omokage fetch` does).
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use omokage_landmarks::{Image, Models};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::var_os("OMOKAGE_FACE_MODELS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/tmp/lm/onnx"));
+    let files = omokage_data::Cache::new(None)?.face_models(&omokage_data::StderrProgress::new())?;
     let t = Instant::now();
-    let models = Models::load(
-        &dir.join("face_detection_short_range.onnx"),
-        &dir.join("face_landmark.onnx"),
-        &dir.join("selfie_segmentation.onnx"),
-    )?;
+    let models = Models::load(&files.detector, &files.mesh, &files.segmentation)?;
     println!("load + optimise: {:.0} ms", t.elapsed().as_secs_f64() * 1e3);
 
     let photo = concat!(

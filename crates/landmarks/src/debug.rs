@@ -122,15 +122,10 @@ impl Canvas {
 }
 
 pub(crate) fn models() -> Models {
-    let dir = PathBuf::from(
-        std::env::var("OMOKAGE_FACE_MODELS").unwrap_or_else(|_| "/tmp/lm/onnx".into()),
-    );
-    Models::load(
-        &dir.join("face_detection_short_range.onnx"),
-        &dir.join("face_landmark.onnx"),
-        &dir.join("selfie_segmentation.onnx"),
-    )
-    .unwrap()
+    let files = omokage_data::Cache::new(None)
+        .and_then(|c| c.face_models(&omokage_data::StderrProgress::new()))
+        .unwrap();
+    Models::load(&files.detector, &files.mesh, &files.segmentation).unwrap()
 }
 
 pub(crate) fn astronaut() -> (u32, u32, Vec<u8>) {

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{MODEL_FILES, models, models_dir};
+use common::{model_files, models};
 use omokage_landmarks::{Image, LandmarkError, Models};
 
 #[test]
@@ -42,9 +42,8 @@ fn an_image_too_small_is_refused_before_any_model_runs() {
 
 #[test]
 fn a_missing_or_wrong_model_file_is_named() {
-    let dir = models_dir();
-    let [d, m, s] = MODEL_FILES.map(|f| dir.join(f));
-    let nowhere = dir.join("no-such-model.onnx");
+    let [d, m, s] = model_files().clone();
+    let nowhere = m.with_file_name("no-such-model.onnx");
     match Models::load(&nowhere, &m, &s) {
         Err(e @ LandmarkError::Model { .. }) => {
             assert!(e.to_string().contains("no-such-model.onnx"), "{e}")

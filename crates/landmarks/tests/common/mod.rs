@@ -1,5 +1,5 @@
-//! Shared by the tests: the models (from `OMOKAGE_FACE_MODELS`, default /tmp/lm/onnx) and
-//! the astronaut photo with its hand-placed points.
+//! Shared by the tests: the models (fetched into the cache like the dictionary) and the
+//! astronaut photo with its hand-placed points.
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
@@ -15,50 +15,33 @@ pub const MODEL_FILES: [&str; 3] = [
     "selfie_segmentation.onnx",
 ];
 
-/// The folder holding the converted models.
-pub fn models_dir() -> PathBuf {
-    std::env::var_os("OMOKAGE_FACE_MODELS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/tmp/lm/onnx"))
+/// The three model files (detector, mesh, segmentation), fetched and converted into the
+/// user's cache on first use (as `omokage fetch` does); `OMOKAGE_FACE_MODELS` may name a
+/// folder of converted models instead. The fetch needs pip and the PyPI registry: without
+/// them the tests fail (they never skip).
+pub fn model_files() -> &'static [PathBuf; 3] {
+    static FILES: OnceLock<[PathBuf; 3]> = OnceLock::new();
+    FILES.get_or_init(|| match std::env::var_os("OMOKAGE_FACE_MODELS") {
+        Some(dir) => MODEL_FILES.map(|f| PathBuf::from(&dir).join(f)),
+        None => {
+            let cache =
+                omokage_data::Cache::new(None).unwrap_or_else(|e| panic!("the cache folder: {e}"));
+            let f = cache
+                .face_models(&omokage_data::StderrProgress::new())
+                .unwrap_or_else(|e| panic!("fetching the face models: {e}"));
+            [f.detector, f.mesh, f.segmentation]
+        }
+    })
 }
 
-/// The models, loaded once per test binary. Absent: panics with instructions, unless
-/// `OMOKAGE_SKIP_FACE_MODELS=1` outside CI, in which case it prints a loud notice and
-/// returns `None`. With `CI` set missing models always fail, so a green CI run ran every
-/// check.
+/// The models, loaded once per test binary (always `Some`: kept an `Option` so the tests
+/// read the same when models are optional).
 pub fn models() -> Option<&'static Models> {
-    static MODELS: OnceLock<Option<Models>> = OnceLock::new();
-    MODELS
-        .get_or_init(|| {
-            let dir = models_dir();
-            let missing: Vec<_> = MODEL_FILES
-                .iter()
-                .filter(|f| !dir.join(f).is_file())
-                .collect();
-            if !missing.is_empty() {
-                if std::env::var("OMOKAGE_SKIP_FACE_MODELS").as_deref() == Ok("1")
-                    && std::env::var_os("CI").is_none()
-                {
-                    use std::io::Write;
-                    let _ = writeln!(
-                        std::io::stderr(),
-                        "\n!!!!!!!! SKIPPED: face models {missing:?} not in {}: the landmark \
-                         checks did NOT run !!!!!!!!\n",
-                        dir.display()
-                    );
-                    return None;
-                }
-                panic!(
-                    "face models {missing:?} not found in {}: set OMOKAGE_FACE_MODELS to the \
-                     folder of the ONNX models converted by crates/data/src/convert_tflite.py \
-                     (or OMOKAGE_SKIP_FACE_MODELS=1 to skip; not honoured when CI is set)",
-                    dir.display()
-                );
-            }
-            let [d, m, s] = MODEL_FILES.map(|f| dir.join(f));
-            Some(Models::load(&d, &m, &s).unwrap_or_else(|e| panic!("loading the models: {e}")))
-        })
-        .as_ref()
+    static MODELS: OnceLock<Models> = OnceLock::new();
+    Some(MODELS.get_or_init(|| {
+        let [d, m, s] = model_files();
+        Models::load(d, m, s).unwrap_or_else(|e| panic!("loading the models: {e}"))
+    }))
 }
 
 /// The test photo (512 x 512) as RGB.
