@@ -1,5 +1,26 @@
 //! Synthetic photos of a head with the generic topology (e.g. the generic head itself or a
 //! ground-truth person), with exact feature points: for tests and benchmarks.
+//!
+//! - [`photograph`]: an orthographic, upright head on a flat grey background (the points
+//!   are exactly the weak-perspective model face fit assumes).
+//! - [`photograph_shot`]: a photo like the ones people bring, described by a
+//!   [`CameraShot`] (perspective phone camera at 0.6-1.5 m, the head slightly turned, a
+//!   room or outdoor background, neck and clothes, varied skin and light, noise and JPEG),
+//!   with the exact points and a [`ShotTruth`] saying which of them are visible.
+//!   [`CameraShot::random`] draws realistic shots from a seed.
+
+mod background;
+mod body;
+mod rng;
+mod shot;
+
+pub use background::{BackgroundKind, background_rgb};
+pub use body::Body;
+pub use shot::{
+    CLEAR_SEARCH_PX, CameraShot, FULL_FRAME_DIAGONAL_MM, GENERIC_SKIN, MAX_SHOT_SIDE, SUPERSAMPLE,
+    ShotLight, ShotPoint, ShotTruth, ShotView, VISIBILITY_TOLERANCE_M, VISIBLE_WITHIN_PX,
+    photograph_shot,
+};
 
 use omokage_face_fit::{PointsFile, synthetic_points};
 use omokage_generic_model::{GenericModel, View};
