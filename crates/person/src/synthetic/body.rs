@@ -285,10 +285,11 @@ pub(crate) fn build(ring_model: &[[f32; 3]], ring_world: &[[f32; 3]], body: &Bod
         let cx = b[0] + side * (body.shoulder_half_width_m - r_arm - 0.004);
         let cz = b[2] + body.chest_forward_m - 0.005;
         let y0 = y_arm - 0.2 * r_arm;
-        let mut arm_rings: Vec<(f32, f32, f32)> = [0.2f32, 0.6, 1.0, 1.35, 1.5708]
-            .iter()
-            .map(|&a| (r_arm * a.sin(), y0 + r_arm * a.cos(), 0.0))
-            .collect();
+        let mut arm_rings: Vec<(f32, f32, f32)> =
+            [0.2f32, 0.6, 1.0, 1.35, std::f32::consts::FRAC_PI_2]
+                .iter()
+                .map(|&a| (r_arm * a.sin(), y0 + r_arm * a.cos(), 0.0))
+                .collect();
         for t in [0.1f32, 0.35, 0.6, 0.85] {
             arm_rings.push((r_arm * (1.0 - 0.1 * t), y0 - t, side * 0.04 * t));
         }
