@@ -6,6 +6,9 @@
 use std::collections::HashMap;
 
 use omokage_generic_model::GenericModel;
+use omokage_render::{Texture, Wrap, linear_to_srgb8, srgb8_to_linear};
+
+use super::rng::hash3;
 
 use crate::PersonError;
 
@@ -14,14 +17,16 @@ use crate::PersonError;
 pub struct Body {
     /// Clothing colour, sRGB.
     pub clothing: [u8; 3],
-    /// Visible neck below the head model's cut, metres (down to the collar).
+    /// Visible neck below the head model's cut, metres (down to the collar; the neck's
+    /// base is tilted: half as long again at the front, half as long at the back).
     pub neck_length_m: f32,
     /// Half the width across the shoulders, metres (about 0.19-0.25).
     pub shoulder_half_width_m: f32,
     /// Half the depth of the chest, metres (about 0.09-0.13).
     pub chest_half_depth_m: f32,
-    /// How far the shoulders fall from the collar to where the arms go down, metres.
-    pub shoulder_drop_m: f32,
+    /// Slope of the shoulders from the collar out to the deltoids' round, degrees below the
+    /// horizontal (about 15-25).
+    pub shoulder_slope_deg: f32,
     /// How far the chest's centre is in front of the neck's (+z), metres.
     pub chest_forward_m: f32,
     /// Collar radius relative to the neck's (> 1: the collar stands off the neck).
@@ -37,7 +42,7 @@ impl Default for Body {
             neck_length_m: 0.035,
             shoulder_half_width_m: 0.215,
             chest_half_depth_m: 0.11,
-            shoulder_drop_m: 0.1,
+            shoulder_slope_deg: 20.0,
             chest_forward_m: 0.015,
             collar_scale: 1.12,
             arm_radius_m: 0.05,
@@ -121,6 +126,46 @@ pub(crate) fn neck_loop(model: &GenericModel) -> Result<Vec<u32>, PersonError> {
     Ok(best)
 }
 
+/// Side of the square of cloth one tile of [`cloth_texture`] covers, metres.
+pub(crate) const CLOTH_TILE_M: f32 = 0.32;
+
+/// Tileable value noise in about `[-1, 1]`: `period` cells across the tile, `(u, v)` in
+/// tiles.
+fn tile_noise(u: f32, v: f32, period: i32, seed: u64) -> f32 {
+    let (x, y) = (u * period as f32, v * period as f32);
+    let (i, j) = (x.floor(), y.floor());
+    let (fx, fy) = (x - i, y - j);
+    let (i, j) = (i as i32, j as i32);
+    let h = |a: i32, b: i32| hash3(a.rem_euclid(period), b.rem_euclid(period), seed);
+    let sx = fx * fx * (3.0 - 2.0 * fx);
+    let sy = fy * fy * (3.0 - 2.0 * fy);
+    let top = h(i, j) + (h(i + 1, j) - h(i, j)) * sx;
+    let bot = h(i, j + 1) + (h(i + 1, j + 1) - h(i, j + 1)) * sx;
+    2.0 * (top + (bot - top) * sy) - 1.0
+}
+
+/// A repeating 256 x 256 cloth texture of colour `c` (sRGB) covering [`CLOTH_TILE_M`]:
+/// slow mottling (light folds and wear) and a fine grain.
+pub(crate) fn cloth_texture(c: [u8; 3], seed: u64) -> Texture {
+    let n = 256usize;
+    let base = c.map(srgb8_to_linear);
+    let mut rgba = Vec::with_capacity(n * n * 4);
+    for y in 0..n {
+        for x in 0..n {
+            let (u, v) = ((x as f32 + 0.5) / n as f32, (y as f32 + 0.5) / n as f32);
+            let k = 1.0
+                + 0.07 * tile_noise(u, v, 4, seed)
+                + 0.03 * tile_noise(u, v, 16, seed ^ 1)
+                + 0.04 * tile_noise(u, v, 128, seed ^ 2);
+            let p = base.map(|b| linear_to_srgb8(b * k));
+            rgba.extend_from_slice(&[p[0], p[1], p[2], 255]);
+        }
+    }
+    Texture::new(n as u32, n as u32, rgba)
+        .expect("a 256 x 256 texture")
+        .with_wrap(Wrap::Repeat)
+}
+
 /// A body mesh in world coordinates plus per-vertex normals and materials.
 pub(crate) struct BodyMesh {
     /// World positions (metres).
@@ -186,24 +231,32 @@ pub(crate) fn build(ring_model: &[[f32; 3]], ring_world: &[[f32; 3]], body: &Bod
     let rot: Vec<[f32; 3]> = ring_world.iter().map(|p| sub(*p, b)).collect();
     let mut rings: Vec<Vec<[f32; 3]>> = vec![ring_world.to_vec()];
     let mut mats: Vec<u16> = Vec::new();
+    // the neck's base (and the collar) is tilted: lower at the front than at the back
+    let len: Vec<f32> = flat
+        .iter()
+        .map(|o| {
+            let r = (o[0] * o[0] + o[2] * o[2]).sqrt().max(1e-6);
+            body.neck_length_m * (1.0 + 0.5 * o[2] / r)
+        })
+        .collect();
     let neck_steps = 4;
     let widen_end = 1.12;
     for k in 1..=neck_steps {
         let s = k as f32 / neck_steps as f32;
         let w = s * s * (3.0 - 2.0 * s);
         let grow = 1.0 + (widen_end - 1.0) * s * s;
-        let drop = body.neck_length_m * s;
         rings.push(
             (0..n)
                 .map(|i| {
                     let o = lerp3(rot[i], flat[i], w);
+                    let drop = len[i] * s;
                     [b[0] + o[0] * grow, b[1] + o[1] - drop, b[2] + o[2] * grow]
                 })
                 .collect(),
         );
         mats.push(0);
     }
-    let yc = b[1] - body.neck_length_m;
+    let yc: Vec<f32> = len.iter().map(|l| b[1] - l).collect();
     let collar: Vec<[f32; 3]> = flat.iter().map(|o| o.map(|v| v * widen_end)).collect();
     let at = |o: [f32; 3], y: f32| [b[0] + o[0], y, b[2] + o[2]];
     // the collar's edge stands off the neck
@@ -211,9 +264,9 @@ pub(crate) fn build(ring_model: &[[f32; 3]], ring_world: &[[f32; 3]], body: &Bod
         .iter()
         .map(|o| o.map(|v| v * body.collar_scale))
         .collect();
-    rings.push(collar.iter().map(|o| at(*o, yc + 0.001)).collect());
+    rings.push((0..n).map(|i| at(collar[i], yc[i] + 0.001)).collect());
     mats.push(0);
-    rings.push(lip.iter().map(|o| at(*o, yc - 0.003)).collect());
+    rings.push((0..n).map(|i| at(lip[i], yc[i] - 0.003)).collect());
     mats.push(1);
     // torso cross-section: a superellipse at the polar angle of each cut vertex
     let torso: Vec<[f32; 3]> = flat
@@ -229,30 +282,49 @@ pub(crate) fn build(ring_model: &[[f32; 3]], ring_world: &[[f32; 3]], body: &Bod
             ]
         })
         .collect();
-    // the shoulder line: out and down from the collar at about 15-20 degrees (trapezius),
-    // then rounding over the deltoid until the sides go straight down
-    let shoulder_steps = 14;
-    let y_sh = yc - 0.003;
+    // the shoulder line seen from the front: straight out and down from the collar at the
+    // shoulder's slope (trapezius), then a round (deltoid) until the sides go straight
+    // down; toward the chest and the back the same fall over a shorter way out
+    let l_side =
+        (body.shoulder_half_width_m - lip.iter().map(|o| o[0].abs()).fold(0.0, f32::max)).max(0.04);
+    let beta = body.shoulder_slope_deg.clamp(0.0, 60.0).to_radians();
+    // the deltoid round holds the arm's top (below)
+    let r_arm = body.arm_radius_m.clamp(0.02, 0.08);
+    let rho = (r_arm + 0.004).min(0.6 * l_side);
+    let cx = l_side - rho;
+    let cy = -beta.tan() * (cx + rho * beta.sin()) - rho * beta.cos();
+    let p1 = [cx + rho * beta.sin(), cy + rho * beta.cos()];
+    let line = p1[0].hypot(p1[1]);
+    let phi1 = std::f32::consts::FRAC_PI_2 - beta;
+    let total = line + rho * phi1;
+    let fall = -cy;
+    let y_arm = b[1] - 1.5 * body.neck_length_m - 0.003 - fall;
+    let shoulder_steps = 16;
     for j in 1..=shoulder_steps {
-        let u = j as f32 / shoulder_steps as f32;
-        let q = u * std::f32::consts::FRAC_PI_2;
-        let a = q.sin();
-        let d = 0.7 * u + 0.3 * (1.0 - q.cos());
+        let t = total * j as f32 / shoulder_steps as f32;
+        let [x, y] = if t <= line {
+            [p1[0] * t / line, p1[1] * t / line]
+        } else {
+            let phi = phi1 - (t - line) / rho;
+            [cx + rho * phi.cos(), cy + rho * phi.sin()]
+        };
+        let (a, d) = ((x / l_side).clamp(0.0, 1.0), (-y / fall).clamp(0.0, 1.0));
         rings.push(
             (0..n)
-                .map(|i| at(lerp3(lip[i], torso[i], a), y_sh - body.shoulder_drop_m * d))
+                .map(|i| {
+                    let top = yc[i] - 0.003;
+                    at(lerp3(lip[i], torso[i], a), top - (top - y_arm) * d)
+                })
                 .collect(),
         );
         mats.push(1);
     }
     // below the shoulders the chest is narrower than the shoulders: the arms hang there
-    let y_arm = y_sh - body.shoulder_drop_m;
-    let r_arm = body.arm_radius_m;
     let chest =
         ((body.shoulder_half_width_m - 1.6 * r_arm) / body.shoulder_half_width_m).clamp(0.4, 1.0);
     for (dy, g) in [
-        (0.03, 0.5),
-        (0.07, 1.0),
+        (0.05, 0.3),
+        (0.1, 1.0),
         (0.3, 1.0),
         (0.6, 1.0),
         (0.9, 1.0),
@@ -281,10 +353,11 @@ pub(crate) fn build(ring_model: &[[f32; 3]], ring_world: &[[f32; 3]], body: &Bod
     // the arms: sleeves hanging from under the shoulders' round, their tops inside it
     let m = 16;
     for side in [-1.0f32, 1.0] {
-        // just inside the shoulder's outline (no coincident surfaces)
-        let cx = b[0] + side * (body.shoulder_half_width_m - r_arm - 0.004);
+        // just inside the shoulder's outline (no coincident surfaces), its top inside the
+        // deltoid round
+        let cx = b[0] + side * (body.shoulder_half_width_m - r_arm - 0.001);
         let cz = b[2] + body.chest_forward_m - 0.005;
-        let y0 = y_arm - 0.2 * r_arm;
+        let y0 = y_arm;
         let mut arm_rings: Vec<(f32, f32, f32)> =
             [0.2f32, 0.6, 1.0, 1.35, std::f32::consts::FRAC_PI_2]
                 .iter()

@@ -333,10 +333,10 @@ impl CameraShot {
         let cj = s.range(0.85, 1.15);
         let body = Body {
             clothing: cloth.map(|c| (c as f32 * cj).clamp(0.0, 255.0) as u8),
-            neck_length_m: s.range(0.015, 0.04),
+            neck_length_m: s.range(0.02, 0.04),
             shoulder_half_width_m: s.range(0.19, 0.245),
             chest_half_depth_m: s.range(0.095, 0.125),
-            shoulder_drop_m: s.range(0.08, 0.12),
+            shoulder_slope_deg: s.range(14.0, 26.0),
             chest_forward_m: s.range(0.0, 0.03),
             collar_scale: s.range(1.06, 1.2),
             arm_radius_m: s.range(0.042, 0.058),
@@ -503,16 +503,17 @@ pub struct ShotPoint {
     /// Distance from the camera along the optical axis, metres.
     pub distance_m: f64,
     /// Whether the point can be seen: [`ShotPoint::clear_px`] is at most
-    /// [`VISIBLE_WITHIN_PX`]. So a point
-    /// on the outline that perspective or the head's turn has just carried behind it (the
-    /// midline top or back of the head in a profile seen from a little below or turned)
-    /// still counts as seen, while the far eye's corner in a profile does not.
+    /// [`VISIBLE_WITHIN_PX`] or [`OUTLINE_ALLOWANCE_M`] at the point's distance, whichever
+    /// is more. So a point on the outline that perspective or the head's turn has just
+    /// carried behind it (the midline top or back of the head in a profile seen from a
+    /// little below, or turned) still counts as seen, while the far eye's corner in a
+    /// profile does not.
     pub visible: bool,
     /// Distance in pixels from the point to the nearest sub-pixel centre where no rendered
     /// surface (head, neck or clothes) is more than [`VISIBILITY_TOLERANCE_M`] (plus three
     /// sub-pixel footprints) nearer the camera than the point: below 0.5 when the point
     /// itself is seen, small for a point just behind the outline, `+inf` when there is none
-    /// within [`CLEAR_SEARCH_PX`].
+    /// within [`CLEAR_SEARCH_PX`] (or twice the visibility allowance, if more).
     pub clear_px: f64,
     /// How far the point is behind the surface drawn at its own sub-pixel, metres (about 0
     /// or negative for a point seen, `-inf` when only background is there).
@@ -561,10 +562,15 @@ fn apply(m: &Mat4, p: [f32; 3]) -> [f64; 3] {
 }
 
 /// A point counts as seen when it is within this many pixels of where it would be
-/// ([`ShotPoint::clear_px`]).
+/// ([`ShotPoint::clear_px`]), or within [`OUTLINE_ALLOWANCE_M`].
 pub const VISIBLE_WITHIN_PX: f64 = 1.5;
 
-/// How far [`ShotPoint::clear_px`] looks, pixels.
+/// A point counts as seen when it is within this distance (metres, at the point's depth)
+/// of where it would be, or within [`VISIBLE_WITHIN_PX`]: the outline a person marks is at
+/// most about this far from the outline point's vertex.
+pub const OUTLINE_ALLOWANCE_M: f64 = 0.003;
+
+/// How far [`ShotPoint::clear_px`] looks at least, pixels.
 pub const CLEAR_SEARCH_PX: f64 = 8.0;
 
 /// Visibility tolerance, metres: a point counts as seen if the surface drawn near it is at
@@ -631,11 +637,11 @@ fn behind(depth: &[f32], w: i64, h: i64, x: f64, y: f64, z: f64, r: i64) -> f64 
 
 /// Distance (final pixels) from `pixel` to the nearest sub-pixel centre of the
 /// supersampled distance buffer `dist` (`wh x hh`) whose surface is at least `z` away,
-/// searched within [`CLEAR_SEARCH_PX`]; `+inf` if there is none.
-fn clear_distance(dist: &[f32], wh: usize, hh: usize, pixel: [f64; 2], z: f64) -> f64 {
+/// searched within `radius` pixels; `+inf` if there is none.
+fn clear_distance(dist: &[f32], wh: usize, hh: usize, pixel: [f64; 2], z: f64, radius: f64) -> f64 {
     let s = SUPERSAMPLE as f64;
     let (px, py) = (pixel[0] * s, pixel[1] * s);
-    let r = (CLEAR_SEARCH_PX * s).ceil() as i64;
+    let r = (radius * s).ceil() as i64;
     let (ci, cj) = (px.floor() as i64, py.floor() as i64);
     let mut best = f64::INFINITY;
     for j in (cj - r).max(0)..=(cj + r).min(hh as i64 - 1) {
@@ -647,11 +653,7 @@ fn clear_distance(dist: &[f32], wh: usize, hh: usize, pixel: [f64; 2], z: f64) -
             best = best.min(d);
         }
     }
-    if best <= CLEAR_SEARCH_PX {
-        best
-    } else {
-        f64::INFINITY
-    }
+    if best <= radius { best } else { f64::INFINITY }
 }
 
 /// Area-weighted vertex normals, as the renderer computes them.
@@ -1001,8 +1003,18 @@ pub fn photograph_shot(
         }
         let neck = acc.map(|a| linear_to_srgb8(a / ring.len() as f32));
         let skin_tex = Texture::solid([neck[0], neck[1], neck[2], 255]);
-        let cloth_tex = Texture::solid([b.clothing[0], b.clothing[1], b.clothing[2], 255]);
-        let uvs = vec![[0.5f32, 0.5]; pos.len()];
+        let cloth_tex = body::cloth_texture(b.clothing, shot.background_seed ^ 0xC107);
+        // the cloth projected on a vertical plane at 45 degrees to the axes
+        let uvs: Vec<[f32; 2]> = bm
+            .positions
+            .iter()
+            .map(|q| {
+                [
+                    (q[0] + q[2]) / body::CLOTH_TILE_M,
+                    -q[1] / body::CLOTH_TILE_M,
+                ]
+            })
+            .collect();
         let mesh = Mesh {
             positions: &pos,
             normals: Some(&normals),
@@ -1109,13 +1121,15 @@ pub fn photograph_shot(
             0,
         );
         let tol = VISIBILITY_TOLERANCE_M + 3.0 * z / (focal_px * s);
-        let clear_px = clear_distance(&hi_dist, wh, hh, pixel, z - tol);
+        let allowance = VISIBLE_WITHIN_PX.max(OUTLINE_ALLOWANCE_M * focal_px / z);
+        let radius = CLEAR_SEARCH_PX.max(2.0 * allowance);
+        let clear_px = clear_distance(&hi_dist, wh, hh, pixel, z - tol, radius);
         truth.points.push(ShotPoint {
             name: f.name.clone(),
             vertex,
             pixel,
             distance_m: z,
-            visible: clear_px <= VISIBLE_WITHIN_PX,
+            visible: clear_px <= allowance,
             clear_px,
             behind_m: b,
         });
