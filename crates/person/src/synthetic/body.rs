@@ -39,7 +39,7 @@ impl Default for Body {
     fn default() -> Self {
         Body {
             clothing: [60, 70, 95],
-            neck_length_m: 0.035,
+            neck_length_m: 0.025,
             shoulder_half_width_m: 0.215,
             chest_half_depth_m: 0.11,
             shoulder_slope_deg: 20.0,
@@ -240,7 +240,7 @@ pub(crate) fn build(ring_model: &[[f32; 3]], ring_world: &[[f32; 3]], body: &Bod
         })
         .collect();
     let neck_steps = 4;
-    let widen_end = 1.12;
+    let widen_end = 1.2;
     for k in 1..=neck_steps {
         let s = k as f32 / neck_steps as f32;
         let w = s * s * (3.0 - 2.0 * s);

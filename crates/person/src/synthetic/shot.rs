@@ -14,6 +14,9 @@
 //! - Cameras are level (no tilt or roll), looking along the view's axis: front along -z
 //!   (from +z), side right along +x (from the subject's right, face toward the image's
 //!   right), side left along -x (from the subject's left, face toward the image's left).
+//!   The camera stands `distance_m` from the pivot along that axis, shifted sideways and
+//!   up or down so that the pivot appears at `head_centre` (a head high in the frame is
+//!   seen from a little below, as with a phone held at chest height).
 //! - Pixels: x to the right, y downward, (0, 0) the top-left corner of the image, pixel
 //!   `(i, j)` centred at `(i + 0.5, j + 0.5)`: the convention of [`PointsFile`] and of the
 //!   renderer. The principal point is the image centre; pixels are square.
@@ -333,7 +336,7 @@ impl CameraShot {
         let cj = s.range(0.85, 1.15);
         let body = Body {
             clothing: cloth.map(|c| (c as f32 * cj).clamp(0.0, 255.0) as u8),
-            neck_length_m: s.range(0.02, 0.04),
+            neck_length_m: s.range(0.012, 0.032),
             shoulder_half_width_m: s.range(0.19, 0.245),
             chest_half_depth_m: s.range(0.095, 0.125),
             shoulder_slope_deg: s.range(14.0, 26.0),
@@ -408,8 +411,10 @@ impl CameraShot {
         }
     }
 
-    /// The same shot at another resolution: the framing, the blur (in pixels) scale with
-    /// the width so the photo looks the same, only smaller or larger.
+    /// The same shot at another resolution. With the same aspect ratio the framing is the
+    /// same (the focal length is a 35 mm equivalent, relative to the image diagonal) and
+    /// the blur (pixels) scales with the diagonal, so the photo looks the same, only smaller
+    /// or larger; the noise (8-bit units per pixel) stays.
     pub fn with_size(mut self, width: u32, height: u32) -> Self {
         let old = (self.width as f32 * self.width as f32 + self.height as f32 * self.height as f32)
             .sqrt();
@@ -488,7 +493,7 @@ impl CameraShot {
 
 /// sRGB colour of the generic texture's plain skin (cheeks, neck): what
 /// [`CameraShot::skin_tone`] multiplies.
-pub const GENERIC_SKIN: [u8; 3] = [226, 185, 156];
+pub const GENERIC_SKIN: [u8; 3] = [226, 184, 156];
 
 /// The truth about one feature point of a shot.
 #[derive(Debug, Clone, PartialEq)]
