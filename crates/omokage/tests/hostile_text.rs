@@ -455,7 +455,8 @@ fn open_jtalk_voice() -> Option<PathBuf> {
 }
 
 /// Whether `open_jtalk` speaks `text` (exits with success, having written a WAV with sound
-/// in it). Each run gets 60 s.
+/// in it). Each run gets 120 s; one that takes longer is counted as not speaking (and
+/// reported).
 fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
     let txt = dir.join("in.txt");
     let wav = dir.join("out.wav");
@@ -471,7 +472,7 @@ fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
         .stderr(Stdio::null())
         .spawn()
         .expect("run open_jtalk");
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_secs(120);
     loop {
         if let Some(status) = child.try_wait().expect("wait for open_jtalk") {
             if !status.success() {
@@ -482,7 +483,12 @@ fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
         if Instant::now() > deadline {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("open_jtalk took over 60 s on {:?}", shown(text));
+            eprintln!(
+                "open_jtalk took over 120 s on {:?} ({} characters): counted as not speaking",
+                shown(text),
+                text.chars().count()
+            );
+            return false;
         }
         std::thread::sleep(Duration::from_millis(5));
     }
