@@ -511,6 +511,12 @@ fn compare(set: &[&String], synthesize: bool) -> Option<(usize, usize, Vec<Strin
     let (mut theirs, mut ours) = (0, 0);
     let mut missing = Vec::new();
     for text in set {
+        // open_jtalk given an empty file (or only spaces and line breaks) sometimes exits 0
+        // with a second of sound from an uninitialised buffer (seen with Debian's 1.11):
+        // there is nothing to compare, so such texts are left out.
+        if text.trim().is_empty() {
+            continue;
+        }
         let oj = open_jtalk_speaks(&dir, &voice, text);
         let us = matches!(run(engine, text, 1.0, synthesize), Ok(Outcome::Spoke(_)));
         theirs += oj as usize;
