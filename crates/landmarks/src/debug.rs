@@ -1,5 +1,5 @@
 //! Overlays for checking the mesh indices by eye (`cargo test -p omokage-landmarks -- --ignored
-//! draw_mesh_indices`), written to `$OMOKAGE_LANDMARKS_DEBUG` (default /tmp/lm/dbg).
+//! draw_mesh_indices`), written to `$OMOKAGE_LANDMARKS_DEBUG` (default: a folder in the system temporary directory).
 
 use std::path::PathBuf;
 
@@ -107,7 +107,8 @@ impl Canvas {
 
     pub fn save(&self, name: &str) {
         let dir = PathBuf::from(
-            std::env::var("OMOKAGE_LANDMARKS_DEBUG").unwrap_or_else(|_| "/tmp/lm/dbg".into()),
+            std::env::var_os("OMOKAGE_LANDMARKS_DEBUG")
+                .unwrap_or_else(|| std::env::temp_dir().join("omokage-landmarks-debug").into()),
         );
         std::fs::create_dir_all(&dir).unwrap();
         image::save_buffer(

@@ -77,7 +77,8 @@
 //! use std::path::Path;
 //! use omokage_landmarks::{Image, Models};
 //!
-//! let dir = Path::new("/tmp/lm/onnx");
+//! // the converted models, as `omokage_data::Cache::face_models` leaves them in the cache
+//! let dir = Path::new("face-models");
 //! let models = Models::load(
 //!     &dir.join("face_detection_short_range.onnx"),
 //!     &dir.join("face_landmark.onnx"),
