@@ -1,6 +1,6 @@
 //! F0 generation from rise and fall forces: linguistic and non-linguistic input.
 //!
-//! This crate implements the F0 model of `notes/model.md` section 1 (paper section 3.1-3.2).
+//! This crate implements the F0 model of the paper (section 3.1-3.2), described below.
 //! It is pure math: no I/O, no global state.
 //!
 //! # The model

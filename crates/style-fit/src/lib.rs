@@ -1,5 +1,5 @@
-//! Analysis-by-synthesis of the non-linguistic F0 parameters (paper section 3.3-3.4,
-//! `notes/model.md` section 2): fit the F0 model of [`omokage_f0model`] to an F0 track
+//! Analysis-by-synthesis of the non-linguistic F0 parameters (paper section 3.3-3.4):
+//! fit the F0 model of [`omokage_f0model`] to an F0 track
 //! extracted from a recording, on its voiced vowel frames.
 //!
 //! Pure math, no I/O. Two fits:
