@@ -73,16 +73,33 @@ pub struct AlignConfig {
     pub max_window_order_ratio: f64,
     /// Length of the windows of the local order check, seconds of recording. Default 1.0.
     pub order_window_s: f64,
-    /// Reliable only if [`AlignReport::free_ratio`] is at most this. Default 1.62 (measured
-    /// on 100 pairs across voices, speeds, 16 kHz and noise: the right transcript 1.04 to
-    /// 1.54, another sentence 1.64 and up, a transcript with a word or two changed 1.46 and
-    /// up, 13 of 15 above 1.62; see the crate docs). Not applied when the path costs under
-    /// a tenth of the band ([`AlignReport::cost_ratio`] < 0.1: our own voice).
+    /// Reliable only if [`AlignReport::free_ratio`] is at most this. Default 1.7 (chosen
+    /// with [`max_window_free_ratio`](Self::max_window_free_ratio) on 200 pairs across
+    /// voices, speeds, 16 kHz and noise; see the crate docs for the measured spread). Not
+    /// applied when the path costs under [`free_min_cost_ratio`](Self::free_min_cost_ratio)
+    /// of the band.
     pub max_free_ratio: f64,
+    /// The least [`AlignReport::cost_ratio`] at which the whole-recording free match check
+    /// applies. Default 0.1: the reference's own voice 20 % faster costs up to 0.09 and its
+    /// free match ratio measures timing, not words. With the reference made at the
+    /// recording's speaking rate the voice's own recordings cost 0.01 to 0.04 and with a
+    /// word changed 0.06 and up, so `omokage` uses 0.05.
+    pub free_min_cost_ratio: f64,
+    /// Reliable only if [`AlignReport::worst_window_free_ratio`] is at most this. Default
+    /// infinite (off): against a reference 10 % slower or faster than the recording, a
+    /// right transcript reaches 2.4. With the reference made at the recording's speaking
+    /// rate, 2.0 catches a changed word (what `omokage` uses; see the crate docs).
+    pub max_window_free_ratio: f64,
+    /// The free match counts the recording's loud frames only: within this many dB of the
+    /// loudest (vowels and voiced sounds, where background noise matters least). Default 12.
+    pub free_loud_db: f64,
     /// How far from the path's reference frame the free match may look, seconds of
     /// reference either way. Default 5 (all of a sentence of up to 5 s, wherever the
     /// frame is in it).
     pub free_reach_s: f64,
+    /// Length of the windows of [`AlignReport::worst_window_free_ratio`], seconds of
+    /// recording. Default 0.6.
+    pub free_window_s: f64,
     /// Least reference length of one chunk of [`align_long`](crate::align_long), seconds.
     /// Default 15 (a window of two chunks, about 30 s of reference against up to 75 s of
     /// recording, stays well inside [`max_cells`](Self::max_cells)).
@@ -107,8 +124,12 @@ impl Default for AlignConfig {
             max_order_ratio: 0.85,
             max_window_order_ratio: 1.0,
             order_window_s: 1.0,
-            max_free_ratio: 1.62,
+            max_free_ratio: 1.7,
+            free_min_cost_ratio: 0.1,
+            max_window_free_ratio: f64::INFINITY,
+            free_loud_db: 12.0,
             free_reach_s: 5.0,
+            free_window_s: 0.6,
             chunk_s: 15.0,
         }
     }
@@ -160,14 +181,22 @@ pub struct AlignReport {
     pub worst_window_order_ratio: f64,
     /// Start of that window in the recording, seconds (NaN when there is none).
     pub worst_window_s: f64,
-    /// The "free match" ratio over the recording's speech frames (within 30 dB of the
-    /// loudest): the path's cost there over the cost of matching each recording frame to
+    /// The "free match" ratio over the recording's loud frames (within
+    /// [`AlignConfig::free_loud_db`] of the loudest): the path's cost there (its best point
+    /// at each recording frame) over the cost of matching each recording frame to
     /// whichever reference frame fits it best, in any order, within
     /// [`AlignConfig::free_reach_s`] of where the path puts it (a free loop over the
     /// reference's sounds nearby). Near 1 when the recording says the transcript; words that
     /// differ make the path pay for sounds the reference has elsewhere or not at all (NaN
     /// when the check is off).
     pub free_ratio: f64,
+    /// The largest free match ratio over windows of [`AlignConfig::free_window_s`] of
+    /// the recording (at least half of it loud frames): a word or two changed concentrate
+    /// their cost there, where the whole recording's [`free_ratio`](Self::free_ratio)
+    /// dilutes it (NaN when the check is off or the recording has no such window).
+    pub worst_window_free_ratio: f64,
+    /// Start of that window in the recording, seconds (NaN when there is none).
+    pub worst_free_window_s: f64,
     /// False if any check failed; `problems` says which.
     pub reliable: bool,
     /// Why the alignment is unreliable (empty when reliable).
@@ -193,8 +222,10 @@ pub struct Alignment {
 
 /// Computes features of both signals and aligns them ([`align`]), trying every warp of
 /// `config.warps` on the reference's filterbank and keeping the alignment with the lowest
-/// cost ratio (ties: the earliest). `mfcc_config.warp` is ignored. Samples are mono, at any
-/// rates (Hz); boundaries in seconds on the reference.
+/// cost ratio (ties: the earliest). `mfcc_config.warp` is ignored, and its `high_hz` is
+/// lowered to [`SHARED_BAND`] times the lower of the two rates, so both sides are analysed
+/// over the same band. Samples are mono, at any rates (Hz); boundaries in seconds on the
+/// reference.
 ///
 /// # Errors
 /// As [`align`]; also [`AlignError::Config`] when `config.warps` is empty or holds a
@@ -239,6 +270,13 @@ pub fn align_audio(
             });
         }
     }
+    // Both sides analysed over the band both have: a 16 kHz recording has nothing above
+    // its anti-alias filter (a little below 8 kHz), where the reference has its fricatives.
+    let shared_rate = f64::from(recording_rate_hz.min(reference_rate_hz));
+    let mfcc_config = &MfccConfig {
+        high_hz: mfcc_config.high_hz.min(SHARED_BAND * shared_rate),
+        ..mfcc_config.clone()
+    };
     let rec = mfcc(
         recording,
         recording_rate_hz,
@@ -269,6 +307,10 @@ pub fn align_audio(
     }
     Ok(a)
 }
+
+/// The highest frequency [`align_audio`] analyses, as a fraction of the lower of the two
+/// sample rates: 0.42 (84 % of the Nyquist frequency, below any usual anti-alias filter).
+pub const SHARED_BAND: f64 = 0.42;
 
 /// Band cells of an alignment of `n` against `m` frames (an upper bound).
 pub(crate) fn band_cells(n: usize, m: usize, hop: f64, config: &AlignConfig) -> usize {
@@ -359,36 +401,11 @@ fn check_order(
         .map(|&e| e > r.peak_db - 30.0)
         .collect();
     let w = ((config.order_window_s / hop).round() as usize).max(1);
-    let step = (w / 4).max(1);
     let n = a.frame_cost.len();
-    let (mut worst, mut worst_at) = (f64::NAN, f64::NAN);
-    let mut start = 0;
-    while start < n {
-        let end = (start + w).min(n);
-        let (mut f, mut b, mut count) = (0.0, 0.0, 0usize);
-        for ((&is_speech, &cost), &null_cost) in speech[start..end]
-            .iter()
-            .zip(&a.frame_cost[start..end])
-            .zip(&null.frame_cost[start..end])
-        {
-            if is_speech {
-                f += cost;
-                b += null_cost;
-                count += 1;
-            }
-        }
-        if count * 2 >= w && b > 0.0 {
-            let ratio = f / b;
-            if worst.is_nan() || ratio > worst {
-                worst = ratio;
-                worst_at = start as f64 * hop;
-            }
-        }
-        if end == n {
-            break;
-        }
-        start += step;
-    }
+    let (worst, worst_at) = worst_window(n, w, |k| {
+        speech[k].then(|| (a.frame_cost[k], null.frame_cost[k]))
+    });
+    let worst_at = worst_at * hop;
     r.worst_window_order_ratio = worst;
     r.worst_window_s = worst_at;
     // The free match: each recording frame against its best reference frame in any order
@@ -397,9 +414,14 @@ fn check_order(
     let metric = Metric::new(recording, reference, config.distance);
     let m = reference.len();
     let reach = ((config.free_reach_s / reference.hop_s).round() as usize).max(1);
+    // Per recording frame, the path's best point there: where the recording is faster than
+    // the reference the path pairs a frame with several reference frames, and their mean
+    // would count the transitions between them as mismatch.
     let mut at = vec![0usize; n];
+    let mut on_path = vec![f64::INFINITY; n];
     for &(i, j) in &a.path {
         at[i] = j;
+        on_path[i] = on_path[i].min(metric.dist(i, j));
     }
     let free: Vec<f64> = (0..n)
         .map(|i| {
@@ -409,14 +431,23 @@ fn check_order(
                 .fold(f64::INFINITY, f64::min)
         })
         .collect();
+    let loud: Vec<bool> = recording
+        .energy_db
+        .iter()
+        .map(|&e| e > r.peak_db - config.free_loud_db)
+        .collect();
     let (path_sum, free_sum) = (0..n)
-        .filter(|&k| speech[k])
-        .fold((0.0, 0.0), |(p, f), k| (p + a.frame_cost[k], f + free[k]));
+        .filter(|&k| loud[k])
+        .fold((0.0, 0.0), |(p, f), k| (p + on_path[k], f + free[k]));
     r.free_ratio = if free_sum > 0.0 {
         path_sum / free_sum
     } else {
         f64::NAN
     };
+    let fw = ((config.free_window_s / hop).round() as usize).max(1);
+    (r.worst_window_free_ratio, r.worst_free_window_s) =
+        worst_window(n, fw, |k| loud[k].then(|| (on_path[k], free[k])));
+    r.worst_free_window_s *= hop;
     if r.order_ratio.is_nan() || r.order_ratio > config.max_order_ratio {
         r.problems.push(format!(
             "the recording does not follow the transcript (it matches the transcript's \
@@ -424,14 +455,24 @@ fn check_order(
              {:.2} > {:.2}): a wrong transcript, or speech reversed in time",
             r.order_ratio, config.max_order_ratio
         ));
-    } else if r.free_ratio > config.max_free_ratio && r.cost_ratio >= 0.1 {
-        // (a path that costs under a tenth of the band matches too well for the ratio of
-        // two costs near zero to mean anything: the recording is our own voice)
+    } else if r.free_ratio > config.max_free_ratio && r.cost_ratio >= config.free_min_cost_ratio {
+        // (under that, the recording is the reference's own voice saying nearly exactly
+        // the reference: the ratio of two costs near zero measures timing, not words)
         r.problems.push(format!(
             "the recording does not say the transcript (its sounds fit the transcript's \
              reference in order far worse than out of order: free match ratio {:.2} > \
              {:.2}): words missing, added or changed?",
             r.free_ratio, config.max_free_ratio
+        ));
+    } else if r.worst_window_free_ratio > config.max_window_free_ratio {
+        r.problems.push(format!(
+            "around {:.1} s to {:.1} s the recording does not say the transcript (its sounds \
+             there fit the transcript's reference in order far worse than out of order: free \
+             match ratio {:.2} > {:.2}): a word changed?",
+            r.worst_free_window_s,
+            r.worst_free_window_s + config.free_window_s,
+            r.worst_window_free_ratio,
+            config.max_window_free_ratio
         ));
     } else if worst > config.max_window_order_ratio {
         r.problems.push(format!(
@@ -443,6 +484,34 @@ fn check_order(
         ));
     }
     r.reliable = r.problems.is_empty();
+}
+
+/// The largest `sum(a) / sum(b)` over windows of `w` frames (stepped by a quarter window)
+/// of the `n` frames, counting the frames for which `pair` gives `Some((a, b))`; a window
+/// counts only if at least half its frames do. Returns (ratio, first frame of the window),
+/// both NaN when no window counts.
+fn worst_window(n: usize, w: usize, pair: impl Fn(usize) -> Option<(f64, f64)>) -> (f64, f64) {
+    let step = (w / 4).max(1);
+    let (mut worst, mut worst_at) = (f64::NAN, f64::NAN);
+    let mut start = 0;
+    while start < n {
+        let end = (start + w).min(n);
+        let (mut sa, mut sb, mut count) = (0.0, 0.0, 0usize);
+        for (a, b) in (start..end).filter_map(&pair) {
+            sa += a;
+            sb += b;
+            count += 1;
+        }
+        if count * 2 >= w && sb > 0.0 && (worst.is_nan() || sa / sb > worst) {
+            worst = sa / sb;
+            worst_at = start as f64;
+        }
+        if end == n {
+            break;
+        }
+        start += step;
+    }
+    (worst, worst_at)
 }
 
 /// [`align`] without the order check.
@@ -618,6 +687,8 @@ fn align_forward(
             worst_window_order_ratio: f64::NAN,
             worst_window_s: f64::NAN,
             free_ratio: f64::NAN,
+            worst_window_free_ratio: f64::NAN,
+            worst_free_window_s: f64::NAN,
             reliable: problems.is_empty(),
             problems,
         },

@@ -66,16 +66,26 @@
 //! over the path cost against the same reference reversed in time (the same sounds in the
 //! wrong order: about 1 for another sentence, above 1 for reversed speech; threshold 0.85),
 //! and the *free match ratio*, the path cost over the cost of matching every recording frame
-//! to its best reference frame in any order (a free loop over the reference's sounds: a word
-//! or two changed push it up; threshold 1.62, looking within 5 s of the path, and only when
-//! the path costs at least a tenth of the band). On 100 (recording, transcript) pairs made
-//! by Debian's open_jtalk and our male voice at several speeds, pitches, intonation scales,
-//! 16 kHz and noise (`omokage` crate, tests/mismatch.rs; 50 right, 35 another sentence, 15
-//! with a word or two changed), 0 right pairs and 47 of 50 wrong ones were flagged; with the
-//! same sentences under other recording conditions (the check that the thresholds carry
-//! over) 1 and 45; reversed speech 10 of 10 both times. Every other sentence is caught; the
-//! misses are a word or two changed, in noisy recordings or in Mei's own voice (whose
-//! path is too cheap for the free match to judge).
+//! to its best reference frame in any order (a free loop over the reference's sounds within
+//! 5 s of the path: a word or two changed push it up), on the recording's loud frames (within
+//! 12 dB of its peak, where background noise matters least), over the whole recording
+//! (threshold 1.7, for paths costing at least a tenth of the band) and over its worst 0.6 s
+//! window (a changed word concentrates there). `omokage` makes the reference at the
+//! recording's speaking rate and so can afford stricter settings than the defaults: the
+//! window check at 2.0 (off by default) and the whole-recording check from 5 % of the band.
+//! Both sides are analysed over the band both sample rates have.
+//!
+//! The checks were measured on (recording, transcript) pairs made by Debian's open_jtalk and
+//! our male voice at several speeds, pitches, intonation scales, 16 kHz and noise (`omokage`
+//! crate, tests/mismatch.rs; per run 50 right, 35 another sentence, 15 with a word or two
+//! changed, 10 reversed), six runs of the same sentences under different conditions, with
+//! `omokage`'s settings. Without the reference at the recording's rate, fast speech (1.25x)
+//! looked like changed words: up to 4 right pairs of 50 flagged. Thresholds chosen on two
+//! runs (0 and 1 right pairs flagged, 49 of 50 wrong ones in each); the two runs never
+//! looked at before they were fixed: 2 right pairs flagged in each, 49 and 48 wrong ones;
+//! every other sentence and every reversed recording is caught in all six. The misses are a
+//! word changed in a noisy recording, and a changed first word (the transcript's 明日は
+//! where the recording says 今日は), missed in every run.
 //!
 //! Speed (`cargo run --release -p omokage-align --example align_bench`): about 0.023 s per
 //! second of speech for [`align_audio`] (seven warps), 0.002 s for one [`align`] on
@@ -101,7 +111,8 @@ mod long;
 mod mfcc;
 
 pub use align::{
-    AlignConfig, AlignReport, Alignment, Distance, PathSlopeStats, StepPattern, align, align_audio,
+    AlignConfig, AlignReport, Alignment, Distance, PathSlopeStats, SHARED_BAND, StepPattern, align,
+    align_audio,
 };
 pub use error::AlignError;
 pub use lab::{HTK_UNITS_PER_S, LabEntry, format_lab, parse_lab, read_lab, write_lab};

@@ -304,6 +304,8 @@ struct Combined {
     worst_window: f64,
     worst_window_s: f64,
     free_ratio: f64,
+    worst_free: f64,
+    worst_free_s: f64,
     slope_p10: f64,
     slope_p90: f64,
     diagonal: f64,
@@ -322,6 +324,8 @@ impl Combined {
             self.peak_db = f64::NEG_INFINITY;
             self.worst_window = f64::NAN;
             self.worst_window_s = f64::NAN;
+            self.worst_free = f64::NAN;
+            self.worst_free_s = f64::NAN;
             self.any = true;
         }
         self.frames += w;
@@ -335,6 +339,10 @@ impl Combined {
             self.worst_window_s = span.0 + r.worst_window_s;
         }
         self.free_ratio += w * r.free_ratio;
+        if r.worst_window_free_ratio > self.worst_free || self.worst_free.is_nan() {
+            self.worst_free = r.worst_window_free_ratio;
+            self.worst_free_s = span.0 + r.worst_free_window_s;
+        }
         let s = &r.path_slope_stats;
         self.slope_p10 = self.slope_p10.min(s.slope_p10);
         self.slope_p90 = self.slope_p90.max(s.slope_p90);
@@ -369,6 +377,8 @@ impl Combined {
             worst_window_order_ratio: self.worst_window,
             worst_window_s: self.worst_window_s,
             free_ratio: self.free_ratio / f,
+            worst_window_free_ratio: self.worst_free,
+            worst_free_window_s: self.worst_free_s,
             reliable: self.problems.is_empty(),
             problems: self.problems,
         }

@@ -401,6 +401,62 @@ pub struct RecordingTiming {
     pub alignment: Option<AlignReport>,
 }
 
+/// The window free match check ([`AlignConfig::max_window_free_ratio`]) that a reference at
+/// the recording's speaking rate allows: 2.0 (chosen on 200 recording / transcript pairs and
+/// checked on 400 more; the figures are in `omokage-align`'s crate docs).
+const MAX_WINDOW_FREE_RATIO: f64 = 2.0;
+
+/// The least path cost (of the band's) at which the whole-recording free match check
+/// applies ([`AlignConfig::free_min_cost_ratio`]) with the reference at the recording's
+/// rate: 0.05.
+const FREE_MIN_COST_RATIO: f64 = 0.05;
+
+/// The range of speaking rates the alignment reference is made at, relative to the voice's
+/// own: 0.6 to 1.7.
+const RATE_MATCH: (f64, f64) = (0.6, 1.7);
+
+/// A recording within this relative rate of the reference's (0.08) is aligned to the
+/// reference at the voice's own rate.
+const RATE_MATCH_TOLERANCE: f64 = 0.08;
+
+/// The planned silence before the first sound and after the last, seconds.
+fn silent_ends_s(phonemes: &[TimedPhoneme]) -> (f64, f64) {
+    let (Some(first), Some(last)) = (phonemes.first(), phonemes.last()) else {
+        return (0.0, 0.0);
+    };
+    let lead = phonemes
+        .iter()
+        .find(|p| !is_silence(&p.symbol))
+        .map_or(0.0, |p| p.start_s - first.start_s);
+    let trail = phonemes
+        .iter()
+        .rev()
+        .find(|p| !is_silence(&p.symbol))
+        .map_or(0.0, |p| last.end_s - p.end_s);
+    (lead.max(0.0), trail.max(0.0))
+}
+
+/// Seconds from the first to the last 10 ms frame of `audio` within 25 dB of its loudest
+/// (the speech, without leading and trailing silence or steady noise), or `None` for a
+/// recording under 0.2 s of such speech.
+fn recorded_speech_s(audio: &Audio) -> Option<f64> {
+    let frame = (audio.sample_rate_hz as usize / 100).max(1);
+    let energy: Vec<f64> = audio
+        .samples
+        .chunks(frame)
+        .map(|c| c.iter().map(|x| x * x).sum::<f64>() / c.len() as f64)
+        .collect();
+    let peak = energy.iter().copied().fold(0.0, f64::max);
+    if peak <= 0.0 || !peak.is_finite() {
+        return None;
+    }
+    let loud = |e: &f64| *e > peak * 10f64.powf(-2.5);
+    let first = energy.iter().position(loud)?;
+    let last = energy.iter().rposition(loud)?;
+    let seconds = (last + 1 - first) as f64 * frame as f64 / f64::from(audio.sample_rate_hz);
+    (seconds >= 0.2).then_some(seconds)
+}
+
 /// The planned phonemes of a text, each phoneme's (start, end) in the recording in seconds,
 /// and how the alignment went.
 type AlignedReference = (Vec<TimedPhoneme>, Vec<(f64, f64)>, AlignReport);
@@ -416,6 +472,31 @@ impl Engine {
         analysed: &Text,
         options: &SayOptions,
     ) -> Result<AlignedReference, EngineError> {
+        // The reference at the recording's speaking rate: a fast or slow speaker is matched
+        // by the same sounds at a like tempo (their transitions and reductions), not only by
+        // the warping path.
+        let mut options = options.clone();
+        // Sentences follow each other as the plans make them, so the pauses between them
+        // count as in the recording; only the leading and trailing silence do not.
+        let mut default_speech_s = 0.0;
+        let last = analysed.sentences.len().saturating_sub(1);
+        for (k, sentence) in analysed.sentences.iter().enumerate() {
+            let one = Text {
+                sentences: vec![sentence.clone()],
+            };
+            let plan = self.plan_text(&one, &options)?;
+            let (lead_s, trail_s) = silent_ends_s(&plan.phonemes);
+            default_speech_s += plan.duration_s()
+                - if k == 0 { lead_s } else { 0.0 }
+                - if k == last { trail_s } else { 0.0 };
+        }
+        if let Some(recorded_s) = recorded_speech_s(audio) {
+            let rate = (default_speech_s / recorded_s).clamp(RATE_MATCH.0, RATE_MATCH.1);
+            if (rate - 1.0).abs() > RATE_MATCH_TOLERANCE {
+                options.speed *= rate;
+            }
+        }
+        let options = &options;
         let mut plans = Vec::with_capacity(analysed.sentences.len());
         let mut planned = Vec::new();
         let mut durations = Vec::with_capacity(analysed.sentences.len());
@@ -455,7 +536,11 @@ impl Engine {
                 })
             },
             &MfccConfig::default(),
-            &AlignConfig::default(),
+            &AlignConfig {
+                max_window_free_ratio: MAX_WINDOW_FREE_RATIO,
+                free_min_cost_ratio: FREE_MIN_COST_RATIO,
+                ..AlignConfig::default()
+            },
         )?;
         // Each sentence gave one boundary per phoneme plus its end: the phoneme times are
         // consecutive pairs within a sentence.

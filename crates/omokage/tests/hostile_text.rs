@@ -503,39 +503,75 @@ fn open_jtalk_speaks(dir: &Path, voice: &Path, text: &str) -> bool {
 }
 
 /// Runs both over `set`: (open_jtalk speaks, omokage speaks, open_jtalk speaks but omokage
-/// does not, with the texts).
+/// does not, with the texts). The texts are shared among one worker per core; progress goes
+/// to stderr every 100 texts.
 fn compare(set: &[&String], synthesize: bool) -> Option<(usize, usize, Vec<String>)> {
     let voice = open_jtalk_voice()?;
     let engine = common::engine();
-    let dir = common::tempdir("hostile-oj");
-    let (mut theirs, mut ours) = (0, 0);
-    let mut missing = Vec::new();
-    for text in set {
-        // open_jtalk given an empty file (or only spaces and line breaks) sometimes exits 0
-        // with a second of sound from an uninitialised buffer (seen with Debian's 1.11):
-        // there is nothing to compare, so such texts are left out.
-        if text.trim().is_empty() {
-            continue;
-        }
-        let oj = open_jtalk_speaks(&dir, &voice, text);
-        let us = matches!(run(engine, text, 1.0, synthesize), Ok(Outcome::Spoke(_)));
-        theirs += oj as usize;
-        ours += us as usize;
-        if oj && !us {
-            missing.push(format!(
-                "{:?} ({} chars: {}): {:?}",
-                shown(text),
-                text.chars().count(),
-                text.chars()
-                    .take(20)
-                    .flat_map(char::escape_unicode)
-                    .collect::<String>(),
-                run(engine, text, 1.0, synthesize)
-            ));
-        }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let started = Instant::now();
+    let results: Vec<(usize, usize, Vec<String>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|w| {
+                let (voice, next) = (&voice, &next);
+                scope.spawn(move || {
+                    let dir = common::tempdir(&format!("hostile-oj-{w}"));
+                    let (mut theirs, mut ours) = (0, 0);
+                    let mut missing = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(text) = set.get(i) else { break };
+                        if i % 100 == 99 {
+                            eprintln!(
+                                "  {}/{} texts ({:.0} s)",
+                                i + 1,
+                                set.len(),
+                                started.elapsed().as_secs_f64()
+                            );
+                        }
+                        // open_jtalk given an empty file (or only spaces and line breaks)
+                        // sometimes exits 0 with a second of sound from an uninitialised
+                        // buffer (seen with Debian's 1.11): there is nothing to compare, so
+                        // such texts are left out.
+                        if text.trim().is_empty() {
+                            continue;
+                        }
+                        let oj = open_jtalk_speaks(&dir, voice, text);
+                        let outcome = run(engine, text, 1.0, synthesize);
+                        let us = matches!(outcome, Ok(Outcome::Spoke(_)));
+                        theirs += oj as usize;
+                        ours += us as usize;
+                        if oj && !us {
+                            missing.push(format!(
+                                "{:?} ({} chars: {}): {:?}",
+                                shown(text),
+                                text.chars().count(),
+                                text.chars()
+                                    .take(20)
+                                    .flat_map(char::escape_unicode)
+                                    .collect::<String>(),
+                                outcome
+                            ));
+                        }
+                    }
+                    let _ = std::fs::remove_dir_all(&dir);
+                    (theirs, ours, missing)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("comparison worker"))
+            .collect()
+    });
+    let mut total = (0, 0, Vec::new());
+    for (theirs, ours, missing) in results {
+        total.0 += theirs;
+        total.1 += ours;
+        total.2.extend(missing);
     }
-    let _ = std::fs::remove_dir_all(&dir);
-    Some((theirs, ours, missing))
+    Some(total)
 }
 
 #[test]
@@ -559,8 +595,10 @@ fn omokage_speaks_every_text_open_jtalk_speaks_on_a_seeded_subset() {
     assert!(theirs > subset.len() / 2, "open_jtalk spoke only {theirs}");
 }
 
+/// Measured (release, 2 cores): of the 2,000 texts open_jtalk speaks 1,670 and omokage
+/// 1,742; none is spoken by open_jtalk alone (2,781 s).
 #[test]
-#[ignore = "the whole set through open_jtalk and omokage's synthesis: minutes; run in release"]
+#[ignore = "the whole set through open_jtalk and omokage's synthesis: 45 minutes; run in release"]
 fn open_jtalk_full_set() {
     let set = texts::hostile_texts(texts::SEED, texts::COUNT);
     let all: Vec<&String> = set.iter().collect();
