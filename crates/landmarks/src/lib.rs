@@ -107,6 +107,16 @@ mod tests {
         send_sync::<crate::Models>();
         send_sync::<crate::FrontPoints>();
     }
+
+    #[test]
+    fn front_point_names_are_the_generic_heads_front_points_in_order() {
+        let model = omokage_generic_model::GenericModel::load().expect("embedded generic head");
+        let theirs: Vec<&str> = model
+            .feature_points_in(omokage_generic_model::View::Front)
+            .map(|p| p.name.as_str())
+            .collect();
+        assert_eq!(theirs, crate::FRONT_POINT_NAMES);
+    }
 }
 mod detect;
 mod mesh;

@@ -9,7 +9,8 @@ use omokage_pitch::{Audio, F0Track, PitchConfig, extract_f0};
 use omokage_style_fit::{FitOptions, Utterance, voiced_vowel_mask};
 
 use crate::engine::{
-    Engine, EngineError, SayOptions, SentenceTiming, TimedPhoneme, Times, sentence_inputs,
+    Engine, EngineError, SayOptions, SentenceTiming, SpeechPlan, TimedPhoneme, Times,
+    sentence_inputs,
 };
 
 /// Fitting options for recordings, starting from `prior`: the free non-linguistic curve of a
@@ -472,41 +473,42 @@ impl Engine {
         analysed: &Text,
         options: &SayOptions,
     ) -> Result<AlignedReference, EngineError> {
+        let plan_all = |options: &SayOptions| -> Result<Vec<SpeechPlan>, EngineError> {
+            analysed
+                .sentences
+                .iter()
+                .map(|sentence| {
+                    let one = Text {
+                        sentences: vec![sentence.clone()],
+                    };
+                    self.plan_text(&one, options)
+                })
+                .collect()
+        };
+        let mut plans = plan_all(options)?;
         // The reference at the recording's speaking rate: a fast or slow speaker is matched
         // by the same sounds at a like tempo (their transitions and reductions), not only by
-        // the warping path.
-        let mut options = options.clone();
-        // Sentences follow each other as the plans make them, so the pauses between them
-        // count as in the recording; only the leading and trailing silence do not.
-        let mut default_speech_s = 0.0;
-        let last = analysed.sentences.len().saturating_sub(1);
-        for (k, sentence) in analysed.sentences.iter().enumerate() {
-            let one = Text {
-                sentences: vec![sentence.clone()],
-            };
-            let plan = self.plan_text(&one, &options)?;
-            let (lead_s, trail_s) = silent_ends_s(&plan.phonemes);
-            default_speech_s += plan.duration_s()
-                - if k == 0 { lead_s } else { 0.0 }
-                - if k == last { trail_s } else { 0.0 };
-        }
+        // the warping path. Sentences follow each other as the plans make them, so the
+        // pauses between them count as in the recording; only the leading and trailing
+        // silence do not.
+        let lead_s = plans.first().map_or(0.0, |p| silent_ends_s(&p.phonemes).0);
+        let trail_s = plans.last().map_or(0.0, |p| silent_ends_s(&p.phonemes).1);
+        let planned_speech_s =
+            plans.iter().map(SpeechPlan::duration_s).sum::<f64>() - lead_s - trail_s;
         if let Some(recorded_s) = recorded_speech_s(audio) {
-            let rate = (default_speech_s / recorded_s).clamp(RATE_MATCH.0, RATE_MATCH.1);
+            let rate = (planned_speech_s / recorded_s).clamp(RATE_MATCH.0, RATE_MATCH.1);
             if (rate - 1.0).abs() > RATE_MATCH_TOLERANCE {
-                options.speed *= rate;
+                plans = plan_all(&SayOptions {
+                    speed: options.speed * rate,
+                    ..options.clone()
+                })?;
             }
         }
-        let options = &options;
-        let mut plans = Vec::with_capacity(analysed.sentences.len());
         let mut planned = Vec::new();
-        let mut durations = Vec::with_capacity(analysed.sentences.len());
+        let mut durations = Vec::with_capacity(plans.len());
         let mut offset_s = 0.0;
         let mut mora_base = 0;
-        for sentence in &analysed.sentences {
-            let one = Text {
-                sentences: vec![sentence.clone()],
-            };
-            let plan = self.plan_text(&one, options)?;
+        for plan in &plans {
             planned.extend(plan.phonemes.iter().map(|p| TimedPhoneme {
                 start_s: p.start_s + offset_s,
                 end_s: p.end_s + offset_s,
@@ -516,8 +518,8 @@ impl Engine {
             offset_s += plan.duration_s();
             mora_base += plan.moras.len();
             durations.push(plan.duration_s());
-            plans.push(Some(plan));
         }
+        let mut plans: Vec<Option<SpeechPlan>> = plans.into_iter().map(Some).collect();
         let aligned = align_long(
             &audio.samples,
             audio.sample_rate_hz,
