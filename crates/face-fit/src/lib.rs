@@ -80,6 +80,10 @@ pub enum FitError {
     },
     #[error("points {a} and {b} coincide (less than {MIN_POINT_DISTANCE_PX} px apart)")]
     Coincident { a: String, b: String },
+    #[error("confidence of {name} = {value} is not a number in 0..=1")]
+    BadConfidence { name: String, value: f64 },
+    #[error("a confidence is given for {name}, which is not among the points")]
+    ConfidenceWithoutPoint { name: String },
     #[error("{view:?} points file lacks the point {name}")]
     MissingPoint { view: View, name: String },
     #[error("{view:?} points file has an unknown point {name}")]
@@ -111,6 +115,15 @@ pub enum FitError {
 /// subject's left (`_l_` names) is on the image's right. Every point of the view is
 /// required except the optional ones (`FeaturePoint::optional`: the side view's throat,
 /// under-chin, nape and skull-outline points), which are used when present.
+///
+/// Files written by the automatic point finder (`omokage face points`) also carry
+/// `"confidence": { "nose_tip": 0.93, ... }`: how much each point can be trusted, 0..=1,
+/// for a point of `points`. The fit ignores it; `omokage face check` colours the points by
+/// it.
+///
+/// [`PointsFile::from_json`] accepts a file with only some of the view's points (such a
+/// file can correct a few points found automatically); [`PointsFile::validate_for`] is what
+/// demands every required point.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PointsFile {
@@ -122,6 +135,46 @@ pub struct PointsFile {
     /// Pixel position `[x, y]` of each marked point, by name; a name given twice is refused.
     #[serde(deserialize_with = "unique_points")]
     pub points: BTreeMap<String, [f64; 2]>,
+    /// How much each point can be trusted, 0..=1, by name (only names of `points`; not
+    /// every point needs one). Written by the automatic point finder; ignored by the fit.
+    #[serde(
+        default,
+        skip_serializing_if = "BTreeMap::is_empty",
+        deserialize_with = "unique_confidences"
+    )]
+    pub confidence: BTreeMap<String, f64>,
+}
+
+/// Deserializes the `confidence` object, refusing a name that occurs twice.
+fn unique_confidences<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<BTreeMap<String, f64>, D::Error> {
+    struct Unique;
+    impl<'de> serde::de::Visitor<'de> for Unique {
+        type Value = BTreeMap<String, f64>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of point names and confidences 0..=1")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut a: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            use serde::de::Error;
+            while let Some(name) = a.next_key::<String>()? {
+                let c: f64 = a
+                    .next_value()
+                    .map_err(|e| A::Error::custom(format!("the confidence of {name:?}: {e}")))?;
+                if out.insert(name.clone(), c).is_some() {
+                    return Err(A::Error::custom(format!(
+                        "the confidence of {name:?} is given twice"
+                    )));
+                }
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Unique)
 }
 
 /// Deserializes the `points` object, refusing a point name that occurs twice (JSON allows
@@ -177,8 +230,9 @@ impl PointsFile {
         serde_json::to_string_pretty(self).expect("points serialise")
     }
 
-    /// Checks the image size, that every point is finite and inside the image, and that no
-    /// two points coincide.
+    /// Checks the image size, that every point is finite and inside the image, that no
+    /// two points coincide, and that every confidence is in 0..=1 and belongs to a point.
+    /// A file with only some of a view's points passes (see [`PointsFile::validate_for`]).
     pub fn validate(&self) -> Result<(), FitError> {
         let [w, h] = self.image_size;
         if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
@@ -202,6 +256,17 @@ impl PointsFile {
                 });
             }
         }
+        for (name, &c) in &self.confidence {
+            if !self.points.contains_key(name) {
+                return Err(FitError::ConfidenceWithoutPoint { name: name.clone() });
+            }
+            if !(c.is_finite() && (0.0..=1.0).contains(&c)) {
+                return Err(FitError::BadConfidence {
+                    name: name.clone(),
+                    value: c,
+                });
+            }
+        }
         let pts: Vec<_> = self.points.iter().collect();
         for i in 0..pts.len() {
             for j in i + 1..pts.len() {
@@ -221,6 +286,16 @@ impl PointsFile {
     /// Validates the file and checks that it has every required point of `view` and no
     /// point that `view` does not know.
     pub fn validate_for(&self, model: &GenericModel, view: View) -> Result<(), FitError> {
+        self.validate_partial_for(model, view)?;
+        if let Some(name) = self.missing_for(model, view).into_iter().next() {
+            return Err(FitError::MissingPoint { view, name });
+        }
+        Ok(())
+    }
+
+    /// Validates the file as one with some of `view`'s points: the view matches, and every
+    /// point is one that `view` knows (missing points are allowed).
+    pub fn validate_partial_for(&self, model: &GenericModel, view: View) -> Result<(), FitError> {
         if self.view != view {
             return Err(FitError::WrongView {
                 expected: view,
@@ -228,14 +303,6 @@ impl PointsFile {
             });
         }
         self.validate()?;
-        for f in model.required_points_in(view) {
-            if !self.points.contains_key(&f.name) {
-                return Err(FitError::MissingPoint {
-                    view,
-                    name: f.name.clone(),
-                });
-            }
-        }
         for name in self.points.keys() {
             if !model.feature_point(name).is_some_and(|f| f.in_view(view)) {
                 return Err(FitError::UnknownPoint {
@@ -245,6 +312,15 @@ impl PointsFile {
             }
         }
         Ok(())
+    }
+
+    /// The required points of `view` that the file lacks, in the generic model's order.
+    pub fn missing_for(&self, model: &GenericModel, view: View) -> Vec<String> {
+        model
+            .required_points_in(view)
+            .filter(|f| !self.points.contains_key(&f.name))
+            .map(|f| f.name.clone())
+            .collect()
     }
 }
 
@@ -889,5 +965,6 @@ pub fn synthetic_points(
         image_size,
         view,
         points,
+        confidence: BTreeMap::new(),
     }
 }

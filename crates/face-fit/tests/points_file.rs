@@ -70,3 +70,79 @@ fn a_point_given_twice_is_refused_by_name() {
         assert!(msg.contains("\"chin\""), "{bad}: {msg}");
     }
 }
+
+#[test]
+fn confidences_are_optional_checked_and_kept() {
+    let text = r#"{ "photo": "f.jpg", "image_size": [640, 480], "view": "front",
+                   "points": { "nose_tip": [320.5, 250.0], "chin": [321.0, 400.25] },
+                   "confidence": { "nose_tip": 0.93, "chin": 0.0 } }"#;
+    let p = PointsFile::from_json(text).unwrap();
+    assert_eq!(p.confidence["nose_tip"], 0.93);
+    let again = PointsFile::from_json(&p.to_json()).unwrap();
+    assert_eq!(p, again);
+    // no confidences: none written
+    let mut plain = p.clone();
+    plain.confidence.clear();
+    assert!(!plain.to_json().contains("confidence"));
+
+    let with = |conf: &str| {
+        PointsFile::from_json(&format!(
+            r#"{{ "photo": "f", "image_size": [64, 48], "view": "side",
+                 "points": {{ "chin": [5.0, 3.0] }}, "confidence": {conf} }}"#
+        ))
+    };
+    assert!(with(r#"{}"#).is_ok());
+    assert!(with(r#"{ "chin": 1.0 }"#).is_ok());
+    for (conf, needle) in [
+        (r#"{ "chin": 1.5 }"#, "chin"),
+        (r#"{ "chin": -0.1 }"#, "chin"),
+        (r#"{ "nasion": 0.5 }"#, "nasion"),
+        (r#"{ "chin": "high" }"#, "chin"),
+        (r#"{ "chin": 0.5, "chin": 0.6 }"#, "twice"),
+        (r#"[0.5]"#, "confidence"),
+    ] {
+        let e = with(conf).unwrap_err();
+        assert!(e.to_string().contains(needle), "{conf}: {e}");
+    }
+    assert!(matches!(
+        with(r#"{ "chin": 1.5 }"#).unwrap_err(),
+        FitError::BadConfidence { .. }
+    ));
+    assert!(matches!(
+        with(r#"{ "nasion": 0.5 }"#).unwrap_err(),
+        FitError::ConfidenceWithoutPoint { .. }
+    ));
+}
+
+#[test]
+fn a_partial_file_parses_and_names_what_it_lacks() {
+    let model = omokage_generic_model::GenericModel::load().unwrap();
+    let p = PointsFile::from_json(
+        r#"{ "photo": "f.jpg", "image_size": [640, 480], "view": "front",
+             "points": { "nose_tip": [320.5, 250.0] } }"#,
+    )
+    .unwrap();
+    p.validate_partial_for(&model, View::Front).unwrap();
+    let missing = p.missing_for(&model, View::Front);
+    assert_eq!(
+        missing.len(),
+        model.required_points_in(View::Front).count() - 1
+    );
+    assert!(!missing.iter().any(|n| n == "nose_tip"));
+    assert!(matches!(
+        p.validate_for(&model, View::Front).unwrap_err(),
+        FitError::MissingPoint { .. }
+    ));
+    assert!(matches!(
+        p.validate_partial_for(&model, View::Side).unwrap_err(),
+        FitError::WrongView { .. }
+    ));
+    let mut unknown = p.clone();
+    unknown.points.insert("nasion".into(), [10.0, 10.0]);
+    assert!(matches!(
+        unknown
+            .validate_partial_for(&model, View::Front)
+            .unwrap_err(),
+        FitError::UnknownPoint { .. }
+    ));
+}

@@ -1,6 +1,8 @@
-//! Times `Models::front` on a 1024 x 1024 photo (the astronaut test photo enlarged):
-//! `cargo run --release -p omokage-landmarks --example points_bench`. The models come from
-//! the cache (fetched and converted on first use, as `omokage fetch` does).
+//! Times `Models::front` on a 1024 x 1024 photo (the astronaut test photo enlarged), and
+//! `Models::side` and `Models::view` on 1024 px synthetic profiles (ten random shots,
+//! right and left): `cargo run --release -p omokage-landmarks --example points_bench`. The
+//! models come from the cache (fetched and converted on first use, as `omokage fetch`
+//! does).
 
 use std::time::Instant;
 
@@ -41,6 +43,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ms[0],
         ms[runs - 1]
     );
+    // Side: ten random synthetic profiles with the long side 1024 px.
+    let model = omokage_generic_model::GenericModel::load()?;
+    let tex = omokage_person::Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )?;
+    let (mut side_ms, mut view_ms) = (Vec::new(), Vec::new());
+    for seed in 1..=10u64 {
+        use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
+        let view = if seed.is_multiple_of(2) {
+            ShotView::SideRight
+        } else {
+            ShotView::SideLeft
+        };
+        let shot = CameraShot::random(seed, view);
+        let k = 1024.0 / shot.width.max(shot.height) as f32;
+        let (w, h) = (
+            (shot.width as f32 * k).round() as u32,
+            (shot.height as f32 * k).round() as u32,
+        );
+        let shot = shot.with_size(w, h);
+        let (photo, _, _) = photograph_shot(&model, &model.positions, &tex, &shot)?;
+        let img = Image::new(photo.width, photo.height, &photo.rgb)?;
+        let t = Instant::now();
+        models.side(img)?;
+        side_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = Instant::now();
+        models.view(img)?;
+        view_ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    for (what, ms) in [
+        ("side()", &mut side_ms),
+        ("view() on profiles", &mut view_ms),
+    ] {
+        ms.sort_by(f64::total_cmp);
+        println!(
+            "{what}, 10 profiles of 1024 px: median {:.1} ms, max {:.1} ms",
+            ms[ms.len() / 2],
+            ms[ms.len() - 1]
+        );
+    }
     let nose = points.points["nose_tip"];
     println!(
         "nose tip ({:.1}, {:.1}), {} faces",

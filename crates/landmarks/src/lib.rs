@@ -1,4 +1,4 @@
-//! Feature points of a front photo, found automatically: MediaPipe's face detector
+//! Feature points of a front or a side photo, found automatically: MediaPipe's face detector
 //! (BlazeFace short range), its 468-point face mesh and its selfie segmentation, converted to
 //! ONNX (`crates/data/src/convert_tflite.md`) and run in pure Rust with `tract-onnx`.
 //!
@@ -71,6 +71,56 @@
 //! proportions alone `0.25 c`; points that fell outside the photo (moved onto its edge) at
 //! most 0.1.
 //!
+//! # Side photos ([`Models::side`])
+//!
+//! Landmark models fail on true profiles, so the side view uses the outline:
+//!
+//! 1. **Where the head is**: the selfie segmentation of the whole photo; its largest
+//!    component's top rows down to 1.25 times the widest row (a head is about 1.15 times as
+//!    tall as deep). When that does not give a head that matches (below), the same on a
+//!    square around the face detector's largest box, then on squares over the photo's
+//!    upper part (the model sometimes misses a close-up or bald head in the whole photo).
+//! 2. **The outline**: the segmentation again on a square 2.2 head depths wide around the
+//!    head (3-6 photo pixels per cell); the edge of its largest component (the 0.5
+//!    crossing between neighbouring cells, the normal down the probability's slope), each
+//!    edge point then moved along its normal, within 1.5 cells, to the photo's strongest
+//!    colour change (the lips and the nose's underside are smaller than a cell).
+//! 3. **The generic head's profile** (its side silhouette, rasterised at 1 mm from the
+//!    embedded model) aligned to the outline by a similarity (scale, the head's pitch,
+//!    shift): started from the head's top, depth and front, then 40 rounds of iterative
+//!    closest points with the worst 20 % of pairs left out (hair, collar). Both directions
+//!    are tried: the better match is the direction, unless the face detector's box lies on
+//!    the other side of the head and the matches differ by less than 1.6 times.
+//!    A match worse than 8 mm on average (in generic-head units) is
+//!    [`LandmarkError::NoProfile`].
+//! 4. **The points**, in the aligned generic frame (upright, face forward): `nose_tip` the
+//!    most forward point within 2.5 cm of the generic height; `nasion` the deepest point of
+//!    the bridge below the chord from the brow to the nose tip, near the generic height;
+//!    `upper_lip` / `lower_lip` the most forward points below; `subnasale` the deepest
+//!    point between the nose tip and the upper lip; `chin` (gnathion) the outline's extreme
+//!    in the generic silhouette's normal there; `head_top` the outline's top at the generic
+//!    top's place less 1 cm of hair (kept within 2 cm of the generic proportion);
+//!    `forehead` on the outline a third of the way from the nasion up to the head top;
+//!    `back_of_head` the most posterior point; `upper_forehead`, `crown`, `occiput_upper`
+//!    the extremes in the generic normals there; `neck_front` / `neck_back` on the outline
+//!    2.5 cm below the chin; `throat` the deepest point between the chin and the neck's
+//!    front, `under_chin` the outline halfway between; `nape` the deepest point between the
+//!    back of the head and the neck's back. The points inside the head (`eye_r_outer`,
+//!    `nose_r_wing`, `mouth_r_corner`; `jaw_r_3`, `ear_top`, `ear_bottom`, `tragus`) are
+//!    the generic head's, carried by a similarity fitted to the face's profile points (the
+//!    first three) or to all the outline's (the rest).
+//!
+//! Confidence: `b = (1 - residual / 8 mm) x 1.2`, clamped to 0.3 ..= 1 (x 0.6 when the
+//! direction is uncertain), times 0.85 for the profile's shape points (nose, lips, nasion,
+//! chin), 0.6 for outline points placed by height or direction, 0.45 where hair may cover
+//! the skull (head top, crown, back of the head, nape, neck's back), 0.35 for the face's
+//! inside points and 0.25 for the jaw and the ear.
+//!
+//! [`Models::view`] tells front from profile: the mesh's yaw under [`FRONT_MAX_YAW_DEG`] is
+//! a front photo; otherwise the outline analysis decides the direction. [`Models::front`]
+//! refuses a head turned that far ([`LandmarkError::ProfileAsFront`]), [`Models::side`] a
+//! face the mesh sees from the front ([`LandmarkError::FrontAsProfile`]).
+//!
 //! # Example
 //!
 //! ```no_run
@@ -122,6 +172,12 @@ mod detect;
 mod mesh;
 mod points;
 mod sample;
+mod side;
+
+pub use side::{
+    FRONT_MAX_YAW_DEG, Facing, MIN_PROFILE_DEPTH_PX, PhotoView, SIDE_OUTLINE_POINT_NAMES,
+    SIDE_POINT_NAMES, SidePoints, ViewGuess,
+};
 
 use std::collections::BTreeMap;
 
@@ -135,7 +191,7 @@ use mesh::{Crop, MESH_POINTS, MESH_SIDE};
 use sample::{Affine, Border};
 
 /// Side of the segmentation model's square input (and output), pixels.
-const SEGMENTATION_SIDE: usize = 256;
+pub(crate) const SEGMENTATION_SIDE: usize = 256;
 
 /// Smallest accepted image side, pixels.
 pub const MIN_IMAGE_SIDE_PX: u32 = 80;
@@ -250,6 +306,33 @@ pub enum LandmarkError {
         /// Detector score of the face, 0..1.
         detection_score: f64,
     },
+    /// A front photo was asked for, but the photo shows a profile (or a head turned far to
+    /// one side).
+    #[error(
+        "this looks like a profile, not a front photo ({reason}): give it as the side photo (`--view side`), or take the front photo facing the camera"
+    )]
+    ProfileAsFront {
+        /// What showed it.
+        reason: String,
+    },
+    /// A side photo was asked for, but the photo shows a face from the front.
+    #[error(
+        "this looks like a front photo, not a profile (the face mesh sees both eyes, head turned {yaw_deg:.0} degrees): give it as the front photo (`--view front`), or take the side photo from the person's side"
+    )]
+    FrontAsProfile {
+        /// Yaw of the head estimated from the mesh, degrees.
+        yaw_deg: f64,
+    },
+    /// No head outline was found in a side photo (no person, or the head is cut off).
+    #[error("no head profile found in the {width} x {height} px photo: {reason}")]
+    NoProfile {
+        /// Photo width, pixels.
+        width: u32,
+        /// Photo height, pixels.
+        height: u32,
+        /// What was missing.
+        reason: String,
+    },
     /// tract failed while running a model, or a model gave non-finite numbers.
     #[error("face model {model}: {message}")]
     Inference {
@@ -309,6 +392,12 @@ pub enum Source {
     Silhouette,
     /// Placed by the generic head's proportions because the silhouette did not show it.
     Proportions,
+    /// Found on the profile outline of a side photo by its shape (nose tip, nasion, lips,
+    /// chin, forehead, back of the head, neck).
+    Profile,
+    /// Placed inside a side photo's head by the profile's proportions (eye, nose wing,
+    /// mouth corner, jaw, ear).
+    Inside,
 }
 
 /// One named point.
@@ -350,6 +439,12 @@ pub enum Warning {
         /// The point's name.
         point: &'static str,
     },
+    /// The head's silhouette reaches the photo's top edge: the top of the head is cut off
+    /// and the points there are guesses.
+    CutOff,
+    /// The side photo's profile matches the generic head's almost as well facing either way:
+    /// the direction may be wrong (the confidences are lowered).
+    FacingUncertain,
     /// The point fell outside the photo and was moved onto its edge (confidence at most 0.1).
     OutsidePhoto {
         /// The point's name.
@@ -376,6 +471,14 @@ impl std::fmt::Display for Warning {
             Warning::NoSilhouette { point } => write!(
                 f,
                 "{point}: not found on the person's silhouette, placed by the face's proportions"
+            ),
+            Warning::CutOff => write!(
+                f,
+                "the head reaches the photo's top edge: leave some space above the head"
+            ),
+            Warning::FacingUncertain => write!(
+                f,
+                "the profile's direction is uncertain: check that the points are on the face's side"
             ),
             Warning::OutsidePhoto { point } => {
                 write!(f, "{point}: outside the photo, moved onto its edge")
@@ -417,36 +520,44 @@ impl FrontPoints {
     /// `{ "photo", "image_size", "view": "front", "points": { name: [x, y] },
     /// "confidence": { name: c } }` (pixels to 0.01, confidences to 0.001).
     pub fn to_points_json(&self, photo: &str) -> String {
-        let round = |v: f64, k: f64| (v * k).round() / k;
-        let points: BTreeMap<&str, [f64; 2]> = self
-            .points
-            .iter()
-            .map(|(&n, p)| (n, [round(p.x, 100.0), round(p.y, 100.0)]))
-            .collect();
-        let confidence: BTreeMap<&str, f64> = self
-            .points
-            .iter()
-            .map(|(&n, p)| (n, round(p.confidence, 1000.0)))
-            .collect();
-        /// The file's fields, in the order face fit writes them.
-        #[derive(serde::Serialize)]
-        struct File<'a> {
-            photo: &'a str,
-            image_size: [u32; 2],
-            view: &'a str,
-            points: BTreeMap<&'a str, [f64; 2]>,
-            confidence: BTreeMap<&'a str, f64>,
-        }
-        let file = File {
-            photo,
-            image_size: self.image_size,
-            view: "front",
-            points,
-            confidence,
-        };
-        // Strings and finite numbers always serialise.
-        serde_json::to_string_pretty(&file).unwrap_or_default()
+        points_json(photo, self.image_size, "front", &self.points)
     }
+}
+
+/// A points file (face fit's format) with a `confidence` object beside `points`.
+pub(crate) fn points_json(
+    photo: &str,
+    image_size: [u32; 2],
+    view: &str,
+    found: &BTreeMap<&'static str, Point>,
+) -> String {
+    let round = |v: f64, k: f64| (v * k).round() / k;
+    let points: BTreeMap<&str, [f64; 2]> = found
+        .iter()
+        .map(|(&n, p)| (n, [round(p.x, 100.0), round(p.y, 100.0)]))
+        .collect();
+    let confidence: BTreeMap<&str, f64> = found
+        .iter()
+        .map(|(&n, p)| (n, round(p.confidence, 1000.0)))
+        .collect();
+    /// The file's fields, in the order face fit writes them.
+    #[derive(serde::Serialize)]
+    struct File<'a> {
+        photo: &'a str,
+        image_size: [u32; 2],
+        view: &'a str,
+        points: BTreeMap<&'a str, [f64; 2]>,
+        confidence: BTreeMap<&'a str, f64>,
+    }
+    let file = File {
+        photo,
+        image_size,
+        view,
+        points,
+        confidence,
+    };
+    // Strings and finite numbers always serialise.
+    serde_json::to_string_pretty(&file).unwrap_or_default()
 }
 
 type Plan = Arc<TypedRunnableModel>;
@@ -542,20 +653,35 @@ pub(crate) struct Analysis {
     pub mask: Mask,
 }
 
+/// The face the detector and the mesh found.
+#[derive(Debug, Clone)]
+pub(crate) struct FoundFace {
+    pub faces: Vec<Detection>,
+    pub face: Detection,
+    pub mesh: Vec<[f64; 3]>,
+    pub presence: f64,
+}
+
 /// The person probability of the selfie segmentation, on its 256 x 256 grid stretched over
 /// the photo.
 #[derive(Debug, Clone)]
 pub(crate) struct Mask {
-    prob: Vec<f32>,
+    /// Person probability per mask cell, row by row, [`SEGMENTATION_SIDE`] square.
+    pub prob: Vec<f32>,
+    /// Photo position of the mask's top-left corner, pixels.
+    pub origin: [f64; 2],
     /// Photo pixels per mask pixel, x and y.
-    scale: [f64; 2],
+    pub scale: [f64; 2],
 }
 
 impl Mask {
     /// Bilinear person probability at photo position `(x, y)` (pixels); 0 outside the photo.
     pub fn at(&self, x: f64, y: f64) -> f64 {
         let n = SEGMENTATION_SIDE;
-        let (u, v) = (x / self.scale[0], y / self.scale[1]);
+        let (u, v) = (
+            (x - self.origin[0]) / self.scale[0],
+            (y - self.origin[1]) / self.scale[1],
+        );
         if !(0.0..=n as f64).contains(&u) || !(0.0..=n as f64).contains(&v) {
             return 0.0;
         }
@@ -595,8 +721,35 @@ impl Models {
     }
 
     /// Finds the front-view feature points of the largest face in a front photo.
+    ///
+    /// A face turned [`FRONT_MAX_YAW_DEG`] or more is refused as a profile
+    /// ([`LandmarkError::ProfileAsFront`]).
     pub fn front(&self, image: Image<'_>) -> Result<FrontPoints, LandmarkError> {
-        let a = self.analyse(image)?;
+        let a = match self.analyse(image) {
+            Ok(a) => a,
+            // No front face: say so if the photo is a profile.
+            Err(e @ (LandmarkError::NoFace { .. } | LandmarkError::NotAFace { .. })) => {
+                return Err(match self.profile_facing(&image) {
+                    Some(facing) => LandmarkError::ProfileAsFront {
+                        reason: format!(
+                            "no face seen from the front; the head's outline is a profile facing {}",
+                            facing.word()
+                        ),
+                    },
+                    None => e,
+                });
+            }
+            Err(e) => return Err(e),
+        };
+        let yaw = points::mesh_yaw_deg(&a.mesh);
+        if yaw.abs() >= FRONT_MAX_YAW_DEG {
+            return Err(LandmarkError::ProfileAsFront {
+                reason: format!(
+                    "the face mesh sees the head turned {:.0} degrees",
+                    yaw.abs()
+                ),
+            });
+        }
         let (points, mut pose_warnings) = points::front_points(&a);
         let mut warnings = Vec::new();
         if a.faces.len() > 1 {
@@ -621,6 +774,21 @@ impl Models {
 
     /// Detector, mesh and segmentation on a photo.
     pub(crate) fn analyse(&self, img: Image<'_>) -> Result<Analysis, LandmarkError> {
+        let face = self.find_face(&img)?;
+        let (w, h) = (img.width, img.height);
+        let mask = self.segment(&img, [0.0, 0.0], [w as f64, h as f64])?;
+        Ok(Analysis {
+            image_size: [w, h],
+            faces: face.faces,
+            face: face.face,
+            mesh: face.mesh,
+            presence: face.presence,
+            mask,
+        })
+    }
+
+    /// Checks the image's size.
+    fn check_image(img: &Image<'_>) -> Result<(), LandmarkError> {
         img.check_layout()?;
         let (w, h) = (img.width, img.height);
         let side_ok = |s: u32| (MIN_IMAGE_SIDE_PX..=MAX_IMAGE_SIDE_PX).contains(&s);
@@ -630,27 +798,14 @@ impl Models {
                 height: h,
             });
         }
+        Ok(())
+    }
 
-        // Detector.
-        let lb = detect::letterbox(w, h);
-        let input = sample::resample(
-            &img,
-            DETECTOR_SIDE,
-            DETECTOR_SIDE,
-            &lb,
-            Border::Black,
-            1.0 / 127.5,
-            -1.0,
-        );
-        let out = run(
-            &self.detector,
-            "face detector",
-            [1, DETECTOR_SIDE, DETECTOR_SIDE, 3],
-            &input,
-            &[ANCHORS * REGRESSOR_WIDTH, ANCHORS],
-        )?;
-        let (candidates, best_score) = detect::decode(&out[0], &out[1], &lb, MIN_DETECTION_SCORE);
-        let faces = detect::weighted_nms(candidates);
+    /// Detector and mesh (twice) on a photo: the largest face and its 468 points.
+    pub(crate) fn find_face(&self, img: &Image<'_>) -> Result<FoundFace, LandmarkError> {
+        Self::check_image(img)?;
+        let (w, h) = (img.width, img.height);
+        let (faces, best_score) = self.detect(img)?;
         let Some(face) = faces
             .iter()
             .max_by(|a, b| (a.size[0] * a.size[1]).total_cmp(&(b.size[0] * b.size[1])))
@@ -673,7 +828,7 @@ impl Models {
         // (level with its eye corners, around all its points), as MediaPipe does from the
         // second video frame on: the detector's eye keypoints are only roughly level.
         let first = Crop::from_detection(&face);
-        let (first_mesh, presence) = self.run_mesh(&img, &first)?;
+        let (first_mesh, presence) = self.run_mesh(img, &first)?;
         if presence < MIN_PRESENCE_SCORE {
             return Err(LandmarkError::NotAFace {
                 presence,
@@ -681,7 +836,7 @@ impl Models {
             });
         }
         let crop = mesh::crop_from_mesh(&first_mesh);
-        let (mesh, second_presence) = self.run_mesh(&img, &crop)?;
+        let (mesh, second_presence) = self.run_mesh(img, &crop)?;
         let presence = presence.min(second_presence);
         if presence < MIN_PRESENCE_SCORE {
             return Err(LandmarkError::NotAFace {
@@ -690,18 +845,55 @@ impl Models {
             });
         }
 
-        // Segmentation.
-        let scale = [
-            w as f64 / SEGMENTATION_SIDE as f64,
-            h as f64 / SEGMENTATION_SIDE as f64,
-        ];
+        Ok(FoundFace {
+            faces,
+            face,
+            mesh,
+            presence,
+        })
+    }
+
+    /// The face detector on the whole photo: the faces found (after non-maximum suppression)
+    /// and the best score of any anchor.
+    pub(crate) fn detect(&self, img: &Image<'_>) -> Result<(Vec<Detection>, f64), LandmarkError> {
+        let lb = detect::letterbox(img.width, img.height);
+        let input = sample::resample(
+            img,
+            DETECTOR_SIDE,
+            DETECTOR_SIDE,
+            &lb,
+            Border::Black,
+            1.0 / 127.5,
+            -1.0,
+        );
+        let out = run(
+            &self.detector,
+            "face detector",
+            [1, DETECTOR_SIDE, DETECTOR_SIDE, 3],
+            &input,
+            &[ANCHORS * REGRESSOR_WIDTH, ANCHORS],
+        )?;
+        let (candidates, best_score) = detect::decode(&out[0], &out[1], &lb, MIN_DETECTION_SCORE);
+        Ok((detect::weighted_nms(candidates), best_score))
+    }
+
+    /// The selfie segmentation of the photo's rectangle from `origin` (photo pixels) of
+    /// `size` (pixels), stretched into the model's square; outside the photo reads the
+    /// nearest edge pixel.
+    pub(crate) fn segment(
+        &self,
+        img: &Image<'_>,
+        origin: [f64; 2],
+        size: [f64; 2],
+    ) -> Result<Mask, LandmarkError> {
+        let n = SEGMENTATION_SIDE;
+        let scale = [size[0] / n as f64, size[1] / n as f64];
         let map = Affine {
-            origin: [0.0, 0.0],
+            origin,
             du: [scale[0], 0.0],
             dv: [0.0, scale[1]],
         };
-        let n = SEGMENTATION_SIDE;
-        let input = sample::resample(&img, n, n, &map, Border::Replicate, 1.0 / 255.0, 0.0);
+        let input = sample::resample(img, n, n, &map, Border::Replicate, 1.0 / 255.0, 0.0);
         let mut out = run(
             &self.segmentation,
             "selfie segmentation",
@@ -709,17 +901,10 @@ impl Models {
             &input,
             &[n * n],
         )?;
-        let mask = Mask {
+        Ok(Mask {
             prob: out.swap_remove(0),
+            origin,
             scale,
-        };
-        Ok(Analysis {
-            image_size: [w, h],
-            faces,
-            face,
-            mesh,
-            presence,
-            mask,
         })
     }
 

@@ -84,6 +84,14 @@ const TURNED_WARNING_DEG: f64 = 15.0;
 /// Roll (degrees) above which a warning is given.
 const TILTED_WARNING_DEG: f64 = 8.0;
 
+/// The head's yaw from the mesh's depth at the outer eye corners, degrees (positive: the
+/// subject's left side is farther from the camera).
+pub(crate) fn mesh_yaw_deg(mesh: &[[f64; 3]]) -> f64 {
+    let (r, l) = (mesh[33], mesh[263]);
+    let gap = (l[0] - r[0]).hypot(l[1] - r[1]);
+    (l[2] - r[2]).atan2(gap).to_degrees()
+}
+
 /// The named points of a front photo, with the warnings found on the way.
 pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<Warning>) {
     let mut warnings = Vec::new();

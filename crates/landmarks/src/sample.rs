@@ -36,7 +36,7 @@ pub(crate) enum Border {
 }
 
 /// Bilinear RGB at photo position `(x, y)` (pixels, centres at +0.5), 0..255.
-fn bilinear(img: &Image<'_>, x: f64, y: f64, border: Border) -> [f32; 3] {
+pub(crate) fn bilinear(img: &Image<'_>, x: f64, y: f64, border: Border) -> [f32; 3] {
     let (w, h) = (img.width as f64, img.height as f64);
     if border == Border::Black && (x < 0.0 || y < 0.0 || x > w || y > h) {
         return [0.0; 3];

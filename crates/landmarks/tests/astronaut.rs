@@ -249,14 +249,21 @@ fn the_points_json_is_a_front_points_file_for_face_fit() {
     assert_eq!(v["image_size"], serde_json::json!([512, 512]));
     let conf = v["confidence"].as_object().unwrap();
     assert_eq!(conf.len(), FRONT_POINT_NAMES.len());
-    // face fit refuses unknown fields: without the confidences the file is a valid front
-    // points file with every front point.
-    v.as_object_mut().unwrap().remove("confidence");
-    let file = omokage_face_fit::PointsFile::from_json(&v.to_string()).unwrap();
+    // face fit reads the file, confidences and all, as a front points file with every
+    // front point
+    let file = omokage_face_fit::PointsFile::from_json(&json).unwrap();
     let model = omokage_generic_model::GenericModel::load().unwrap();
     file.validate_for(&model, omokage_face_fit::View::Front)
         .unwrap();
-    assert!(omokage_face_fit::PointsFile::from_json(&json).is_err());
+    for name in FRONT_POINT_NAMES {
+        let c = found.points[name].confidence;
+        assert!((file.confidence[name] - c).abs() < 1e-3, "{name}");
+    }
+    // and the same without them
+    v.as_object_mut().unwrap().remove("confidence");
+    let bare = omokage_face_fit::PointsFile::from_json(&v.to_string()).unwrap();
+    assert_eq!(bare.points, file.points);
+    assert!(bare.confidence.is_empty());
 }
 
 /// `img` turned by `deg` degrees clockwise on screen about its centre (bilinear, grey

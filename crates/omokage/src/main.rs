@@ -2,6 +2,7 @@
 
 mod analyze_cli;
 mod face_cli;
+mod face_points;
 mod lipsync_cli;
 mod video_cli;
 
@@ -23,7 +24,7 @@ use omokage_synth::Voice;
 #[derive(Parser)]
 #[command(name = "omokage", version, about, long_about = None)]
 struct Cli {
-    /// Cache folder for the dictionary and voices [default: $OMOKAGE_CACHE, else
+    /// Cache folder for the dictionary, voices and face models [default: $OMOKAGE_CACHE, else
     /// $XDG_CACHE_HOME/omokage, else ~/.cache/omokage].
     #[arg(long, global = true, value_name = "DIR")]
     cache_dir: Option<PathBuf>,
@@ -209,7 +210,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Face(args) => face_cli::run(args, cli.quiet),
+        Command::Face(args) => face_cli::run(args, &cache, progress, cli.quiet),
         Command::Lipsync(args) => lipsync_cli::run(&cache, progress, cli.quiet, args),
         Command::Analyze(args) => analyze_cli::analyze(&cache, progress, args),
         Command::Learn(args) => analyze_cli::learn(&cache, progress, cli.quiet, args),

@@ -570,11 +570,11 @@ fn bad_input_gives_clear_errors_and_no_output() {
     huge_png(&huge);
     let mut outside = points.clone();
     outside["points"]["chin"] = serde_json::json!([226.0, 530.0]);
-    let mut missing = points.clone();
-    missing["points"]
-        .as_object_mut()
-        .unwrap()
-        .remove("nose_tip");
+    // (a file lacking points is no longer an error: the rest are found automatically)
+    let mut unknown = points.clone();
+    unknown["points"]["nasion"] = serde_json::json!([220.0, 100.0]);
+    let mut wrong_view = points.clone();
+    wrong_view["view"] = serde_json::json!("side");
     let mut dup = points.clone();
     dup["points"]["nose_tip"] = dup["points"]["subnasale"].clone();
     let mut wrong_size = points.clone();
@@ -611,10 +611,16 @@ fn bad_input_gives_clear_errors_and_no_output() {
             vec!["outside.json", "chin", "outside the 512 x 512 image"],
         ),
         (
-            "missing point",
+            "unknown point",
             photo.clone(),
-            write_points("missing.json", &missing),
-            vec!["missing.json", "lacks the point nose_tip"],
+            write_points("unknown.json", &unknown),
+            vec!["unknown.json", "unknown point nasion"],
+        ),
+        (
+            "side points for the front",
+            photo.clone(),
+            write_points("view.json", &wrong_view),
+            vec!["view.json", "expected a Front points file"],
         ),
         (
             "duplicate point",
@@ -684,5 +690,557 @@ fn bad_input_gives_clear_errors_and_no_output() {
     ]);
     assert!(!ok && err.contains("not a person directory"), "{err}");
     assert!(other.join("keep.txt").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---- feature points found automatically (issue 10) ----
+
+/// Makes sure the face models are in the user's cache (fetched and converted on first use,
+/// as `omokage fetch` does) before the binary is run, so parallel tests do not each wait on
+/// the fetch. Without pip and the PyPI registry this fails: these tests never skip.
+fn face_models() {
+    static READY: std::sync::OnceLock<()> = std::sync::OnceLock::new();
+    READY.get_or_init(|| {
+        common::cache()
+            .face_models(&omokage_data::StderrProgress::new())
+            .unwrap_or_else(|e| panic!("fetching the face models: {e}"));
+    });
+}
+
+/// Runs `omokage ARGS`: (success, stdout, stderr), failing on a panic.
+fn run_out(args: &[&str]) -> (bool, String, String) {
+    let o = common::bin().args(args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    (o.status.success(), stdout, stderr)
+}
+
+/// Writes an RGB photo as PNG.
+fn write_photo(p: &Photo, path: &Path) {
+    let rgba: Vec<u8> = p
+        .rgb
+        .chunks_exact(3)
+        .flat_map(|c| [c[0], c[1], c[2], 255])
+        .collect();
+    omokage_render::write_png(path, p.width, p.height, &rgba).unwrap();
+}
+
+fn read_points_file(path: &Path) -> PointsFile {
+    PointsFile::from_json(&std::fs::read_to_string(path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Hidden temporary files left in `dir`.
+fn leftovers(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
+
+/// A synthetic phone-like photo of the generic head (`photograph_shot`), 480 x 640.
+fn shot(view: synthetic::ShotView) -> Photo {
+    let model = GenericModel::load().unwrap();
+    let tex = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )
+    .unwrap();
+    let mut shot = synthetic::CameraShot::new(view).with_size(480, 640);
+    shot.distance_m = 0.7;
+    shot.focal_35mm = 40.0;
+    let (photo, _, _) = synthetic::photograph_shot(&model, &model.positions, &tex, &shot).unwrap();
+    photo
+}
+
+#[test]
+fn face_points_finds_every_front_point_near_the_hand_placed_ones() {
+    face_models();
+    let dir = tempdir("points");
+    let model = GenericModel::load().unwrap();
+    let hand = read_points_file(&data("astronaut.points.json"));
+    let iod = {
+        let (r, l) = (hand.points["eye_r_outer"], hand.points["eye_l_outer"]);
+        (l[0] - r[0]).hypot(l[1] - r[1])
+    };
+    let photo = data("astronaut.jpg");
+    // the view judged from the photo, and given
+    for view in [None, Some("front")] {
+        let out = dir.join(format!("{}.json", view.unwrap_or("auto")));
+        let mut args = vec!["face", "points", s(&photo), "-o", s(&out)];
+        if let Some(v) = view {
+            args.extend(["--view", v]);
+        }
+        let (ok, stdout, err) = run_out(&args);
+        assert!(ok, "{err}");
+        println!("{stdout}{err}");
+        if view.is_none() {
+            assert!(err.contains("a front photo"), "the view decided: {err}");
+        }
+        assert!(err.contains("finding the feature points of"), "{err}");
+        assert!(err.contains("face check"), "the hint: {err}");
+        let found = read_points_file(&out);
+        assert_eq!(found.view, View::Front);
+        assert_eq!(found.image_size, [512, 512]);
+        found.validate_for(&model, View::Front).unwrap();
+        assert_eq!(
+            found.points.len(),
+            model.required_points_in(View::Front).count()
+        );
+        assert_eq!(
+            found.confidence.keys().collect::<Vec<_>>(),
+            found.points.keys().collect::<Vec<_>>(),
+            "a confidence per point"
+        );
+        // the photo is named so that it can be found from the points file's folder
+        assert!(dir.join(&found.photo).is_file(), "{}", found.photo);
+        let mut errors: Vec<f64> = found
+            .points
+            .iter()
+            .map(|(n, p)| {
+                let h = hand.points[n];
+                (p[0] - h[0]).hypot(p[1] - h[1])
+            })
+            .collect();
+        errors.sort_by(f64::total_cmp);
+        let median = errors[errors.len() / 2];
+        println!("median distance to the hand-placed points: {median:.1} px (IOD {iod:.1} px)");
+        assert!(median < 0.1 * iod, "{median} px");
+        // the doubtful points are listed on stdout, least confident first
+        let low: Vec<(&String, &f64)> =
+            found.confidence.iter().filter(|(_, c)| **c < 0.5).collect();
+        if low.is_empty() {
+            assert!(!stdout.contains("to check by hand"), "{stdout}");
+        } else {
+            assert!(stdout.contains("to check by hand"), "{stdout}");
+            for (n, _) in &low {
+                assert!(stdout.contains(n.as_str()), "{n} not listed: {stdout}");
+            }
+        }
+    }
+    // a photo beside the output is named by its file name; one folder up, with ..
+    std::fs::copy(data("astronaut.jpg"), dir.join("me.jpg")).unwrap();
+    std::fs::create_dir(dir.join("sub")).unwrap();
+    for (out, name) in [
+        (dir.join("beside.json"), "me.jpg"),
+        (dir.join("sub/up.json"), "../me.jpg"),
+    ] {
+        let (ok, _, err) = run_out(&[
+            "face",
+            "points",
+            s(&dir.join("me.jpg")),
+            "--view",
+            "front",
+            "-o",
+            s(&out),
+        ]);
+        assert!(ok, "{err}");
+        assert_eq!(read_points_file(&out).photo, name);
+    }
+    assert!(leftovers(&dir).is_empty(), "{:?}", leftovers(&dir));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fit_finds_the_points_itself_and_a_partial_file_corrects_them() {
+    face_models();
+    let dir = tempdir("fit-auto");
+    let photo = data("astronaut.jpg");
+    // no points file at all
+    let person_dir = dir.join("auto");
+    let used = dir.join("used.json");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&photo),
+        "--texture-size",
+        "256",
+        "--save-front-points",
+        s(&used),
+        "-o",
+        s(&person_dir),
+    ]);
+    assert!(ok, "{err}");
+    println!("{err}");
+    assert!(
+        err.contains(&format!(
+            "finding the feature points of {}",
+            photo.display()
+        )),
+        "{err}"
+    );
+    let person = Person::load(&person_dir).unwrap();
+    assert_eq!(person.info.views, ["front"]);
+    assert_eq!(person.info.front.points, "used.json");
+    let found = read_points_file(&used);
+    assert_eq!(found.points.len(), 32);
+    assert_eq!(found.confidence.len(), 32);
+
+    // a file with one point, the nose tip moved 5 px to the right: exactly that point is
+    // the file's, every other the one found
+    let nose = found.points["nose_tip"];
+    let moved = [nose[0] + 5.0, nose[1]];
+    let partial = dir.join("nose.json");
+    std::fs::write(
+        &partial,
+        serde_json::json!({
+            "photo": "astronaut.jpg", "image_size": [512, 512], "view": "front",
+            "points": { "nose_tip": moved }
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let merged_path = dir.join("merged.json");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&photo),
+        "--front-points",
+        s(&partial),
+        "--texture-size",
+        "256",
+        "--save-front-points",
+        s(&merged_path),
+        "-o",
+        s(&dir.join("corrected")),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("1 point from") && err.contains("(nose_tip), 31 found automatically"),
+        "which points came from the file: {err}"
+    );
+    let merged = read_points_file(&merged_path);
+    assert_eq!(merged.points["nose_tip"], moved);
+    assert!(
+        !merged.confidence.contains_key("nose_tip"),
+        "a point from the file has no confidence"
+    );
+    for (name, p) in &found.points {
+        if name != "nose_tip" {
+            assert_eq!(merged.points[name], *p, "{name}");
+            assert_eq!(merged.confidence[name], found.confidence[name], "{name}");
+        }
+    }
+    // the merged file is a complete points file: given back, no detection runs
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&photo),
+        "--front-points",
+        s(&merged_path),
+        "--texture-size",
+        "256",
+        "-o",
+        s(&dir.join("again")),
+    ]);
+    assert!(ok, "{err}");
+    assert!(!err.contains("finding the feature points"), "{err}");
+    // a partial file with an unknown or misplaced point: refused before any detection,
+    // naming the file
+    for (points, needle) in [
+        (serde_json::json!({ "nasion": [220.0, 100.0] }), "nasion"),
+        (serde_json::json!({ "chin": [220.0, 600.0] }), "outside"),
+    ] {
+        let bad = dir.join("bad.json");
+        std::fs::write(
+            &bad,
+            serde_json::json!({
+                "photo": "astronaut.jpg", "image_size": [512, 512], "view": "front",
+                "points": points
+            })
+            .to_string(),
+        )
+        .unwrap();
+        let out = dir.join("bad");
+        let (ok, err) = face(&[
+            "fit",
+            "--front",
+            s(&photo),
+            "--front-points",
+            s(&bad),
+            "-o",
+            s(&out),
+        ]);
+        assert!(
+            !ok && err.contains("bad.json") && err.contains(needle),
+            "{err}"
+        );
+        assert!(!err.contains("finding the feature points"), "{err}");
+        assert!(!out.exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn complete_points_files_need_no_face_models() {
+    // an empty cache folder: fetching the models would take minutes (or fail offline);
+    // with complete points files nothing is fetched
+    let dir = tempdir("no-models");
+    let cache = dir.join("cache");
+    std::fs::create_dir(&cache).unwrap();
+    let photo = data("astronaut.jpg");
+    let points = data("astronaut.points.json");
+    let t0 = std::time::Instant::now();
+    let (ok, err) = run(&[
+        "--cache-dir",
+        s(&cache),
+        "face",
+        "fit",
+        "--front",
+        s(&photo),
+        "--front-points",
+        s(&points),
+        "--texture-size",
+        "256",
+        "-o",
+        s(&dir.join("p")),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = run_out(&[
+        "--cache-dir",
+        s(&cache),
+        "face",
+        "check",
+        s(&photo),
+        "--points",
+        s(&points),
+        "-o",
+        s(&dir.join("check.png")),
+    ]);
+    assert!(ok, "{err}");
+    // the points used may be saved, but not into the person directory (replaced whole)
+    let inside = dir.join("p/used.json");
+    let (ok, err) = run(&[
+        "--cache-dir",
+        s(&cache),
+        "face",
+        "fit",
+        "--front",
+        s(&photo),
+        "--front-points",
+        s(&points),
+        "--save-front-points",
+        s(&inside),
+        "-o",
+        s(&dir.join("p")),
+    ]);
+    assert!(!ok && err.contains("outside the person directory"), "{err}");
+    assert!(!inside.exists());
+    assert!(t0.elapsed().as_secs_f64() < 60.0);
+    let in_cache: Vec<_> = std::fs::read_dir(&cache)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .collect();
+    assert!(
+        !in_cache
+            .iter()
+            .any(|n| n.to_string_lossy().contains("face")),
+        "{in_cache:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn check_without_points_finds_them_and_colours_them_by_confidence() {
+    face_models();
+    let dir = tempdir("check-auto");
+    let out = dir.join("check.png");
+    let (ok, stdout, err) = run_out(&["face", "check", s(&data("astronaut.jpg")), "-o", s(&out)]);
+    assert!(ok, "{err}");
+    println!("{stdout}{err}");
+    assert!(stdout.contains("least confident"), "{stdout}");
+    assert!(stdout.contains("green"), "the colours explained: {stdout}");
+    let img = omokage_render::read_png(&out).unwrap();
+    let colour = |c: [u8; 4]| img.rgba().chunks_exact(4).filter(|p| *p == c).count();
+    let green = colour(omokage_person::check::confidence_colour(Some(0.9)));
+    let red = colour(omokage_person::check::confidence_colour(Some(0.1)));
+    println!("green {green} px, red {red} px");
+    assert!(green > 300, "{green}");
+    // the same through a points file written by `face points`: the same overlay
+    let points = dir.join("a.json");
+    let (ok, err) = face(&[
+        "points",
+        s(&data("astronaut.jpg")),
+        "--view",
+        "front",
+        "-o",
+        s(&points),
+    ]);
+    assert!(ok, "{err}");
+    let out2 = dir.join("check2.png");
+    let (ok, stdout2, err) = run_out(&[
+        "face",
+        "check",
+        s(&data("astronaut.jpg")),
+        "--points",
+        s(&points),
+        "-o",
+        s(&out2),
+    ]);
+    assert!(ok, "{err}");
+    assert_eq!(stdout, stdout2);
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&out2).unwrap());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `face points` on a profile (the view judged from the photo), then `face fit` with a
+/// front and that side photo and no points files.
+fn two_photos_alone_make_a_person(name: &str, view: synthetic::ShotView, facing: &str) {
+    face_models();
+    let dir = tempdir(name);
+    let front = dir.join("front.png");
+    let side = dir.join("side.png");
+    write_photo(&shot(synthetic::ShotView::Front), &front);
+    write_photo(&shot(view), &side);
+    let side_json = dir.join("side.json");
+    let (ok, err) = face(&["points", s(&side), "-o", s(&side_json)]);
+    assert!(ok, "{err}");
+    println!("{err}");
+    assert!(err.contains(&format!("a profile facing {facing}")), "{err}");
+    let model = GenericModel::load().unwrap();
+    let sp = read_points_file(&side_json);
+    assert_eq!(sp.view, View::Side);
+    sp.validate_for(&model, View::Side).unwrap();
+    assert_eq!(sp.confidence.len(), sp.points.len());
+    let person_dir = dir.join("me");
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&front),
+        "--side",
+        s(&side),
+        "--texture-size",
+        "256",
+        "-o",
+        s(&person_dir),
+    ]);
+    assert!(ok, "{err}");
+    println!("{err}");
+    let person = Person::load(&person_dir).unwrap();
+    assert_eq!(person.info.views, ["front", "side"]);
+    assert_eq!(
+        person.info.side.as_ref().unwrap().mirrored,
+        facing == "left",
+        "a left profile is mirrored"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn front_and_right_profile_photos_alone_make_a_person() {
+    two_photos_alone_make_a_person("two-right", synthetic::ShotView::SideRight, "right");
+}
+
+#[test]
+fn front_and_left_profile_photos_alone_make_a_person() {
+    two_photos_alone_make_a_person("two-left", synthetic::ShotView::SideLeft, "left");
+}
+
+#[test]
+fn photos_without_a_usable_face_are_refused_by_name() {
+    face_models();
+    let dir = tempdir("no-face");
+    // a plain grey picture, the astronaut shrunk to 100 px, a profile given as the front
+    let plain = dir.join("plain.png");
+    omokage_render::write_png(&plain, 320, 240, &[128u8; 320 * 240 * 4]).unwrap();
+    let tiny = dir.join("tiny.png");
+    image::open(data("astronaut.jpg"))
+        .unwrap()
+        .resize(100, 100, image::imageops::FilterType::Triangle)
+        .to_rgb8()
+        .save(&tiny)
+        .unwrap();
+    let profile = dir.join("profile.png");
+    write_photo(&shot(synthetic::ShotView::SideRight), &profile);
+    let out = dir.join("out.json");
+    let person = dir.join("person");
+    let astronaut = data("astronaut.jpg");
+    let cases: Vec<(Vec<&str>, &Path, &[&str], &Path)> = vec![
+        (
+            vec!["points", s(&plain), "-o", s(&out)],
+            &plain,
+            &["no face"],
+            &out,
+        ),
+        (
+            vec!["fit", "--front", s(&plain), "-o", s(&person)],
+            &plain,
+            &["no face"],
+            &person,
+        ),
+        (
+            vec!["points", s(&tiny), "--view", "front", "-o", s(&out)],
+            &tiny,
+            &["less than 80 px"],
+            &out,
+        ),
+        (
+            vec!["fit", "--front", s(&tiny), "-o", s(&person)],
+            &tiny,
+            &["less than 80 px"],
+            &person,
+        ),
+        (
+            vec!["points", s(&profile), "--view", "front", "-o", s(&out)],
+            &profile,
+            &["looks like a profile", "--view side"],
+            &out,
+        ),
+        (
+            vec!["fit", "--front", s(&profile), "-o", s(&person)],
+            &profile,
+            &["looks like a profile", "--side"],
+            &person,
+        ),
+        (
+            vec!["points", s(&astronaut), "--view", "side", "-o", s(&out)],
+            &astronaut,
+            &["looks like a front photo"],
+            &out,
+        ),
+        (
+            vec![
+                "fit",
+                "--front",
+                s(&astronaut),
+                "--side",
+                s(&astronaut),
+                "-o",
+                s(&person),
+            ],
+            &astronaut,
+            &["looks like a front photo", "--front"],
+            &person,
+        ),
+        (
+            vec!["check", s(&plain), "-o", s(&out)],
+            &plain,
+            &["no face"],
+            &out,
+        ),
+    ];
+    for (args, photo, needles, output) in cases {
+        let (ok, err) = face(&args);
+        println!("{args:?}: {err}");
+        assert!(!ok, "{args:?} was accepted");
+        assert!(
+            err.contains(s(photo)),
+            "{args:?}: the photo not named: {err}"
+        );
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: {n:?} not in {err}");
+        }
+        assert!(!output.exists(), "{args:?} left {}", output.display());
+        assert!(
+            leftovers(&dir).is_empty(),
+            "{args:?}: {:?}",
+            leftovers(&dir)
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -93,7 +93,8 @@ pub struct SourceView {
     /// The photo's file name (no folder: the person directory does not record where the
     /// user keeps their photos).
     pub photo: String,
-    /// The points file's file name (no folder).
+    /// The points file's file name (no folder); `"automatic"` when the points were found
+    /// automatically and not saved to a file.
     pub points: String,
     /// `[width, height]` of the upright photo, pixels.
     pub image_size: [u32; 2],

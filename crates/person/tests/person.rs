@@ -171,6 +171,46 @@ fn check_overlay_puts_exact_points_on_the_generic_ones_in_either_profile() {
 }
 
 #[test]
+fn check_overlay_colours_points_by_confidence() {
+    let model = GenericModel::load().unwrap();
+    let tex = Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )
+    .unwrap();
+    let (photo, mut points) =
+        synthetic::photograph(&model, &model.positions, &tex, View::Front, 400).unwrap();
+    let fit = omokage_face_fit::align_view(&model, &points, View::Front).unwrap();
+    let count = |rgba: &[u8], c: [u8; 4]| rgba.chunks_exact(4).filter(|p| *p == c).count();
+    let green = check::confidence_colour(Some(0.9));
+    let yellow = check::confidence_colour(Some(0.5));
+    let red = check::confidence_colour(Some(0.1));
+    assert_eq!(check::confidence_colour(Some(check::CONFIDENT)), green);
+    assert_eq!(check::confidence_colour(Some(check::DOUBTFUL)), yellow);
+    assert!(green != yellow && yellow != red && red != green);
+    // without confidences: none of those colours
+    let (_, _, plain, misfits) = check::draw_check(&model, &photo, &points, &fit).unwrap();
+    assert!(misfits.iter().all(|m| m.confidence.is_none()));
+    assert_eq!(count(&plain, green) + count(&plain, yellow), 0);
+    // every point confident except the nose tip (doubtful) and the chin (low)
+    for name in points.points.keys() {
+        points.confidence.insert(name.clone(), 0.9);
+    }
+    points.confidence.insert("nose_tip".into(), 0.5);
+    points.confidence.insert("chin".into(), 0.1);
+    let (_, _, rgba, misfits) = check::draw_check(&model, &photo, &points, &fit).unwrap();
+    let nose = misfits.iter().find(|m| m.name == "nose_tip").unwrap();
+    assert_eq!(nose.confidence, Some(0.5));
+    let (g, y, r) = (count(&rgba, green), count(&rgba, yellow), count(&rgba, red));
+    println!("green {g}, yellow {y}, red {r} pixels");
+    let n = points.points.len();
+    assert!(g > 5 * (n - 2), "{g}");
+    assert!(y > 5 && y < g / 10, "{y}");
+    assert!(r > 5 && r < g / 10, "{r}");
+}
+
+#[test]
 fn photos_are_checked_before_decoding() {
     let p = std::path::Path::new("x.png");
     assert!(matches!(

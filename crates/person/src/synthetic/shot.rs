@@ -1209,6 +1209,7 @@ pub fn photograph_shot(
         image_size: [shot.width, shot.height],
         view,
         points,
+        confidence: Default::default(),
     };
     Ok((photo, file, truth))
 }
