@@ -118,8 +118,8 @@ pub enum FitError {
 ///
 /// Files written by the automatic point finder (`omokage face points`) also carry
 /// `"confidence": { "nose_tip": 0.93, ... }`: how much each point can be trusted, 0..=1,
-/// for a point of `points`. The fit ignores it; `omokage face check` colours the points by
-/// it.
+/// for a point of `points`. The fit gives unsure points less weight
+/// ([`FitOptions::use_confidence`]); `omokage face check` colours the points by it.
 ///
 /// [`PointsFile::from_json`] accepts a file with only some of the view's points (such a
 /// file can correct a few points found automatically); [`PointsFile::validate_for`] is what
@@ -136,7 +136,8 @@ pub struct PointsFile {
     #[serde(deserialize_with = "unique_points")]
     pub points: BTreeMap<String, [f64; 2]>,
     /// How much each point can be trusted, 0..=1, by name (only names of `points`; not
-    /// every point needs one). Written by the automatic point finder; ignored by the fit.
+    /// every point needs one). Written by the automatic point finder; weighs the points in
+    /// the fit ([`FitOptions::use_confidence`]).
     #[serde(
         default,
         skip_serializing_if = "BTreeMap::is_empty",
@@ -332,6 +333,13 @@ pub struct FitOptions {
     /// Add an affine term in the view's plane to the interpolation (see [`Rbf`]); `false`
     /// is the paper's pure eq. 2-3. Default `true`.
     pub affine: bool,
+    /// Use the points' confidences (when a file has them): a point's weight in the photo's
+    /// alignment and the share of its displacement that the field carries are
+    /// [`confidence_weight`] of its confidence, so an unsure point pulls the head toward
+    /// itself less and the generic shape fills in. Points without a confidence (marked by
+    /// hand) count fully, so hand-marked files fit exactly as the paper's method. Default
+    /// `true`; `false` treats every point as certain.
+    pub use_confidence: bool,
 }
 
 impl Default for FitOptions {
@@ -339,8 +347,28 @@ impl Default for FitOptions {
         FitOptions {
             k: None,
             affine: true,
+            use_confidence: true,
         }
     }
+}
+
+/// Confidence at and above which a point counts fully ([`confidence_weight`] 1).
+pub const FULL_CONFIDENCE: f64 = 0.7;
+/// Confidence at and below which a point's displacement is dropped (weight 0: the generic
+/// head's shape there).
+pub const NO_CONFIDENCE: f64 = 0.2;
+
+/// The weight of a point of confidence `c` in the fit: 0 up to [`NO_CONFIDENCE`], rising
+/// linearly to 1 at [`FULL_CONFIDENCE`].
+///
+/// ```
+/// use omokage_face_fit::confidence_weight;
+/// assert_eq!(confidence_weight(0.9), 1.0);
+/// assert_eq!(confidence_weight(0.1), 0.0);
+/// assert!((confidence_weight(0.45) - 0.5).abs() < 1e-12);
+/// ```
+pub fn confidence_weight(c: f64) -> f64 {
+    ((c - NO_CONFIDENCE) / (FULL_CONFIDENCE - NO_CONFIDENCE)).clamp(0.0, 1.0)
 }
 
 /// The default `K` for a model: [`DEFAULT_K_TIMES_HEAD_HEIGHT`] / head height (per metre).
@@ -634,6 +662,7 @@ fn fit_view(
     k: f64,
     affine: bool,
     fixed_scale: Option<f64>,
+    use_confidence: bool,
 ) -> Result<(ViewFit, Rbf), FitError> {
     file.validate_for(model, view)?;
     let mut pts = file.points.clone();
@@ -664,20 +693,35 @@ fn fit_view(
         })
         .collect();
     let b: Vec<[f64; 2]> = fps.iter().map(|f| pts[&f.name]).collect();
+    // Each point's weight: 1 without a confidence (or when confidences are not used).
+    let w: Vec<f64> = fps
+        .iter()
+        .map(|f| match file.confidence.get(&f.name) {
+            Some(&c) if use_confidence => confidence_weight(c),
+            _ => 1.0,
+        })
+        .collect();
+    // The alignment weighs the points too (never all zero: a tenth at least).
+    let wa: Vec<f64> = w.iter().map(|&x| x.max(0.1)).collect();
+    let total: f64 = wa.iter().sum();
     let mean = |v: &[[f64; 2]]| {
         let mut s = [0.0; 2];
-        for p in v {
-            s[0] += p[0];
-            s[1] += p[1];
+        for (p, &k) in v.iter().zip(&wa) {
+            s[0] += k * p[0];
+            s[1] += k * p[1];
         }
-        [s[0] / v.len() as f64, s[1] / v.len() as f64]
+        [s[0] / total, s[1] / total]
     };
     let (ma, mb) = (mean(&a), mean(&b));
     let (mut num, mut den) = (0.0, 0.0);
-    for (p, q) in a.iter().zip(&b) {
-        num += (p[0] - ma[0]) * (q[0] - mb[0]) + (p[1] - ma[1]) * (q[1] - mb[1]);
-        den += (p[0] - ma[0]).powi(2) + (p[1] - ma[1]).powi(2);
+    for ((p, q), &k) in a.iter().zip(&b).zip(&wa) {
+        num += k * ((p[0] - ma[0]) * (q[0] - mb[0]) + (p[1] - ma[1]) * (q[1] - mb[1]));
+        den += k * ((p[0] - ma[0]).powi(2) + (p[1] - ma[1]).powi(2));
     }
+    let den_unweighted: f64 = a
+        .iter()
+        .map(|p| (p[0] - ma[0]).powi(2) + (p[1] - ma[1]).powi(2))
+        .sum();
     let s = fixed_scale.unwrap_or(num / den);
     if !(s.is_finite() && s > 0.0) {
         return Err(FitError::Contradictory(format!(
@@ -690,7 +734,7 @@ fn fit_view(
         sq += (s * p[0] + t[0] - q[0]).powi(2) + (s * p[1] + t[1] - q[1]).powi(2);
     }
     let rms = (sq / m as f64).sqrt();
-    let spread = (den / m as f64).sqrt() * s;
+    let spread = (den_unweighted / m as f64).sqrt() * s;
     if rms > MAX_RELATIVE_ALIGNMENT_RESIDUAL * spread {
         return Err(FitError::Contradictory(format!(
             "the {view:?} points are far from any face layout (residual {rms:.1} px for a \
@@ -706,7 +750,8 @@ fn fit_view(
     for (i, f) in fps.iter().enumerate() {
         let q = b[i];
         let target = [(q[0] - t[0]) / s, -((q[1] - t[1]) / s)];
-        let d = [target[0] - a[i][0], target[1] + a[i][1]];
+        // An unsure point carries only part of its displacement (the rest: generic).
+        let d = [w[i] * (target[0] - a[i][0]), w[i] * (target[1] + a[i][1])];
         // plane -> (first, second) value layout: front (dx, dy), side (dy, dz)
         let val = match view {
             View::Front => [d[0], d[1]],
@@ -749,7 +794,11 @@ fn fit_view(
 /// points. Errors when the shared points' heights do not agree between the photos (RMS
 /// misfit beyond [`MAX_RELATIVE_HEIGHT_MISFIT`] of their spread): points mislabelled, or
 /// very different head poses.
-fn side_to_front_scale(front: &PointsFile, side: &PointsFile) -> Result<Option<f64>, FitError> {
+fn side_to_front_scale(
+    front: &PointsFile,
+    side: &PointsFile,
+    use_confidence: bool,
+) -> Result<Option<f64>, FitError> {
     let pairs: Vec<(&String, f64, f64)> = front
         .points
         .iter()
@@ -758,13 +807,23 @@ fn side_to_front_scale(front: &PointsFile, side: &PointsFile) -> Result<Option<f
     if pairs.len() < 3 {
         return Ok(None);
     }
+    // The less sure of a pair's two points weighs the pair (a tenth at least).
+    let weight = |name: &String| {
+        let w = |f: &PointsFile| match f.confidence.get(name) {
+            Some(&c) if use_confidence => confidence_weight(c),
+            _ => 1.0,
+        };
+        w(front).min(w(side)).max(0.1)
+    };
     let n = pairs.len() as f64;
-    let mf = pairs.iter().map(|p| p.1).sum::<f64>() / n;
-    let ms = pairs.iter().map(|p| p.2).sum::<f64>() / n;
+    let total: f64 = pairs.iter().map(|p| weight(p.0)).sum();
+    let mf = pairs.iter().map(|p| weight(p.0) * p.1).sum::<f64>() / total;
+    let ms = pairs.iter().map(|p| weight(p.0) * p.2).sum::<f64>() / total;
     let (mut num, mut den, mut spread) = (0.0, 0.0, 0.0);
-    for (_, f, s) in &pairs {
-        num += (f - mf) * (s - ms);
-        den += (f - mf).powi(2);
+    for (name, f, s) in &pairs {
+        let k = weight(name);
+        num += k * (f - mf) * (s - ms);
+        den += k * (f - mf).powi(2);
         spread += (s - ms).powi(2);
     }
     let ratio = num / den;
@@ -774,7 +833,12 @@ fn side_to_front_scale(front: &PointsFile, side: &PointsFile) -> Result<Option<f
         ));
     }
     let misfit = |&(_, f, s): &(&String, f64, f64)| (ms + ratio * (f - mf) - s).abs();
-    let rms = (pairs.iter().map(|p| misfit(p).powi(2)).sum::<f64>() / n).sqrt();
+    let rms = (pairs
+        .iter()
+        .map(|p| weight(p.0) * misfit(p).powi(2))
+        .sum::<f64>()
+        / total)
+        .sqrt();
     if rms > MAX_RELATIVE_HEIGHT_MISFIT * (spread / n).sqrt() {
         let worst = pairs
             .iter()
@@ -797,7 +861,7 @@ pub fn align_view(
     file: &PointsFile,
     view: View,
 ) -> Result<ViewFit, FitError> {
-    fit_view(model, file, view, default_k(model), true, None).map(|(v, _)| v)
+    fit_view(model, file, view, default_k(model), true, None, true).map(|(v, _)| v)
 }
 
 /// The combined 3D displacement (eq. 5) of the front and side fields at `p`.
@@ -854,10 +918,18 @@ pub fn fit(
     if !(k.is_finite() && k > 0.0) {
         return Err(FitError::BadK(k));
     }
-    let (front_fit, front_rbf) = fit_view(model, front, View::Front, k, options.affine, None)?;
+    let (front_fit, front_rbf) = fit_view(
+        model,
+        front,
+        View::Front,
+        k,
+        options.affine,
+        None,
+        options.use_confidence,
+    )?;
     let side_fit = side
         .map(|s| {
-            let ratio = side_to_front_scale(front, s)?;
+            let ratio = side_to_front_scale(front, s, options.use_confidence)?;
             fit_view(
                 model,
                 s,
@@ -865,6 +937,7 @@ pub fn fit(
                 k,
                 options.affine,
                 ratio.map(|r| r * front_fit.scale),
+                options.use_confidence,
             )
         })
         .transpose()?;

@@ -315,3 +315,59 @@ fn coincident_model_points_are_refused() {
     .unwrap_err();
     assert!(matches!(e, FitError::CoincidentModelPoints { .. }));
 }
+
+/// The largest distance between two heads' vertices, metres.
+fn largest_gap(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| {
+            (0..3)
+                .map(|k| (p[k] as f64 - q[k] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn an_unsure_point_pulls_the_head_less_and_a_sure_one_fully() {
+    let m = model();
+    let people = common::people(&m);
+    let (front, side) = photos(&m, &people[0].positions);
+    let fit_with = |nose_dx: f64, confidence: Option<f64>, use_confidence: bool| {
+        let mut f = front.clone();
+        f.points.get_mut("nose_tip").unwrap()[0] += nose_dx;
+        if let Some(c) = confidence {
+            for name in f.points.keys() {
+                f.confidence.insert(name.clone(), 0.9);
+            }
+            f.confidence.insert("nose_tip".into(), c);
+        }
+        let options = FitOptions {
+            use_confidence,
+            ..FitOptions::default()
+        };
+        fit(&m, &f, Some(&side), &options).unwrap().positions
+    };
+    let plain = fit_with(0.0, None, true);
+    // confidences at or above FULL_CONFIDENCE change nothing
+    let sure = fit_with(0.0, Some(0.95), true);
+    assert!(largest_gap(&plain, &sure) < 1e-6);
+    // a nose tip moved by 20 px (1 cm) moves the head by about that much when it is sure...
+    let moved_sure = fit_with(20.0, Some(0.95), true);
+    let gap = largest_gap(&plain, &moved_sure);
+    assert!(gap > 0.007, "{gap}");
+    // ... not when it is unsure (NO_CONFIDENCE or less: the generic head's shape there) ...
+    let moved_unsure = fit_with(20.0, Some(0.1), true);
+    let unsure_gap = largest_gap(&fit_with(0.0, Some(0.1), true), &moved_unsure);
+    assert!(unsure_gap < 0.001, "{unsure_gap}");
+    // ... unless confidences are not used
+    let ignored = largest_gap(&plain, &fit_with(20.0, Some(0.1), false));
+    assert!((ignored - gap).abs() < 1e-6, "{ignored} vs {gap}");
+    // halfway between the two, half the pull (at the nose tip's vertex)
+    let half = fit_with(20.0, Some(0.45), true);
+    let v = m.feature_point("nose_tip").unwrap().vertex as usize;
+    let (a, b, c) = (plain[v][0], half[v][0], moved_sure[v][0]);
+    let share = (b - a) / (c - a);
+    assert!((share - 0.5).abs() < 0.1, "{share}");
+}

@@ -42,6 +42,7 @@ fn fitted_heads_are_much_closer_to_the_truth() {
             let options = FitOptions {
                 k: Some(c / h),
                 affine,
+                ..FitOptions::default()
             };
             let reductions: Vec<f64> = people
                 .iter()

@@ -82,7 +82,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let found = if view == ShotView::Front {
             models.front(img).map(|f| f.points)
         } else {
-            models.side(img).map(|f| f.points)
+            models.side(img).map(|f| {
+                println!("  outline match {:.2} mm", f.outline_match_mm);
+                f.points
+            })
         };
         let t2 = t0.elapsed().as_secs_f64() - t1;
         println!(

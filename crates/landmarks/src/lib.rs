@@ -113,8 +113,10 @@
 //! Confidence: `b = (1 - residual / 8 mm) x 1.2`, clamped to 0.3 ..= 1 (x 0.6 when the
 //! direction is uncertain), times 0.85 for the profile's shape points (nose, lips, nasion,
 //! chin), 0.6 for outline points placed by height or direction, 0.45 where hair may cover
-//! the skull (head top, crown, back of the head, nape, neck's back), 0.35 for the face's
-//! inside points and 0.25 for the jaw and the ear.
+//! the skull (head top, crown, back of the head, nape, neck's back), 0.6 for the face's
+//! inside points and 0.5 for the jaw and the ear (as accurate as the outline's on far
+//! photos, 0.03-0.04 inter-ocular distances, but twice that at 0.6-1.5 m, where the ear is
+//! nearer the camera than the profile).
 //!
 //! [`Models::view`] tells front from profile: the mesh's yaw under [`FRONT_MAX_YAW_DEG`] is
 //! a front photo; otherwise the outline analysis decides the direction. [`Models::front`]
@@ -175,8 +177,8 @@ mod sample;
 mod side;
 
 pub use side::{
-    FRONT_MAX_YAW_DEG, Facing, MIN_PROFILE_DEPTH_PX, PhotoView, SIDE_OUTLINE_POINT_NAMES,
-    SIDE_POINT_NAMES, SidePoints, ViewGuess,
+    CLEAR_PROFILE_MM, FRONT_MAX_YAW_DEG, Facing, MIN_PROFILE_DEPTH_PX, PhotoView,
+    SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints, ViewGuess,
 };
 
 use std::collections::BTreeMap;
@@ -854,14 +856,46 @@ impl Models {
     }
 
     /// The face detector on the whole photo: the faces found (after non-maximum suppression)
-    /// and the best score of any anchor.
+    /// and the best score of any anchor. When the whole photo shows no face, the detector
+    /// runs again on squares of half the photo's shorter side over its upper two thirds
+    /// (the short-range model misses faces under about a sixth of its input's width).
     pub(crate) fn detect(&self, img: &Image<'_>) -> Result<(Vec<Detection>, f64), LandmarkError> {
-        let lb = detect::letterbox(img.width, img.height);
+        let (faces, best) = self.detect_in(img, &detect::letterbox(img.width, img.height))?;
+        if !faces.is_empty() {
+            return Ok((faces, best));
+        }
+        let (w, h) = (img.width as f64, img.height as f64);
+        let side = 0.5 * w.min(h);
+        let step = side / DETECTOR_SIDE as f64;
+        let mut all = Vec::new();
+        let mut best_all = best;
+        for fy in [0.0, 0.3, 0.6] {
+            for fx in [0.0, 0.5, 1.0] {
+                let origin = [fx * (w - side), fy * (h - side)];
+                let map = Affine {
+                    origin,
+                    du: [step, 0.0],
+                    dv: [0.0, step],
+                };
+                let (found, b) = self.detect_in(img, &map)?;
+                best_all = best_all.max(b);
+                all.extend(found);
+            }
+        }
+        Ok((detect::weighted_nms(all), best_all))
+    }
+
+    /// The face detector on the part of the photo that `map` puts into its input.
+    fn detect_in(
+        &self,
+        img: &Image<'_>,
+        map: &Affine,
+    ) -> Result<(Vec<Detection>, f64), LandmarkError> {
         let input = sample::resample(
             img,
             DETECTOR_SIDE,
             DETECTOR_SIDE,
-            &lb,
+            map,
             Border::Black,
             1.0 / 127.5,
             -1.0,
@@ -873,7 +907,7 @@ impl Models {
             &input,
             &[ANCHORS * REGRESSOR_WIDTH, ANCHORS],
         )?;
-        let (candidates, best_score) = detect::decode(&out[0], &out[1], &lb, MIN_DETECTION_SCORE);
+        let (candidates, best_score) = detect::decode(&out[0], &out[1], map, MIN_DETECTION_SCORE);
         Ok((detect::weighted_nms(candidates), best_score))
     }
 

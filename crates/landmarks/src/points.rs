@@ -261,6 +261,15 @@ pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<
             }
         }
     }
+    // The mesh's landmarks sit a little apart from the generic head's vertices of the same
+    // name: moved by the mean offsets measured (see FRONT_OFFSETS).
+    for &(name, across, down) in FRONT_OFFSETS {
+        if let Some(p) = out.get_mut(name) {
+            let [a, d] = frame.local([p.x, p.y]);
+            let [x, y] = frame.photo(a + across * eye_gap, d + down * eye_gap);
+            (p.x, p.y) = (x, y);
+        }
+    }
     // Points off the photo (a face at the edge) are clamped onto it: face fit refuses
     // points outside the image.
     let (w, h) = (a.image_size[0] as f64, a.image_size[1] as f64);
@@ -274,6 +283,29 @@ pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<
     }
     (out, warnings)
 }
+
+/// Corrections `(name, across, down)` added to the points found, in inter-ocular
+/// distances (outer eye corners) of the face frame: across toward the image's right, down
+/// perpendicular to the eye line. They undo the mean offset of MediaPipe's landmark (or our
+/// rule) from the generic head's vertex of that name, measured on 20 synthetic people
+/// photographed as phones do and from ten times as far
+/// (`crates/landmarks/tests/synthetic.rs`), kept only where the two agree and the
+/// astronaut photo's hand-placed points show the same offset: the outer eye corners lie
+/// inside and below the mesh's, the brows' ends outside it, the lower lip's border above
+/// it, the jaw's middle and back points below the mesh's oval.
+const FRONT_OFFSETS: &[(&str, f64, f64)] = &[
+    ("eye_l_outer", 0.02, -0.02),
+    ("eye_r_outer", -0.028, -0.02),
+    ("brow_l_inner", 0.033, 0.0),
+    ("brow_r_inner", -0.04, 0.0),
+    ("brow_l_outer", -0.06, 0.0),
+    ("brow_r_outer", 0.052, 0.0),
+    ("lower_lip", 0.0, -0.053),
+    ("jaw_l_2", 0.0, 0.08),
+    ("jaw_r_2", 0.0, 0.085),
+    ("jaw_l_3", 0.0, 0.085),
+    ("jaw_r_3", 0.0, 0.088),
+];
 
 /// Largest confidence of a point that fell outside the photo and was clamped onto its edge.
 const OUTSIDE_CONFIDENCE: f64 = 0.1;
@@ -391,7 +423,12 @@ const BROW_R_LOWER: [usize; 5] = [46, 53, 52, 65, 55];
 const BROW_L_UPPER: [usize; 5] = [300, 293, 334, 296, 336];
 const BROW_L_LOWER: [usize; 5] = [276, 283, 282, 295, 285];
 
-/// Jaw points: fractions of the way from the chin's height to the earlobe's.
+/// Jaw points: fractions of the way from the chin's height to the earlobe's (the generic
+/// head's). On perspective photos the mesh's oval runs about 9 mm above the projected jaw
+/// points (0.1 inter-ocular distances on 20 synthetic people; 0.1-0.18 on the astronaut);
+/// lower fractions (0.15, 0.36, 0.6) fix that but make the fit from far, nearly
+/// orthographic photos worse (old_wide: 2.14 -> 2.62 mm), so they stay the generic's until
+/// the fit models perspective.
 const JAW_FRACTIONS: [f64; 3] = [0.2, 0.5, 0.75];
 const JAW_L: &[&str; 3] = &["jaw_l_1", "jaw_l_2", "jaw_l_3"];
 const JAW_R: &[&str; 3] = &["jaw_r_1", "jaw_r_2", "jaw_r_3"];

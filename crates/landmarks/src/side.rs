@@ -86,11 +86,22 @@ pub struct SidePoints {
     /// The head's profile outline, photo pixels, from the top of the head down the face
     /// side to the neck.
     pub outline: Vec<[f64; 2]>,
+    /// How well the generic head's profile matches the outline: the mean distance of its
+    /// closest 80 %, millimetres of the generic head (a profile: 1-4; a front photo's
+    /// outline: 5 and more).
+    pub outline_match_mm: f64,
     /// What the caller should know.
     pub warnings: Vec<Warning>,
 }
 
 impl SidePoints {
+    /// Whether this is clearly a profile: a close match ([`CLEAR_PROFILE_MM`]) with a clear
+    /// direction.
+    pub fn is_clear_profile(&self) -> bool {
+        self.outline_match_mm <= CLEAR_PROFILE_MM
+            && !self.warnings.contains(&Warning::FacingUncertain)
+    }
+
     /// The point named `name`, if it is a side-view name.
     pub fn get(&self, name: &str) -> Option<&Point> {
         self.points.get(name)
@@ -106,6 +117,13 @@ impl SidePoints {
 /// Yaw (degrees) up to which a face the mesh sees counts as a front view.
 pub const FRONT_MAX_YAW_DEG: f64 = 35.0;
 
+/// Largest [`SidePoints::outline_match_mm`] of a clear profile, millimetres.
+pub const CLEAR_PROFILE_MM: f64 = 4.0;
+
+/// Yaw (degrees) under which the mesh's face is taken as a front view without looking at
+/// the outline.
+const CLEARLY_FRONT_YAW_DEG: f64 = 20.0;
+
 /// Smallest accepted head in a side photo: the profile's depth (nose tip to the back of the
 /// head), photo pixels.
 pub const MIN_PROFILE_DEPTH_PX: f64 = 80.0;
@@ -113,32 +131,44 @@ pub const MIN_PROFILE_DEPTH_PX: f64 = 80.0;
 impl Models {
     /// Finds the side-view feature points of the head in a profile photo (either direction).
     ///
-    /// A photo in which the face mesh sees a face turned less than [`FRONT_MAX_YAW_DEG`] is
-    /// refused ([`LandmarkError::FrontAsProfile`]).
+    /// A photo whose outline is no clear profile and in which the face mesh sees a face
+    /// turned less than [`FRONT_MAX_YAW_DEG`] is refused ([`LandmarkError::FrontAsProfile`]).
     pub fn side(&self, image: Image<'_>) -> Result<SidePoints, LandmarkError> {
+        let profile = self.profile(&image);
+        // A profile with a clear direction is taken as it is: on a true profile the mesh's
+        // yaw is no measurement (it has read 34 degrees on one).
+        if let Ok(p) = &profile
+            && p.is_clear_profile()
+        {
+            return profile;
+        }
         if let Ok(face) = self.find_face(&image)
             && let yaw = crate::points::mesh_yaw_deg(&face.mesh)
             && yaw.abs() < FRONT_MAX_YAW_DEG
         {
             return Err(LandmarkError::FrontAsProfile { yaw_deg: yaw });
         }
-        self.profile(&image)
+        profile
     }
 
     /// Judges whether a photo shows a face from the front or a profile, and which way.
     ///
-    /// Front: the face detector and the mesh find a face turned less than
-    /// [`FRONT_MAX_YAW_DEG`]. Otherwise a profile, if the head's outline matches the generic
-    /// head's profile (the direction is the better of the two matches). A photo with neither
-    /// gives the face detector's error.
+    /// Front: the face detector and the mesh find a face turned less than 20 degrees, or
+    /// less than [`FRONT_MAX_YAW_DEG`] when the outline is no clear profile. Otherwise a
+    /// profile, if the head's outline matches the generic head's profile (the direction is
+    /// the better of the two matches). A photo with neither gives the face detector's
+    /// error.
     pub fn view(&self, image: Image<'_>) -> Result<ViewGuess, LandmarkError> {
         let face = self.find_face(&image);
         let yaw = face
             .as_ref()
             .ok()
             .map(|f| crate::points::mesh_yaw_deg(&f.mesh));
+        // Clearly frontal; or frontal enough, and the outline is no clear profile.
+        let clear_profile = || self.profile_facing(&image).is_some();
         if let Some(y) = yaw
-            && y.abs() < FRONT_MAX_YAW_DEG
+            && (y.abs() < CLEARLY_FRONT_YAW_DEG
+                || (y.abs() < FRONT_MAX_YAW_DEG && !clear_profile()))
         {
             return Ok(ViewGuess {
                 view: PhotoView::Front,
@@ -233,8 +263,13 @@ impl Models {
     }
 
     /// The direction of the photo's profile, if it shows one.
+    /// (A clear direction only: a head seen from the front matches the generic profile
+    /// about equally badly both ways.)
     pub(crate) fn profile_facing(&self, img: &Image<'_>) -> Option<Facing> {
-        self.profile(img).ok().map(|p| p.facing)
+        self.profile(img)
+            .ok()
+            .filter(SidePoints::is_clear_profile)
+            .map(|p| p.facing)
     }
 
     /// The profile analysis of [`Models::side`], without the front-face check.
@@ -333,7 +368,13 @@ impl Models {
         if margin < FACING_MARGIN && !agrees {
             warnings.push(Warning::FacingUncertain);
         }
-        let found = place_points(generic, &edges, &best);
+        let mut found = place_points(generic, &edges, &best);
+        for &(name, forward, down) in SIDE_OFFSETS {
+            if let Some((q, _)) = found.get_mut(name) {
+                q[0] += forward * GENERIC_IOD_M;
+                q[1] += down * GENERIC_IOD_M;
+            }
+        }
         // Confidence: how well the outline matches the generic profile, and how sure the
         // direction is.
         let base = ((1.0 - best.residual_m / MAX_ALIGN_RESIDUAL_M) * 1.2).clamp(0.3, 1.0)
@@ -390,6 +431,7 @@ impl Models {
             facing: best.facing,
             points,
             outline,
+            outline_match_mm: 1000.0 * best.residual_m,
             warnings,
         })
     }
@@ -1051,8 +1093,8 @@ impl Kind {
             Kind::Shape => 0.85,
             Kind::OnOutline => 0.6,
             Kind::UnderHair => 0.45,
-            Kind::FaceInside => 0.35,
-            Kind::HeadInside => 0.25,
+            Kind::FaceInside => 0.6,
+            Kind::HeadInside => 0.5,
         }
     }
     fn source(self) -> Source {
@@ -1062,6 +1104,24 @@ impl Kind {
         }
     }
 }
+
+/// The generic head's distance between the outer eye corners, metres.
+const GENERIC_IOD_M: f64 = 0.0916;
+
+/// Corrections `(name, forward, down)` added to the side points, in inter-ocular distances
+/// (toward the face, down): the mean offset of our rule from the generic head's vertex of
+/// that name on 20 synthetic people photographed as phones do and from ten times as far
+/// (`crates/landmarks/tests/synthetic.rs`), where the two agree: the back of the head's
+/// vertex lies below the most posterior point, the forehead's above a third of the way up,
+/// the upper forehead's behind the outline's extreme, the neck's front higher and further
+/// forward, the under-chin point further back.
+const SIDE_OFFSETS: &[(&str, f64, f64)] = &[
+    ("back_of_head", 0.0, 0.07),
+    ("forehead", 0.0, -0.09),
+    ("upper_forehead", -0.09, 0.0),
+    ("neck_front", 0.04, 0.055),
+    ("under_chin", -0.055, 0.0),
+];
 
 /// Thickness of hair assumed over the skull's top and back, metres (as in the front view).
 const HAIR_M: f64 = 0.01;
@@ -1129,7 +1189,7 @@ fn place_points(
             &mut front_in(prior - 0.01, (prior + 0.01).min(nt[1] - 0.008)),
             &|p| {
                 let depth = -(d[0] * (p[1] - nt[1]) - d[1] * (p[0] - nt[0])) / len;
-                depth - 0.15 * (p[1] - prior).abs()
+                depth - 0.5 * (p[1] - prior).abs()
             },
         )
         .unwrap_or(gp("nasion"))

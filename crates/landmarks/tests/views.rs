@@ -70,6 +70,11 @@ fn profiles_are_told_from_front_photos_and_their_direction_found() {
         );
         let found = models.side(img).unwrap();
         assert_eq!(found.facing, facing);
+        assert!(
+            found.is_clear_profile(),
+            "seed {seed}: {} mm",
+            found.outline_match_mm
+        );
         for name in SIDE_POINT_NAMES {
             let p = found.points[name];
             assert!((0.0..=1.0).contains(&p.confidence), "{name}");

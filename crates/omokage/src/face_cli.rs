@@ -38,7 +38,9 @@ They are stored as JSON:
   is on the image's right. The side view's extra outline points (throat, under_chin, nape,
   occiput_upper, crown, upper_forehead) are optional and used when given.
 - confidence (optional): how much each point can be trusted, 0 to 1, as `omokage face
-  points` writes it. The fit ignores it; `omokage face check` colours the points by it.
+  points` writes it. The fit lets a point under 0.7 pull the head only in part (none
+  under 0.2; `face fit --ignore-confidence` treats all as sure); `omokage face check`
+  colours the points by it.
 
 `omokage face fit` uses a file with every required point as it is (no models needed). A
 file with only some points corrects the automatic ones: the points are found in the photo
@@ -147,6 +149,12 @@ struct FitArgs {
     /// Side of the square texture in pixels.
     #[arg(long, default_value_t = omokage_person::DEFAULT_TEXTURE_SIZE)]
     texture_size: u32,
+    /// Treat every point as certain. By default a point found with little confidence (the
+    /// `confidence` of a points file, under 0.7) pulls the head toward itself only in part,
+    /// and not at all under 0.2: the generic head's shape fills in where the finder was
+    /// unsure. Points without a confidence (marked by hand) always count fully.
+    #[arg(long)]
+    ignore_confidence: bool,
     /// Output person directory (person.toml, mesh.bin, texture.png); replaced atomically.
     #[arg(short, long, value_name = "DIR")]
     output: PathBuf,
@@ -357,6 +365,7 @@ fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()> {
         k_times_head_height: a.k,
         affine: true,
         texture_size: a.texture_size,
+        use_confidence: !a.ignore_confidence,
     };
     let inputs: Vec<&Path> = [
         Some(a.front.as_path()),

@@ -122,6 +122,9 @@ pub struct BuildOptions {
     pub affine: bool,
     /// Side of the square texture, pixels (16..=8192).
     pub texture_size: u32,
+    /// Weigh the points by their confidences, when the points have them
+    /// (`omokage_face_fit::FitOptions::use_confidence`; default `true`).
+    pub use_confidence: bool,
 }
 
 impl Default for BuildOptions {
@@ -131,6 +134,7 @@ impl Default for BuildOptions {
             k_times_head_height: None,
             affine: true,
             texture_size: DEFAULT_TEXTURE_SIZE,
+            use_confidence: true,
         }
     }
 }
@@ -243,6 +247,7 @@ pub fn build_person_from(
     let fit_options = FitOptions {
         k,
         affine: options.affine,
+        use_confidence: options.use_confidence,
     };
     progress(&format!(
         "fitting the generic head to {} feature points{}",
