@@ -29,6 +29,11 @@
 //! the image's top-left corner, pixel centres at half-integers. "l" is the subject's left:
 //! the image's right in a front photo.
 //!
+//! After placement, the points listed in `points.rs` (`FRONT_OFFSETS`: the outer eye
+//! corners, the brows' ends, the lower lip, the jaw's middle and back points) are moved by
+//! the mean offset of MediaPipe's landmark from the generic head's vertex of that name,
+//! measured on 20 synthetic people and checked on the astronaut photo.
+//!
 //! # Which point is which
 //!
 //! Heights are measured in the face's frame: perpendicular to the line through the outer eye
@@ -65,8 +70,9 @@
 //!
 //! # Confidence
 //!
-//! `c = sqrt(presence x detection score)`; mesh points `0.95 c`; outline points (chin, jaw,
-//! cheekbones, temples) `0.8 c`, on the side turned away from the camera also times
+//! `c = sqrt(presence x detection score)`; mesh points `0.95 c` (the nose tip and the
+//! subnasale `0.57 c`: their height is less sure); outline points (chin, jaw, cheekbones)
+//! `0.8 c`, the temples `0.48 c`, on the side turned away from the camera also times
 //! `1 - yaw / 45 deg` (at least 0.3); silhouette points `0.45 c`; points placed by
 //! proportions alone `0.25 c`; points that fell outside the photo (moved onto its edge) at
 //! most 0.1.

@@ -78,6 +78,17 @@ const INNER_FACTOR: f64 = 0.95;
 const OUTLINE_FACTOR: f64 = 0.8;
 const SILHOUETTE_FACTOR: f64 = 0.45;
 const PROPORTIONS_FACTOR: f64 = 0.25;
+/// The temples' share of the outline's confidence: the oval there runs 0.07-0.1
+/// inter-ocular distances from the generic head's temple points, inward or outward with
+/// the camera's distance (20 synthetic people), so no fixed offset corrects it.
+const TEMPLE_FACTOR: f64 = 0.6;
+/// Mesh points whose height is less sure: the nose tip and the subnasale sit 0.06
+/// inter-ocular distances above the generic head's on 20 synthetic people, near and far,
+/// but not on the astronaut photo, so no offset is applied; their confidence is lowered
+/// by [`UNSURE_HEIGHT_FACTOR`] instead.
+const UNSURE_HEIGHT: [&str; 2] = ["nose_tip", "subnasale"];
+/// See [`UNSURE_HEIGHT`].
+const UNSURE_HEIGHT_FACTOR: f64 = 0.6;
 
 /// Yaw (degrees) above which a warning is given.
 const TURNED_WARNING_DEG: f64 = 15.0;
@@ -137,7 +148,12 @@ pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<
     };
     let inner = base * INNER_FACTOR;
     for &(name, i) in MESH_POINTS {
-        put(name, m(i), inner, Source::Mesh);
+        let factor = if UNSURE_HEIGHT.contains(&name) {
+            UNSURE_HEIGHT_FACTOR
+        } else {
+            1.0
+        };
+        put(name, m(i), inner * factor, Source::Mesh);
     }
     for &(name, i, j) in MESH_MIDPOINTS {
         put(name, mid(i, j), inner, Source::Mesh);
@@ -188,7 +204,12 @@ pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<
         let [x, d] = at_height(&chain, nose_scale(generic::CHEEKBONE_Y));
         put(cheek, frame.photo(x, d), outline, Source::Outline);
         let [x, d] = at_height(&chain, nose_scale(generic::TEMPLE_Y));
-        put(temple, frame.photo(x, d), outline, Source::Outline);
+        put(
+            temple,
+            frame.photo(x, d),
+            outline * TEMPLE_FACTOR,
+            Source::Outline,
+        );
     }
     put("chin", m(152), base * OUTLINE_FACTOR, Source::Outline);
 
