@@ -245,8 +245,15 @@ impl Models {
         let (w, h) = (img.width as f64, img.height as f64);
         // A square crop around the head, for four to eight times the resolution.
         let side = 2.2 * head.depth_px;
-        let origin = [head.centre_x - side / 2.0, head.top_y - 0.3 * head.depth_px];
-        let mask = self.segment(img, origin, [side, side])?;
+        let mut origin = [head.centre_x - side / 2.0, head.top_y - 0.3 * head.depth_px];
+        let mut mask = self.segment(img, origin, [side, side])?;
+        // The head reaching the crop's top (the whole photo's mask missed the hair): once
+        // more, higher, unless that is the photo's top already.
+        let n = SEGMENTATION_SIDE;
+        if origin[1] > 0.0 && mask.prob[..n].iter().any(|&p| p >= 0.5) {
+            origin[1] = (origin[1] - 0.35 * side).max(-0.1 * side);
+            mask = self.segment(img, origin, [side, side])?;
+        }
         let mut edges = edge_points(&mask, [w, h]);
         if edges.points.len() < 50 {
             return Ok(None);
@@ -1253,7 +1260,7 @@ fn place_points(
     let top_x = gp("head_top")[0];
     let top = cloud
         .iter()
-        .filter(|e| e.normal[1] < -0.2 && (e.at[0] - top_x).abs() < 0.004)
+        .filter(|e| e.normal[1] < -0.2 && (e.at[0] - top_x).abs() < 0.004 && e.at[1] < na[1] - 0.04)
         .map(|e| e.at)
         .min_by(|p, q| p[1].total_cmp(&q[1]))
         .map(|p| [top_x, p[1]])
