@@ -37,7 +37,7 @@ use std::time::Instant;
 
 use common::models;
 use omokage_face_fit::{FitOptions, PointsFile, fit};
-use omokage_generic_model::GenericModel;
+use omokage_generic_model::{GenericModel, mean_distance_after_similarity};
 use omokage_landmarks::{
     Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES, SidePoints,
 };
@@ -60,74 +60,16 @@ const LONG_SIDE_PX: u32 = 1024;
 const FIRST_SEED: u64 = 1000;
 
 /// A synthetic person: name and per-vertex positions, metres (the generic topology).
-struct Person {
-    name: String,
-    positions: Vec<[f32; 3]>,
-}
+type Person = omokage_generic_model::Variant;
 
 /// The people of `people.bin` (layout in `crates/face-fit/tests/fixtures/people.md`).
 fn people(model: &GenericModel) -> Vec<Person> {
-    let b: &[u8] = include_bytes!(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../face-fit/tests/fixtures/people.bin"
-    ));
-    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    assert_eq!(&b[0..4], b"OMG2");
-    let (np, nv) = (u32_at(4) as usize, u32_at(8) as usize);
-    assert_eq!(
-        nv,
-        model.positions.len(),
-        "people.bin does not match the asset"
-    );
-    let mut o = 12;
-    let mut out = Vec::new();
-    for _ in 0..np {
-        let len = u32_at(o) as usize;
-        o += 4;
-        let name = String::from_utf8(b[o..o + len].to_vec()).unwrap();
-        o += len.div_ceil(4) * 4;
-        let mut positions = model.positions.clone();
-        for p in positions.iter_mut() {
-            for x in p.iter_mut() {
-                *x += i16::from_le_bytes([b[o], b[o + 1]]) as f32 * 1e-5;
-                o += 2;
-            }
-        }
-        out.push(Person { name, positions });
-    }
-    assert_eq!(o, b.len());
-    out
-}
-
-/// Mean distance between corresponding vertices after the best uniform scale + translation
-/// of `a` onto `b` (least squares), in `b`'s units.
-fn mean_distance_after_similarity(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
-    let n = a.len() as f64;
-    let (mut ma, mut mb) = ([0.0; 3], [0.0; 3]);
-    for (p, q) in a.iter().zip(b) {
-        for k in 0..3 {
-            ma[k] += p[k] as f64 / n;
-            mb[k] += q[k] as f64 / n;
-        }
-    }
-    let (mut num, mut den) = (0.0, 0.0);
-    for (p, q) in a.iter().zip(b) {
-        for k in 0..3 {
-            num += (p[k] as f64 - ma[k]) * (q[k] as f64 - mb[k]);
-            den += (p[k] as f64 - ma[k]).powi(2);
-        }
-    }
-    let s = num / den;
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            (0..3)
-                .map(|k| (s * (p[k] as f64 - ma[k]) + mb[k] - q[k] as f64).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .sum::<f64>()
-        / n
+    model
+        .read_variants(include_bytes!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../face-fit/tests/fixtures/people.bin"
+        )))
+        .expect("people.bin does not match the asset")
 }
 
 fn generic_texture(model: &GenericModel) -> Texture {

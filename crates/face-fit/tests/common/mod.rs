@@ -9,39 +9,12 @@ pub const SCALE: f64 = 2000.0;
 
 /// A synthetic person from tests/fixtures/people.bin (layout in people.md): name and
 /// per-vertex positions, metres.
-pub struct Person {
-    pub name: String,
-    pub positions: Vec<[f32; 3]>,
-}
+pub type Person = omokage_generic_model::Variant;
 
 pub fn people(model: &GenericModel) -> Vec<Person> {
-    let b: &[u8] = include_bytes!("../fixtures/people.bin");
-    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    assert_eq!(&b[0..4], b"OMG2");
-    let (np, nv) = (u32_at(4) as usize, u32_at(8) as usize);
-    assert_eq!(
-        nv,
-        model.positions.len(),
-        "fixture does not match the asset"
-    );
-    let mut o = 12;
-    let mut out = Vec::new();
-    for _ in 0..np {
-        let len = u32_at(o) as usize;
-        o += 4;
-        let name = String::from_utf8(b[o..o + len].to_vec()).unwrap();
-        o += len.div_ceil(4) * 4;
-        let mut positions = model.positions.clone();
-        for p in positions.iter_mut() {
-            for x in p.iter_mut() {
-                *x += i16::from_le_bytes([b[o], b[o + 1]]) as f32 * 1e-5;
-                o += 2;
-            }
-        }
-        out.push(Person { name, positions });
-    }
-    assert_eq!(o, b.len());
-    out
+    model
+        .read_variants(include_bytes!("../fixtures/people.bin"))
+        .expect("fixture does not match the asset")
 }
 
 /// Front and side "photos" (points files) of a head with the model's topology.
@@ -74,36 +47,7 @@ impl Rng {
     }
 }
 
-/// Best uniform scale + translation of `a` onto `b` (least squares); returns mean distance.
-pub fn mean_distance_after_similarity(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
-    let n = a.len() as f64;
-    let mut ma = [0.0; 3];
-    let mut mb = [0.0; 3];
-    for (p, q) in a.iter().zip(b) {
-        for k in 0..3 {
-            ma[k] += p[k] as f64 / n;
-            mb[k] += q[k] as f64 / n;
-        }
-    }
-    let (mut num, mut den) = (0.0, 0.0);
-    for (p, q) in a.iter().zip(b) {
-        for k in 0..3 {
-            num += (p[k] as f64 - ma[k]) * (q[k] as f64 - mb[k]);
-            den += (p[k] as f64 - ma[k]).powi(2);
-        }
-    }
-    let s = num / den;
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            (0..3)
-                .map(|k| (s * (p[k] as f64 - ma[k]) + mb[k] - q[k] as f64).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .sum::<f64>()
-        / n
-}
+pub use omokage_generic_model::mean_distance_after_similarity;
 
 /// A random plausible reshaping of a head: per-axis scaling by 5-10 % (either way) about the
 /// nose tip's height, plus smooth bumps of up to 4 mm with wavelengths of 10-20 cm.
