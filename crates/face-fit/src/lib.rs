@@ -150,32 +150,12 @@ pub struct PointsFile {
 fn unique_confidences<'de, D: serde::Deserializer<'de>>(
     d: D,
 ) -> Result<BTreeMap<String, f64>, D::Error> {
-    struct Unique;
-    impl<'de> serde::de::Visitor<'de> for Unique {
-        type Value = BTreeMap<String, f64>;
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            f.write_str("an object of point names and confidences 0..=1")
-        }
-        fn visit_map<A: serde::de::MapAccess<'de>>(
-            self,
-            mut a: A,
-        ) -> Result<Self::Value, A::Error> {
-            let mut out = BTreeMap::new();
-            use serde::de::Error;
-            while let Some(name) = a.next_key::<String>()? {
-                let c: f64 = a
-                    .next_value()
-                    .map_err(|e| A::Error::custom(format!("the confidence of {name:?}: {e}")))?;
-                if out.insert(name.clone(), c).is_some() {
-                    return Err(A::Error::custom(format!(
-                        "the confidence of {name:?} is given twice"
-                    )));
-                }
-            }
-            Ok(out)
-        }
-    }
-    d.deserialize_map(Unique)
+    unique_names(
+        d,
+        "an object of point names and confidences 0..=1",
+        |name| format!("the confidence of {name:?}"),
+        |_, c: f64| Ok(c),
+    )
 }
 
 /// Deserializes the `points` object, refusing a point name that occurs twice (JSON allows
@@ -183,38 +163,66 @@ fn unique_confidences<'de, D: serde::Deserializer<'de>>(
 fn unique_points<'de, D: serde::Deserializer<'de>>(
     d: D,
 ) -> Result<BTreeMap<String, [f64; 2]>, D::Error> {
-    struct Unique;
-    impl<'de> serde::de::Visitor<'de> for Unique {
-        type Value = BTreeMap<String, [f64; 2]>;
+    unique_names(
+        d,
+        "an object of point names and [x, y] pixel positions",
+        |name| format!("the point {name:?}"),
+        |name, at: Vec<f64>| {
+            let n = at.len();
+            at.try_into()
+                .map_err(|_| format!("the point {name:?} has {n} coordinates, [x, y] expected"))
+        },
+    )
+}
+
+/// An object of names to values, each read as `R` and converted by `convert`; a name given
+/// twice is refused. `label` names an entry in messages ("the point \"nose_tip\"").
+fn unique_names<'de, D, R, T>(
+    d: D,
+    expecting: &'static str,
+    label: fn(&str) -> String,
+    convert: fn(&str, R) -> Result<T, String>,
+) -> Result<BTreeMap<String, T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    R: serde::Deserialize<'de>,
+{
+    struct Unique<R, T> {
+        expecting: &'static str,
+        label: fn(&str) -> String,
+        convert: fn(&str, R) -> Result<T, String>,
+    }
+    impl<'de, R: serde::Deserialize<'de>, T> serde::de::Visitor<'de> for Unique<R, T> {
+        type Value = BTreeMap<String, T>;
         fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            f.write_str("an object of point names and [x, y] pixel positions")
+            f.write_str(self.expecting)
         }
         fn visit_map<A: serde::de::MapAccess<'de>>(
             self,
             mut a: A,
         ) -> Result<Self::Value, A::Error> {
-            let mut out = BTreeMap::new();
             use serde::de::Error;
+            let mut out = BTreeMap::new();
             while let Some(name) = a.next_key::<String>()? {
-                let at: Vec<f64> = a
+                let raw: R = a
                     .next_value()
-                    .map_err(|e| A::Error::custom(format!("the point {name:?}: {e}")))?;
-                let at: [f64; 2] = at.try_into().map_err(|v: Vec<f64>| {
-                    A::Error::custom(format!(
-                        "the point {name:?} has {} coordinates, [x, y] expected",
-                        v.len()
-                    ))
-                })?;
-                if out.insert(name.clone(), at).is_some() {
+                    .map_err(|e| A::Error::custom(format!("{}: {e}", (self.label)(&name))))?;
+                let value = (self.convert)(&name, raw).map_err(A::Error::custom)?;
+                if out.insert(name.clone(), value).is_some() {
                     return Err(A::Error::custom(format!(
-                        "the point {name:?} is given twice"
+                        "{} is given twice",
+                        (self.label)(&name)
                     )));
                 }
             }
             Ok(out)
         }
     }
-    d.deserialize_map(Unique)
+    d.deserialize_map(Unique {
+        expecting,
+        label,
+        convert,
+    })
 }
 
 impl PointsFile {

@@ -45,11 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     // Side: ten random synthetic profiles with the long side 1024 px.
     let model = omokage_generic_model::GenericModel::load()?;
-    let tex = omokage_person::Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )?;
+    let tex = omokage_person::generic_texture(&model)?;
     let (mut side_ms, mut view_ms) = (Vec::new(), Vec::new());
     for seed in 1..=10u64 {
         use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};

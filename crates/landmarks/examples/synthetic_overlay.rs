@@ -11,7 +11,6 @@ use std::path::PathBuf;
 
 use omokage_generic_model::GenericModel;
 use omokage_landmarks::{Image, Models};
-use omokage_person::Texture;
 use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -59,11 +58,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &dir.join("selfie_segmentation.onnx"),
     )?;
     let model = GenericModel::load()?;
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )?;
+    let tex = omokage_person::generic_texture(&model)?;
     for seed in from..to {
         let view = views[(seed as usize) % views.len()];
         let mut shot = CameraShot::random(seed, view);

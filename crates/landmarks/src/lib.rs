@@ -183,8 +183,8 @@ mod sample;
 mod side;
 
 pub use side::{
-    CLEAR_PROFILE_MM, FRONT_MAX_YAW_DEG, Facing, MIN_PROFILE_DEPTH_PX, PhotoView,
-    SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints, ViewGuess,
+    CLEAR_PROFILE_MM, FRONT_MAX_YAW_DEG, Facing, Found, MIN_PROFILE_DEPTH_PX, PhotoView,
+    SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints, ViewGuess, ViewKind,
 };
 
 use std::collections::BTreeMap;
@@ -733,11 +733,11 @@ impl Models {
     /// A face turned [`FRONT_MAX_YAW_DEG`] or more is refused as a profile
     /// ([`LandmarkError::ProfileAsFront`]).
     pub fn front(&self, image: Image<'_>) -> Result<FrontPoints, LandmarkError> {
-        let a = match self.analyse(image) {
-            Ok(a) => a,
+        match self.find_face(&image) {
+            Ok(face) => self.front_from(&image, face),
             // No front face: say so if the photo is a profile.
             Err(e @ (LandmarkError::NoFace { .. } | LandmarkError::NotAFace { .. })) => {
-                return Err(match self.profile_facing(&image) {
+                Err(match self.profile_facing(&image) {
                     Some(facing) => LandmarkError::ProfileAsFront {
                         reason: format!(
                             "no face seen from the front; the head's outline is a profile facing {}",
@@ -745,11 +745,20 @@ impl Models {
                         ),
                     },
                     None => e,
-                });
+                })
             }
-            Err(e) => return Err(e),
-        };
-        let yaw = points::mesh_yaw_deg(&a.mesh);
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The front points from a face already found in `image` (the segmentation and the
+    /// named points).
+    pub(crate) fn front_from(
+        &self,
+        image: &Image<'_>,
+        face: FoundFace,
+    ) -> Result<FrontPoints, LandmarkError> {
+        let yaw = points::mesh_yaw_deg(&face.mesh);
         if yaw.abs() >= FRONT_MAX_YAW_DEG {
             return Err(LandmarkError::ProfileAsFront {
                 reason: format!(
@@ -758,6 +767,15 @@ impl Models {
                 ),
             });
         }
+        let (w, h) = (image.width, image.height);
+        let a = Analysis {
+            image_size: [w, h],
+            mask: self.segment(image, [0.0, 0.0], [w as f64, h as f64])?,
+            faces: face.faces,
+            face: face.face,
+            mesh: face.mesh,
+            presence: face.presence,
+        };
         let (points, mut pose_warnings) = points::front_points(&a);
         let mut warnings = Vec::new();
         if a.faces.len() > 1 {
@@ -767,20 +785,21 @@ impl Models {
         }
         warnings.append(&mut pose_warnings);
         let [cx, cy] = a.face.centre;
-        let [w, h] = a.face.size;
+        let [fw, fh] = a.face.size;
         Ok(FrontPoints {
-            image_size: [image.width, image.height],
+            image_size: [w, h],
             points,
             faces: a.faces.len(),
             detection_score: a.face.score,
             presence_score: a.presence,
-            face_box: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
+            face_box: [cx - fw / 2.0, cy - fh / 2.0, cx + fw / 2.0, cy + fh / 2.0],
             mesh: a.mesh,
             warnings,
         })
     }
 
-    /// Detector, mesh and segmentation on a photo.
+    /// Detector, mesh and segmentation on a photo (for the debug overlays).
+    #[cfg(test)]
     pub(crate) fn analyse(&self, img: Image<'_>) -> Result<Analysis, LandmarkError> {
         let face = self.find_face(&img)?;
         let (w, h) = (img.width, img.height);

@@ -6,7 +6,9 @@ use std::sync::OnceLock;
 
 use omokage_generic_model::{GenericModel, Material};
 
-use crate::{Image, LandmarkError, Mask, Models, Point, SEGMENTATION_SIDE, Source, Warning};
+use crate::{
+    FrontPoints, Image, LandmarkError, Mask, Models, Point, SEGMENTATION_SIDE, Source, Warning,
+};
 
 /// Which way a profile faces in the photo.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -71,6 +73,32 @@ pub const SIDE_OUTLINE_POINT_NAMES: [&str; 6] = [
     "crown",
     "upper_forehead",
 ];
+
+/// The two views, as [`Models::find`] is told which to expect.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViewKind {
+    /// A front photo.
+    Front,
+    /// A profile, either way.
+    Side,
+}
+
+/// The points of a photo, of the view [`Models::find`] judged.
+#[derive(Debug, Clone)]
+pub enum Found {
+    /// A front photo's.
+    Front(FrontPoints),
+    /// A profile's.
+    Side(SidePoints),
+}
+
+/// What [`Models::judge`] found: the judgement, and the face and the profile found on the
+/// way (for [`Models::find`]).
+struct Judged {
+    guess: ViewGuess,
+    face: Option<crate::FoundFace>,
+    profile: Option<Result<SidePoints, LandmarkError>>,
+}
 
 /// The result of [`Models::side`].
 #[derive(Debug, Clone)]
@@ -159,41 +187,114 @@ impl Models {
     /// the better of the two matches). A photo with neither gives the face detector's
     /// error.
     pub fn view(&self, image: Image<'_>) -> Result<ViewGuess, LandmarkError> {
-        let face = self.find_face(&image);
+        self.judge(&image).map(|j| j.guess)
+    }
+
+    /// The view (as [`Models::view`] judges it) and its points in one pass: the face and
+    /// the profile found while judging are not looked for again.
+    ///
+    /// `wanted`: the view the caller was told. A photo judged to show the other view is
+    /// refused ([`LandmarkError::ProfileAsFront`], [`LandmarkError::FrontAsProfile`]); a
+    /// photo that cannot be judged is analysed as `wanted` says (that analysis reports what
+    /// is wrong). Returns the judgement too, `None` in that last case.
+    pub fn find(
+        &self,
+        image: Image<'_>,
+        wanted: Option<ViewKind>,
+    ) -> Result<(Found, Option<ViewGuess>), LandmarkError> {
+        let judged = match self.judge(&image) {
+            Ok(j) => j,
+            Err(e) => {
+                return match wanted {
+                    Some(ViewKind::Front) => self.front(image).map(|f| (Found::Front(f), None)),
+                    Some(ViewKind::Side) => self.side(image).map(|s| (Found::Side(s), None)),
+                    None => Err(e),
+                };
+            }
+        };
+        let Judged {
+            guess,
+            face,
+            profile,
+        } = judged;
+        match (guess.view, wanted) {
+            (PhotoView::Front, Some(ViewKind::Side)) => Err(LandmarkError::FrontAsProfile {
+                yaw_deg: guess.yaw_deg.unwrap_or(0.0),
+            }),
+            (PhotoView::Side(_), Some(ViewKind::Front)) => Err(LandmarkError::ProfileAsFront {
+                reason: guess.reason,
+            }),
+            (PhotoView::Front, _) => {
+                let points = match face {
+                    Some(face) => self.front_from(&image, face)?,
+                    None => self.front(image)?,
+                };
+                Ok((Found::Front(points), Some(guess)))
+            }
+            (PhotoView::Side(_), _) => {
+                let points = match profile {
+                    Some(p) => p?,
+                    None => self.profile(&image)?,
+                };
+                Ok((Found::Side(points), Some(guess)))
+            }
+        }
+    }
+
+    /// [`Models::view`], keeping the face and the profile it found.
+    fn judge(&self, image: &Image<'_>) -> Result<Judged, LandmarkError> {
+        let face = self.find_face(image);
         let yaw = face
             .as_ref()
             .ok()
             .map(|f| crate::points::mesh_yaw_deg(&f.mesh));
-        // Clearly frontal; or frontal enough, and the outline is no clear profile.
-        let clear_profile = || self.profile_facing(&image).is_some();
+        let clearly_front = yaw.is_some_and(|y| y.abs() < CLEARLY_FRONT_YAW_DEG);
+        // The profile is looked for at most once.
+        let profile = (!clearly_front).then(|| self.profile(image));
+        let clear_profile = profile
+            .as_ref()
+            .is_some_and(|p| p.as_ref().is_ok_and(SidePoints::is_clear_profile));
         if let Some(y) = yaw
-            && (y.abs() < CLEARLY_FRONT_YAW_DEG
-                || (y.abs() < FRONT_MAX_YAW_DEG && !clear_profile()))
+            && (clearly_front || (y.abs() < FRONT_MAX_YAW_DEG && !clear_profile))
         {
-            return Ok(ViewGuess {
-                view: PhotoView::Front,
-                yaw_deg: yaw,
-                reason: format!("a face seen from the front, turned {:.0} degrees", y.abs()),
+            return Ok(Judged {
+                guess: ViewGuess {
+                    view: PhotoView::Front,
+                    yaw_deg: yaw,
+                    reason: format!("a face seen from the front, turned {:.0} degrees", y.abs()),
+                },
+                face: face.ok(),
+                profile,
             });
         }
-        match (face, self.profile(&image)) {
-            (_, Ok(p)) => Ok(ViewGuess {
-                view: PhotoView::Side(p.facing),
-                yaw_deg: yaw,
-                reason: match yaw {
-                    Some(y) => format!(
-                        "the face is turned {:.0} degrees; the head's profile faces {}",
-                        y.abs(),
-                        p.facing.word()
-                    ),
-                    None => format!(
-                        "no front face; the head's profile faces {}",
-                        p.facing.word()
-                    ),
+        match (face, profile) {
+            (_, Some(Ok(p))) => Ok(Judged {
+                guess: ViewGuess {
+                    view: PhotoView::Side(p.facing),
+                    yaw_deg: yaw,
+                    reason: match yaw {
+                        Some(y) => format!(
+                            "the face is turned {:.0} degrees; the head's profile faces {}",
+                            y.abs(),
+                            p.facing.word()
+                        ),
+                        None => format!(
+                            "no front face; the head's profile faces {}",
+                            p.facing.word()
+                        ),
+                    },
                 },
+                face: None,
+                profile: Some(Ok(p)),
             }),
-            (Err(e), Err(_)) => Err(e),
-            (Ok(_), Err(e)) => Err(e),
+            (Err(e), _) => Err(e),
+            (Ok(_), Some(Err(e))) => Err(e),
+            // (not reached: a face that is not clearly frontal has its profile looked for)
+            (Ok(_), None) => Err(LandmarkError::NoProfile {
+                width: image.width,
+                height: image.height,
+                reason: "no profile looked for".into(),
+            }),
         }
     }
 

@@ -73,12 +73,7 @@ fn people(model: &GenericModel) -> Vec<Person> {
 }
 
 fn generic_texture(model: &GenericModel) -> Texture {
-    Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap()
+    omokage_person::generic_texture(model).unwrap()
 }
 
 /// `shot` with its long side `LONG_SIDE_PX` and the same aspect ratio (so the same framing).

@@ -7,9 +7,8 @@ mod common;
 use common::{astronaut, models, view};
 use omokage_generic_model::GenericModel;
 use omokage_landmarks::{
-    Facing, Image, LandmarkError, PhotoView, SIDE_POINT_NAMES, SidePoints, Source,
+    Facing, Found, Image, LandmarkError, PhotoView, SIDE_POINT_NAMES, SidePoints, Source, ViewKind,
 };
-use omokage_person::Texture;
 use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
 
 /// A photo's RGB, width and height, and its exact points by name.
@@ -18,12 +17,7 @@ type Shot = (Vec<u8>, u32, u32, Vec<(String, [f64; 2])>);
 /// A random shot of the generic head with its long side `long` px.
 fn profile(seed: u64, view: ShotView, long: u32) -> Shot {
     let model = GenericModel::load().unwrap();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
     let shot = CameraShot::random(seed, view);
     let k = long as f32 / shot.width.max(shot.height) as f32;
     let (w, h) = (
@@ -152,4 +146,32 @@ fn no_person_or_a_tiny_head_gives_no_profile() {
         ),
         "{e}"
     );
+}
+
+#[test]
+fn find_judges_the_view_and_gives_the_same_points_in_one_pass() {
+    let Some(models) = models() else { return };
+    let img = astronaut();
+    let (found, guess) = models.find(view(&img), None).unwrap();
+    assert_eq!(guess.unwrap().view, PhotoView::Front);
+    let Found::Front(f) = found else {
+        panic!("a front photo gave side points")
+    };
+    assert_eq!(f.points, models.front(view(&img)).unwrap().points);
+    assert!(matches!(
+        models.find(view(&img), Some(ViewKind::Side)),
+        Err(LandmarkError::FrontAsProfile { .. })
+    ));
+    let (rgb, w, h, _) = profile(3, ShotView::SideLeft, 768);
+    let img = Image::new(w, h, &rgb).unwrap();
+    let (found, guess) = models.find(img, Some(ViewKind::Side)).unwrap();
+    assert_eq!(guess.unwrap().view, PhotoView::Side(Facing::Left));
+    let Found::Side(s) = found else {
+        panic!("a profile gave front points")
+    };
+    assert_eq!(s.points, models.side(img).unwrap().points);
+    assert!(matches!(
+        models.find(img, Some(ViewKind::Front)),
+        Err(LandmarkError::ProfileAsFront { .. })
+    ));
 }

@@ -13,7 +13,8 @@ use omokage_data::{Cache, Progress};
 use omokage_face_fit::PointsFile;
 use omokage_generic_model::{GenericModel, View};
 use omokage_landmarks::{
-    Facing, FrontPoints, Image, LandmarkError, Models, PhotoView, Point, SidePoints, Warning,
+    Facing, FrontPoints, Image, LandmarkError, Models, PhotoView, Point, SidePoints, ViewKind,
+    Warning,
 };
 use omokage_person::{PersonError, Photo};
 
@@ -170,51 +171,25 @@ impl<'a> Finder<'a> {
             .with_context(|| format!("{shown}: the decoded photo"))?;
         say(&format!("finding the feature points of {shown} ..."));
         let t0 = Instant::now();
-        let view = match (models.view(image), wanted) {
-            (Ok(guess), wanted) => {
-                let judged = match guess.view {
-                    PhotoView::Front => View::Front,
-                    PhotoView::Side(_) => View::Side,
-                };
-                match wanted {
-                    None => {
-                        say(&format!(
-                            "{shown}: {} ({}); give --view to decide yourself",
-                            describe_view(guess.view),
-                            guess.reason
-                        ));
-                        judged
-                    }
-                    Some(w) if w == judged => w,
-                    Some(View::Front) => {
-                        return Err(mismatch(
-                            LandmarkError::ProfileAsFront {
-                                reason: guess.reason,
-                            },
-                            flags,
-                            path,
-                        ));
-                    }
-                    Some(View::Side) => {
-                        return Err(mismatch(
-                            LandmarkError::FrontAsProfile {
-                                yaw_deg: guess.yaw_deg.unwrap_or(0.0),
-                            },
-                            flags,
-                            path,
-                        ));
-                    }
-                }
-            }
-            // Given the view, let the finder of that view say what is wrong, if anything.
-            (Err(_), Some(w)) => w,
-            (Err(e), None) => return Err(mismatch(e, flags, path)),
+        let kind = wanted.map(|w| match w {
+            View::Front => ViewKind::Front,
+            View::Side => ViewKind::Side,
+        });
+        let (found, guess) = models
+            .find(image, kind)
+            .map_err(|e| mismatch(e, flags, path))?;
+        let found = match found {
+            omokage_landmarks::Found::Front(f) => Found::Front(f),
+            omokage_landmarks::Found::Side(s) => Found::Side(s),
         };
-        let found = match view {
-            View::Front => models.front(image).map(Found::Front),
-            View::Side => models.side(image).map(Found::Side),
+        if let (None, Some(guess)) = (wanted, guess) {
+            say(&format!(
+                "{shown}: {} ({}); give --view to decide yourself",
+                describe_view(guess.view),
+                guess.reason
+            ));
         }
-        .map_err(|e| mismatch(e, flags, path))?;
+        let view = found.view();
         say(&format!(
             "found {} {} points in {shown} ({:.1} s)",
             found.points().len(),

@@ -107,12 +107,7 @@ fn astronaut_fits_renders_and_looks_like_the_photo() {
     let photo = Photo::read(&photo_path).unwrap();
     let rendered = preview::render_as_photo(&person, f, View::Front, &flat_light()).unwrap();
     let mut generic = person.clone();
-    generic.texture = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    generic.texture = omokage_person::generic_texture(&model).unwrap();
     let rendered_generic =
         preview::render_as_photo(&generic, f, View::Front, &flat_light()).unwrap();
     let p = |n: &str| points.points[n];
@@ -744,12 +739,7 @@ fn leftovers(dir: &Path) -> Vec<String> {
 /// A synthetic phone-like photo of the generic head (`photograph_shot`), 480 x 640.
 fn shot(view: synthetic::ShotView) -> Photo {
     let model = GenericModel::load().unwrap();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
     let mut shot = synthetic::CameraShot::new(view).with_size(480, 640);
     shot.distance_m = 0.7;
     shot.focal_35mm = 40.0;

@@ -10,7 +10,7 @@ use common::{run, tempdir};
 
 use image::{ExtendedColorType, ImageEncoder};
 use omokage_generic_model::{GenericModel, View};
-use omokage_person::{Person, Texture, synthetic};
+use omokage_person::{Person, synthetic};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -31,12 +31,7 @@ fn hidden(dir: &Path) -> Vec<String> {
 /// upright writes it, and its points file (in the upright photo's pixels).
 fn phone_photo(dir: &Path) -> (PathBuf, PathBuf) {
     let model = GenericModel::load().unwrap();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
     let (sq, mut points) =
         synthetic::photograph(&model, &model.positions, &tex, View::Front, 256).unwrap();
     let (w, h) = (320usize, 256usize);

@@ -10,7 +10,7 @@
 use std::time::Instant;
 
 use omokage_generic_model::{GenericModel, View};
-use omokage_person::{BuildOptions, MarkedPhoto, Texture, build_person_from, synthetic};
+use omokage_person::{BuildOptions, MarkedPhoto, build_person_from, synthetic};
 
 fn main() {
     let mut runs = 10;
@@ -31,12 +31,7 @@ fn main() {
         .iter()
         .map(|p| [p[0] * 1.08, p[1] * 0.97, p[2] * 1.02])
         .collect();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .expect("texture");
+    let tex = omokage_person::generic_texture(&model).expect("texture");
     let (fp, fpts) = synthetic::photograph(&model, &person, &tex, View::Front, size).unwrap();
     let (sp, spts) = synthetic::photograph(&model, &person, &tex, View::Side, size).unwrap();
     let front = MarkedPhoto {

@@ -13,7 +13,6 @@
 //! - `--dump DIR`: also write every shot at its rendered size to `DIR/shot-<seed>-<view>.png`.
 
 use omokage_generic_model::GenericModel;
-use omokage_person::Texture;
 use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
 
 const TILE: usize = 256;
@@ -47,12 +46,7 @@ fn main() {
     }
     let out = out.expect("usage: shots OUT.png [--seed N] [--size PX] [--points] [--dump DIR]");
     let model = GenericModel::load().expect("generic head");
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .expect("texture");
+    let tex = omokage_person::generic_texture(&model).expect("texture");
     let (cols, rows) = (6usize, 2usize);
     let (sw, sh) = (cols * TILE, rows * TILE);
     let mut sheet = vec![24u8; sw * sh * 4];

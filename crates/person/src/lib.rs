@@ -28,6 +28,8 @@ pub mod synthetic;
 pub mod template;
 pub mod texture;
 
+pub use texture::generic_texture;
+
 use std::path::{Path, PathBuf};
 
 pub use dir::{PersonInfo, SourceView};

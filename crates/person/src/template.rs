@@ -3,7 +3,7 @@
 //! that view as a dot, joined by a thin line to its name in the margin.
 
 use omokage_generic_model::{GenericModel, View};
-use omokage_render::{Background, Light, Mesh, Renderer, Texture};
+use omokage_render::{Background, Light, Mesh, Renderer};
 
 use crate::PersonError;
 use crate::font::{Canvas, text_width};
@@ -49,11 +49,7 @@ pub fn draw_template(
     let (w, total_h) = (h + 2 * margin, h + title_h + foot_h);
     let mut c = Canvas::new(w, total_h, [250, 250, 250, 255]);
 
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )?;
+    let tex = crate::texture::generic_texture(model)?;
     let mesh = Mesh {
         positions: &model.positions,
         normals: None,

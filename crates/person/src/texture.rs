@@ -356,11 +356,7 @@ pub fn project_texture(
             model.positions.len()
         )));
     }
-    let generic = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )?;
+    let generic = generic_texture(model)?;
     let mesh = Mesh {
         positions,
         normals: None,
@@ -594,4 +590,13 @@ fn dilate(rgba: &mut [u8], done: &mut [bool], n: usize, passes: usize) {
             done[i] = true;
         }
     }
+}
+
+/// The generic head's default skin texture (embedded with the model) as a renderer texture.
+pub fn generic_texture(model: &GenericModel) -> Result<Texture, PersonError> {
+    Ok(Texture::new(
+        model.texture.width,
+        model.texture.height,
+        model.texture.rgba.clone(),
+    )?)
 }

@@ -8,8 +8,7 @@ use std::sync::OnceLock;
 
 use omokage_generic_model::{GenericModel, View};
 use omokage_person::{
-    BuildOptions, HeadMesh, MarkedPhoto, Person, PersonError, Texture, build_person_from, glb,
-    synthetic,
+    BuildOptions, HeadMesh, MarkedPhoto, Person, PersonError, build_person_from, glb, synthetic,
 };
 
 /// A small deterministic random generator (xorshift64*).
@@ -33,12 +32,7 @@ fn person() -> &'static Person {
     static P: OnceLock<Person> = OnceLock::new();
     P.get_or_init(|| {
         let model = GenericModel::load().unwrap();
-        let tex = Texture::new(
-            model.texture.width,
-            model.texture.height,
-            model.texture.rgba.clone(),
-        )
-        .unwrap();
+        let tex = omokage_person::generic_texture(&model).unwrap();
         let (fp, fpts) =
             synthetic::photograph(&model, &model.positions, &tex, View::Front, 256).unwrap();
         let front = MarkedPhoto {

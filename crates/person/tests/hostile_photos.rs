@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use image::{ExtendedColorType, ImageEncoder};
 use omokage_generic_model::{GenericModel, View};
-use omokage_person::{Photo, PhotoError, Texture, check, synthetic};
+use omokage_person::{Photo, PhotoError, check, synthetic};
 
 /// A small deterministic random generator (xorshift64*), so the suite is reproducible.
 struct Rng(u64);
@@ -193,12 +193,7 @@ fn a_phone_photo_held_upright_is_checked_upright() {
     // Orientation 6. Its upright points fit it, and the check overlay shows the upright
     // face: the overlay sampled from the decoded photo matches the one from the original.
     let model = GenericModel::load().unwrap();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
     let (sq, mut points) =
         synthetic::photograph(&model, &model.positions, &tex, View::Front, 320).unwrap();
     let (w, h) = (384usize, 320usize);

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use omokage_face_fit::PointsFile;
 use omokage_generic_model::{GenericModel, View};
-use omokage_person::{Texture, ViewPaths, build_person, read_points, synthetic};
+use omokage_person::{ViewPaths, build_person, read_points, synthetic};
 
 /// A small deterministic random generator (xorshift64*).
 struct Rng(u64);
@@ -36,12 +36,7 @@ fn scratch(name: &str) -> PathBuf {
 
 /// The exact front points of the generic head photographed at 256 px.
 fn valid(model: &GenericModel) -> PointsFile {
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(model).unwrap();
     synthetic::photograph(model, &model.positions, &tex, View::Front, 256)
         .unwrap()
         .1

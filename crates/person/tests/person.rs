@@ -98,12 +98,7 @@ fn the_hair_nobody_photographed_takes_the_photo_s_hair_colour() {
     // a fair-haired person: the generic head with its dark scalp painted blond
     let model = GenericModel::load().unwrap();
     let scalp_uv = |name: &str| model.uvs[model.feature_point(name).unwrap().vertex as usize];
-    let generic = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let generic = omokage_person::generic_texture(&model).unwrap();
     let dark = colour_at(&generic, scalp_uv("head_top"));
     let blond = [215u8, 180, 115];
     let rgba: Vec<u8> = model
@@ -140,12 +135,7 @@ fn check_overlay_puts_exact_points_on_the_generic_ones_in_either_profile() {
     // the generic head photographed: every marked point is exactly where the aligned
     // generic point lands, for the front, a right profile and a (mirrored) left profile
     let model = GenericModel::load().unwrap();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
     for (view, mirror) in [
         (View::Front, false),
         (View::Side, false),
@@ -173,12 +163,7 @@ fn check_overlay_puts_exact_points_on_the_generic_ones_in_either_profile() {
 #[test]
 fn check_overlay_colours_points_by_confidence() {
     let model = GenericModel::load().unwrap();
-    let tex = Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
     let (photo, mut points) =
         synthetic::photograph(&model, &model.positions, &tex, View::Front, 400).unwrap();
     let fit = omokage_face_fit::align_view(&model, &points, View::Front).unwrap();

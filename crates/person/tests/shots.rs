@@ -11,12 +11,7 @@ use omokage_person::synthetic::{
 };
 
 fn generic_texture(model: &GenericModel) -> Texture {
-    Texture::new(
-        model.texture.width,
-        model.texture.height,
-        model.texture.rgba.clone(),
-    )
-    .unwrap()
+    omokage_person::generic_texture(model).unwrap()
 }
 
 /// `shot` at a smaller size with the same aspect ratio (and so the same framing): its long
