@@ -24,6 +24,9 @@
 //!    bilinearly, outlines the head and neck.
 //! 4. **Named points** from the mesh, its face oval, the silhouette and the generic head's
 //!    proportions (the table below).
+//! 5. **Look**: the face's inner region is measured for the signs of a drawing (flat fills
+//!    meeting at hard edges: [`Warning::LooksDrawn`], [`PhotoLook`]) and for a photo
+//!    without colour ([`Warning::NoColour`]). Profiles get the same check on their cheek.
 //!
 //! Positions are photo pixels as in face fit's points files: x to the right, y down, (0, 0)
 //! the image's top-left corner, pixel centres at half-integers. "l" is the subject's left:
@@ -115,14 +118,21 @@
 //!    `nose_r_wing`, `mouth_r_corner`; `jaw_r_3`, `ear_top`, `ear_bottom`, `tragus`) are
 //!    the generic head's, carried by a similarity fitted to the face's profile points (the
 //!    first three) or to all the outline's (the rest).
+//! 5. **The ear** is then looked for in the photo: a ring of the ear's size (width 0.55 of
+//!    its height, open at the front where it joins the head) is slid up to 0.35 ear
+//!    heights around that place, scoring the brightness step across the ring (the helix
+//!    and lobe against what is behind them); the three ear points move with the best ring
+//!    when it scores 15 % above the proportional place (else the ear is taken as under
+//!    hair and stays). On the synthetic people this halves the ear's median error at
+//!    0.6-1.5 m (0.113 to 0.055 inter-ocular distances; far photos 0.037 to 0.032).
 //!
 //! Confidence: `b = (1 - residual / 8 mm) x 1.2`, clamped to 0.3 ..= 1 (x 0.6 when the
 //! direction is uncertain), times 0.85 for the profile's shape points (nose, lips, nasion,
 //! chin), 0.6 for outline points placed by height or direction, 0.45 where hair may cover
 //! the skull (head top, crown, back of the head, nape, neck's back), 0.6 for the face's
 //! inside points and 0.5 for the jaw and the ear (as accurate as the outline's on far
-//! photos, 0.03-0.04 inter-ocular distances, but twice that at 0.6-1.5 m, where the ear is
-//! nearer the camera than the profile).
+//! photos, 0.03-0.05 inter-ocular distances, but up to twice that at 0.6-1.5 m, where the
+//! jaw and ear are nearer the camera than the profile).
 //!
 //! [`Models::view`] tells front from profile: the mesh's yaw under [`FRONT_MAX_YAW_DEG`] is
 //! a front photo; otherwise the outline analysis decides the direction. [`Models::front`]
@@ -177,11 +187,16 @@ mod tests {
     }
 }
 mod detect;
+mod drawn;
 mod mesh;
 mod points;
 mod sample;
 mod side;
 
+pub use drawn::{
+    DRAWN_MIN_FLAT, DRAWN_MIN_PALETTE, DRAWN_MIN_STEPS, GREY_MIN_SHARE, INKED_MIN_FLAT,
+    INKED_MIN_STEPS, PhotoLook,
+};
 pub use side::{
     CLEAR_PROFILE_MM, FRONT_MAX_YAW_DEG, Facing, Found, MIN_PROFILE_DEPTH_PX, PhotoView,
     SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints, ViewGuess, ViewKind,
@@ -458,6 +473,15 @@ pub enum Warning {
         /// The point's name.
         point: &'static str,
     },
+    /// The face looks drawn, not photographed (flat fills, a few colours: a drawing, a
+    /// cartoon, a rendered character): the points may be wrong and the head is not a
+    /// person's. See [`PhotoLook`].
+    LooksDrawn {
+        /// The face region's measures.
+        look: PhotoLook,
+    },
+    /// The photo has no colour: the head's texture will be grey.
+    NoColour,
 }
 
 impl std::fmt::Display for Warning {
@@ -491,6 +515,19 @@ impl std::fmt::Display for Warning {
             Warning::OutsidePhoto { point } => {
                 write!(f, "{point}: outside the photo, moved onto its edge")
             }
+            Warning::LooksDrawn { look } => write!(
+                f,
+                "the face looks drawn, not photographed ({:.0} % flat pixels, {:.0} % in 4 \
+                 colours, {:.1} % on hard edges): the points may be wrong and the head will \
+                 not be a real person's",
+                100.0 * look.flat,
+                100.0 * look.palette,
+                100.0 * look.steps
+            ),
+            Warning::NoColour => write!(
+                f,
+                "the photo has no colour: the head's texture will be grey"
+            ),
         }
     }
 }
@@ -786,6 +823,9 @@ impl Models {
         warnings.append(&mut pose_warnings);
         let [cx, cy] = a.face.centre;
         let [fw, fh] = a.face.size;
+        // The detector's box spans brows to mouth: its inner 80 % is the face's skin.
+        let inner = [cx - 0.4 * fw, cy - 0.4 * fh, cx + 0.4 * fw, cy + 0.4 * fh];
+        warnings.extend(drawn::warning(image.rgb, w, h, inner));
         Ok(FrontPoints {
             image_size: [w, h],
             points,

@@ -477,6 +477,7 @@ impl Models {
             warnings.push(Warning::FacingUncertain);
         }
         let mut found = place_points(generic, &edges, &best);
+        find_ear(img, &best, &mut found);
         for &(name, forward, down) in SIDE_OFFSETS {
             if let Some((q, _)) = found.get_mut(name) {
                 q[0] += forward * GENERIC_IOD_M;
@@ -522,6 +523,19 @@ impl Models {
                 points.remove(name);
             }
         }
+        // The face's skin between the eye, the nose's wing, the mouth's corner and the jaw.
+        let skin = ["eye_r_outer", "nose_r_wing", "mouth_r_corner", "jaw_r_3"];
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for p in skin.iter().filter_map(|n| points.get(n)) {
+            lo = [lo[0].min(p.x), lo[1].min(p.y)];
+            hi = [hi[0].max(p.x), hi[1].max(p.y)];
+        }
+        warnings.extend(crate::drawn::warning(
+            img.rgb,
+            w,
+            h,
+            [lo[0], lo[1], hi[0], hi[1]],
+        ));
         let mut front: Vec<[f64; 2]> = edges
             .points
             .iter()
@@ -1505,6 +1519,122 @@ fn place_points(
         &mut out,
     );
     out
+}
+
+/// Ear search: how far (fractions of the ear's height) the ear may lie from where the
+/// proportions put it, either way.
+const EAR_REACH: f64 = 0.35;
+/// The ear's width as a fraction of its height (adult ears: 0.5-0.6).
+const EAR_WIDTH: f64 = 0.55;
+/// The ring's score must beat the proportional place's by this factor to move the ear.
+const EAR_MIN_GAIN: f64 = 1.15;
+
+/// Moves the ear's points (top, bottom, tragus) to the ear seen in the photo: the ear's rim
+/// is a ring of edges running along it (the helix against the skin or hair behind it,
+/// the lobe). A ring of the ear's size, open at the front where the ear joins the head, is
+/// slid over the photo within [`EAR_REACH`] of the proportional place; its score is the
+/// mean brightness gradient across the ring (the component along the ring's normal, so
+/// hair's random strokes score little). The ear moves to the best place when that beats
+/// the proportional one by [`EAR_MIN_GAIN`] and stays under hair otherwise.
+fn find_ear(
+    img: &Image<'_>,
+    align: &Alignment,
+    found: &mut BTreeMap<&'static str, ([f64; 2], Kind)>,
+) {
+    let (Some(&(top, _)), Some(&(bottom, _)), Some(&(tragus, _))) = (
+        found.get("ear_top"),
+        found.get("ear_bottom"),
+        found.get("tragus"),
+    ) else {
+        return;
+    };
+    // In the generic frame (metres, x toward the face): the ear's height, axis and the
+    // ring's centre behind the tragus.
+    let height = (top[0] - bottom[0]).hypot(top[1] - bottom[1]);
+    if height <= 0.0 {
+        return;
+    }
+    let up = [(top[0] - bottom[0]) / height, (top[1] - bottom[1]) / height];
+    let back = [-up[1], up[0]];
+    let back = if back[0] > 0.0 {
+        [-back[0], -back[1]]
+    } else {
+        back
+    };
+    let (a, b) = (EAR_WIDTH * height / 2.0, height / 2.0);
+    let mid = [(top[0] + bottom[0]) / 2.0, (top[1] + bottom[1]) / 2.0];
+    // the front of the ring at the tragus's depth
+    let along = (tragus[0] - mid[0]) * back[0] + (tragus[1] - mid[1]) * back[1];
+    let centre = [
+        mid[0] + (along + a) * back[0],
+        mid[1] + (along + a) * back[1],
+    ];
+    // The ring, from 50 degrees above the front round the back to 50 below: photo points
+    // and their outward normals.
+    let ring: Vec<([f64; 2], [f64; 2])> = (0..48)
+        .map(|k| {
+            let t = (50.0 + 260.0 * k as f64 / 47.0).to_radians();
+            // t = 0 toward the face (-back), 90 deg up
+            let (st, ct) = t.sin_cos();
+            let q = [
+                centre[0] - a * ct * back[0] + b * st * up[0],
+                centre[1] - a * ct * back[1] + b * st * up[1],
+            ];
+            let nq = [
+                -b * ct * back[0] + a * st * up[0],
+                -b * ct * back[1] + a * st * up[1],
+            ];
+            let p = align.photo_of(q);
+            let p2 = align.photo_of([q[0] + 1e-3 * nq[0], q[1] + 1e-3 * nq[1]]);
+            let n = [p2[0] - p[0], p2[1] - p[1]];
+            let l = n[0].hypot(n[1]).max(1e-12);
+            (p, [n[0] / l, n[1] / l])
+        })
+        .collect();
+    let px_per_m = align.scale;
+    let reach = EAR_REACH * height * px_per_m;
+    let luma = |x: f64, y: f64| {
+        let c = crate::sample::bilinear(img, x, y, crate::sample::Border::Replicate);
+        0.3 * c[0] as f64 + 0.59 * c[1] as f64 + 0.11 * c[2] as f64
+    };
+    let h = (0.04 * height * px_per_m).max(1.0);
+    let score = |d: [f64; 2]| {
+        let mut sum = 0.0;
+        for (p, n) in &ring {
+            let (x, y) = (p[0] + d[0], p[1] + d[1]);
+            sum += (luma(x - h * n[0], y - h * n[1]) - luma(x + h * n[0], y + h * n[1])).abs();
+        }
+        sum / ring.len() as f64
+    };
+    let step = (reach / 12.0).max(1.0);
+    let n = (reach / step).ceil() as i64;
+    let here = score([0.0, 0.0]);
+    let mut best = ([0.0, 0.0], here);
+    for j in -n..=n {
+        for i in -n..=n {
+            let d = [i as f64 * step, j as f64 * step];
+            if d[0].hypot(d[1]) > reach {
+                continue;
+            }
+            let v = score(d);
+            if v > best.1 {
+                best = (d, v);
+            }
+        }
+    }
+    if best.1 < EAR_MIN_GAIN * here || best.1 < 4.0 {
+        return;
+    }
+    // The shift back in the generic frame.
+    let o = align.generic_of([0.0, 0.0]);
+    let g = align.generic_of(best.0);
+    let dg = [g[0] - o[0], g[1] - o[1]];
+    for name in ["ear_top", "ear_bottom", "tragus"] {
+        if let Some((q, _)) = found.get_mut(name) {
+            q[0] += dg[0];
+            q[1] += dg[1];
+        }
+    }
 }
 
 /// The `'static` name of a side point.

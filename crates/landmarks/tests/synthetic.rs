@@ -39,7 +39,7 @@ use common::models;
 use omokage_face_fit::{FitOptions, PointsFile, fit};
 use omokage_generic_model::{GenericModel, mean_distance_after_similarity};
 use omokage_landmarks::{
-    Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES, SidePoints,
+    Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES, SidePoints, Warning,
 };
 use omokage_person::Texture;
 use omokage_person::photo::Photo;
@@ -449,7 +449,7 @@ fn bars(view: &str, group: &str) -> (f64, f64) {
         // 0.062 / 0.234
         ("side", "outline") => (0.085, 0.31),
         // 0.113 / 0.227
-        ("side", "ear") => (0.15, 0.3),
+        ("side", "ear") => (0.08, 0.15),
         _ => panic!("no bars for {view} {group}"),
     }
 }
@@ -686,6 +686,34 @@ fn point_table(out: &mut String, errors: &PixelErrors) {
     }
 }
 
+/// The warnings of a shot's result (none when nothing was found).
+fn warnings_of<T>(shot: &Shot<T>, of: impl Fn(&T) -> &[Warning]) -> Vec<Warning> {
+    shot.found
+        .as_ref()
+        .map(|f| of(f).to_vec())
+        .unwrap_or_default()
+}
+
+#[test]
+fn no_synthetic_photo_is_called_drawn_or_grey() {
+    for s in sessions() {
+        let shots = [
+            ("front", warnings_of(&s.front, |f| &f.warnings)),
+            ("far front", warnings_of(&s.far_front, |f| &f.warnings)),
+            ("side", warnings_of(&s.side, |f| &f.warnings)),
+            ("far side", warnings_of(&s.far_side, |f| &f.warnings)),
+        ];
+        for (what, w) in shots {
+            assert!(
+                !w.iter()
+                    .any(|w| matches!(w, Warning::LooksDrawn { .. } | Warning::NoColour)),
+                "{} {what}: {w:?}",
+                s.person.name
+            );
+        }
+    }
+}
+
 #[test]
 fn found_points_are_near_the_true_ones() {
     let sessions = sessions();
@@ -755,12 +783,12 @@ fn found_points_are_near_the_true_ones() {
 /// generic head and no fit gets them closer; 12 of the 20 people gain more from the far
 /// shots, front + side.
 const MIN_GAIN_MM: f64 = 0.5;
-/// The mean kept fraction issue 10 asks for (not reached yet: 42 % measured), printed
+/// The mean kept fraction issue 10 asks for (not reached yet: 46 % measured), printed
 /// beside the measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (42 %).
-const MIN_MEAN_KEPT: f64 = 0.35;
+/// little under what the points give now (46 %).
+const MIN_MEAN_KEPT: f64 = 0.40;
 
 /// Per person of one set of shots: generic, exact and automatic fits (front only, front +
 /// side); prints the table and returns the kept fractions (front + side) of those who count

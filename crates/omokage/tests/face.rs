@@ -1150,7 +1150,14 @@ fn photos_without_a_usable_face_are_refused_by_name() {
     let out = dir.join("out.json");
     let person = dir.join("person");
     let astronaut = data("astronaut.jpg");
+    let cat = data("chelsea.jpg");
     let cases: Vec<(Vec<&str>, &Path, &[&str], &Path)> = vec![
+        (
+            vec!["fit", "--front", s(&cat), "-o", s(&person)],
+            &cat,
+            &["does not see a front face", "a real face"],
+            &person,
+        ),
         (
             vec!["points", s(&plain), "-o", s(&out)],
             &plain,
