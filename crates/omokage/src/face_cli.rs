@@ -118,46 +118,46 @@ struct PointsArgs {
 }
 
 #[derive(Args)]
-struct FitArgs {
+pub(crate) struct FitArgs {
     /// Front photo (PNG or JPEG).
     #[arg(long, value_name = "PHOTO")]
-    front: PathBuf,
+    pub(crate) front: PathBuf,
     /// Feature points of the front photo (JSON, see `omokage face fit --help`) [default:
     /// found automatically]. If the file lacks some points, those are found automatically.
     #[arg(long, value_name = "JSON")]
-    front_points: Option<PathBuf>,
+    pub(crate) front_points: Option<PathBuf>,
     /// Side photo (a profile), optional.
     #[arg(long, value_name = "PHOTO")]
-    side: Option<PathBuf>,
+    pub(crate) side: Option<PathBuf>,
     /// Feature points of the side photo [default: found automatically]; as --front-points.
     #[arg(long, value_name = "JSON", requires = "side")]
-    side_points: Option<PathBuf>,
+    pub(crate) side_points: Option<PathBuf>,
     /// Also write the front points used (found and given, merged) to this file, to check
     /// with `omokage face check` and correct by hand.
     #[arg(long, value_name = "JSON")]
-    save_front_points: Option<PathBuf>,
+    pub(crate) save_front_points: Option<PathBuf>,
     /// Also write the side points used to this file.
     #[arg(long, value_name = "JSON", requires = "side")]
-    save_side_points: Option<PathBuf>,
+    pub(crate) save_side_points: Option<PathBuf>,
     /// Interpolation constant K of f(r) = exp(-K r), as K x head height [default: 6, so a
     /// point's influence falls to 1/e at a sixth of the head's height].
     #[arg(long, value_name = "K")]
-    k: Option<f64>,
+    pub(crate) k: Option<f64>,
     /// The person's name [default: the output directory's name].
     #[arg(long)]
-    name: Option<String>,
+    pub(crate) name: Option<String>,
     /// Side of the square texture in pixels.
     #[arg(long, default_value_t = omokage_person::DEFAULT_TEXTURE_SIZE)]
-    texture_size: u32,
+    pub(crate) texture_size: u32,
     /// Treat every point as certain. By default a point found with little confidence (the
     /// `confidence` of a points file, under 0.7) pulls the head toward itself only in part,
     /// and not at all under 0.2: the generic head's shape fills in where the finder was
     /// unsure. Points without a confidence (marked by hand) always count fully.
     #[arg(long)]
-    ignore_confidence: bool,
+    pub(crate) ignore_confidence: bool,
     /// Output person directory (person.toml, mesh.bin, texture.png); replaced atomically.
     #[arg(short, long, value_name = "DIR")]
-    output: PathBuf,
+    pub(crate) output: PathBuf,
 }
 
 #[derive(Args)]
@@ -342,7 +342,7 @@ fn load_model() -> Result<GenericModel> {
     GenericModel::load().context("loading the embedded generic head")
 }
 
-fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()> {
+pub(crate) fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()> {
     let t0 = Instant::now();
     if let Some(p) = a.output.parent()
         && !p.as_os_str().is_empty()

@@ -4,6 +4,7 @@ mod analyze_cli;
 mod face_cli;
 mod face_points;
 mod lipsync_cli;
+mod serve_cli;
 mod video_cli;
 
 use std::io::IsTerminal;
@@ -62,6 +63,9 @@ enum Command {
     Learn(analyze_cli::LearnArgs),
     /// Build a person's head from photos, preview it, export it (see `omokage face --help`).
     Face(face_cli::FaceArgs),
+    /// Open the studio: a local web page to type Japanese and watch and hear the head speak
+    /// (prints its address; Ctrl-C stops it).
+    Serve(serve_cli::ServeArgs),
     /// Print a speaking style as TOML (a starting point for your own style file).
     Style {
         /// A preset name or a style file.
@@ -214,6 +218,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Lipsync(args) => lipsync_cli::run(&cache, progress, cli.quiet, args),
         Command::Analyze(args) => analyze_cli::analyze(&cache, progress, args),
         Command::Learn(args) => analyze_cli::learn(&cache, progress, cli.quiet, args),
+        Command::Serve(args) => serve_cli::run(args, &cache, cli.quiet),
         Command::Style { style, voice } => {
             parse_voice(&voice)?;
             print!(

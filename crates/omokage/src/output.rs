@@ -49,20 +49,44 @@ pub fn existing<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) -> Vec<&'
 
 /// 16-bit PCM mono WAV (prepared, see [`commit_all`]).
 pub fn write_wav(path: &Path, speech: &Speech) -> Result<OutputFile> {
-    prepare(path, |w| {
-        let spec = hound::WavSpec {
-            channels: 1,
-            sample_rate: speech.plan.sample_rate_hz,
-            bits_per_sample: 16,
-            sample_format: hound::SampleFormat::Int,
-        };
-        let mut wav = hound::WavWriter::new(w, spec)?;
-        for &s in &speech.samples {
-            wav.write_sample((s * 32767.0).round().clamp(-32768.0, 32767.0) as i16)?;
-        }
-        wav.finalize()?;
-        Ok(())
-    })
+    prepare(path, |w| wav_into(w, speech))
+}
+
+/// The speech as a 16-bit PCM mono WAV file in memory.
+pub fn wav_bytes(speech: &Speech) -> Result<Vec<u8>> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    wav_into(&mut out, speech)?;
+    Ok(out.into_inner())
+}
+
+fn wav_into<W: Write + std::io::Seek>(w: W, speech: &Speech) -> Result<()> {
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: speech.plan.sample_rate_hz,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut wav = hound::WavWriter::new(w, spec)?;
+    for &s in &speech.samples {
+        wav.write_sample((s * 32767.0).round().clamp(-32768.0, 32767.0) as i16)?;
+    }
+    wav.finalize()?;
+    Ok(())
+}
+
+/// Phoneme times as HTK label text: one line per phoneme, start and end in 100 ns units,
+/// then the phoneme.
+pub fn lab_text(plan: &SpeechPlan) -> String {
+    let mut out = String::new();
+    for p in &plan.phonemes {
+        out.push_str(&format!(
+            "{} {} {}\n",
+            (p.start_s * 1e7).round() as u64,
+            (p.end_s * 1e7).round() as u64,
+            p.symbol
+        ));
+    }
+    out
 }
 
 /// Phoneme times as an HTK label file (start and end in 100 ns units, then the phoneme), or
@@ -83,15 +107,7 @@ pub fn write_timings(path: &Path, plan: &SpeechPlan) -> Result<OutputFile> {
             serde_json::to_writer_pretty(&mut *w, &doc)?;
             writeln!(w)?;
         } else {
-            for p in &plan.phonemes {
-                writeln!(
-                    w,
-                    "{} {} {}",
-                    (p.start_s * 1e7).round() as u64,
-                    (p.end_s * 1e7).round() as u64,
-                    p.symbol
-                )?;
-            }
+            w.write_all(lab_text(plan).as_bytes())?;
         }
         Ok(())
     })

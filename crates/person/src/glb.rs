@@ -10,7 +10,7 @@ use std::path::Path;
 
 use serde_json::{Value, json};
 
-use crate::{Person, PersonError, vertex_normals};
+use crate::{HeadMesh, Person, PersonError, Texture, vertex_normals};
 
 const ARRAY_BUFFER: u32 = 34962;
 const ELEMENT_ARRAY_BUFFER: u32 = 34963;
@@ -70,7 +70,16 @@ impl Builder {
 
 /// The `.glb` bytes of a person.
 pub fn glb_bytes(person: &Person) -> Result<Vec<u8>, PersonError> {
-    let mesh = &person.mesh;
+    head_glb_bytes(&person.info.name, &person.mesh, &person.texture)
+}
+
+/// The `.glb` bytes of any head of the generic topology (the generic head itself, or a
+/// person's) named `name`, with its texture.
+pub fn head_glb_bytes(
+    name: &str,
+    mesh: &HeadMesh,
+    texture: &Texture,
+) -> Result<Vec<u8>, PersonError> {
     mesh.validate()
         .map_err(|m| PersonError::Invalid(format!("mesh: {m}")))?;
     let n = mesh.positions.len();
@@ -105,18 +114,14 @@ pub fn glb_bytes(person: &Person) -> Result<Vec<u8>, PersonError> {
         let a = b.floats(&dense, true);
         targets.push(json!({"POSITION": a}));
     }
-    let png = omokage_render::encode_png(
-        person.texture.width(),
-        person.texture.height(),
-        person.texture.rgba(),
-    )?;
+    let png = omokage_render::encode_png(texture.width(), texture.height(), texture.rgba())?;
     let img = b.view(&png, None);
     let names: Vec<&str> = mesh.shapes.iter().map(|s| s.name.as_str()).collect();
     let mut primitive = json!({
         "attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv},
         "indices": ind, "material": 0, "mode": 4
     });
-    let mut gmesh = json!({"name": person.info.name, "primitives": []});
+    let mut gmesh = json!({"name": name, "primitives": []});
     if !targets.is_empty() {
         primitive["targets"] = Value::Array(targets);
         gmesh["weights"] = json!(vec![0.0; names.len()]);
@@ -127,7 +132,7 @@ pub fn glb_bytes(person: &Person) -> Result<Vec<u8>, PersonError> {
         "asset": {"version": "2.0", "generator": "omokage-person"},
         "scene": 0,
         "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0, "name": person.info.name}],
+        "nodes": [{"mesh": 0, "name": name}],
         "meshes": [gmesh],
         "materials": [{"name": "head",
             "pbrMetallicRoughness": {"baseColorTexture": {"index": 0},

@@ -1,0 +1,647 @@
+//! `omokage serve`: the studio, a local web page where a person types Japanese and watches
+//! and hears their head speak at once.
+//!
+//! One process: the engine (dictionary + voice) is loaded once per voice and shared by every
+//! request; synthesis runs on tokio's blocking threads. The page and its scripts are
+//! embedded in the binary (`crates/omokage/web/`), so the studio needs no internet.
+//!
+//! The server returns audio and the display plan, never video: the page animates the head
+//! itself against its audio clock. A text is spoken sentence by sentence (the page asks for
+//! the sentences first, then for each one's speech in turn), so playback starts when the
+//! first sentence is ready.
+//!
+//! API (JSON in and out; errors are `{"error": "..."}` with a 4xx/5xx status):
+//! - `GET /api/info`: voices, styles (presets and `DATA/styles/*.toml`), people
+//!   (`generic` and every person directory in `DATA/people/`).
+//! - `POST /api/sentences` `{text, voice}`: `{sentences: [text, ...]}`.
+//! - `POST /api/speak` `{text, voice, style, speed}`: `{duration_s, sample_rate_hz,
+//!   wav_base64, plan, phonemes}` with `plan` the display-plan JSON at 25 fps (as `say
+//!   --display-plan` writes it) and `phonemes` every phoneme's `{symbol, start_s, end_s}`.
+//! - `POST /api/export` `{text, voice, style, speed, format, person, size}`: the whole text
+//!   as a download: `wav`, `lab` (HTK label), `plan` (display-plan JSON) or `mp4` (the
+//!   talking head of `person`, `size` pixels square, H.264 + AAC).
+//! - `GET /api/people/NAME/head.glb`: the head with its mouth shapes as morph targets.
+//! - `POST /api/people/NAME` `{front, side?, replace?}` (photos as base64 JPEG or PNG): the
+//!   points found automatically and the head fitted, as `omokage face fit` does, into
+//!   `DATA/people/NAME` (the photos kept in `DATA/photos/NAME/`); `{name, messages}` with
+//!   what the fit reported (view, warnings, the points to check).
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result};
+use axum::Json;
+use axum::Router;
+use axum::extract::{Path as UrlPath, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use base64::Engine as _;
+use clap::Args;
+use omokage::{Engine, SayOptions, styles, talking};
+use omokage_accent::FrontEnd;
+use omokage_data::{Cache, StderrProgress, Voice as VoiceId};
+use omokage_synth::Voice;
+use serde::Deserialize;
+use serde_json::{Value, json};
+
+/// The page and its scripts, embedded.
+const INDEX_HTML: &str = include_str!("../web/index.html");
+const STUDIO_JS: &str = include_str!("../web/studio.js");
+const HEAD_JS: &str = include_str!("../web/head.js");
+
+/// Longest text one request may speak, characters (a few minutes of speech per sentence
+/// request is far beyond any sentence; the page splits texts into sentences first).
+const MAX_TEXT_CHARS: usize = 20_000;
+
+/// Largest photo upload (both photos, as base64 JSON), bytes.
+const MAX_UPLOAD_BYTES: usize = 96 << 20;
+
+/// Frame rate of the display plans the studio sends, frames per second (the page
+/// interpolates between frames).
+const PLAN_FPS: f64 = 25.0;
+
+/// Arguments of `omokage serve`.
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Port to listen on (0: any free port; the address is printed either way).
+    #[arg(long, default_value_t = 8080)]
+    port: u16,
+    /// Address to listen on (127.0.0.1: this computer only; 0.0.0.0 opens the studio to
+    /// your network, without any password).
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// Folder of the studio's people (`people/NAME/`, as `omokage face fit` writes them)
+    /// and styles (`styles/NAME.toml`) [default: $OMOKAGE_DATA, else
+    /// $XDG_DATA_HOME/omokage, else ~/.local/share/omokage].
+    #[arg(long, value_name = "DIR")]
+    data: Option<PathBuf>,
+    /// Voice loaded before the studio opens (the other is loaded when first asked for).
+    #[arg(long, default_value = "mei")]
+    voice: String,
+}
+
+/// The studio's shared state.
+struct Studio {
+    cache: Cache,
+    data: PathBuf,
+    /// Engines by voice, loaded on first use.
+    engines: Mutex<HashMap<VoiceId, Arc<Engine>>>,
+}
+
+/// The folder of people and styles.
+fn data_dir(arg: Option<PathBuf>) -> Result<PathBuf> {
+    if let Some(d) = arg.or_else(|| std::env::var_os("OMOKAGE_DATA").map(PathBuf::from)) {
+        return Ok(d);
+    }
+    if let Some(x) = std::env::var_os("XDG_DATA_HOME").filter(|x| !x.is_empty()) {
+        return Ok(PathBuf::from(x).join("omokage"));
+    }
+    let home = std::env::var_os("HOME")
+        .filter(|h| !h.is_empty())
+        .context("no --data folder given and $HOME is not set")?;
+    Ok(PathBuf::from(home).join(".local/share/omokage"))
+}
+
+/// Runs the studio until Ctrl-C.
+pub fn run(args: ServeArgs, cache: &Cache, quiet: bool) -> Result<()> {
+    let data = data_dir(args.data)?;
+    for sub in ["people", "styles"] {
+        let d = data.join(sub);
+        std::fs::create_dir_all(&d)
+            .with_context(|| format!("cannot create the studio's folder {}", d.display()))?;
+    }
+    let studio = Arc::new(Studio {
+        cache: cache.clone(),
+        data: data.clone(),
+        engines: Mutex::new(HashMap::new()),
+    });
+    let voice = parse_voice(&args.voice).map_err(|e| anyhow::anyhow!(e.1))?;
+    studio
+        .engine(voice)
+        .map_err(|e| anyhow::anyhow!(e.1))
+        .context("loading the voice")?;
+    let addr: SocketAddr = format!("{}:{}", args.host, args.port)
+        .parse()
+        .with_context(|| format!("not an address to listen on: {}:{}", args.host, args.port))?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the server's threads")?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("cannot listen on {addr}"))?;
+        let local = listener.local_addr()?;
+        // Always printed (the tests and scripts read the address), even with --quiet.
+        eprintln!(
+            "omokage studio: http://{local}/ (people and styles in {}; Ctrl-C to stop)",
+            data.display()
+        );
+        if !quiet {
+            eprintln!(
+                "speak, and fit heads with `omokage face fit ... -o {}/people/NAME`",
+                data.display()
+            );
+        }
+        axum::serve(listener, router(studio))
+            .with_graceful_shutdown(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await
+            .context("the server stopped")
+    })
+}
+
+fn router(studio: Arc<Studio>) -> Router {
+    Router::new()
+        .route(
+            "/",
+            get(|| async { page(INDEX_HTML, "text/html; charset=utf-8") }),
+        )
+        .route(
+            "/studio.js",
+            get(|| async { page(STUDIO_JS, "text/javascript; charset=utf-8") }),
+        )
+        .route(
+            "/head.js",
+            get(|| async { page(HEAD_JS, "text/javascript; charset=utf-8") }),
+        )
+        .route("/api/info", get(info))
+        .route("/api/sentences", post(sentences))
+        .route("/api/speak", post(speak))
+        .route("/api/export", post(export))
+        .route("/api/people/{name}/head.glb", get(head_glb))
+        .route(
+            "/api/people/{name}",
+            post(make_person).layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES)),
+        )
+        .with_state(studio)
+}
+
+fn page(body: &'static str, kind: &'static str) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, kind),
+            (header::CACHE_CONTROL, "no-cache"),
+        ],
+        body,
+    )
+        .into_response()
+}
+
+/// An API error: the status and a message for the user.
+struct ApiError(StatusCode, String);
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (self.0, Json(json!({ "error": self.1 }))).into_response()
+    }
+}
+
+fn bad(msg: impl Into<String>) -> ApiError {
+    ApiError(StatusCode::BAD_REQUEST, msg.into())
+}
+
+fn internal(e: impl std::fmt::Display) -> ApiError {
+    ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())
+}
+
+fn parse_voice(name: &str) -> Result<VoiceId, ApiError> {
+    name.parse::<VoiceId>()
+        .map_err(|_| bad(format!("unknown voice {name:?}: use mei or nitech")))
+}
+
+impl Studio {
+    /// The engine of `voice`, loaded (and fetched, the first time) on first use.
+    fn engine(&self, voice: VoiceId) -> Result<Arc<Engine>, ApiError> {
+        let mut engines = self
+            .engines
+            .lock()
+            .map_err(|_| internal("engine lock poisoned"))?;
+        if let Some(e) = engines.get(&voice) {
+            return Ok(e.clone());
+        }
+        let progress = StderrProgress::new();
+        let dict = self.cache.dictionary(&progress).map_err(internal)?;
+        let front = FrontEnd::load(&dict)
+            .map_err(|e| internal(format!("cannot load the dictionary: {e}")))?;
+        let path = self.cache.voice(voice, &progress).map_err(internal)?;
+        let v = Voice::load(&path).map_err(internal)?;
+        let engine = Arc::new(Engine::from_parts(front, v));
+        engines.insert(voice, engine.clone());
+        Ok(engine)
+    }
+
+    /// Speaks a request's text with its voice, style and speed.
+    fn say(&self, req: &SpeakRequest, voice: VoiceId) -> Result<omokage::Speech, ApiError> {
+        let style_arg = match self.style_file(&req.style) {
+            Some(p) => p.to_string_lossy().into_owned(),
+            None if styles::PRESETS.contains(&req.style.as_str()) => req.style.clone(),
+            None => return Err(bad(format!("unknown style {:?}", req.style))),
+        };
+        let style =
+            styles::resolve(Some(&style_arg), voice.name()).map_err(|e| bad(e.to_string()))?;
+        let options = SayOptions {
+            style,
+            speed: req.speed,
+            pitch_shift_semitones: 0.0,
+        };
+        options.validate().map_err(|e| bad(e.to_string()))?;
+        self.engine(voice)?
+            .say(&req.text, &options)
+            .map_err(|e| bad(e.to_string()))
+    }
+
+    /// The head of `name`: the generic one, or a person directory of the studio's.
+    fn head(&self, name: &str) -> Result<talking::Head, ApiError> {
+        safe_name(name)?;
+        if name == "generic" {
+            return talking::Head::generic().map_err(internal);
+        }
+        let dir = self.data.join("people").join(name);
+        if !dir.join("person.toml").is_file() {
+            return Err(ApiError(
+                StatusCode::NOT_FOUND,
+                format!("no person {name:?} in {}", dir.display()),
+            ));
+        }
+        talking::Head::load(&dir).map_err(internal)
+    }
+
+    /// The style file of a studio style name, if there is one.
+    fn style_file(&self, name: &str) -> Option<PathBuf> {
+        safe_name(name).ok()?;
+        let p = self.data.join("styles").join(format!("{name}.toml"));
+        p.is_file().then_some(p)
+    }
+
+    /// Names of the studio's own styles.
+    fn style_names(&self) -> Vec<String> {
+        names_in(&self.data.join("styles"), |p| {
+            p.extension().is_some_and(|e| e == "toml") && p.is_file()
+        })
+    }
+
+    /// Names of the people in the studio's folder.
+    fn people(&self) -> Vec<String> {
+        names_in(&self.data.join("people"), |p| {
+            p.join("person.toml").is_file()
+        })
+    }
+}
+
+/// The file stems in `dir` that pass `keep` and are safe names, sorted.
+fn names_in(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| keep(p))
+        .filter_map(|p| p.file_stem()?.to_str().map(str::to_string))
+        .filter(|n| safe_name(n).is_ok())
+        .collect();
+    out.sort();
+    out
+}
+
+/// A person's or style's name: letters, digits, `-`, `_` and `.` (not leading), at most 64.
+fn safe_name(name: &str) -> Result<(), ApiError> {
+    let ok = !name.is_empty()
+        && name.len() <= 64
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(bad(format!(
+            "not a name: {name:?} (letters, digits, - _ . only, at most 64)"
+        )))
+    }
+}
+
+async fn info(State(studio): State<Arc<Studio>>) -> Json<Value> {
+    let mut styles: Vec<String> = styles::PRESETS.iter().map(|s| s.to_string()).collect();
+    styles.extend(studio.style_names());
+    let mut people = vec!["generic".to_string()];
+    people.extend(studio.people());
+    Json(json!({
+        "voices": ["mei", "nitech"],
+        "styles": styles,
+        "people": people,
+        "plan_fps": PLAN_FPS,
+    }))
+}
+
+#[derive(Deserialize)]
+struct SentencesRequest {
+    text: String,
+    #[serde(default = "default_voice")]
+    voice: String,
+}
+
+fn default_voice() -> String {
+    "mei".into()
+}
+
+fn default_style() -> String {
+    "default".into()
+}
+
+fn default_speed() -> f64 {
+    1.0
+}
+
+fn check_text(text: &str) -> Result<(), ApiError> {
+    if text.trim().is_empty() {
+        return Err(bad("no text: type some Japanese"));
+    }
+    if text.chars().count() > MAX_TEXT_CHARS {
+        return Err(bad(format!(
+            "the text is longer than {MAX_TEXT_CHARS} characters"
+        )));
+    }
+    Ok(())
+}
+
+/// Runs blocking work (analysis, synthesis, file reading) off the async threads.
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| internal(format!("the work stopped: {e}")))?
+}
+
+async fn sentences(
+    State(studio): State<Arc<Studio>>,
+    Json(req): Json<SentencesRequest>,
+) -> Result<Json<Value>, ApiError> {
+    check_text(&req.text)?;
+    let voice = parse_voice(&req.voice)?;
+    let list = blocking(move || {
+        let engine = studio.engine(voice)?;
+        let text = engine
+            .front_end()
+            .analyze(&req.text)
+            .map_err(|e| bad(e.to_string()))?;
+        Ok(text
+            .sentences
+            .into_iter()
+            .map(|s| s.text)
+            .collect::<Vec<_>>())
+    })
+    .await?;
+    Ok(Json(json!({ "sentences": list })))
+}
+
+#[derive(Deserialize)]
+struct SpeakRequest {
+    text: String,
+    #[serde(default = "default_voice")]
+    voice: String,
+    #[serde(default = "default_style")]
+    style: String,
+    #[serde(default = "default_speed")]
+    speed: f64,
+}
+
+async fn speak(
+    State(studio): State<Arc<Studio>>,
+    Json(req): Json<SpeakRequest>,
+) -> Result<Json<Value>, ApiError> {
+    check_text(&req.text)?;
+    let voice = parse_voice(&req.voice)?;
+    let body = blocking(move || {
+        let style_arg = match studio.style_file(&req.style) {
+            Some(p) => p.to_string_lossy().into_owned(),
+            None if styles::PRESETS.contains(&req.style.as_str()) => req.style.clone(),
+            None => return Err(bad(format!("unknown style {:?}", req.style))),
+        };
+        let style =
+            styles::resolve(Some(&style_arg), voice.name()).map_err(|e| bad(e.to_string()))?;
+        let options = SayOptions {
+            style,
+            speed: req.speed,
+            pitch_shift_semitones: 0.0,
+        };
+        options.validate().map_err(|e| bad(e.to_string()))?;
+        let engine = studio.engine(voice)?;
+        let speech = engine
+            .say(&req.text, &options)
+            .map_err(|e| bad(e.to_string()))?;
+        let plan = talking::display_plan(&speech.plan, &Default::default()).map_err(internal)?;
+        let plan = plan.export(PLAN_FPS).map_err(internal)?;
+        let wav = omokage::output::wav_bytes(&speech).map_err(internal)?;
+        let phonemes: Vec<Value> = speech
+            .plan
+            .phonemes
+            .iter()
+            .map(|p| json!({"symbol": p.symbol, "start_s": p.start_s, "end_s": p.end_s}))
+            .collect();
+        Ok(json!({
+            "duration_s": speech.plan.duration_s(),
+            "sample_rate_hz": speech.plan.sample_rate_hz,
+            "wav_base64": base64::engine::general_purpose::STANDARD.encode(wav),
+            "plan": plan,
+            "phonemes": phonemes,
+        }))
+    })
+    .await?;
+    Ok(Json(body))
+}
+
+async fn head_glb(
+    State(studio): State<Arc<Studio>>,
+    UrlPath(name): UrlPath<String>,
+) -> Result<Response, ApiError> {
+    let bytes = blocking(move || {
+        let head = studio.head(&name)?;
+        omokage_person::glb::head_glb_bytes(&head.name, &head.mesh, &head.texture).map_err(internal)
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "model/gltf-binary")], bytes).into_response())
+}
+
+#[derive(Deserialize)]
+struct ExportRequest {
+    #[serde(flatten)]
+    speak: SpeakRequest,
+    /// `wav`, `lab`, `plan` (display-plan JSON) or `mp4`.
+    format: String,
+    /// The head of an MP4.
+    #[serde(default = "default_person")]
+    person: String,
+    /// Width and height of an MP4, pixels.
+    #[serde(default = "default_video_size")]
+    size: u32,
+}
+
+fn default_person() -> String {
+    "generic".into()
+}
+
+fn default_video_size() -> u32 {
+    480
+}
+
+/// Numbers the temporary files of MP4 exports.
+static EXPORTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+async fn export(
+    State(studio): State<Arc<Studio>>,
+    Json(req): Json<ExportRequest>,
+) -> Result<Response, ApiError> {
+    check_text(&req.speak.text)?;
+    let voice = parse_voice(&req.speak.voice)?;
+    let (kind, name) = match req.format.as_str() {
+        "wav" => ("audio/wav", "omokage.wav"),
+        "lab" => ("text/plain; charset=utf-8", "omokage.lab"),
+        "plan" => ("application/json", "omokage.plan.json"),
+        "mp4" => ("video/mp4", "omokage.mp4"),
+        f => {
+            return Err(bad(format!(
+                "unknown export format {f:?}: wav, lab, plan or mp4"
+            )));
+        }
+    };
+    let bytes = blocking(move || {
+        let speech = studio.say(&req.speak, voice)?;
+        match req.format.as_str() {
+            "wav" => omokage::output::wav_bytes(&speech).map_err(internal),
+            "lab" => Ok(omokage::output::lab_text(&speech.plan).into_bytes()),
+            "plan" => talking::display_plan(&speech.plan, &Default::default())
+                .and_then(|p| Ok(p.to_json(PLAN_FPS)?))
+                .map(String::into_bytes)
+                .map_err(internal),
+            _ => {
+                let head = studio.head(&req.person)?;
+                talking::validate(req.size, 25).map_err(|e| bad(e.to_string()))?;
+                let path = std::env::temp_dir().join(format!(
+                    "omokage-studio-{}-{}.mp4",
+                    std::process::id(),
+                    EXPORTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+                ));
+                let options = talking::VideoOptions {
+                    size: req.size,
+                    ..Default::default()
+                };
+                let output = talking::VideoOutput::Mp4 {
+                    path: path.clone(),
+                    audio: Default::default(),
+                };
+                let made = talking::render_video(&speech, &head, &options, &output, &mut |_, _| {})
+                    .map_err(internal)
+                    .and_then(|_| std::fs::read(&path).map_err(internal));
+                let _ = std::fs::remove_file(&path);
+                made
+            }
+        }
+    })
+    .await?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, kind.to_string()),
+            (
+                header::CONTENT_DISPOSITION,
+                format!("attachment; filename=\"{name}\""),
+            ),
+        ],
+        bytes,
+    )
+        .into_response())
+}
+
+#[derive(Deserialize)]
+struct PersonRequest {
+    /// The front photo, base64 (JPEG or PNG).
+    front: String,
+    /// The profile, base64.
+    #[serde(default)]
+    side: Option<String>,
+    /// Replace a person of that name.
+    #[serde(default)]
+    replace: bool,
+}
+
+/// The photo's file extension from its first bytes.
+fn photo_extension(bytes: &[u8], which: &str) -> Result<&'static str, ApiError> {
+    if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        Ok("jpg")
+    } else if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        Ok("png")
+    } else {
+        Err(bad(format!("the {which} photo is not a JPEG or PNG file")))
+    }
+}
+
+async fn make_person(
+    State(studio): State<Arc<Studio>>,
+    UrlPath(name): UrlPath<String>,
+    Json(req): Json<PersonRequest>,
+) -> Result<Json<Value>, ApiError> {
+    safe_name(&name)?;
+    if name == "generic" {
+        return Err(bad(
+            "\"generic\" is the generic head's name: choose another",
+        ));
+    }
+    let made = name.clone();
+    let messages = blocking(move || {
+        let people = studio.data.join("people");
+        let out = people.join(&name);
+        if out.exists() && !req.replace {
+            return Err(ApiError(
+                StatusCode::CONFLICT,
+                format!("a person {name:?} exists already"),
+            ));
+        }
+        let photos = studio.data.join("photos").join(&name);
+        std::fs::create_dir_all(&photos).map_err(internal)?;
+        let mut paths = Vec::new();
+        for (which, data) in [("front", Some(&req.front)), ("side", req.side.as_ref())] {
+            let Some(data) = data else { continue };
+            let bytes = base64::engine::general_purpose::STANDARD
+                .decode(data.trim())
+                .map_err(|e| bad(format!("the {which} photo is not base64: {e}")))?;
+            let path = photos.join(format!("{which}.{}", photo_extension(&bytes, which)?));
+            omokage::output::write_atomic(&path, |w| Ok(std::io::Write::write_all(w, &bytes)?))
+                .map_err(internal)?;
+            paths.push(path);
+        }
+        let args = crate::face_cli::FitArgs {
+            front: paths[0].clone(),
+            front_points: None,
+            side: paths.get(1).cloned(),
+            side_points: None,
+            save_front_points: Some(photos.join("front.points.json")),
+            save_side_points: paths.get(1).map(|_| photos.join("side.points.json")),
+            k: None,
+            name: Some(name.clone()),
+            texture_size: omokage_person::DEFAULT_TEXTURE_SIZE,
+            ignore_confidence: false,
+            output: out,
+        };
+        let said = std::sync::Mutex::new(Vec::<String>::new());
+        let say = |m: &str| {
+            if let Ok(mut v) = said.lock() {
+                v.push(m.to_string());
+            }
+        };
+        let progress = StderrProgress::new();
+        let finder = crate::face_points::Finder::new(&studio.cache, &progress);
+        crate::face_cli::fit(args, &finder, &say).map_err(|e| {
+            // The chain of causes, as the CLI prints it: the photo and what is wrong.
+            let text: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+            bad(text.join(": "))
+        })?;
+        Ok(said.into_inner().unwrap_or_default())
+    })
+    .await?;
+    Ok(Json(json!({ "name": made, "messages": messages })))
+}
