@@ -21,10 +21,14 @@
 //!   as a download: `wav`, `lab` (HTK label), `plan` (display-plan JSON) or `mp4` (the
 //!   talking head of `person`, `size` pixels square, H.264 + AAC).
 //! - `GET /api/people/NAME/head.glb`: the head with its mouth shapes as morph targets.
-//! - `POST /api/people/NAME` `{front, side?, replace?}` (photos as base64 JPEG or PNG): the
-//!   points found automatically and the head fitted, as `omokage face fit` does, into
-//!   `DATA/people/NAME` (the photos kept in `DATA/photos/NAME/`); `{name, messages}` with
-//!   what the fit reported (view, warnings, the points to check).
+//! - `POST /api/people/NAME` `{front?, side?, front_points?, side_points?, replace?}`
+//!   (photos as base64 JPEG or PNG; without them, the person's saved photos): the points
+//!   found automatically and the head fitted, as `omokage face fit` does, into
+//!   `DATA/people/NAME` (photos and the points used kept in `DATA/photos/NAME/`); a points
+//!   file given (the saved one with some points moved, say) wins over detection point by
+//!   point, as `--front-points` does; `{name, messages}` with what the fit reported.
+//! - `GET /api/people/NAME/photos/FILE`: a saved photo (`front.jpg`, `side.png`, ...) or
+//!   points file (`front.points.json`, `side.points.json`).
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -174,6 +178,7 @@ fn router(studio: Arc<Studio>) -> Router {
         .route("/api/speak", post(speak))
         .route("/api/export", post(export))
         .route("/api/people/{name}/head.glb", get(head_glb))
+        .route("/api/people/{name}/photos/{file}", get(person_file))
         .route(
             "/api/people/{name}",
             post(make_person).layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES)),
@@ -559,11 +564,18 @@ async fn export(
 
 #[derive(Deserialize)]
 struct PersonRequest {
-    /// The front photo, base64 (JPEG or PNG).
-    front: String,
-    /// The profile, base64.
+    /// The front photo, base64 (JPEG or PNG); `None`: the saved one.
+    #[serde(default)]
+    front: Option<String>,
+    /// The profile, base64; `None`: the saved one, if any.
     #[serde(default)]
     side: Option<String>,
+    /// A points file (face fit's format; some points are enough) for the front photo.
+    #[serde(default)]
+    front_points: Option<Value>,
+    /// The same for the profile.
+    #[serde(default)]
+    side_points: Option<Value>,
     /// Replace a person of that name.
     #[serde(default)]
     replace: bool,
@@ -603,24 +615,60 @@ async fn make_person(
         }
         let photos = studio.data.join("photos").join(&name);
         std::fs::create_dir_all(&photos).map_err(internal)?;
-        let mut paths = Vec::new();
-        for (which, data) in [("front", Some(&req.front)), ("side", req.side.as_ref())] {
-            let Some(data) = data else { continue };
-            let bytes = base64::engine::general_purpose::STANDARD
-                .decode(data.trim())
-                .map_err(|e| bad(format!("the {which} photo is not base64: {e}")))?;
-            let path = photos.join(format!("{which}.{}", photo_extension(&bytes, which)?));
-            omokage::output::write_atomic(&path, |w| Ok(std::io::Write::write_all(w, &bytes)?))
-                .map_err(internal)?;
-            paths.push(path);
+        let mut paths: [Option<PathBuf>; 2] = [None, None];
+        for (k, which, data) in [(0, "front", &req.front), (1, "side", &req.side)] {
+            paths[k] = match data {
+                Some(data) => {
+                    let bytes = base64::engine::general_purpose::STANDARD
+                        .decode(data.trim())
+                        .map_err(|e| bad(format!("the {which} photo is not base64: {e}")))?;
+                    let ext = photo_extension(&bytes, which)?;
+                    // The other format's file of an earlier upload would be taken for it.
+                    let other = photos.join(format!(
+                        "{which}.{}",
+                        if ext == "jpg" { "png" } else { "jpg" }
+                    ));
+                    let _ = std::fs::remove_file(other);
+                    let path = photos.join(format!("{which}.{ext}"));
+                    omokage::output::write_atomic(&path, |w| {
+                        Ok(std::io::Write::write_all(w, &bytes)?)
+                    })
+                    .map_err(internal)?;
+                    Some(path)
+                }
+                None => saved_photo(&photos, which),
+            };
         }
+        let [Some(front), side] = paths else {
+            return Err(bad(format!(
+                "no front photo given, and {name:?} has none saved"
+            )));
+        };
+        let mut points_files: [Option<PathBuf>; 2] = [None, None];
+        for (k, which, file) in [
+            (0, "front", &req.front_points),
+            (1, "side", &req.side_points),
+        ] {
+            let Some(file) = file else { continue };
+            if k == 1 && side.is_none() {
+                return Err(bad("side points without a side photo"));
+            }
+            let path = photos.join(format!("{which}.edited.json"));
+            let text = serde_json::to_string_pretty(file).map_err(internal)?;
+            omokage::output::write_atomic(&path, |w| {
+                Ok(std::io::Write::write_all(w, text.as_bytes())?)
+            })
+            .map_err(internal)?;
+            points_files[k] = Some(path);
+        }
+        let [front_points, side_points] = points_files;
         let args = crate::face_cli::FitArgs {
-            front: paths[0].clone(),
-            front_points: None,
-            side: paths.get(1).cloned(),
-            side_points: None,
+            front,
+            front_points,
+            save_side_points: side.as_ref().map(|_| photos.join("side.points.json")),
+            side,
+            side_points,
             save_front_points: Some(photos.join("front.points.json")),
-            save_side_points: paths.get(1).map(|_| photos.join("side.points.json")),
             k: None,
             name: Some(name.clone()),
             texture_size: omokage_person::DEFAULT_TEXTURE_SIZE,
@@ -644,4 +692,44 @@ async fn make_person(
     })
     .await?;
     Ok(Json(json!({ "name": made, "messages": messages })))
+}
+
+/// The saved photo `which` (`front` or `side`) of a person's photo folder.
+fn saved_photo(photos: &Path, which: &str) -> Option<PathBuf> {
+    ["jpg", "png"]
+        .iter()
+        .map(|e| photos.join(format!("{which}.{e}")))
+        .find(|p| p.is_file())
+}
+
+async fn person_file(
+    State(studio): State<Arc<Studio>>,
+    UrlPath((name, file)): UrlPath<(String, String)>,
+) -> Result<Response, ApiError> {
+    safe_name(&name)?;
+    let kind = match file.as_str() {
+        "front.jpg" | "side.jpg" => "image/jpeg",
+        "front.png" | "side.png" => "image/png",
+        "front.points.json" | "side.points.json" => "application/json",
+        _ => {
+            return Err(ApiError(
+                StatusCode::NOT_FOUND,
+                format!("no such file {file:?}"),
+            ));
+        }
+    };
+    let path = studio.data.join("photos").join(&name).join(&file);
+    let bytes = blocking(move || {
+        std::fs::read(&path)
+            .map_err(|e| ApiError(StatusCode::NOT_FOUND, format!("{name} has no {file}: {e}")))
+    })
+    .await?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, kind),
+            (header::CACHE_CONTROL, "no-cache"),
+        ],
+        bytes,
+    )
+        .into_response())
 }

@@ -70,6 +70,24 @@ fn serve(data: &Path) -> Server {
     Server { child, url }
 }
 
+/// The share of the region `[x0, y0, x1, y1]` (pixels) of a screenshot that is not the
+/// head canvas's background colour.
+fn head_share(img: &image::RgbImage, r: [f64; 4]) -> f64 {
+    let background = [236i32, 238, 241];
+    let (mut face, mut all) = (0, 0);
+    for y in r[1] as u32..(r[3] as u32).min(img.height()) {
+        for x in r[0] as u32..(r[2] as u32).min(img.width()) {
+            let p = img.get_pixel(x, y).0;
+            all += 1;
+            let d: i32 = (0..3).map(|k| (p[k] as i32 - background[k]).abs()).sum();
+            if d > 30 {
+                face += 1;
+            }
+        }
+    }
+    face as f64 / all.max(1) as f64
+}
+
 /// The opening of the mouth in a weights object: the vowel shapes' sum.
 const OPENING_JS: &str = "w => ['a','i','u','e','o'].reduce((s, n) => s + (w[n] || 0), 0)";
 
@@ -106,19 +124,7 @@ fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
     let img = image::load_from_memory(&png).unwrap().to_rgb8();
     let (x0, y0) = ((r[0] + 0.35 * r[2]) * r[4], (r[1] + 0.25 * r[3]) * r[4]);
     let (x1, y1) = ((r[0] + 0.65 * r[2]) * r[4], (r[1] + 0.75 * r[3]) * r[4]);
-    let background = [236i32, 238, 241];
-    let (mut face, mut all) = (0, 0);
-    for y in y0 as u32..(y1 as u32).min(img.height()) {
-        for x in x0 as u32..(x1 as u32).min(img.width()) {
-            let p = img.get_pixel(x, y).0;
-            all += 1;
-            let d: i32 = (0..3).map(|k| (p[k] as i32 - background[k]).abs()).sum();
-            if d > 30 {
-                face += 1;
-            }
-        }
-    }
-    let share = face as f64 / all.max(1) as f64;
+    let share = head_share(&img, [x0, y0, x1, y1]);
     eprintln!("head pixels in the canvas's middle: {:.0} %", 100.0 * share);
     assert!(
         share > 0.6,
@@ -366,10 +372,57 @@ fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
         100.0 * share
     );
     assert!(
+        head_share(&after, [x0, y0, x1, y1]) > 0.6,
+        "the astronaut's head is not drawn"
+    );
+    if let Some(out) = std::env::var_os("OMOKAGE_STUDIO_SHOTS") {
+        std::fs::write(Path::new(&out).join("studio_astronaut.png"), &png).unwrap();
+    }
+    assert!(
         share > 0.2,
         "the astronaut's head is not shown ({:.0} % changed)",
         100.0 * share
     );
+    // The points editor shows the found points; a point moved there wins in the next fit.
+    let chin = b
+        .eval(
+            "(() => { if (document.getElementById('points-panel').hidden) return null; \
+               const f = omokage.editor.files.front; \
+               return [f.points.chin, f.confidence.chin, \
+                 document.querySelectorAll('#points-svg circle').length]; })()",
+        )
+        .unwrap();
+    eprintln!("points editor: chin {chin}");
+    let [x, y]: [f64; 2] =
+        serde_json::from_value(chin[0].clone()).expect("the editor shows the points");
+    assert!(chin[1].as_f64().is_some(), "{chin}");
+    assert_eq!(chin[2], 32, "{chin}");
+    let moved = [x + 6.0, y + 3.0];
+    b.eval(&format!(
+        "(async () => {{ omokage.movePoint('front', 'chin', {}, {}); return omokage.refit(); }})()",
+        moved[0], moved[1]
+    ))
+    .unwrap_or_else(|e| panic!("refit: {e}; console: {:?}", b.console()));
+    let saved: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("data/photos/astronaut/front.points.json")).unwrap(),
+    )
+    .unwrap();
+    let got: [f64; 2] = serde_json::from_value(saved["points"]["chin"].clone()).unwrap();
+    assert!(
+        (got[0] - moved[0]).abs() < 0.01 && (got[1] - moved[1]).abs() < 0.01,
+        "the fit used chin {got:?}, not the moved {moved:?}"
+    );
+    assert!(
+        saved["confidence"].get("chin").is_none(),
+        "{}",
+        saved["confidence"]
+    );
+    assert!(
+        saved["confidence"].get("nose_tip").is_some(),
+        "{}",
+        saved["confidence"]
+    );
+
     // A second person of the same name is refused; a bad photo is named.
     let refused = b
         .eval(

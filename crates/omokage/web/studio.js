@@ -242,9 +242,153 @@ async function makePerson(name, front, side = null, replace = false) {
   studio.info = await api('/api/info');
   fill($('person'), studio.info.people, name);
   await loadPerson(name);
+  await openPoints(name);
   return res.messages;
 }
 studio.makePerson = makePerson;
+
+// ---------------------------------------------------------------- the points editor
+
+const SVG = 'http://www.w3.org/2000/svg';
+const editor = { person: null, files: {} };
+studio.editor = editor;
+
+function confidenceColour(c) {
+  if (c === undefined) return '#3a7bd5';
+  return c >= 0.7 ? '#2e9d4f' : c >= 0.4 ? '#e2b714' : '#d33a2c';
+}
+
+// Shows the saved points of `name`'s photos (hidden for a person without any).
+async function openPoints(name) {
+  editor.person = name;
+  editor.files = {};
+  for (const view of ['front', 'side']) {
+    const res = await fetch(`/api/people/${encodeURIComponent(name)}/photos/${view}.points.json`);
+    if (res.ok) editor.files[view] = await res.json();
+  }
+  const views = Object.keys(editor.files);
+  $('points-panel').hidden = views.length === 0;
+  if (!views.length) return;
+  $('points-person').textContent = name;
+  fill($('points-view'), views, views[0]);
+  await showPoints(views[0]);
+}
+studio.openPoints = openPoints;
+
+async function showPoints(view) {
+  const file = editor.files[view];
+  const img = $('points-photo');
+  const photo = file.photo.split(/[\\/]/).pop();
+  await new Promise((resolve, reject) => {
+    img.onload = resolve;
+    img.onerror = () => reject(new Error(`cannot show ${photo}`));
+    img.src = `/api/people/${encodeURIComponent(editor.person)}/photos/${photo}?${Date.now()}`;
+  });
+  drawPoints();
+}
+
+function drawPoints() {
+  const view = $('points-view').value;
+  const file = editor.files[view];
+  if (!file) return;
+  const [w, h] = file.image_size;
+  const svg = $('points-svg');
+  svg.setAttribute('viewBox', `0 0 ${w} ${h}`);
+  svg.setAttribute('preserveAspectRatio', 'none');
+  const r = Math.max(w, h) / 160;
+  svg.replaceChildren(...Object.entries(file.points).map(([name, [x, y]]) => {
+    const c = document.createElementNS(SVG, 'circle');
+    c.setAttribute('cx', x);
+    c.setAttribute('cy', y);
+    c.setAttribute('r', r);
+    c.setAttribute('stroke-width', r / 4);
+    c.setAttribute('fill', confidenceColour(file.confidence?.[name]));
+    c.dataset.name = name;
+    const title = document.createElementNS(SVG, 'title');
+    const conf = file.confidence?.[name];
+    title.textContent = conf === undefined ? name : `${name} (${conf.toFixed(2)})`;
+    c.append(title);
+    return c;
+  }));
+}
+
+// Moves a point (photo pixels) and marks it as the user's (no confidence: it counts fully).
+function movePoint(view, name, x, y) {
+  const file = editor.files[view];
+  file.points[name] = [Math.round(x * 100) / 100, Math.round(y * 100) / 100];
+  if (file.confidence) delete file.confidence[name];
+  if ($('points-view').value === view) drawPoints();
+}
+studio.movePoint = movePoint;
+
+// The photo around (x, y), magnified 4 times, beside the pointer.
+function showLoupe(x, y, clientX, clientY) {
+  const loupe = $('loupe');
+  const img = $('points-photo');
+  const file = editor.files[$('points-view').value];
+  const scale = img.naturalWidth / file.image_size[0];
+  const ctx = loupe.getContext('2d');
+  const half = loupe.width / 8;
+  ctx.imageSmoothingEnabled = false;
+  ctx.clearRect(0, 0, loupe.width, loupe.height);
+  ctx.drawImage(img, (x - half) * scale, (y - half) * scale, 2 * half * scale, 2 * half * scale,
+    0, 0, loupe.width, loupe.height);
+  ctx.strokeStyle = '#d33a2c';
+  ctx.beginPath();
+  ctx.moveTo(loupe.width / 2 - 10, loupe.height / 2);
+  ctx.lineTo(loupe.width / 2 + 10, loupe.height / 2);
+  ctx.moveTo(loupe.width / 2, loupe.height / 2 - 10);
+  ctx.lineTo(loupe.width / 2, loupe.height / 2 + 10);
+  ctx.stroke();
+  const stage = $('points-stage').getBoundingClientRect();
+  loupe.style.left = `${clientX - stage.left + 20}px`;
+  loupe.style.top = `${clientY - stage.top - loupe.height - 20}px`;
+  loupe.style.display = 'block';
+}
+
+function installPointDragging() {
+  const svg = $('points-svg');
+  let drag = null;
+  const toPhoto = (e) => {
+    const file = editor.files[$('points-view').value];
+    const box = svg.getBoundingClientRect();
+    return [
+      ((e.clientX - box.left) / box.width) * file.image_size[0],
+      ((e.clientY - box.top) / box.height) * file.image_size[1],
+    ];
+  };
+  svg.addEventListener('pointerdown', (e) => {
+    const name = e.target?.dataset?.name;
+    if (!name) return;
+    drag = { name, id: e.pointerId };
+    svg.setPointerCapture(e.pointerId);
+    const [x, y] = toPhoto(e);
+    showLoupe(x, y, e.clientX, e.clientY);
+  });
+  svg.addEventListener('pointermove', (e) => {
+    if (!drag || e.pointerId !== drag.id) return;
+    const [x, y] = toPhoto(e);
+    movePoint($('points-view').value, drag.name, x, y);
+    showLoupe(x, y, e.clientX, e.clientY);
+  });
+  const end = () => { drag = null; $('loupe').style.display = 'none'; };
+  svg.addEventListener('pointerup', end);
+  svg.addEventListener('pointercancel', end);
+}
+
+// Fits the person again with the edited points (they win over detection point by point).
+async function refit() {
+  const name = editor.person;
+  status(`fitting ${name} again ...`);
+  const body = { replace: true, front_points: editor.files.front };
+  if (editor.files.side) body.side_points = editor.files.side;
+  const res = await api(`/api/people/${encodeURIComponent(name)}`, body);
+  $('fit-log').textContent = res.messages.join('\n');
+  await loadPerson(name);
+  await openPoints(name);
+  return res.messages;
+}
+studio.refit = refit;
 
 async function loadPerson(name) {
   status(`loading ${name} ...`);
@@ -263,16 +407,26 @@ function fill(select, names, chosen) {
 async function start() {
   try {
     studio.info = await api('/api/info');
-    fill($('person'), studio.info.people, studio.info.people[0]);
+    // `?person=NAME` in the address opens that person.
+    const wanted = new URLSearchParams(location.search).get('person');
+    const person = studio.info.people.includes(wanted) ? wanted : studio.info.people[0];
+    fill($('person'), studio.info.people, person);
     fill($('voice'), studio.info.voices, 'mei');
     fill($('style'), studio.info.styles, 'default');
-    await loadPerson($('person').value);
+    await loadPerson(person);
+    await openPoints(person);
     studio.ready = true;
   } catch (e) {
     status(e.message, true);
     return;
   }
-  $('person').addEventListener('change', () => loadPerson($('person').value).catch((e) => status(e.message, true)));
+  $('person').addEventListener('change', () => {
+    const name = $('person').value;
+    loadPerson(name).then(() => openPoints(name)).catch((e) => status(e.message, true));
+  });
+  $('points-view').addEventListener('change', () => showPoints($('points-view').value).catch((e) => status(e.message, true)));
+  $('refit').addEventListener('click', () => refit().catch((e) => { $('fit-log').textContent = e.message; status(e.message, true); }));
+  installPointDragging();
   $('speak').addEventListener('click', () => speak($('text').value).catch(() => {}));
   $('stop').addEventListener('click', () => { stop(); status('stopped'); });
   $('make').addEventListener('click', () => {
