@@ -132,6 +132,36 @@ fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
         100.0 * share
     );
 
+    // The mouth shapes can be looked at while silent: "a" opens the mouth.
+    b.eval(
+        "(async () => { const s = document.getElementById('shape'); s.value = 'a'; \
+           await new Promise(r => setTimeout(r, 500)); })()",
+    )
+    .unwrap();
+    let open_png = image::load_from_memory(&b.screenshot_png().unwrap())
+        .unwrap()
+        .to_rgb8();
+    b.eval("document.getElementById('shape').value = 'rest'")
+        .unwrap();
+    let mut opened = 0;
+    for y in y0 as u32..(y1 as u32).min(img.height()) {
+        for x in x0 as u32..(x1 as u32).min(img.width()) {
+            let (p, q) = (img.get_pixel(x, y).0, open_png.get_pixel(x, y).0);
+            if (0..3)
+                .map(|k| (p[k] as i32 - q[k] as i32).abs())
+                .sum::<i32>()
+                > 40
+            {
+                opened += 1;
+            }
+        }
+    }
+    eprintln!("shape a: {opened} pixels of the canvas's middle changed");
+    assert!(
+        opened > 200,
+        "the shape picker did not open the mouth ({opened} px)"
+    );
+
     // One sentence: the record against the audio clock.
     let segments = b
         .eval("omokage.speak('こんにちは、今日はいい天気ですね。')")

@@ -95,7 +95,8 @@ function frame() {
   if (!head) return;
   const t = audioNow();
   const k = studio.segments.findIndex((s) => t >= s.start && t < s.end);
-  let weights = { rest: 1 };
+  // Silent: the mouth shape chosen to look at (rest unless another is picked).
+  let weights = { [$('shape').value || 'rest']: 1 };
   let pose = { yaw: 0, pitch: 0, roll: 0 };
   if (k >= 0) {
     const seg = studio.segments[k];
@@ -397,6 +398,8 @@ async function loadPerson(name) {
     background: [0.925, 0.933, 0.945],
   });
   if (old) old.dispose();
+  const shapes = studio.head.targetNames.filter((n) => n !== 'blink');
+  fill($('shape'), shapes, shapes.includes($('shape').value) ? $('shape').value : 'rest');
   status(`${name} is ready`);
 }
 
