@@ -123,21 +123,32 @@ pub fn run(args: ServeArgs, cache: &Cache, quiet: bool) -> Result<()> {
         engines: Mutex::new(HashMap::new()),
     });
     let voice = parse_voice(&args.voice).map_err(|e| anyhow::anyhow!(e.1))?;
+    let addr: SocketAddr =
+        std::net::ToSocketAddrs::to_socket_addrs(&(args.host.as_str(), args.port))
+            .ok()
+            .and_then(|mut found| found.next())
+            .with_context(|| {
+                format!(
+                    "--host {} --port {}: not an address to listen on (an IP address such as \
+                 127.0.0.1 or a host name such as localhost)",
+                    args.host, args.port
+                )
+            })?;
+    // Taken before the voice loads, so a port in use fails at once.
+    let listener = std::net::TcpListener::bind(addr).with_context(|| {
+        format!("cannot listen on {addr} (another program may use the port: try --port)")
+    })?;
+    listener.set_nonblocking(true)?;
     studio
         .engine(voice)
         .map_err(|e| anyhow::anyhow!(e.1))
         .context("loading the voice")?;
-    let addr: SocketAddr = format!("{}:{}", args.host, args.port)
-        .parse()
-        .with_context(|| format!("not an address to listen on: {}:{}", args.host, args.port))?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
         .context("cannot start the server's threads")?;
     runtime.block_on(async move {
-        let listener = tokio::net::TcpListener::bind(addr)
-            .await
-            .with_context(|| format!("cannot listen on {addr}"))?;
+        let listener = tokio::net::TcpListener::from_std(listener)?;
         let local = listener.local_addr()?;
         // Always printed (the tests and scripts read the address), even with --quiet.
         eprintln!(

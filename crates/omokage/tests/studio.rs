@@ -475,3 +475,36 @@ fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
     drop(server);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn serve_refuses_a_bad_address_or_a_port_in_use_at_once() {
+    let dir = common::tempdir("studio-bad");
+    let data = dir.join("data");
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    for (args, needle) in [
+        (vec!["--host", "not-a-host"], "not an address to listen on"),
+        (vec!["--port", port.as_str()], "cannot listen on"),
+        (vec!["--voice", "robot"], "unknown voice"),
+    ] {
+        let started = std::time::Instant::now();
+        let o = common::bin()
+            .arg("serve")
+            .args(&args)
+            .arg("--data")
+            .arg(&data)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        eprintln!(
+            "{args:?}: {} ({:.1} s)",
+            err.trim(),
+            started.elapsed().as_secs_f64()
+        );
+    }
+    drop(taken);
+    let _ = std::fs::remove_dir_all(&dir);
+}
