@@ -1528,13 +1528,16 @@ const EAR_REACH: f64 = 0.35;
 const EAR_WIDTH: f64 = 0.55;
 /// The ring's score must beat the proportional place's by this factor to move the ear.
 const EAR_MIN_GAIN: f64 = 1.15;
+/// ... and be at least this mean brightness step, 8-bit levels (an ear under hair or in
+/// shadow shows none).
+const EAR_MIN_STEP: f64 = 4.0;
 
 /// Moves the ear's points (top, bottom, tragus) to the ear seen in the photo: the ear's rim
 /// is a ring of edges running along it (the helix against the skin or hair behind it,
 /// the lobe). A ring of the ear's size, open at the front where the ear joins the head, is
 /// slid over the photo within [`EAR_REACH`] of the proportional place; its score is the
-/// mean brightness gradient across the ring (the component along the ring's normal, so
-/// hair's random strokes score little). The ear moves to the best place when that beats
+/// mean brightness step across the ring (between points just inside and just outside it,
+/// along its normal, so strokes that run across the ring, like hair's, score little). The ear moves to the best place when that beats
 /// the proportional one by [`EAR_MIN_GAIN`] and stays under hair otherwise.
 fn find_ear(
     img: &Image<'_>,
@@ -1622,7 +1625,7 @@ fn find_ear(
             }
         }
     }
-    if best.1 < EAR_MIN_GAIN * here || best.1 < 4.0 {
+    if best.1 < EAR_MIN_GAIN * here || best.1 < EAR_MIN_STEP {
         return;
     }
     // The shift back in the generic frame.
