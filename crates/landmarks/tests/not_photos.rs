@@ -5,18 +5,12 @@
 
 mod common;
 
-use common::{astronaut, models};
+use common::{astronaut, models, test_photo};
 use omokage_landmarks::{Found, Image, LandmarkError, Warning};
 
 /// scikit-image's `chelsea` (a cat, CC0), as RGB.
 fn cat() -> image::RgbImage {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../omokage/tests/data/chelsea.jpg"
-    );
-    image::open(p)
-        .unwrap_or_else(|e| panic!("{p}: {e}"))
-        .to_rgb8()
+    test_photo("chelsea.jpg")
 }
 
 /// Fills the ellipse with centre `c` and half-axes `r` (pixels), with `shade(u, v)` giving

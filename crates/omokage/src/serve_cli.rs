@@ -434,23 +434,7 @@ async fn speak(
     check_text(&req.text)?;
     let voice = parse_voice(&req.voice)?;
     let body = blocking(move || {
-        let style_arg = match studio.style_file(&req.style) {
-            Some(p) => p.to_string_lossy().into_owned(),
-            None if styles::PRESETS.contains(&req.style.as_str()) => req.style.clone(),
-            None => return Err(bad(format!("unknown style {:?}", req.style))),
-        };
-        let style =
-            styles::resolve(Some(&style_arg), voice.name()).map_err(|e| bad(e.to_string()))?;
-        let options = SayOptions {
-            style,
-            speed: req.speed,
-            pitch_shift_semitones: 0.0,
-        };
-        options.validate().map_err(|e| bad(e.to_string()))?;
-        let engine = studio.engine(voice)?;
-        let speech = engine
-            .say(&req.text, &options)
-            .map_err(|e| bad(e.to_string()))?;
+        let speech = studio.say(&req, voice)?;
         let plan = talking::display_plan(&speech.plan, &Default::default()).map_err(internal)?;
         let plan = plan.export(PLAN_FPS).map_err(internal)?;
         let wav = omokage::output::wav_bytes(&speech).map_err(internal)?;

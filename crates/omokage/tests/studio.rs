@@ -11,21 +11,10 @@ mod common;
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::Duration;
 
 use serde_json::Value;
-
-fn find_chromium() -> Option<&'static str> {
-    ["chromium", "chromium-browser", "google-chrome"]
-        .into_iter()
-        .find(|c| {
-            Command::new(c)
-                .arg("--version")
-                .output()
-                .is_ok_and(|o| o.status.success())
-        })
-}
 
 /// `omokage serve` on a free port, stopped when dropped.
 struct Server {
@@ -93,7 +82,7 @@ const OPENING_JS: &str = "w => ['a','i','u','e','o'].reduce((s, n) => s + (w[n] 
 
 #[test]
 fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
-    let chromium = find_chromium();
+    let chromium = common::find_chromium();
     if !common::tool_available(
         "chromium",
         chromium.is_some(),

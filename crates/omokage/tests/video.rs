@@ -408,17 +408,6 @@ fn gif_and_png_frames_are_written() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn find_chromium() -> Option<&'static str> {
-    ["chromium", "chromium-browser", "google-chrome"]
-        .into_iter()
-        .find(|c| {
-            Command::new(c)
-                .arg("--version")
-                .output()
-                .is_ok_and(|o| o.status.success())
-        })
-}
-
 /// Serves `page` at `/` and `video` at `/v.mp4` (with byte ranges) until the process ends.
 /// Serves the page and the video (with byte ranges) on loopback; a request for
 /// `/report?...` stores its query in the returned slot (how the page reports back).
@@ -503,7 +492,7 @@ fn serve(page: String, video: Vec<u8>) -> (u16, std::sync::Arc<std::sync::Mutex<
 
 #[test]
 fn mp4_plays_to_the_end_in_headless_chromium() {
-    let chromium = find_chromium();
+    let chromium = common::find_chromium();
     if !common::tool_available(
         "chromium",
         chromium.is_some(),

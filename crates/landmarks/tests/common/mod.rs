@@ -44,15 +44,20 @@ pub fn models() -> Option<&'static Models> {
     }))
 }
 
-/// The test photo (512 x 512) as RGB.
-pub fn astronaut() -> image::RgbImage {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../omokage/tests/data/astronaut.jpg"
+/// A photo of `crates/omokage/tests/data/` as RGB.
+pub fn test_photo(name: &str) -> image::RgbImage {
+    let p = format!(
+        "{}/../omokage/tests/data/{name}",
+        env!("CARGO_MANIFEST_DIR")
     );
-    image::open(p)
+    image::open(&p)
         .unwrap_or_else(|e| panic!("{p}: {e}"))
         .to_rgb8()
+}
+
+/// The test photo (512 x 512) as RGB.
+pub fn astronaut() -> image::RgbImage {
+    test_photo("astronaut.jpg")
 }
 
 /// The hand-placed points of the astronaut photo.

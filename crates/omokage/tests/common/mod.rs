@@ -127,3 +127,15 @@ pub fn tool_available(tool: &str, found: bool, install: &str) -> bool {
     );
     false
 }
+
+/// The Chromium binary on the PATH (Debian's `chromium`, or another name it goes by).
+pub fn find_chromium() -> Option<&'static str> {
+    ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|c| {
+            std::process::Command::new(c)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+}
