@@ -39,8 +39,11 @@
 //! back of the head and mirrored. Side points off the midline (the ear) are also applied to
 //! their mirror vertices, so both ears follow.
 
+pub mod camera;
+
 use std::collections::{BTreeMap, HashSet};
 
+pub use camera::{Camera, CameraPrior, DEFAULT_DISTANCE_M};
 pub use omokage_generic_model::View;
 use omokage_generic_model::{GenericModel, Material, MouthShape};
 
@@ -144,6 +147,10 @@ pub struct PointsFile {
         deserialize_with = "unique_confidences"
     )]
     pub confidence: BTreeMap<String, f64>,
+    /// The photo's focal length, pixels, when known (from the photo's EXIF data): the
+    /// perspective fit then starts its camera from it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub focal_px: Option<f64>,
 }
 
 /// Deserializes the `confidence` object, refusing a name that occurs twice.
@@ -348,6 +355,8 @@ pub struct FitOptions {
     /// hand) count fully, so hand-marked files fit exactly as the paper's method. Default
     /// `true`; `false` treats every point as certain.
     pub use_confidence: bool,
+    /// How a photo is taken to show the head. Default [`Projection::Perspective`].
+    pub projection: Projection,
 }
 
 impl Default for FitOptions {
@@ -356,9 +365,26 @@ impl Default for FitOptions {
             k: None,
             affine: true,
             use_confidence: true,
+            projection: Projection::Perspective,
         }
     }
 }
+
+/// How a photo is taken to show the head.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Projection {
+    /// Weak perspective of an upright head facing the camera: a scale and a shift per
+    /// photo (the paper's set-up).
+    Orthographic,
+    /// A perspective camera per photo with the head's rotation in it, solved from the
+    /// points (see [`camera`]); the photos' depths are exchanged in [`CAMERA_ROUNDS`]
+    /// rounds.
+    Perspective,
+}
+
+/// Rounds of the perspective fit: cameras solved, displacements interpolated, each photo's
+/// depths taken from the other's fit.
+pub const CAMERA_ROUNDS: usize = 3;
 
 /// Confidence at and above which a point counts fully ([`confidence_weight`] 1).
 pub const FULL_CONFIDENCE: f64 = 0.7;
@@ -403,6 +429,8 @@ pub struct ViewFit {
     pub displacements: Vec<(u32, [f64; 2])>,
     /// Condition number of the interpolation system.
     pub condition: f64,
+    /// The photo's camera, when the fit solved one ([`Projection::Perspective`]).
+    pub camera: Option<Camera>,
 }
 
 /// The person's head: the generic mesh (same topology, UVs, triangles) with new positions.
@@ -662,16 +690,33 @@ fn check_layout(points: &BTreeMap<String, [f64; 2]>, view: View) -> Result<(), F
     Ok(())
 }
 
-/// Aligns one photo's points and builds its interpolation.
-fn fit_view(
+/// One photo's points, checked and aligned to the generic model by a scale and a shift.
+struct ViewPoints {
+    view: View,
+    mirrored: bool,
+    /// The view's feature points that the file has: (vertex, mirror vertex, name).
+    points: Vec<(u32, Option<u32>, String)>,
+    /// Their marked pixel positions (a left profile mirrored).
+    pixels: Vec<[f64; 2]>,
+    /// Their weights (confidences).
+    weights: Vec<f64>,
+    /// The weak-perspective alignment: pixels per metre, pixel position of the origin.
+    scale: f64,
+    translation: [f64; 2],
+    rms_residual_px: f64,
+    image_size: [u32; 2],
+    focal_px: Option<f64>,
+}
+
+/// Checks one photo's points and aligns them to the generic model by a scale and a shift
+/// (least squares; `fixed_scale` holds the scale).
+fn prepare_view(
     model: &GenericModel,
     file: &PointsFile,
     view: View,
-    k: f64,
-    affine: bool,
     fixed_scale: Option<f64>,
     use_confidence: bool,
-) -> Result<(ViewFit, Rbf), FitError> {
+) -> Result<ViewPoints, FitError> {
     file.validate_for(model, view)?;
     let mut pts = file.points.clone();
     let mut mirrored = false;
@@ -749,50 +794,125 @@ fn fit_view(
              spread of {spread:.1} px)"
         )));
     }
-    // displacements in the model plane (second axis back to up)
-    let mut centres = Vec::new();
-    let mut values = Vec::new();
-    let mut names = Vec::new();
-    let mut displacements = Vec::new();
-    let mut used = HashSet::new();
-    for (i, f) in fps.iter().enumerate() {
-        let q = b[i];
-        let target = [(q[0] - t[0]) / s, -((q[1] - t[1]) / s)];
-        // An unsure point carries only part of its displacement (the rest: generic).
-        let d = [w[i] * (target[0] - a[i][0]), w[i] * (target[1] + a[i][1])];
-        // plane -> (first, second) value layout: front (dx, dy), side (dy, dz)
-        let val = match view {
-            View::Front => [d[0], d[1]],
-            View::Side => [d[1], d[0]],
-        };
-        let mut push = |v: u32, names: &mut Vec<String>, label: String| {
-            if used.insert(v) {
-                centres.push(to_f64(model.positions[v as usize]));
-                values.push(val);
-                names.push(label);
-                displacements.push((v, val));
-            }
-        };
-        push(f.vertex, &mut names, f.name.clone());
-        if view == View::Side
-            && let Some(mv) = f.mirror_vertex
-        {
-            push(mv, &mut names, format!("{} (mirror)", f.name));
-        }
+    Ok(ViewPoints {
+        view,
+        mirrored,
+        points: fps
+            .iter()
+            .map(|f| (f.vertex, f.mirror_vertex, f.name.clone()))
+            .collect(),
+        pixels: b,
+        weights: w,
+        scale: s,
+        translation: t,
+        rms_residual_px: rms,
+        image_size: file.image_size,
+        focal_px: file.focal_px,
+    })
+}
+
+impl ViewPoints {
+    /// Each point's target position under the weak-perspective alignment, model plane
+    /// coordinates (first axis, second axis up).
+    fn orthographic_targets(&self) -> Vec<[f64; 2]> {
+        let (s, t) = (self.scale, self.translation);
+        self.pixels
+            .iter()
+            .map(|q| [(q[0] - t[0]) / s, -((q[1] - t[1]) / s)])
+            .collect()
     }
-    let rbf = Rbf::new(centres, &values, k, affine.then_some(view), &names)?;
-    Ok((
-        ViewFit {
-            view,
-            scale: s,
-            translation: t,
-            mirrored,
-            rms_residual_px: rms,
-            displacements,
-            condition: rbf.condition(),
-        },
-        rbf,
-    ))
+
+    /// Each point's target position seen through `camera` at the depth its vertex has in
+    /// `current` (model positions, metres), model plane coordinates.
+    fn camera_targets(&self, camera: &Camera, current: &[[f64; 3]]) -> Vec<[f64; 2]> {
+        self.points
+            .iter()
+            .zip(&self.pixels)
+            .map(|((v, _, _), &px)| plane(self.view, camera.back_project(px, current[*v as usize])))
+            .collect()
+    }
+
+    /// Solves this photo's camera with the vertices at `current` (metres).
+    fn camera(&self, current: &[[f64; 3]], fixed_scale: Option<f64>) -> Camera {
+        let model: Vec<[f64; 3]> = self
+            .points
+            .iter()
+            .map(|(v, _, _)| current[*v as usize])
+            .collect();
+        let weights: Vec<f64> = self.weights.iter().map(|&x| x.max(0.1)).collect();
+        camera::solve(
+            self.view,
+            &camera::Seen {
+                model: &model,
+                pixels: &self.pixels,
+                weights: &weights,
+                image_size: self.image_size,
+            },
+            self.scale,
+            self.translation,
+            &CameraPrior {
+                focal_px: self.focal_px,
+                fixed_scale,
+            },
+        )
+    }
+
+    /// The interpolation of the displacements from the generic points to `targets` (model
+    /// plane coordinates), each carried in proportion to its point's weight.
+    fn interpolate(
+        &self,
+        model: &GenericModel,
+        targets: &[[f64; 2]],
+        k: f64,
+        affine: bool,
+        camera: Option<Camera>,
+    ) -> Result<(ViewFit, Rbf), FitError> {
+        let view = self.view;
+        let mut centres = Vec::new();
+        let mut values = Vec::new();
+        let mut names = Vec::new();
+        let mut displacements = Vec::new();
+        let mut used = HashSet::new();
+        for (i, (vertex, mirror, name)) in self.points.iter().enumerate() {
+            let g = plane(view, to_f64(model.positions[*vertex as usize]));
+            // An unsure point carries only part of its displacement (the rest: generic).
+            let w = self.weights[i];
+            let d = [w * (targets[i][0] - g[0]), w * (targets[i][1] - g[1])];
+            // plane -> (first, second) value layout: front (dx, dy), side (dy, dz)
+            let val = match view {
+                View::Front => [d[0], d[1]],
+                View::Side => [d[1], d[0]],
+            };
+            let mut push = |v: u32, names: &mut Vec<String>, label: String| {
+                if used.insert(v) {
+                    centres.push(to_f64(model.positions[v as usize]));
+                    values.push(val);
+                    names.push(label);
+                    displacements.push((v, val));
+                }
+            };
+            push(*vertex, &mut names, name.clone());
+            if view == View::Side
+                && let Some(mv) = mirror
+            {
+                push(*mv, &mut names, format!("{name} (mirror)"));
+            }
+        }
+        let rbf = Rbf::new(centres, &values, k, affine.then_some(view), &names)?;
+        Ok((
+            ViewFit {
+                view,
+                scale: self.scale,
+                translation: self.translation,
+                mirrored: self.mirrored,
+                rms_residual_px: self.rms_residual_px,
+                displacements,
+                condition: rbf.condition(),
+                camera,
+            },
+            rbf,
+        ))
+    }
 }
 
 /// The side photo's scale relative to the front photo's, from the image heights of the
@@ -869,7 +989,11 @@ pub fn align_view(
     file: &PointsFile,
     view: View,
 ) -> Result<ViewFit, FitError> {
-    fit_view(model, file, view, default_k(model), true, None, true).map(|(v, _)| v)
+    let points = prepare_view(model, file, view, None, true)?;
+    let targets = points.orthographic_targets();
+    points
+        .interpolate(model, &targets, default_k(model), true, None)
+        .map(|(v, _)| v)
 }
 
 /// The combined 3D displacement (eq. 5) of the front and side fields at `p`.
@@ -926,29 +1050,80 @@ pub fn fit(
     if !(k.is_finite() && k > 0.0) {
         return Err(FitError::BadK(k));
     }
-    let (front_fit, front_rbf) = fit_view(
-        model,
-        front,
-        View::Front,
-        k,
-        options.affine,
-        None,
-        options.use_confidence,
-    )?;
-    let side_fit = side
+    let front_points = prepare_view(model, front, View::Front, None, options.use_confidence)?;
+    let side_points = side
         .map(|s| {
             let ratio = side_to_front_scale(front, s, options.use_confidence)?;
-            fit_view(
-                model,
-                s,
-                View::Side,
-                k,
-                options.affine,
-                ratio.map(|r| r * front_fit.scale),
-                options.use_confidence,
-            )
+            let fixed = ratio.map(|r| r * front_points.scale);
+            prepare_view(model, s, View::Side, fixed, options.use_confidence).map(|p| (p, fixed))
         })
         .transpose()?;
+    let (front_fit, front_rbf, side_fit) = match options.projection {
+        Projection::Orthographic => {
+            let f = front_points.interpolate(
+                model,
+                &front_points.orthographic_targets(),
+                k,
+                options.affine,
+                None,
+            )?;
+            let s = side_points
+                .as_ref()
+                .map(|(p, _)| {
+                    p.interpolate(model, &p.orthographic_targets(), k, options.affine, None)
+                })
+                .transpose()?;
+            (f.0, f.1, s)
+        }
+        Projection::Perspective => {
+            // Cameras from the generic head, then each photo's depths from the other photo's
+            // fit, a few rounds (see `camera`).
+            let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
+            let mut current = generic.clone();
+            let mut result = None;
+            for _ in 0..CAMERA_ROUNDS {
+                // The front camera sees the current depths (z) at the generic x and y; the
+                // side camera the current widths (x) at the generic y and z.
+                let front_view: Vec<[f64; 3]> = generic
+                    .iter()
+                    .zip(&current)
+                    .map(|(g, c)| [g[0], g[1], c[2]])
+                    .collect();
+                let side_view: Vec<[f64; 3]> = generic
+                    .iter()
+                    .zip(&current)
+                    .map(|(g, c)| [c[0], g[1], g[2]])
+                    .collect();
+                let fc = front_points.camera(&front_view, None);
+                let f = front_points.interpolate(
+                    model,
+                    &front_points.camera_targets(&fc, &front_view),
+                    k,
+                    options.affine,
+                    Some(fc),
+                )?;
+                let s = side_points
+                    .as_ref()
+                    .map(|(p, fixed)| {
+                        let sc = p.camera(&side_view, *fixed);
+                        p.interpolate(
+                            model,
+                            &p.camera_targets(&sc, &side_view),
+                            k,
+                            options.affine,
+                            Some(sc),
+                        )
+                    })
+                    .transpose()?;
+                for (c, g) in current.iter_mut().zip(&generic) {
+                    let u = field(&f.1, s.as_ref().map(|x| &x.1), *g);
+                    *c = [g[0] + u[0], g[1] + u[1], g[2] + u[2]];
+                }
+                result = Some((f.0, f.1, s));
+            }
+            result.ok_or(FitError::Singular)?
+        }
+    };
     let side_rbf = side_fit.as_ref().map(|(_, r)| r);
     let mut fields = Vec::with_capacity(model.positions.len());
     for &p in &model.positions {
@@ -1047,5 +1222,6 @@ pub fn synthetic_points(
         view,
         points,
         confidence: BTreeMap::new(),
+        focal_px: None,
     }
 }

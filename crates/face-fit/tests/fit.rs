@@ -41,7 +41,7 @@ fn interpolation_reproduces_feature_displacements_exactly() {
     // and through a whole fit: the fitted feature vertices land on the marked points
     let person = reshape(&m.positions, &mut Rng(11));
     let (front, _) = photos(&m, &person);
-    let head = fit(&m, &front, None, &FitOptions::default()).unwrap();
+    let head = fit(&m, &front, None, &common::ortho()).unwrap();
     let (s, t) = (head.front.scale, head.front.translation);
     let mut worst = 0.0f64;
     for f in m.feature_points_in(View::Front) {
@@ -60,7 +60,7 @@ fn interpolation_reproduces_feature_displacements_exactly() {
 fn the_generic_model_fits_itself() {
     let m = model();
     let (front, side) = photos(&m, &m.positions);
-    let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let head = fit(&m, &front, Some(&side), &common::ortho()).unwrap();
     let worst = head
         .positions
         .iter()
@@ -82,7 +82,7 @@ fn the_side_photo_takes_its_scale_from_the_shared_heights() {
         .map(|p| [p[0], p[1], p[2] * 1.12])
         .collect();
     let (front, side) = photos(&m, &person);
-    let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let head = fit(&m, &front, Some(&side), &common::ortho()).unwrap();
     let ratio = head.side.as_ref().unwrap().scale / head.front.scale;
     let generic = mean_distance_after_similarity(&m.positions, &person) * 1e3;
     let fitted = mean_distance_after_similarity(&head.positions, &person) * 1e3;
@@ -109,7 +109,7 @@ fn a_side_photo_with_the_head_pitched_is_accepted() {
         .collect();
     let (front, _) = photos(&m, &m.positions);
     let (_, side) = photos(&m, &pitched);
-    assert!(fit(&m, &front, Some(&side), &FitOptions::default()).is_ok());
+    assert!(fit(&m, &front, Some(&side), &common::ortho()).is_ok());
 }
 
 #[test]
@@ -117,7 +117,7 @@ fn a_front_photo_alone_keeps_the_generic_depth() {
     let m = model();
     let person = reshape(&m.positions, &mut Rng(3));
     let (front, _) = photos(&m, &person);
-    let head = fit(&m, &front, None, &FitOptions::default()).unwrap();
+    let head = fit(&m, &front, None, &common::ortho()).unwrap();
     for (a, b) in head.positions.iter().zip(&m.positions) {
         assert_eq!(a[2], b[2]);
     }
@@ -131,7 +131,7 @@ fn plausible_fits_flip_no_triangle() {
     for i in 0..12 {
         let person = reshape(&m.positions, &mut rng);
         let (front, side) = photos(&m, &person);
-        let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+        let head = fit(&m, &front, Some(&side), &common::ortho()).unwrap();
         let n = flipped_triangles(&m, &head);
         println!(
             "reshape {i}: {n} flipped triangles, front residual {:.1} px, side residual {:.1} px",
@@ -152,7 +152,7 @@ fn eyeballs_move_rigidly() {
         .map(|p| [p[0] * 1.1, p[1] * 0.93, p[2] * 1.05])
         .collect();
     let (front, side) = photos(&m, &person);
-    let head = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+    let head = fit(&m, &front, Some(&side), &common::ortho()).unwrap();
     let mut eye_vertices = std::collections::BTreeSet::new();
     for t in &m.triangles[m.part(omokage_generic_model::Material::Eyes)] {
         eye_vertices.extend(t.iter().copied());
@@ -189,8 +189,8 @@ fn a_left_profile_is_mirrored() {
     for p in left.points.values_mut() {
         p[0] = IMAGE[0] as f64 - p[0];
     }
-    let a = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
-    let b = fit(&m, &front, Some(&left), &FitOptions::default()).unwrap();
+    let a = fit(&m, &front, Some(&side), &common::ortho()).unwrap();
+    let b = fit(&m, &front, Some(&left), &common::ortho()).unwrap();
     assert!(b.side.as_ref().unwrap().mirrored);
     for (p, q) in a.positions.iter().zip(&b.positions) {
         for k in 0..3 {
@@ -200,7 +200,7 @@ fn a_left_profile_is_mirrored() {
 }
 
 fn err(front: &PointsFile, side: Option<&PointsFile>) -> FitError {
-    fit(&model(), front, side, &FitOptions::default()).unwrap_err()
+    fit(&model(), front, side, &common::ortho()).unwrap_err()
 }
 
 #[test]
@@ -345,7 +345,7 @@ fn an_unsure_point_pulls_the_head_less_and_a_sure_one_fully() {
         }
         let options = FitOptions {
             use_confidence,
-            ..FitOptions::default()
+            ..common::ortho()
         };
         fit(&m, &f, Some(&side), &options).unwrap().positions
     };

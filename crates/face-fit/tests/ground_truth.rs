@@ -42,7 +42,7 @@ fn fitted_heads_are_much_closer_to_the_truth() {
             let options = FitOptions {
                 k: Some(c / h),
                 affine,
-                ..FitOptions::default()
+                ..common::ortho()
             };
             let reductions: Vec<f64> = people
                 .iter()
@@ -66,9 +66,9 @@ fn fitted_heads_are_much_closer_to_the_truth() {
     let mut panel = Vec::new();
     for (p, &generic) in people.iter().zip(&generic) {
         let (front, side) = photos(&m, &p.positions);
-        let both = fit(&m, &front, Some(&side), &FitOptions::default()).unwrap();
+        let both = fit(&m, &front, Some(&side), &common::ortho()).unwrap();
         let fitted = mean_distance_after_similarity(&both.positions, &p.positions) * 1e3;
-        let front_only = fit(&m, &front, None, &FitOptions::default()).unwrap();
+        let front_only = fit(&m, &front, None, &common::ortho()).unwrap();
         let fo = mean_distance_after_similarity(&front_only.positions, &p.positions) * 1e3;
         let lower = 100.0 * (1.0 - fitted / generic);
         assert_eq!(flipped_triangles(&m, &both), 0, "{}", p.name);

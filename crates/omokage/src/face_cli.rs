@@ -155,9 +155,24 @@ pub(crate) struct FitArgs {
     /// unsure. Points without a confidence (marked by hand) always count fully.
     #[arg(long)]
     pub(crate) ignore_confidence: bool,
+    /// How the photos are taken to show the head: `perspective` solves each photo's camera
+    /// (distance, focal length, the head's turn in it) from the points, as a phone at arm's
+    /// length sees a face; `orthographic` is the paper's set-up (an upright head seen from
+    /// afar: a scale and a shift per photo).
+    #[arg(long, value_enum, default_value = "perspective")]
+    pub(crate) projection: ProjectionArg,
     /// Output person directory (person.toml, mesh.bin, texture.png); replaced atomically.
     #[arg(short, long, value_name = "DIR")]
     pub(crate) output: PathBuf,
+}
+
+/// `face fit --projection`.
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum ProjectionArg {
+    /// A camera per photo, solved from the points.
+    Perspective,
+    /// A scale and a shift per photo (the paper's).
+    Orthographic,
 }
 
 #[derive(Args)]
@@ -366,6 +381,10 @@ pub(crate) fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()>
         affine: true,
         texture_size: a.texture_size,
         use_confidence: !a.ignore_confidence,
+        projection: match a.projection {
+            ProjectionArg::Perspective => omokage_face_fit::Projection::Perspective,
+            ProjectionArg::Orthographic => omokage_face_fit::Projection::Orthographic,
+        },
     };
     let inputs: Vec<&Path> = [
         Some(a.front.as_path()),

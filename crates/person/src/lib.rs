@@ -127,6 +127,9 @@ pub struct BuildOptions {
     /// Weigh the points by their confidences, when the points have them
     /// (`omokage_face_fit::FitOptions::use_confidence`; default `true`).
     pub use_confidence: bool,
+    /// How the photos are taken to show the head (face-fit's default: a perspective
+    /// camera per photo).
+    pub projection: omokage_face_fit::Projection,
 }
 
 impl Default for BuildOptions {
@@ -137,6 +140,7 @@ impl Default for BuildOptions {
             affine: true,
             texture_size: DEFAULT_TEXTURE_SIZE,
             use_confidence: true,
+            projection: omokage_face_fit::Projection::Perspective,
         }
     }
 }
@@ -250,6 +254,7 @@ pub fn build_person_from(
         k,
         affine: options.affine,
         use_confidence: options.use_confidence,
+        projection: options.projection,
     };
     progress(&format!(
         "fitting the generic head to {} feature points{}",

@@ -2,11 +2,11 @@
 //!
 //! Every triangle is rasterized in UV space. For each texel the barycentric coordinates give
 //! its 3D point and normal on the fitted mesh; the point is projected into each photo with the
-//! weak-perspective alignment the fit found ([`ViewFit`]: `scale`, `translation`,
-//! `mirrored`). A photo contributes with weight `w(n . v)` (`v` the photo's viewing
-//! direction; zero below a grazing angle, smooth above) if the point is not hidden in that
-//! photo's view (a z-buffer of the fitted mesh rendered orthographically with the photo's
-//! alignment). The side photo (right profile) is used for the right side and, mirrored, for
+//! camera the fit solved for it ([`ViewFit::camera`]; without one, the weak-perspective
+//! alignment: `scale`, `translation`), `mirrored` as the fit found. A photo contributes with
+//! weight `w(n . v)` (`v` the photo's viewing direction; zero below a grazing angle, smooth
+//! above) if the point is not hidden in that photo's view (a z-buffer of the fitted mesh
+//! rendered with that camera: in perspective, or orthographically with the alignment). The side photo (right profile) is used for the right side and, mirrored, for
 //! the left.
 //!
 //! Where the photos see little or nothing, the generic skin fills in, colour-matched: its
@@ -78,11 +78,21 @@ pub struct ProjectedTexture {
     pub hair_samples: usize,
 }
 
+/// How model points reach a photo's pixels.
+enum Projector {
+    /// The weak-perspective alignment: pixels per metre and the origin's pixel position.
+    Aligned { scale: f32, t: [f32; 2] },
+    /// The photo's solved camera; `near` is the depth map's near plane, metres.
+    Camera {
+        camera: omokage_face_fit::Camera,
+        near: f32,
+    },
+}
+
 /// A photo as a camera: projection to photo pixels, depth and a visibility z-buffer.
 struct PhotoCam {
     view: View,
-    scale: f32,
-    t: [f32; 2],
+    projector: Projector,
     photo: Photo,
     /// z-buffer resolution factor (depth-map pixels per photo pixel).
     f: f32,
@@ -107,9 +117,32 @@ impl PhotoCam {
         let f = (DEPTH_MAP_SIDE / w.max(h)).min(1.0);
         let dw = ((w * f).ceil() as usize).max(1);
         let dh = ((h * f).ceil() as usize).max(1);
-        let scale = pv.fit.scale as f32;
-        let t = [pv.fit.translation[0] as f32, pv.fit.translation[1] as f32];
-        let camera = crate::preview::photo_camera(view, scale, t, dw as f32 / f, dh as f32 / f);
+        let (camera, projector) = match pv.fit.camera {
+            Some(c) => {
+                // A perspective camera like the photo's: same eye, direction and field of
+                // view, the principal point at the centre.
+                let (eye, fwd, up) = c.pose();
+                let d = c.distance_m;
+                let target: [f64; 3] = std::array::from_fn(|k| eye[k] + fwd[k] * d);
+                let fov_y = 2.0 * ((h as f64 / 2.0) / c.focal_px()).atan();
+                let camera = omokage_render::Camera::perspective(
+                    eye.map(|v| v as f32),
+                    target.map(|v| v as f32),
+                    up.map(|v| v as f32),
+                    fov_y as f32,
+                );
+                let near = camera.near;
+                (camera, Projector::Camera { camera: c, near })
+            }
+            None => {
+                let scale = pv.fit.scale as f32;
+                let t = [pv.fit.translation[0] as f32, pv.fit.translation[1] as f32];
+                (
+                    crate::preview::photo_camera(view, scale, t, dw as f32 / f, dh as f32 / f),
+                    Projector::Aligned { scale, t },
+                )
+            }
+        };
         let mut r = Renderer::new(dw as u32, dh as u32)?;
         r.clear(&Background::Color([0, 0, 0, 255]));
         r.draw_with(
@@ -122,33 +155,47 @@ impl PhotoCam {
                 cull_back_faces: true,
             },
         )?;
+        let mut depth = r.depth().to_vec();
+        if let Projector::Camera { near, .. } = projector {
+            // The buffer holds 1 - near / distance: back to distances, metres.
+            for z in &mut depth {
+                *z = if z.is_finite() && *z < 1.0 {
+                    near / (1.0 - *z)
+                } else {
+                    f32::INFINITY
+                };
+            }
+        }
         Ok(PhotoCam {
             view,
-            scale,
-            t,
+            projector,
             photo,
             f,
             dw,
             dh,
-            depth: r.depth().to_vec(),
+            depth,
         })
     }
 
-    /// Photo pixel position and orthographic depth of a model point.
+    /// Photo pixel position and depth (as the depth map holds it) of a model point.
     fn project(&self, p: [f32; 3]) -> ([f32; 2], f32) {
+        let (scale, t) = match &self.projector {
+            Projector::Camera { camera, .. } => {
+                let q = p.map(f64::from);
+                let (eye, fwd, _) = camera.pose();
+                let z: f64 = (0..3).map(|k| (q[k] - eye[k]) * fwd[k]).sum();
+                let px = camera.project(q).unwrap_or([f64::NAN; 2]);
+                return ([px[0] as f32, px[1] as f32], z as f32);
+            }
+            Projector::Aligned { scale, t } => (*scale, *t),
+        };
         match self.view {
             View::Front => (
-                [
-                    self.scale * p[0] + self.t[0],
-                    -self.scale * p[1] + self.t[1],
-                ],
+                [scale * p[0] + t[0], -scale * p[1] + t[1]],
                 EYE_DISTANCE - p[2],
             ),
             View::Side => (
-                [
-                    self.scale * p[2] + self.t[0],
-                    -self.scale * p[1] + self.t[1],
-                ],
+                [scale * p[2] + t[0], -scale * p[1] + t[1]],
                 EYE_DISTANCE + p[0],
             ),
         }

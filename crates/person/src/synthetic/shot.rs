@@ -1210,6 +1210,7 @@ pub fn photograph_shot(
         view,
         points,
         confidence: Default::default(),
+        focal_px: None,
     };
     Ok((photo, file, truth))
 }
