@@ -8,6 +8,7 @@
 //! The morphological analysis, reading rules (numbers, Latin letters, symbols) and accent
 //! phrase rules are those of `jpreprocess`, a Rust port of Open JTalk's front end.
 
+mod edit;
 mod normalize;
 mod split;
 mod tone;
@@ -53,6 +54,14 @@ pub enum AccentError {
     NothingSpeakable {
         /// The text, shortened for the message.
         text: String,
+    },
+    /// An edit of a sentence's tones or accent phrases does not fit the sentence.
+    #[error("cannot edit {sentence:?}: {message}")]
+    Edit {
+        /// The sentence.
+        sentence: String,
+        /// What does not fit.
+        message: String,
     },
     /// The analyser failed on a sentence.
     #[error("cannot analyse {sentence:?}: {message}")]

@@ -293,6 +293,240 @@ pub fn analyze(
     Ok(())
 }
 
+/// One recording to learn a style from (see [`learn_style`]).
+pub(crate) struct LearnRecording {
+    /// Its name in the report (a file stem); a recording of several sentences gives
+    /// `NAME#1`, `NAME#2`, ... to its sentences.
+    pub(crate) name: String,
+    /// The WAV file (any rate, 8-32 bit integer or float, mono or stereo).
+    pub(crate) wav: PathBuf,
+    /// How messages name the recording (its path in the CLI).
+    pub(crate) shown: String,
+    /// How messages name its transcript (the `.txt` file's path in the CLI).
+    pub(crate) transcript_shown: String,
+    /// The transcript (Japanese, any number of sentences), trimmed.
+    pub(crate) text: String,
+    /// An HTK label file with its phoneme times; `None`: aligned to our synthesis.
+    pub(crate) lab: Option<PathBuf>,
+}
+
+/// What [`learn_style`] reports while it works.
+pub(crate) enum LearnEvent<'a> {
+    /// Recording `index` (0-based) of `total` is being analysed.
+    Analysing {
+        /// 0-based.
+        index: usize,
+        /// How many recordings there are.
+        total: usize,
+        /// The recording.
+        recording: &'a LearnRecording,
+    },
+    /// That recording is left out: its alignment to the transcript is unreliable, for
+    /// `problems`.
+    Skipped {
+        /// The recording.
+        recording: &'a LearnRecording,
+        /// What is wrong with its alignment.
+        problems: &'a [String],
+    },
+    /// The joint fit begins, over `sentences` sentences from `recordings` recordings (all
+    /// given, the skipped ones too).
+    Fitting {
+        /// Sentences fitted.
+        sentences: usize,
+        /// Recordings given.
+        recordings: usize,
+    },
+}
+
+/// One sentence a style was learned from.
+pub(crate) struct LearnedSentence {
+    /// `NAME`, or `NAME#k` for the k-th (1-based) sentence of a recording of several.
+    pub(crate) name: String,
+    /// Index (0-based) of its recording in [`learn_style`]'s list.
+    pub(crate) recording: usize,
+    /// How well the learned style fits it.
+    pub(crate) fit: FitReport,
+    /// How well a style learned without its fold predicts it; `None` without
+    /// cross-validation (fewer than 2 sentences).
+    pub(crate) cv: Option<FitReport>,
+}
+
+/// A recording left out of the learning.
+pub(crate) struct SkippedRecording {
+    /// Index (0-based) of the recording in [`learn_style`]'s list.
+    pub(crate) recording: usize,
+    /// Why its alignment to the transcript is unreliable.
+    pub(crate) problems: Vec<String>,
+}
+
+/// A learned style and how well it fits.
+pub(crate) struct Learned {
+    /// The style, named and described.
+    pub(crate) style: Style,
+    /// The sentences learned from, in order.
+    pub(crate) sentences: Vec<LearnedSentence>,
+    /// Folds of the cross-validation; 0 when there was none (fewer than 2 sentences).
+    pub(crate) folds: usize,
+    /// The recordings left out.
+    pub(crate) skipped: Vec<SkippedRecording>,
+}
+
+impl Learned {
+    /// Mean absolute relative deviation of the fit over the sentences, % (eq. 1 unsigned).
+    pub(crate) fn fit_pct(&self) -> f64 {
+        mean_pct(self.sentences.iter().map(|s| &s.fit))
+    }
+
+    /// The same, cross-validated, %; `None` without cross-validation.
+    pub(crate) fn cv_pct(&self) -> Option<f64> {
+        (self.folds > 0).then(|| mean_pct(self.sentences.iter().filter_map(|s| s.cv.as_ref())))
+    }
+}
+
+/// Mean of the reports' mean absolute relative deviations, %; 0 for none.
+pub(crate) fn mean_pct<'a>(reports: impl Iterator<Item = &'a FitReport>) -> f64 {
+    let (sum, n) = reports.fold((0.0, 0usize), |(s, n), r| {
+        (s + r.mean_abs_rel_dev_pct, n + 1)
+    });
+    sum / n.max(1) as f64
+}
+
+/// Learns a speaking style from recordings, as `omokage learn` does (the studio's style page
+/// calls it too): each recording prepared for fitting (its F0, and its phoneme times from
+/// its label file or by alignment to our synthesis of its transcript in `prior`; one
+/// utterance per sentence), recordings whose alignment is unreliable skipped, one style
+/// fitted jointly to every sentence (starting from `prior`), cross-validated with `folds`
+/// folds (at most one per sentence; none for a single sentence), named `name` and described
+/// as learned from recordings `place` (e.g. `in recordings/`). `on` hears of the progress.
+///
+/// # Errors
+/// `folds` below 2, no recordings, a recording that cannot be read or analysed (named by
+/// its `shown`), no recording that aligns to its transcript, and a failed fit.
+pub(crate) fn learn_style(
+    engine: &Engine,
+    recordings: &[LearnRecording],
+    prior: &Style,
+    folds: usize,
+    name: String,
+    place: &str,
+    on: &mut dyn FnMut(LearnEvent<'_>),
+) -> Result<Learned> {
+    if folds < 2 {
+        bail!("the cross-validation needs at least 2 folds, not {folds}");
+    }
+    if recordings.is_empty() {
+        bail!("no recordings to learn from");
+    }
+    let mut utterances = Vec::new();
+    let mut names = Vec::new();
+    let mut skipped = Vec::new();
+    for (i, r) in recordings.iter().enumerate() {
+        on(LearnEvent::Analysing {
+            index: i,
+            total: recordings.len(),
+            recording: r,
+        });
+        let prepared = prepare_shown(engine, r, prior)?;
+        if let Some(a) = prepared
+            .first()
+            .and_then(|p| p.alignment.as_ref())
+            .filter(|a| !a.reliable)
+        {
+            on(LearnEvent::Skipped {
+                recording: r,
+                problems: &a.problems,
+            });
+            skipped.push(SkippedRecording {
+                recording: i,
+                problems: a.problems.clone(),
+            });
+            continue;
+        }
+        let several = prepared.len() > 1;
+        for (k, p) in prepared.into_iter().enumerate() {
+            utterances.push(p.utterance);
+            names.push((
+                if several {
+                    format!("{}#{}", r.name, k + 1)
+                } else {
+                    r.name.clone()
+                },
+                i,
+            ));
+        }
+    }
+    if utterances.is_empty() {
+        bail!(
+            "no recording {place} aligns to its transcript ({} skipped): nothing to learn from",
+            skipped.len()
+        );
+    }
+    on(LearnEvent::Fitting {
+        sentences: utterances.len(),
+        recordings: recordings.len(),
+    });
+    let opts = omokage::analysis::fit_options(prior);
+    let (mut style, reports) = fit_style(&utterances, &opts)?;
+    let folds = folds.min(utterances.len());
+    let cv = if utterances.len() >= 2 {
+        cross_validate_with(&utterances, folds.max(2), &opts)
+    } else {
+        Vec::new()
+    };
+    style.name = name;
+    style.description = format!(
+        "Learned by analysis-by-synthesis from {} sentences in {} recordings {place}.",
+        utterances.len(),
+        recordings.len() - skipped.len(),
+    );
+    let mut cv = cv.into_iter();
+    let sentences = names
+        .into_iter()
+        .zip(reports)
+        .map(|((name, recording), fit)| LearnedSentence {
+            name,
+            recording,
+            fit,
+            cv: cv.next(),
+        })
+        .collect::<Vec<_>>();
+    let folds = if sentences.len() >= 2 {
+        folds.max(2)
+    } else {
+        0
+    };
+    Ok(Learned {
+        style,
+        sentences,
+        folds,
+        skipped,
+    })
+}
+
+/// [`prepare`] of one of [`learn_style`]'s recordings, its errors naming it by `shown`.
+fn prepare_shown(
+    engine: &Engine,
+    r: &LearnRecording,
+    prior: &Style,
+) -> Result<Vec<PreparedRecording>> {
+    let audio =
+        omokage_pitch::read_wav(&r.wav).with_context(|| format!("cannot use {}", r.shown))?;
+    let entries = match &r.lab {
+        Some(p) => Some(
+            omokage_align::read_lab(p).with_context(|| format!("cannot use {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let timing = match &entries {
+        Some(e) => TimingSource::Lab(e),
+        None => TimingSource::Align,
+    };
+    engine
+        .prepare_recording_sentences(&audio, &r.text, timing, prior)
+        .with_context(|| format!("cannot analyse {}", r.shown))
+}
+
 /// Runs `omokage learn`.
 pub fn learn(
     cache: &omokage_data::Cache,
@@ -343,118 +577,103 @@ pub fn learn(
     check_writable(output)?;
     let prior = styles::default_style(&args.voice);
     let engine = load_engine_for(cache, progress, &args.voice)?;
-    let mut utterances = Vec::new();
-    let mut names = Vec::new();
-    let mut skipped = Vec::new();
+    let mut recordings = Vec::with_capacity(pairs.len());
+    for (wav, txt, lab) in pairs {
+        let text = input::read_text(&txt, Limit::TEXT)?;
+        recordings.push(LearnRecording {
+            name: wav
+                .file_stem()
+                .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
+            shown: wav.display().to_string(),
+            transcript_shown: txt.display().to_string(),
+            text: text.trim().to_string(),
+            wav,
+            lab,
+        });
+    }
     let mut line = ProgressLine::new("analysing: recording", quiet);
-    for (i, (wav, txt, lab)) in pairs.iter().enumerate() {
-        line.update(i as u64 + 1, pairs.len() as u64, &wav.display().to_string());
-        let text = input::read_text(txt, Limit::TEXT)?;
-        let prepared = prepare(&engine, wav, text.trim(), lab.as_deref(), &prior, true)?;
-        if let Some(a) = prepared
-            .first()
-            .and_then(|p| p.alignment.as_ref())
-            .filter(|a| !a.reliable)
-        {
-            line.finish();
-            eprintln!(
-                "omokage: warning: skipping {}: it does not align to {} ({}); check that \
-                 the transcript is the recording's",
-                wav.display(),
-                txt.display(),
-                a.problems.join("; ")
-            );
-            skipped.push(wav.clone());
-            continue;
-        }
-        let stem = wav
-            .file_stem()
-            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-        let several = prepared.len() > 1;
-        for (k, p) in prepared.into_iter().enumerate() {
-            utterances.push(p.utterance);
-            names.push(if several {
-                format!("{stem}#{}", k + 1)
-            } else {
-                stem.clone()
-            });
-        }
-    }
-    if utterances.is_empty() {
-        bail!(
-            "no recording in {} aligns to its transcript ({} skipped): nothing to learn from",
-            dir.display(),
-            skipped.len()
-        );
-    }
-    line.finish();
-    if !quiet {
-        eprintln!(
-            "fitting the style to {} sentences from {} recordings...",
-            utterances.len(),
-            pairs.len()
-        );
-    }
-    let opts = omokage::analysis::fit_options(&prior);
-    let (mut style, reports) = fit_style(&utterances, &opts)?;
-    let folds = args.folds.min(utterances.len());
-    let cv = if utterances.len() >= 2 {
-        cross_validate_with(&utterances, folds.max(2), &opts)
-    } else {
-        Vec::new()
-    };
-    style.name = args.name.clone().unwrap_or_else(|| {
+    let name = args.name.clone().unwrap_or_else(|| {
         dir.file_name()
             .map_or_else(|| "learned".into(), |n| n.to_string_lossy().into_owned())
     });
-    style.description = format!(
-        "Learned by analysis-by-synthesis from {} sentences in {} recordings in {}.",
-        utterances.len(),
-        pairs.len() - skipped.len(),
-        dir.display()
-    );
+    let learned = learn_style(
+        &engine,
+        &recordings,
+        &prior,
+        args.folds,
+        name,
+        &format!("in {}", dir.display()),
+        &mut |event| match event {
+            LearnEvent::Analysing {
+                index,
+                total,
+                recording,
+            } => line.update(index as u64 + 1, total as u64, &recording.shown),
+            LearnEvent::Skipped {
+                recording,
+                problems,
+            } => {
+                line.finish();
+                eprintln!(
+                    "omokage: warning: skipping {}: it does not align to {} ({}); check that \
+                     the transcript is the recording's",
+                    recording.shown,
+                    recording.transcript_shown,
+                    problems.join("; ")
+                );
+            }
+            LearnEvent::Fitting {
+                sentences,
+                recordings,
+            } => {
+                line.finish();
+                if !quiet {
+                    eprintln!(
+                        "fitting the style to {sentences} sentences from {recordings} \
+                         recordings..."
+                    );
+                }
+            }
+        },
+    )?;
     println!(
         "{:<16} {:>9} {:>9} {:>9}  reliable",
         "recording", "fit %", "CV %", "cents"
     );
-    for (i, r) in reports.iter().enumerate() {
-        let cv_pct = cv.get(i).map_or_else(
+    for s in &learned.sentences {
+        let cv_pct = s.cv.as_ref().map_or_else(
             || "-".to_string(),
             |c| format!("{:.2}", c.mean_abs_rel_dev_pct),
         );
         println!(
             "{:<16} {:>9.2} {:>9} {:>9.1}  {}",
-            names[i],
-            r.mean_abs_rel_dev_pct,
+            s.name,
+            s.fit.mean_abs_rel_dev_pct,
             cv_pct,
-            r.rmse_cents,
-            if r.reliable { "yes" } else { "no" }
+            s.fit.rmse_cents,
+            if s.fit.reliable { "yes" } else { "no" }
         );
     }
-    let mean = |v: &[FitReport]| {
-        v.iter().map(|r| r.mean_abs_rel_dev_pct).sum::<f64>() / v.len().max(1) as f64
-    };
-    if cv.is_empty() {
-        println!(
+    match learned.cv_pct() {
+        None => println!(
             "mean absolute relative deviation: fit {:.2} %, cross-validated: - \
              (cross-validation needs at least 2 sentences)",
-            mean(&reports)
-        );
-    } else {
-        println!(
-            "mean absolute relative deviation: fit {:.2} %, cross-validated ({folds} folds) \
-             {:.2} %",
-            mean(&reports),
-            mean(&cv)
-        );
+            learned.fit_pct()
+        ),
+        Some(cv) => println!(
+            "mean absolute relative deviation: fit {:.2} %, cross-validated ({} folds) \
+             {cv:.2} %",
+            learned.fit_pct(),
+            learned.folds
+        ),
     }
-    if !skipped.is_empty() {
+    if !learned.skipped.is_empty() {
         println!(
             "skipped {} recording(s) whose alignment to the transcript is unreliable",
-            skipped.len()
+            learned.skipped.len()
         );
     }
-    let text = styles::to_toml(&style)?;
+    let text = styles::to_toml(&learned.style)?;
     write_atomic(output, |w| Ok(w.write_all(text.as_bytes())?))?;
     if !quiet {
         eprintln!("wrote {}", output.display());

@@ -8,6 +8,7 @@ pub mod analysis;
 pub mod engine;
 pub mod output;
 pub mod progress;
+pub mod prosody;
 pub mod styles;
 pub mod talking;
 

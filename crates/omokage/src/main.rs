@@ -5,6 +5,7 @@ mod face_cli;
 mod face_points;
 mod lipsync_cli;
 mod serve_cli;
+mod serve_styles;
 mod video_cli;
 
 use std::io::IsTerminal;
@@ -16,6 +17,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use omokage::output::{check_distinct, commit_all, existing, write_f0, write_timings, write_wav};
 use omokage::progress::ProgressLine;
+use omokage::prosody::ProsodyEdits;
 use omokage::{Engine, SayOptions, styles};
 use omokage_accent::{FrontEnd, Text};
 use omokage_data::{Cache, Progress, Quiet, StderrProgress, Voice as VoiceId};
@@ -118,6 +120,11 @@ struct SayArgs {
     /// Speaking style: a preset (default) or a style TOML file (see `omokage style`).
     #[arg(long, value_name = "NAME|FILE")]
     style: Option<String>,
+    /// Pitch edits saved by the studio's pitch editor (JSON): High/Low of moras, accent
+    /// phrase starts and the edited style. Without a text argument, the file's text is
+    /// spoken; --style, if given, wins over the file's style.
+    #[arg(long, value_name = "FILE")]
+    prosody: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -127,6 +134,9 @@ struct TextArgs {
     /// Print JSON (sentences, accent phrases, words, moras, phonemes) instead of a table.
     #[arg(long)]
     json: bool,
+    /// Show the reading with these pitch edits applied (see `omokage say --prosody`).
+    #[arg(long, value_name = "FILE")]
+    prosody: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -263,9 +273,23 @@ fn load_front_end(cache: &Cache, progress: &dyn Progress) -> Result<FrontEnd> {
 fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Result<()> {
     let started = Instant::now();
     let voice_id = parse_voice(&args.voice)?;
-    let style = styles::resolve(args.style.as_deref(), voice_id.name())?;
+    let edits = args
+        .prosody
+        .as_deref()
+        .map(ProsodyEdits::load)
+        .transpose()?;
+    let style = match (&args.style, edits.as_ref().and_then(|e| e.style.clone())) {
+        (None, Some(edited)) => edited,
+        (given, edited) => {
+            if given.is_some() && edited.is_some() && !quiet {
+                eprintln!("omokage: note: --style is used instead of the prosody file's style");
+            }
+            styles::resolve(given.as_deref(), voice_id.name())?
+        }
+    };
     let inputs = existing([
         args.input.file.as_deref(),
+        args.prosody.as_deref(),
         args.style.as_deref().map(Path::new),
         args.video.person.as_deref(),
         Some(Path::new(&args.video.background)),
@@ -281,7 +305,7 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     .flatten()
     .collect();
     check_distinct(&inputs, &outputs)?;
-    let text = read_input(&args.input)?;
+    let text = read_input_or_edited(&args.input, edits.as_ref())?;
     let (wav, video) = video_cli::plan_outputs(args.output.as_deref(), &args.video, true)?;
     for path in [args.timings.as_ref(), args.f0.as_ref()]
         .into_iter()
@@ -300,7 +324,10 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     let voice = Voice::load(&voice_path)?;
     let engine = Engine::from_parts(front, voice);
 
-    let analysed: Text = engine.front_end().analyze(&text)?;
+    let mut analysed: Text = engine.front_end().analyze(&text)?;
+    if let Some(edits) = &edits {
+        apply_edits(edits, &mut analysed, quiet)?;
+    }
     let plan = engine.plan_text(&analysed, &options)?;
     let total = analysed.sentences.len();
     let mut line = ProgressLine::new("speaking: sentence", quiet || total < 2);
@@ -344,10 +371,43 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     Ok(())
 }
 
+/// The text to speak: the argument, file or standard input, or else the text the prosody
+/// edits were made for.
+fn read_input_or_edited(input: &InputArgs, edits: Option<&ProsodyEdits>) -> Result<String> {
+    match edits.and_then(|e| e.text.clone()) {
+        Some(text) if input.text.is_none() && input.file.is_none() => Ok(text),
+        _ => read_input(input),
+    }
+}
+
+/// Applies prosody edits, warning about sentence edits that match no sentence of the text.
+fn apply_edits(edits: &ProsodyEdits, text: &mut Text, quiet: bool) -> Result<()> {
+    let applied = edits
+        .apply(text)
+        .context("the prosody file does not fit the text")?;
+    if !quiet {
+        for missing in &applied.unmatched {
+            eprintln!(
+                "omokage: warning: the prosody file edits a sentence the text does not have: {}",
+                omokage_accent::escape_invisible(missing)
+            );
+        }
+    }
+    Ok(())
+}
+
 fn text(cache: &Cache, progress: &dyn Progress, args: TextArgs) -> Result<()> {
-    let input = read_input(&args.input)?;
+    let edits = args
+        .prosody
+        .as_deref()
+        .map(ProsodyEdits::load)
+        .transpose()?;
+    let input = read_input_or_edited(&args.input, edits.as_ref())?;
     let front = load_front_end(cache, progress)?;
-    let analysed = front.analyze(&input)?;
+    let mut analysed = front.analyze(&input)?;
+    if let Some(edits) = &edits {
+        apply_edits(edits, &mut analysed, false)?;
+    }
     if args.json {
         // serde_json escapes C0 controls only; DEL, C1 controls (U+009B acts as CSI on some
         // terminals) and direction overrides are escaped here, as JSON \u escapes.

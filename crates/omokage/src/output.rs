@@ -52,6 +52,20 @@ pub fn write_wav(path: &Path, speech: &Speech) -> Result<OutputFile> {
     prepare(path, |w| wav_into(w, speech))
 }
 
+/// A sample in [-1, 1] as the 16-bit integer our WAV files hold.
+pub fn pcm16(sample: f32) -> i16 {
+    (sample * 32767.0).round().clamp(-32768.0, 32767.0) as i16
+}
+
+/// The samples as 16-bit little-endian PCM (the data of our WAV files, without a header).
+pub fn pcm16_bytes(speech: &Speech) -> Vec<u8> {
+    speech
+        .samples
+        .iter()
+        .flat_map(|&s| pcm16(s).to_le_bytes())
+        .collect()
+}
+
 /// The speech as a 16-bit PCM mono WAV file in memory.
 pub fn wav_bytes(speech: &Speech) -> Result<Vec<u8>> {
     let mut out = std::io::Cursor::new(Vec::new());
@@ -68,7 +82,7 @@ fn wav_into<W: Write + std::io::Seek>(w: W, speech: &Speech) -> Result<()> {
     };
     let mut wav = hound::WavWriter::new(w, spec)?;
     for &s in &speech.samples {
-        wav.write_sample((s * 32767.0).round().clamp(-32768.0, 32767.0) as i16)?;
+        wav.write_sample(pcm16(s))?;
     }
     wav.finalize()?;
     Ok(())

@@ -17,6 +17,15 @@
 //! - `POST /api/speak` `{text, voice, style, speed}`: `{duration_s, sample_rate_hz,
 //!   wav_base64, plan, phonemes}` with `plan` the display-plan JSON at 25 fps (as `say
 //!   --display-plan` writes it) and `phonemes` every phoneme's `{symbol, start_s, end_s}`.
+//! - `POST /api/speak.bin`: the same in binary, as the page fetches it: a 4-byte little-
+//!   endian length, that many bytes of JSON header (as above without `wav_base64`, with
+//!   `samples`), then the samples as 16-bit little-endian PCM.
+//! - `POST /api/prosody` `{text, voice, style, speed, prosody?}`: the pitch editor's view:
+//!   `{style, bounds, sentences: [{text, question, moras: [{kana, tone, start_s, end_s,
+//!   phrase}], tones, phrase_starts, fixed_starts, frame_s, f0_hz, duration_s}]}` (times in
+//!   seconds from the sentence's start, `f0_hz` the model F0 per frame, 0 when unvoiced;
+//!   `fixed_starts`: phrase starts a pause fixes). `speak`, `prosody` and `export` all take
+//!   `prosody`, the edits (`omokage say --prosody`'s JSON: tones, phrase starts, style).
 //! - `POST /api/export` `{text, voice, style, speed, format, person, size}`: the whole text
 //!   as a download: `wav`, `lab` (HTK label), `plan` (display-plan JSON) or `mp4` (the
 //!   talking head of `person`, `size` pixels square, H.264 + AAC).
@@ -44,8 +53,9 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use base64::Engine as _;
 use clap::Args;
+use omokage::prosody::ProsodyEdits;
 use omokage::{Engine, SayOptions, styles, talking};
-use omokage_accent::FrontEnd;
+use omokage_accent::{FrontEnd, Text};
 use omokage_data::{Cache, StderrProgress, Voice as VoiceId};
 use omokage_synth::Voice;
 use serde::Deserialize;
@@ -55,13 +65,17 @@ use serde_json::{Value, json};
 const INDEX_HTML: &str = include_str!("../web/index.html");
 const STUDIO_JS: &str = include_str!("../web/studio.js");
 const HEAD_JS: &str = include_str!("../web/head.js");
+const STYLES_JS: &str = include_str!("../web/styles.js");
 
-/// Longest text one request may speak, characters (a few minutes of speech per sentence
-/// request is far beyond any sentence; the page splits texts into sentences first).
-const MAX_TEXT_CHARS: usize = 20_000;
+/// Longest text one request may speak, characters (the text front end's limit; the page
+/// splits texts into sentences first and speaks them one by one).
+const MAX_TEXT_CHARS: usize = omokage_accent::MAX_TEXT_CHARS;
 
-/// Largest photo upload (both photos, as base64 JSON), bytes.
-const MAX_UPLOAD_BYTES: usize = 96 << 20;
+/// Largest photo, bytes (as a file, before base64).
+pub(crate) const MAX_PHOTO_BYTES: usize = 20 << 20;
+
+/// Largest photo request (two photos in base64, which adds a third, and their points).
+const MAX_UPLOAD_BYTES: usize = 2 * MAX_PHOTO_BYTES * 4 / 3 + (1 << 20);
 
 /// Frame rate of the display plans the studio sends, frames per second (the page
 /// interpolates between frames).
@@ -88,11 +102,15 @@ pub struct ServeArgs {
 }
 
 /// The studio's shared state.
-struct Studio {
-    cache: Cache,
-    data: PathBuf,
+pub(crate) struct Studio {
+    /// The cache of dictionary, voices and face models.
+    pub(crate) cache: Cache,
+    /// The folder of people (`people/`), styles (`styles/`) and uploads (`photos/`).
+    pub(crate) data: PathBuf,
     /// Engines by voice, loaded on first use.
     engines: Mutex<HashMap<VoiceId, Arc<Engine>>>,
+    /// Held while a voice loads (one at a time), not while engines are looked up.
+    loading: Mutex<()>,
 }
 
 /// The folder of people and styles.
@@ -121,6 +139,7 @@ pub fn run(args: ServeArgs, cache: &Cache, quiet: bool) -> Result<()> {
         cache: cache.clone(),
         data: data.clone(),
         engines: Mutex::new(HashMap::new()),
+        loading: Mutex::new(()),
     });
     let voice = parse_voice(&args.voice).map_err(|e| anyhow::anyhow!(e.1))?;
     let addr: SocketAddr =
@@ -139,6 +158,13 @@ pub fn run(args: ServeArgs, cache: &Cache, quiet: bool) -> Result<()> {
         format!("cannot listen on {addr} (another program may use the port: try --port)")
     })?;
     listener.set_nonblocking(true)?;
+    if !addr.ip().is_loopback() {
+        eprintln!(
+            "omokage: warning: the studio listens on {addr}, open to other computers on your \
+             network; it has no password: anyone who can reach it can use it and read the \
+             people and styles in its folder"
+        );
+    }
     studio
         .engine(voice)
         .map_err(|e| anyhow::anyhow!(e.1))
@@ -184,9 +210,15 @@ fn router(studio: Arc<Studio>) -> Router {
             "/head.js",
             get(|| async { page(HEAD_JS, "text/javascript; charset=utf-8") }),
         )
+        .route(
+            "/styles.js",
+            get(|| async { page(STYLES_JS, "text/javascript; charset=utf-8") }),
+        )
         .route("/api/info", get(info))
         .route("/api/sentences", post(sentences))
         .route("/api/speak", post(speak))
+        .route("/api/speak.bin", post(speak_binary))
+        .route("/api/prosody", post(prosody))
         .route("/api/export", post(export))
         .route("/api/people/{name}/head.glb", get(head_glb))
         .route("/api/people/{name}/photos/{file}", get(person_file))
@@ -194,7 +226,35 @@ fn router(studio: Arc<Studio>) -> Router {
             "/api/people/{name}",
             post(make_person).layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES)),
         )
+        .merge(crate::serve_styles::routes())
         .with_state(studio)
+}
+
+/// A JSON request body whose refusal (not JSON, wrong fields, too large) is answered as
+/// every other error is: `{"error": ...}` with the status (400, 413, 415 or 422).
+pub(crate) struct Body<T>(pub(crate) T);
+
+impl<S: Send + Sync, T: serde::de::DeserializeOwned> axum::extract::FromRequest<S> for Body<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: axum::extract::Request, state: &S) -> Result<Self, ApiError> {
+        match Json::<T>::from_request(req, state).await {
+            Ok(Json(value)) => Ok(Body(value)),
+            Err(rejection) => {
+                let status = rejection.status();
+                let message = if status == StatusCode::PAYLOAD_TOO_LARGE {
+                    format!(
+                        "the request is too large (photos: at most {} MB each; audio: at most \
+                         50 MB; text: at most {MAX_TEXT_CHARS} characters)",
+                        MAX_PHOTO_BYTES >> 20
+                    )
+                } else {
+                    rejection.body_text()
+                };
+                Err(ApiError(status, message))
+            }
+        }
+    }
 }
 
 fn page(body: &'static str, kind: &'static str) -> Response {
@@ -209,7 +269,7 @@ fn page(body: &'static str, kind: &'static str) -> Response {
 }
 
 /// An API error: the status and a message for the user.
-struct ApiError(StatusCode, String);
+pub(crate) struct ApiError(pub(crate) StatusCode, pub(crate) String);
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
@@ -217,28 +277,40 @@ impl IntoResponse for ApiError {
     }
 }
 
-fn bad(msg: impl Into<String>) -> ApiError {
+pub(crate) fn bad(msg: impl Into<String>) -> ApiError {
     ApiError(StatusCode::BAD_REQUEST, msg.into())
 }
 
-fn internal(e: impl std::fmt::Display) -> ApiError {
+pub(crate) fn internal(e: impl std::fmt::Display) -> ApiError {
     ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())
 }
 
-fn parse_voice(name: &str) -> Result<VoiceId, ApiError> {
+pub(crate) fn parse_voice(name: &str) -> Result<VoiceId, ApiError> {
     name.parse::<VoiceId>()
         .map_err(|_| bad(format!("unknown voice {name:?}: use mei or nitech")))
 }
 
 impl Studio {
-    /// The engine of `voice`, loaded (and fetched, the first time) on first use.
-    fn engine(&self, voice: VoiceId) -> Result<Arc<Engine>, ApiError> {
-        let mut engines = self
-            .engines
+    /// The engine of `voice`, loaded (and fetched, the first time) on first use. A voice
+    /// being loaded holds up only the requests that need it.
+    pub(crate) fn engine(&self, voice: VoiceId) -> Result<Arc<Engine>, ApiError> {
+        let loaded = || -> Result<Option<Arc<Engine>>, ApiError> {
+            let engines = self
+                .engines
+                .lock()
+                .map_err(|_| internal("engine lock poisoned"))?;
+            Ok(engines.get(&voice).cloned())
+        };
+        if let Some(e) = loaded()? {
+            return Ok(e);
+        }
+        let _loading = self
+            .loading
             .lock()
             .map_err(|_| internal("engine lock poisoned"))?;
-        if let Some(e) = engines.get(&voice) {
-            return Ok(e.clone());
+        // Another request may have loaded it while this one waited.
+        if let Some(e) = loaded()? {
+            return Ok(e);
         }
         let progress = StderrProgress::new();
         let dict = self.cache.dictionary(&progress).map_err(internal)?;
@@ -247,28 +319,58 @@ impl Studio {
         let path = self.cache.voice(voice, &progress).map_err(internal)?;
         let v = Voice::load(&path).map_err(internal)?;
         let engine = Arc::new(Engine::from_parts(front, v));
-        engines.insert(voice, engine.clone());
+        self.engines
+            .lock()
+            .map_err(|_| internal("engine lock poisoned"))?
+            .insert(voice, engine.clone());
         Ok(engine)
     }
 
-    /// Speaks a request's text with its voice, style and speed.
-    fn say(&self, req: &SpeakRequest, voice: VoiceId) -> Result<omokage::Speech, ApiError> {
-        let style_arg = match self.style_file(&req.style) {
-            Some(p) => p.to_string_lossy().into_owned(),
-            None if styles::PRESETS.contains(&req.style.as_str()) => req.style.clone(),
-            None => return Err(bad(format!("unknown style {:?}", req.style))),
+    /// The options of a request: its style (the edited one if its prosody edits hold one),
+    /// speed.
+    fn options(&self, req: &SpeakRequest, voice: VoiceId) -> Result<SayOptions, ApiError> {
+        let style = match req.prosody.as_ref().and_then(|p| p.style.clone()) {
+            Some(edited) => edited,
+            None => {
+                let style_arg = match self.style_file(&req.style) {
+                    Some(p) => p.to_string_lossy().into_owned(),
+                    None if styles::PRESETS.contains(&req.style.as_str()) => req.style.clone(),
+                    None => return Err(bad(format!("unknown style {:?}", req.style))),
+                };
+                styles::resolve(Some(&style_arg), voice.name()).map_err(|e| bad(e.to_string()))?
+            }
         };
-        let style =
-            styles::resolve(Some(&style_arg), voice.name()).map_err(|e| bad(e.to_string()))?;
         let options = SayOptions {
             style,
             speed: req.speed,
             pitch_shift_semitones: 0.0,
         };
         options.validate().map_err(|e| bad(e.to_string()))?;
-        self.engine(voice)?
-            .say(&req.text, &options)
-            .map_err(|e| bad(e.to_string()))
+        Ok(options)
+    }
+
+    /// A request's text analysed, with its prosody edits applied.
+    fn analysed(&self, engine: &Engine, req: &SpeakRequest) -> Result<Text, ApiError> {
+        let mut text = engine
+            .front_end()
+            .analyze(&req.text)
+            .map_err(|e| bad(e.to_string()))?;
+        if let Some(edits) = &req.prosody {
+            edits.validate().map_err(|e| bad(e.to_string()))?;
+            edits.apply(&mut text).map_err(|e| bad(e.to_string()))?;
+        }
+        Ok(text)
+    }
+
+    /// Speaks a request's text with its voice, style, speed and prosody edits.
+    fn say(&self, req: &SpeakRequest, voice: VoiceId) -> Result<omokage::Speech, ApiError> {
+        let options = self.options(req, voice)?;
+        let engine = self.engine(voice)?;
+        let text = self.analysed(&engine, req)?;
+        let plan = engine
+            .plan_text(&text, &options)
+            .map_err(|e| bad(e.to_string()))?;
+        engine.speak(plan).map_err(|e| bad(e.to_string()))
     }
 
     /// The head of `name`: the generic one, or a person directory of the studio's.
@@ -288,14 +390,14 @@ impl Studio {
     }
 
     /// The style file of a studio style name, if there is one.
-    fn style_file(&self, name: &str) -> Option<PathBuf> {
+    pub(crate) fn style_file(&self, name: &str) -> Option<PathBuf> {
         safe_name(name).ok()?;
         let p = self.data.join("styles").join(format!("{name}.toml"));
         p.is_file().then_some(p)
     }
 
     /// Names of the studio's own styles.
-    fn style_names(&self) -> Vec<String> {
+    pub(crate) fn style_names(&self) -> Vec<String> {
         names_in(&self.data.join("styles"), |p| {
             p.extension().is_some_and(|e| e == "toml") && p.is_file()
         })
@@ -325,7 +427,7 @@ fn names_in(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<String> {
 }
 
 /// A person's or style's name: letters, digits, `-`, `_` and `.` (not leading), at most 64.
-fn safe_name(name: &str) -> Result<(), ApiError> {
+pub(crate) fn safe_name(name: &str) -> Result<(), ApiError> {
     let ok = !name.is_empty()
         && name.len() <= 64
         && !name.starts_with('.')
@@ -373,7 +475,7 @@ fn default_speed() -> f64 {
     1.0
 }
 
-fn check_text(text: &str) -> Result<(), ApiError> {
+pub(crate) fn check_text(text: &str) -> Result<(), ApiError> {
     if text.trim().is_empty() {
         return Err(bad("no text: type some Japanese"));
     }
@@ -386,7 +488,7 @@ fn check_text(text: &str) -> Result<(), ApiError> {
 }
 
 /// Runs blocking work (analysis, synthesis, file reading) off the async threads.
-async fn blocking<T: Send + 'static>(
+pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
 ) -> Result<T, ApiError> {
     tokio::task::spawn_blocking(f)
@@ -396,7 +498,7 @@ async fn blocking<T: Send + 'static>(
 
 async fn sentences(
     State(studio): State<Arc<Studio>>,
-    Json(req): Json<SentencesRequest>,
+    Body(req): Body<SentencesRequest>,
 ) -> Result<Json<Value>, ApiError> {
     check_text(&req.text)?;
     let voice = parse_voice(&req.voice)?;
@@ -425,31 +527,180 @@ struct SpeakRequest {
     style: String,
     #[serde(default = "default_speed")]
     speed: f64,
+    /// Pitch edits (the pitch editor's, as `say --prosody` reads them).
+    #[serde(default)]
+    prosody: Option<ProsodyEdits>,
+}
+
+/// A sentence's speech for the page: the header (duration, sample rate, display plan at
+/// [`PLAN_FPS`], phoneme times) and the speech itself.
+fn speech_header(speech: &omokage::Speech) -> Result<Value, ApiError> {
+    let plan = talking::display_plan(&speech.plan, &Default::default()).map_err(internal)?;
+    let plan = plan.export(PLAN_FPS).map_err(internal)?;
+    let phonemes: Vec<Value> = speech
+        .plan
+        .phonemes
+        .iter()
+        .map(|p| json!({"symbol": p.symbol, "start_s": p.start_s, "end_s": p.end_s}))
+        .collect();
+    Ok(json!({
+        "duration_s": speech.plan.duration_s(),
+        "sample_rate_hz": speech.plan.sample_rate_hz,
+        "samples": speech.samples.len(),
+        "plan": plan,
+        "phonemes": phonemes,
+    }))
 }
 
 async fn speak(
     State(studio): State<Arc<Studio>>,
-    Json(req): Json<SpeakRequest>,
+    Body(req): Body<SpeakRequest>,
 ) -> Result<Json<Value>, ApiError> {
     check_text(&req.text)?;
     let voice = parse_voice(&req.voice)?;
     let body = blocking(move || {
         let speech = studio.say(&req, voice)?;
-        let plan = talking::display_plan(&speech.plan, &Default::default()).map_err(internal)?;
-        let plan = plan.export(PLAN_FPS).map_err(internal)?;
+        let mut body = speech_header(&speech)?;
         let wav = omokage::output::wav_bytes(&speech).map_err(internal)?;
-        let phonemes: Vec<Value> = speech
-            .plan
-            .phonemes
-            .iter()
-            .map(|p| json!({"symbol": p.symbol, "start_s": p.start_s, "end_s": p.end_s}))
-            .collect();
+        body["wav_base64"] = Value::String(base64::engine::general_purpose::STANDARD.encode(wav));
+        Ok(body)
+    })
+    .await?;
+    Ok(Json(body))
+}
+
+/// `/api/speak` for the page, in binary: the header's length (4 bytes, little endian), the
+/// header (JSON, as `/api/speak` without `wav_base64`), then the samples as 16-bit
+/// little-endian PCM. No base64, no WAV to decode: the page copies the samples into an
+/// audio buffer as they are.
+async fn speak_binary(
+    State(studio): State<Arc<Studio>>,
+    Body(req): Body<SpeakRequest>,
+) -> Result<Response, ApiError> {
+    check_text(&req.text)?;
+    let voice = parse_voice(&req.voice)?;
+    let bytes = blocking(move || {
+        let speech = studio.say(&req, voice)?;
+        let header = serde_json::to_vec(&speech_header(&speech)?).map_err(internal)?;
+        let pcm = omokage::output::pcm16_bytes(&speech);
+        let mut out = Vec::with_capacity(4 + header.len() + pcm.len());
+        let len = u32::try_from(header.len()).map_err(internal)?;
+        out.extend_from_slice(&len.to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&pcm);
+        Ok(out)
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
+}
+
+/// A pitch-editor request: the text with its edits, and one regrouping to make.
+#[derive(Deserialize)]
+struct ProsodyRequest {
+    #[serde(flatten)]
+    speak: SpeakRequest,
+    /// Move a sentence's accent phrase boundaries (after the edits), as the editor does when
+    /// a boundary is added or removed: the phrases that change take the Tokyo pattern of the
+    /// accent their current tones show.
+    #[serde(default)]
+    regroup: Option<Regroup>,
+}
+
+/// New accent phrase starts for one sentence.
+#[derive(Deserialize)]
+struct Regroup {
+    /// Index of the sentence in the text.
+    sentence: usize,
+    /// The first mora of every accent phrase.
+    phrase_starts: Vec<usize>,
+}
+
+/// Most sentences the pitch editor shows at once (the rest are spoken, not drawn).
+const MAX_PITCH_SENTENCES: usize = 20;
+
+/// The bounds of a style's fields, for the editor's sliders.
+fn bounds_json(bounds: &[omokage_f0model::Bound]) -> Vec<Value> {
+    bounds
+        .iter()
+        .map(|b| json!({"field": b.field, "min": b.min, "max": b.max, "unit": b.unit}))
+        .collect()
+}
+
+/// The pitch editor's view of a text: per sentence its moras (reading, tone, times), where
+/// its accent phrases start (and which starts a pause fixes) and the model F0; the style in
+/// use with its fields' bounds.
+async fn prosody(
+    State(studio): State<Arc<Studio>>,
+    Body(ProsodyRequest {
+        speak: req,
+        regroup,
+    }): Body<ProsodyRequest>,
+) -> Result<Json<Value>, ApiError> {
+    check_text(&req.text)?;
+    let voice = parse_voice(&req.voice)?;
+    let body = blocking(move || {
+        let options = studio.options(&req, voice)?;
+        let engine = studio.engine(voice)?;
+        let mut text = studio.analysed(&engine, &req)?;
+        if let Some(r) = regroup {
+            let total = text.sentences.len();
+            text.sentences
+                .get_mut(r.sentence)
+                .ok_or_else(|| bad(format!("no sentence {} (the text has {total})", r.sentence)))?
+                .set_accent_phrase_starts(&r.phrase_starts)
+                .map_err(|e| bad(e.to_string()))?;
+        }
+        let total = text.sentences.len();
+        let mut sentences = Vec::with_capacity(total.min(MAX_PITCH_SENTENCES));
+        for sentence in text.sentences.iter().take(MAX_PITCH_SENTENCES) {
+            let one = Text {
+                sentences: vec![sentence.clone()],
+            };
+            let plan = engine
+                .plan_text(&one, &options)
+                .map_err(|e| bad(e.to_string()))?;
+            let moras: Vec<Value> = plan
+                .moras
+                .iter()
+                .zip(&sentence.moras)
+                .map(|(t, m)| {
+                    json!({"kana": t.kana, "tone": t.tone.to_string(), "start_s": t.start_s,
+                           "end_s": t.end_s, "phrase": m.accent_phrase})
+                })
+                .collect();
+            let fixed: Vec<usize> = sentence
+                .breath_groups
+                .iter()
+                .filter_map(|bg| {
+                    Some(
+                        sentence
+                            .accent_phrases
+                            .get(bg.accent_phrases.start)?
+                            .moras
+                            .start,
+                    )
+                })
+                .collect();
+            sentences.push(json!({
+                "text": sentence.text,
+                "question": sentence.kind == omokage_accent::SentenceKind::Question,
+                "moras": moras,
+                "tones": sentence.tone_letters(),
+                "phrase_starts": sentence.accent_phrase_starts(),
+                "fixed_starts": fixed,
+                "frame_s": plan.frame_s,
+                "f0_hz": plan.f0_hz.iter().map(|f| (f * 10.0).round() / 10.0).collect::<Vec<_>>(),
+                "duration_s": plan.duration_s(),
+            }));
+        }
         Ok(json!({
-            "duration_s": speech.plan.duration_s(),
-            "sample_rate_hz": speech.plan.sample_rate_hz,
-            "wav_base64": base64::engine::general_purpose::STANDARD.encode(wav),
-            "plan": plan,
-            "phonemes": phonemes,
+            "total_sentences": total,
+            "style": options.style,
+            "bounds": {
+                "speaker": bounds_json(&omokage_f0model::SPEAKER_BOUNDS),
+                "nonlinguistic": bounds_json(&omokage_f0model::style::NONLINGUISTIC_BOUNDS),
+            },
+            "sentences": sentences,
         }))
     })
     .await?;
@@ -495,7 +746,7 @@ static EXPORTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new
 
 async fn export(
     State(studio): State<Arc<Studio>>,
-    Json(req): Json<ExportRequest>,
+    Body(req): Body<ExportRequest>,
 ) -> Result<Response, ApiError> {
     check_text(&req.speak.text)?;
     let voice = parse_voice(&req.speak.voice)?;
@@ -590,7 +841,7 @@ fn photo_extension(bytes: &[u8], which: &str) -> Result<&'static str, ApiError> 
 async fn make_person(
     State(studio): State<Arc<Studio>>,
     UrlPath(name): UrlPath<String>,
-    Json(req): Json<PersonRequest>,
+    Body(req): Body<PersonRequest>,
 ) -> Result<Json<Value>, ApiError> {
     safe_name(&name)?;
     if name == "generic" {
@@ -608,85 +859,135 @@ async fn make_person(
                 format!("a person {name:?} exists already"),
             ));
         }
-        let photos = studio.data.join("photos").join(&name);
-        std::fs::create_dir_all(&photos).map_err(internal)?;
-        let mut paths: [Option<PathBuf>; 2] = [None, None];
-        for (k, which, data) in [(0, "front", &req.front), (1, "side", &req.side)] {
-            paths[k] = match data {
-                Some(data) => {
-                    let bytes = base64::engine::general_purpose::STANDARD
-                        .decode(data.trim())
-                        .map_err(|e| bad(format!("the {which} photo is not base64: {e}")))?;
-                    let ext = photo_extension(&bytes, which)?;
-                    // The other format's file of an earlier upload would be taken for it.
-                    let other = photos.join(format!(
-                        "{which}.{}",
-                        if ext == "jpg" { "png" } else { "jpg" }
-                    ));
-                    let _ = std::fs::remove_file(other);
-                    let path = photos.join(format!("{which}.{ext}"));
-                    omokage::output::write_atomic(&path, |w| {
-                        Ok(std::io::Write::write_all(w, &bytes)?)
-                    })
-                    .map_err(internal)?;
-                    Some(path)
-                }
-                None => saved_photo(&photos, which),
-            };
-        }
-        let [Some(front), side] = paths else {
-            return Err(bad(format!(
-                "no front photo given, and {name:?} has none saved"
-            )));
-        };
-        let mut points_files: [Option<PathBuf>; 2] = [None, None];
-        for (k, which, file) in [
-            (0, "front", &req.front_points),
-            (1, "side", &req.side_points),
-        ] {
-            let Some(file) = file else { continue };
-            if k == 1 && side.is_none() {
-                return Err(bad("side points without a side photo"));
-            }
-            let path = photos.join(format!("{which}.edited.json"));
-            let text = serde_json::to_string_pretty(file).map_err(internal)?;
-            omokage::output::write_atomic(&path, |w| {
-                Ok(std::io::Write::write_all(w, text.as_bytes())?)
-            })
-            .map_err(internal)?;
-            points_files[k] = Some(path);
-        }
-        let [front_points, side_points] = points_files;
-        let args = crate::face_cli::FitArgs {
-            front,
-            front_points,
-            save_side_points: side.as_ref().map(|_| photos.join("side.points.json")),
-            side,
-            side_points,
-            save_front_points: Some(photos.join("front.points.json")),
-            k: None,
-            name: Some(name.clone()),
-            texture_size: omokage_person::DEFAULT_TEXTURE_SIZE,
-            ignore_confidence: false,
-            output: out,
-        };
-        let said = std::sync::Mutex::new(Vec::<String>::new());
-        let say = |m: &str| {
-            if let Ok(mut v) = said.lock() {
-                v.push(m.to_string());
+        // The photos and points of this fit are gathered in a staging folder and take the
+        // saved ones' place only when the fit succeeded: a failed fit changes nothing.
+        let all_photos = studio.data.join("photos");
+        let photos = all_photos.join(&name);
+        let staging = all_photos.join(format!(
+            ".{name}.staging-{}-{}",
+            std::process::id(),
+            STAGINGS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        ));
+        std::fs::create_dir_all(&staging).map_err(internal)?;
+        // Messages name the photos where they are kept, not the staging folder.
+        let (from, to) = (staging.display().to_string(), photos.display().to_string());
+        let fitted = fit_person(&studio, &req, &name, &photos, &staging, &out);
+        let messages = match fitted {
+            Ok(m) => m,
+            Err(ApiError(status, message)) => {
+                let _ = std::fs::remove_dir_all(&staging);
+                return Err(ApiError(status, message.replace(&from, &to)));
             }
         };
-        let progress = StderrProgress::new();
-        let finder = crate::face_points::Finder::new(&studio.cache, &progress);
-        crate::face_cli::fit(args, &finder, &say).map_err(|e| {
-            // The chain of causes, as the CLI prints it: the photo and what is wrong.
-            let text: Vec<String> = e.chain().map(|c| c.to_string()).collect();
-            bad(text.join(": "))
-        })?;
-        Ok(said.into_inner().unwrap_or_default())
+        let old = all_photos.join(format!(".{name}.old-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&old);
+        if photos.exists() {
+            std::fs::rename(&photos, &old).map_err(internal)?;
+        }
+        std::fs::rename(&staging, &photos).map_err(internal)?;
+        let _ = std::fs::remove_dir_all(&old);
+        Ok(messages
+            .into_iter()
+            .map(|m| m.replace(&from, &to))
+            .collect::<Vec<_>>())
     })
     .await?;
     Ok(Json(json!({ "name": made, "messages": messages })))
+}
+
+/// Numbers the staging folders of fits.
+static STAGINGS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Fits `name` from the request's photos (or the ones saved in `photos`), gathering photos
+/// and points in `staging`; the person directory `out` is written atomically by the fit.
+fn fit_person(
+    studio: &Studio,
+    req: &PersonRequest,
+    name: &str,
+    photos: &Path,
+    staging: &Path,
+    out: &Path,
+) -> Result<Vec<String>, ApiError> {
+    let mut paths: [Option<PathBuf>; 2] = [None, None];
+    for (k, which, data) in [(0, "front", &req.front), (1, "side", &req.side)] {
+        paths[k] = match data {
+            Some(data) => {
+                let bytes = base64::engine::general_purpose::STANDARD
+                    .decode(data.trim())
+                    .map_err(|e| bad(format!("the {which} photo is not base64: {e}")))?;
+                if bytes.len() > MAX_PHOTO_BYTES {
+                    return Err(ApiError(
+                        StatusCode::PAYLOAD_TOO_LARGE,
+                        format!(
+                            "the {which} photo has {:.1} MB; at most {} MB are accepted",
+                            bytes.len() as f64 / (1 << 20) as f64,
+                            MAX_PHOTO_BYTES >> 20
+                        ),
+                    ));
+                }
+                let ext = photo_extension(&bytes, which)?;
+                let path = staging.join(format!("{which}.{ext}"));
+                std::fs::write(&path, &bytes).map_err(internal)?;
+                Some(path)
+            }
+            None => match saved_photo(photos, which) {
+                Some(saved) => {
+                    let path = staging.join(saved.file_name().unwrap_or_default());
+                    std::fs::copy(&saved, &path).map_err(internal)?;
+                    Some(path)
+                }
+                None => None,
+            },
+        };
+    }
+    let [Some(front), side] = paths else {
+        return Err(bad(format!(
+            "no front photo given, and {name:?} has none saved"
+        )));
+    };
+    let mut points_files: [Option<PathBuf>; 2] = [None, None];
+    for (k, which, file) in [
+        (0, "front", &req.front_points),
+        (1, "side", &req.side_points),
+    ] {
+        let Some(file) = file else { continue };
+        if k == 1 && side.is_none() {
+            return Err(bad("side points without a side photo"));
+        }
+        let path = staging.join(format!("{which}.edited.json"));
+        let text = serde_json::to_string_pretty(file).map_err(internal)?;
+        std::fs::write(&path, text).map_err(internal)?;
+        points_files[k] = Some(path);
+    }
+    let [front_points, side_points] = points_files;
+    let args = crate::face_cli::FitArgs {
+        front,
+        front_points,
+        save_side_points: side.as_ref().map(|_| staging.join("side.points.json")),
+        side,
+        side_points,
+        save_front_points: Some(staging.join("front.points.json")),
+        k: None,
+        name: Some(name.to_string()),
+        texture_size: omokage_person::DEFAULT_TEXTURE_SIZE,
+        ignore_confidence: false,
+        projection: crate::face_cli::ProjectionArg::Perspective,
+        output: out.to_path_buf(),
+    };
+    let said = std::sync::Mutex::new(Vec::<String>::new());
+    let say = |m: &str| {
+        if let Ok(mut v) = said.lock() {
+            v.push(m.to_string());
+        }
+    };
+    let progress = StderrProgress::new();
+    let finder = crate::face_points::Finder::new(&studio.cache, &progress);
+    crate::face_cli::fit(args, &finder, &say).map_err(|e| {
+        // The chain of causes, as the CLI prints it: the photo and what is wrong.
+        let text: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        bad(text.join(": "))
+    })?;
+    Ok(said.into_inner().unwrap_or_default())
 }
 
 /// The saved photo `which` (`front` or `side`) of a person's photo folder.

@@ -497,3 +497,571 @@ fn serve_refuses_a_bad_address_or_a_port_in_use_at_once() {
     drop(taken);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Clicks the centre of the first element matching `selector` with real mouse events.
+fn click(b: &mut cdp::Browser, selector: &str) {
+    let at = b
+        .eval(&format!(
+            "(() => {{ const el = document.querySelector({selector:?}); \
+               el.scrollIntoView({{block: 'center', inline: 'center'}}); \
+               const r = el.getBoundingClientRect(); \
+               return [r.left + r.width / 2, r.top + r.height / 2]; }})()"
+        ))
+        .unwrap_or_else(|e| panic!("no {selector}: {e}"));
+    let [x, y]: [f64; 2] = serde_json::from_value(at).unwrap();
+    for kind in ["mousePressed", "mouseReleased"] {
+        b.call(
+            "Input.dispatchMouseEvent",
+            serde_json::json!({"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1}),
+        )
+        .unwrap();
+    }
+}
+
+/// Median F0 (Hz, tracked by WORLD Harvest) of `audio` over `[t0, t1]` seconds.
+fn tracked_median(audio: &omokage_pitch::Audio, t0: f64, t1: f64) -> f64 {
+    let track = omokage_pitch::extract_f0(audio, &Default::default()).expect("tracking");
+    let mut v: Vec<f64> = (0..track.len())
+        .filter(|&k| (t0..=t1).contains(&track.time_s(k)))
+        .map(|k| track.f0_hz[k])
+        .filter(|&f| f > 0.0)
+        .collect();
+    assert!(v.len() >= 3, "too few voiced frames in {t0:.3}..{t1:.3} s");
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The vowel's span (seconds) of mora `m` in a `--timings` JSON.
+fn vowel_span(timings: &Value, m: usize) -> (f64, f64) {
+    let p = timings["phonemes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .rfind(|p| p["mora"].as_u64() == Some(m as u64))
+        .unwrap_or_else(|| panic!("no phoneme of mora {m}"));
+    let (a, b) = (p["start_s"].as_f64().unwrap(), p["end_s"].as_f64().unwrap());
+    // The middle, where the tone has been reached (rise and fall take time).
+    (a + 0.3 * (b - a), b)
+}
+
+#[test]
+fn a_high_low_flip_in_the_pitch_editor_moves_the_spoken_f0_that_way() {
+    let chromium = common::find_chromium();
+    if !common::tool_available(
+        "chromium",
+        chromium.is_some(),
+        "apt-get install -y chromium",
+    ) {
+        return;
+    }
+    let Some(chromium) = chromium else { return };
+    let dir = common::tempdir("studio-pitch");
+    let server = serve(&dir.join("data"));
+    let mut b = cdp::Browser::launch(chromium, 1100, 900).expect("chromium");
+    b.navigate(&server.url).expect("the page loads");
+    b.wait_for(
+        "window.omokage && window.omokage.ready === true",
+        Duration::from_secs(60),
+    )
+    .unwrap_or_else(|e| panic!("the page did not load: {e}; console: {:?}", b.console()));
+    // 雨が降っています: ア メ ガ | フ ッ テ | イ マ ス, HLL HLL LHL.
+    let text = "雨が降っています。";
+    let view = b
+        .eval(&format!(
+            "(async () => {{ document.getElementById('pitch-play').checked = false; \
+               document.getElementById('text').value = {text:?}; \
+               await omokage.resetPitch(); return omokage.pitch.view; }})()"
+        ))
+        .unwrap();
+    let before = view["sentences"][0].clone();
+    let tones = before["tones"].as_str().unwrap().to_string();
+    eprintln!(
+        "{text}: {tones}, phrases start at {}",
+        before["phrase_starts"]
+    );
+    assert_eq!(tones, "HLLHLLLHL");
+    // Flip メ (Low -> High) and フ (High -> Low) by clicking them.
+    click(&mut b, "g.mora[data-sentence='0'][data-mora='1'] rect");
+    b.wait_for(
+        "omokage.pitch.view.sentences[0].tones[1] === 'H'",
+        Duration::from_secs(20),
+    )
+    .unwrap_or_else(|e| panic!("the flip did not take: {e}; console: {:?}", b.console()));
+    click(&mut b, "g.mora[data-sentence='0'][data-mora='3'] rect");
+    b.wait_for(
+        "omokage.pitch.view.sentences[0].tones[3] === 'L'",
+        Duration::from_secs(20),
+    )
+    .unwrap();
+    let after = b.eval("omokage.pitch.view.sentences[0]").unwrap();
+    assert_eq!(after["tones"].as_str().unwrap(), "HHLLLLLHL");
+    let png = b.screenshot_png().unwrap();
+    std::fs::write(dir.join("pitch.png"), &png).unwrap();
+
+    // The model curve the page draws moved: up on メ, down on フ.
+    let curve_mean = |s: &Value, m: usize| {
+        let mora = &s["moras"][m];
+        let frame = s["frame_s"].as_f64().unwrap();
+        let (a, b) = (
+            mora["start_s"].as_f64().unwrap(),
+            mora["end_s"].as_f64().unwrap(),
+        );
+        let v: Vec<f64> = s["f0_hz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| (a + 0.3 * (b - a)..=b).contains(&(*k as f64 * frame)))
+            .map(|(_, f)| f.as_f64().unwrap())
+            .filter(|&f| f > 0.0)
+            .collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    for (m, up) in [(1, true), (3, false)] {
+        let (x, y) = (curve_mean(&before, m), curve_mean(&after, m));
+        eprintln!("model F0 of mora {m}: {x:.1} -> {y:.1} Hz");
+        assert!(
+            if up { y > x * 1.06 } else { y < x / 1.06 },
+            "the curve of mora {m} went {x:.1} -> {y:.1} Hz"
+        );
+    }
+
+    // The saved edits, spoken by the CLI (`say --prosody`, the file's own text) and by the
+    // studio's export: the tracked F0 of each flipped mora's vowel moved that way.
+    let edits_path = dir.join("edits.json");
+    let edits = b.eval("omokage.prosodyJson()").unwrap();
+    std::fs::write(&edits_path, edits.as_str().unwrap()).unwrap();
+    let plain_wav = dir.join("plain.wav");
+    let edited_wav = dir.join("edited.wav");
+    let timings = dir.join("plain.json");
+    let (ok, err) = common::run(&[
+        "say",
+        text,
+        "-o",
+        plain_wav.to_str().unwrap(),
+        "--timings",
+        timings.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, err) = common::run(&[
+        "say",
+        "--prosody",
+        edits_path.to_str().unwrap(),
+        "-o",
+        edited_wav.to_str().unwrap(),
+    ]);
+    assert!(ok, "say --prosody: {err}");
+    let exported = b
+        .eval(&format!(
+            "(async () => {{ const r = await fetch('/api/export', {{method: 'POST', \
+               headers: {{'Content-Type': 'application/json'}}, body: JSON.stringify({{ \
+               text: {text:?}, format: 'wav', prosody: omokage.pitch.edits }}) }}); \
+               const u = new Uint8Array(await r.arrayBuffer()); let s = ''; \
+               for (const x of u) s += String.fromCharCode(x); return btoa(s); }})()"
+        ))
+        .unwrap();
+    let exported_wav = dir.join("exported.wav");
+    {
+        use base64::Engine as _;
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(exported.as_str().unwrap())
+            .unwrap();
+        std::fs::write(&exported_wav, bytes).unwrap();
+    }
+    let timings: Value = serde_json::from_slice(&std::fs::read(&timings).unwrap()).unwrap();
+    let plain = omokage_pitch::read_wav(&plain_wav).unwrap();
+    for (name, path) in [
+        ("say --prosody", &edited_wav),
+        ("studio export", &exported_wav),
+    ] {
+        let edited = omokage_pitch::read_wav(path).unwrap();
+        for (m, up) in [(1, true), (3, false)] {
+            let (t0, t1) = vowel_span(&timings, m);
+            let (x, y) = (
+                tracked_median(&plain, t0, t1),
+                tracked_median(&edited, t0, t1),
+            );
+            let moved = omokage_pitch::cents(y, x);
+            eprintln!("{name}: mora {m} tracked {x:.1} -> {y:.1} Hz ({moved:+.0} cents)");
+            assert!(
+                if up { moved > 100.0 } else { moved < -100.0 },
+                "{name}: mora {m} moved {moved:+.0} cents, asked {}",
+                if up { "up" } else { "down" }
+            );
+        }
+    }
+
+    // A new accent phrase boundary before マ (a click between イ and マ): the phrases now
+    // start there too and the phrase reset lifts マ's curve.
+    let start_before = curve_mean(&after, 7);
+    click(&mut b, "rect.gap[data-sentence='0'][data-gap='7']");
+    b.wait_for(
+        "omokage.pitch.view.sentences[0].phrase_starts.includes(7)",
+        Duration::from_secs(20),
+    )
+    .unwrap();
+    let split = b.eval("omokage.pitch.view.sentences[0]").unwrap();
+    let start_after = curve_mean(&split, 7);
+    eprintln!(
+        "phrases {} -> {}; model F0 of マ {start_before:.1} -> {start_after:.1} Hz",
+        after["phrase_starts"], split["phrase_starts"]
+    );
+    assert!(start_after > start_before, "the new phrase did not reset");
+    // The edits survive a reload of the page.
+    b.navigate(&server.url).unwrap();
+    b.wait_for(
+        "window.omokage && window.omokage.ready === true",
+        Duration::from_secs(60),
+    )
+    .unwrap();
+    let kept = b.eval("omokage.pitch.view.sentences[0]").unwrap();
+    assert_eq!(kept["tones"], split["tones"]);
+    assert_eq!(kept["phrase_starts"], split["phrase_starts"]);
+}
+
+/// One HTTP/1.1 request on its own connection: (status, body). `raw` is sent as is after
+/// the request line and a `Host` header (more headers, a blank line, the body).
+fn http(url: &str, request_line: &str, raw: &[u8]) -> (u16, String) {
+    request(url, request_line, raw, false)
+}
+
+/// [`http`], closing the sending side after `raw` when `cut`.
+fn request(url: &str, request_line: &str, raw: &[u8], cut: bool) -> (u16, String) {
+    use std::io::{Read, Write};
+    let host = url.trim_start_matches("http://").trim_end_matches('/');
+    let mut s = std::net::TcpStream::connect(host).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
+    let head = format!("{request_line} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n");
+    // A server that refuses early may close before the whole body is sent.
+    let _ = s.write_all(head.as_bytes()).and_then(|_| s.write_all(raw));
+    if cut {
+        // The rest of the body never comes: the client gives up its side.
+        let _ = s.shutdown(std::net::Shutdown::Write);
+    }
+    let mut out = Vec::new();
+    let _ = s.read_to_end(&mut out);
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let status = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = text
+        .split_once("\r\n\r\n")
+        .map_or("", |(_, b)| b)
+        .to_string();
+    (status, body)
+}
+
+/// A JSON POST.
+fn post(url: &str, path: &str, body: &str) -> (u16, String) {
+    http(
+        url,
+        &format!("POST {path}"),
+        format!(
+            "Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+            body.len()
+        )
+        .as_bytes(),
+    )
+}
+
+/// Every entry under `dir`, as paths relative to it, sorted.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            out.push(p.strip_prefix(dir).unwrap().display().to_string());
+            if p.is_dir() {
+                stack.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn the_studio_refuses_hostile_requests_and_stays_up() {
+    use base64::Engine as _;
+    let b64 = |bytes: &[u8]| base64::engine::general_purpose::STANDARD.encode(bytes);
+    let dir = common::tempdir("studio-hostile");
+    let data = dir.join("data");
+    let server = serve(&data);
+    let url = server.url.clone();
+    let ok = |what: &str| {
+        let (status, body) = http(&url, "GET /api/info", b"\r\n");
+        assert_eq!(
+            status, 200,
+            "the server stopped answering after {what}: {body}"
+        );
+    };
+    let json_error = |status: u16, body: &str, want: u16, said: &str, what: &str| {
+        assert_eq!(status, want, "{what}: {status} {body}");
+        let v: Value = serde_json::from_str(body)
+            .unwrap_or_else(|_| panic!("{what}: the error is not JSON: {body}"));
+        let msg = v["error"].as_str().unwrap_or_default();
+        assert!(msg.contains(said), "{what}: {msg:?} lacks {said:?}");
+    };
+    let astronaut =
+        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/astronaut.jpg"))
+            .unwrap();
+    let cat = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/chelsea.jpg"))
+        .unwrap();
+    let front = format!(r#"{{"front": "{}"}}"#, b64(&astronaut));
+
+    // Names that would leave the folder, or are not names at all.
+    let long = "a".repeat(300);
+    for name in [
+        "..",
+        "..%2F..%2Fescaped",
+        "%2Ftmp%2Fescaped",
+        "a%00b",
+        long.as_str(),
+        ".hidden",
+        "a%20b",
+        "generic",
+    ] {
+        let (status, body) = post(&url, &format!("/api/people/{name}"), &front);
+        assert!(
+            (400..500).contains(&status),
+            "person name {name:?}: {status} {body}"
+        );
+        if name == "generic" {
+            continue; // the generic head is there to be read
+        }
+        let (status, _) = http(&url, &format!("GET /api/people/{name}/head.glb"), b"\r\n");
+        assert!((400..500).contains(&status), "head of {name:?}: {status}");
+        let (status, _) = http(
+            &url,
+            &format!("GET /api/people/{name}/photos/front.jpg"),
+            b"\r\n",
+        );
+        assert!((400..500).contains(&status), "photo of {name:?}: {status}");
+    }
+    let (status, _) = http(&url, "GET /api/people/a/photos/..%2F..%2Fpeople", b"\r\n");
+    assert_eq!(status, 404);
+    assert!(!dir.join("escaped").exists());
+    assert!(!Path::new("/tmp/escaped").exists());
+    ok("bad names");
+
+    // Uploads are sniffed, and limited.
+    let (status, body) = post(
+        &url,
+        "/api/people/text",
+        &format!(
+            r#"{{"front": "{}"}}"#,
+            b64(b"GIF89a, or any text named front.jpg")
+        ),
+    );
+    json_error(
+        status,
+        &body,
+        400,
+        "not a JPEG or PNG",
+        "a GIF as the front photo",
+    );
+    let mut big = vec![0xFF, 0xD8, 0xFF, 0xE0];
+    big.resize(21 << 20, 0);
+    let (status, body) = post(
+        &url,
+        "/api/people/big",
+        &format!(r#"{{"front": "{}"}}"#, b64(&big)),
+    );
+    json_error(status, &body, 413, "at most 20 MB", "a 21 MB photo");
+    let huge = format!(r#"{{"front": "{}"}}"#, "A".repeat(70 << 20));
+    let (status, body) = post(&url, "/api/people/huge", &huge);
+    json_error(status, &body, 413, "too large", "a 70 MB request");
+    let long_text = format!(r#"{{"text": "{}"}}"#, "あ".repeat(100_001));
+    for path in ["/api/sentences", "/api/speak", "/api/prosody"] {
+        let (status, body) = post(&url, path, &long_text);
+        json_error(status, &body, 400, "longer than 100000", path);
+    }
+    ok("oversized uploads");
+
+    // Malformed requests: each answered with a JSON error, none takes the server down.
+    for (what, path, body, want) in [
+        ("not JSON", "/api/speak", "{text: 'x'", 400),
+        ("no text", "/api/speak", "{}", 422),
+        ("a number as text", "/api/speak", r#"{"text": 5}"#, 422),
+        (
+            "an unknown voice",
+            "/api/speak",
+            r#"{"text": "あ", "voice": "x"}"#,
+            400,
+        ),
+        (
+            "speed 0",
+            "/api/speak",
+            r#"{"text": "あ", "speed": 0}"#,
+            400,
+        ),
+        (
+            "speed 1e308",
+            "/api/speak",
+            r#"{"text": "あ", "speed": 1e308}"#,
+            400,
+        ),
+        (
+            "an unknown style",
+            "/api/speak",
+            r#"{"text": "あ", "style": "../../x"}"#,
+            400,
+        ),
+        (
+            "a broken edit",
+            "/api/speak",
+            r#"{"text": "雨", "prosody": {"omokage_prosody": 1, "sentences": [{"text": "雨", "tones": "Q"}]}}"#,
+            400,
+        ),
+        (
+            "a style out of range",
+            "/api/prosody",
+            r#"{"text": "雨", "prosody": {"omokage_prosody": 1, "style": {"speaker": {"rise_force": -3}}}}"#,
+            400,
+        ),
+        (
+            "a regrouping past the end",
+            "/api/prosody",
+            r#"{"text": "雨", "regroup": {"sentence": 4, "phrase_starts": [0]}}"#,
+            400,
+        ),
+        (
+            "an export format",
+            "/api/export",
+            r#"{"text": "あ", "format": "exe"}"#,
+            400,
+        ),
+        (
+            "an MP4 of size 0",
+            "/api/export",
+            r#"{"text": "あ", "format": "mp4", "size": 0}"#,
+            400,
+        ),
+        (
+            "points without a photo",
+            "/api/people/nobody",
+            r#"{"front_points": {}}"#,
+            400,
+        ),
+    ] {
+        let (status, got) = post(&url, path, body);
+        json_error(status, &got, want, "", what);
+    }
+    let (status, _) = http(
+        &url,
+        "POST /api/speak",
+        b"Content-Type: text/plain\r\nContent-Length: 2\r\n\r\nhi",
+    );
+    assert_eq!(status, 415, "a text/plain body");
+    let (status, _) = http(
+        &url,
+        "POST /api/speak",
+        b"Content-Type: application/json\r\nContent-Length: 4\r\n\r\n\xff\xfe\x00{",
+    );
+    assert!(
+        (400..500).contains(&status),
+        "bytes that are not UTF-8: {status}"
+    );
+    // A body that never comes: the connection is closed early.
+    let (status, _) = request(
+        &url,
+        "POST /api/speak",
+        b"Content-Type: application/json\r\nContent-Length: 1000\r\n\r\n{\"te",
+        true,
+    );
+    assert!(
+        status == 0 || (400..500).contains(&status),
+        "a cut body: {status}"
+    );
+    let (status, _) = http(&url, "GARBAGE / nonsense", b"\r\n");
+    assert!(
+        status == 0 || status >= 400,
+        "a garbage request line: {status}"
+    );
+    ok("malformed requests");
+
+    // A photo that is no face (a cat): refused, and nothing is left of the attempt.
+    let (status, body) = post(
+        &url,
+        "/api/people/cat",
+        &format!(r#"{{"front": "{}"}}"#, b64(&cat)),
+    );
+    json_error(status, &body, 400, "", "a cat as the front photo");
+    assert!(
+        !data.join("people/cat").exists(),
+        "a refused fit left a person"
+    );
+    assert!(
+        !data.join("photos/cat").exists(),
+        "a refused fit left its photos"
+    );
+    // A person made, then a failed replacement: the person and its photos stay as they were.
+    let (status, body) = post(&url, "/api/people/astro", &front);
+    assert_eq!(status, 200, "{body}");
+    let before: Vec<(String, Vec<u8>)> = tree(&data)
+        .into_iter()
+        .filter(|p| data.join(p).is_file())
+        .map(|p| {
+            let bytes = std::fs::read(data.join(&p)).unwrap();
+            (p, bytes)
+        })
+        .collect();
+    let (status, body) = post(
+        &url,
+        "/api/people/astro",
+        &format!(r#"{{"front": "{}", "replace": true}}"#, b64(&cat)),
+    );
+    json_error(status, &body, 400, "", "replacing a person with a cat");
+    assert!(
+        !body.contains(".staging"),
+        "the error names the staging folder: {body}"
+    );
+    let after: Vec<(String, Vec<u8>)> = tree(&data)
+        .into_iter()
+        .filter(|p| data.join(p).is_file())
+        .map(|p| {
+            let bytes = std::fs::read(data.join(&p)).unwrap();
+            (p, bytes)
+        })
+        .collect();
+    assert_eq!(
+        before.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        after.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        "a failed fit changed the files"
+    );
+    assert!(before == after, "a failed fit changed a file's bytes");
+    assert!(
+        tree(&data)
+            .iter()
+            .all(|p| !p.contains(".staging") && !p.contains(".tmp")),
+        "left behind: {:?}",
+        tree(&data)
+    );
+    // The page still loads.
+    let (status, body) = http(&url, "GET /", b"\r\n");
+    assert_eq!(status, 200);
+    assert!(body.contains("omokage studio"));
+    ok("the failed fits");
+}
+
+#[test]
+fn serve_warns_when_it_listens_beyond_this_computer() {
+    let dir = common::tempdir("studio-host");
+    let mut child = common::bin()
+        .args(["serve", "--port", "0", "--host", "0.0.0.0", "--data"])
+        .arg(dir.join("data"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("omokage serve");
+    let stderr = child.stderr.take().unwrap();
+    let mut lines = BufReader::new(stderr).lines().map_while(Result::ok);
+    let warning = lines.by_ref().take(20).find(|l| l.contains("warning"));
+    let _ = child.kill();
+    let _ = child.wait();
+    let warning = warning.expect("no warning for --host 0.0.0.0");
+    assert!(warning.contains("no password"), "{warning}");
+}

@@ -7,6 +7,10 @@
 // fetched one after another and each is scheduled to start where the previous ends, so a
 // long text starts playing when its first sentence is ready.
 //
+// The pitch editor shows each sentence's moras (High/Low) under the model's F0 and keeps the
+// user's edits (flipped moras, moved accent phrase boundaries, style sliders) as the JSON
+// `omokage say --prosody` reads; speaking and exporting send them along.
+//
 // `window.omokage` exposes the state for tests and the curious: `speak(text)`, `stop()`,
 // `segments` (each sentence's start and end on the audio clock, plan, phonemes) and
 // `record` (per animation frame: audio time `t`, page time `wall`, sentence, time in the
@@ -140,7 +144,8 @@ async function speak(text) {
   try {
     status('reading the text ...');
     const { sentences } = await api('/api/sentences', { text, voice: options.voice });
-    const fetchOne = (s) => api('/api/speak', { text: s, ...options });
+    const prosody = pitch.edits;
+    const fetchOne = (s) => api('/api/speak', { text: s, ...options, prosody });
     let pending = fetchOne(sentences[0]);
     let end = 0;
     for (let k = 0; k < sentences.length; k++) {
@@ -208,6 +213,7 @@ async function exportAs(format) {
         speed: Number($('speed').value) || 1,
         person,
         format,
+        prosody: pitch.edits,
       }),
     });
     if (!res.ok) throw new Error((await res.json().catch(() => ({}))).error || res.statusText);
@@ -403,6 +409,293 @@ async function loadPerson(name) {
   status(`${name} is ready`);
 }
 
+// ---------------------------------------------------------------- the pitch editor
+
+// The sliders: [part of the style, field, label].
+const SLIDERS = [
+  ['speaker', 'base_f0_hz', 'Base F0 (Hz)'],
+  ['speaker', 'rise_force', 'Rise force'],
+  ['speaker', 'fall_force', 'Fall force'],
+  ['nonlinguistic', 'phrase_start', 'Phrase start'],
+  ['nonlinguistic', 'declination_per_s', 'Declination (per s)'],
+  ['nonlinguistic', 'accent_phrase_reset', 'Accent phrase reset'],
+  ['nonlinguistic', 'final_lowering', 'Final lowering'],
+  ['nonlinguistic', 'question_rise', 'Question rise'],
+];
+const STORE = 'omokage.prosody';
+
+// `edits`: the prosody JSON; `view`: the server's last answer for the text; `generation`
+// numbers requests so a slow answer never overwrites a newer one.
+const pitch = { edits: { omokage_prosody: 1, sentences: [] }, view: null, generation: 0, busy: null };
+studio.pitch = pitch;
+
+function keepEdits() {
+  pitch.edits.text = $('text').value;
+  try { localStorage.setItem(STORE, JSON.stringify(pitch.edits)); } catch (_) { /* private mode */ }
+}
+
+// Asks the server for the text's pitch view with the edits (and a regrouping, if given),
+// then draws it. Resolves with the view.
+async function refreshPitch(regroup = null) {
+  const generation = ++pitch.generation;
+  const body = {
+    text: $('text').value,
+    voice: $('voice').value || 'mei',
+    style: $('style').value || 'default',
+    speed: Number($('speed').value) || 1,
+    prosody: pitch.edits,
+  };
+  if (regroup) body.regroup = regroup;
+  const work = api('/api/prosody', body).then((view) => {
+    if (generation !== pitch.generation) return pitch.busy;
+    pitch.view = view;
+    if (regroup) {
+      // The regrouped sentence's phrases and tones become its edit.
+      const s = view.sentences[regroup.sentence];
+      setSentenceEdit(s.text, { phrase_starts: s.phrase_starts, tones: s.tones });
+    }
+    drawPitch();
+    return view;
+  });
+  pitch.busy = work;
+  return work;
+}
+studio.refreshPitch = refreshPitch;
+
+function setSentenceEdit(text, edit) {
+  const list = pitch.edits.sentences;
+  const k = list.findIndex((e) => e.text === text);
+  const entry = { text, ...edit };
+  if (k >= 0) list[k] = entry; else list.push(entry);
+  keepEdits();
+}
+
+// Flips mora `m` of sentence `k` (High <-> Low).
+async function flipMora(k, m) {
+  const s = pitch.view.sentences[k];
+  const tones = [...s.tones];
+  tones[m] = tones[m] === 'H' ? 'L' : 'H';
+  setSentenceEdit(s.text, { phrase_starts: s.phrase_starts, tones: tones.join('') });
+  await refreshPitch();
+  await afterEdit(k);
+}
+studio.flipMora = flipMora;
+
+// Adds an accent phrase boundary before mora `m` of sentence `k`, or removes it.
+async function toggleBoundary(k, m) {
+  const s = pitch.view.sentences[k];
+  if (m <= 0 || m >= s.moras.length || s.fixed_starts.includes(m)) return;
+  const starts = s.phrase_starts.includes(m)
+    ? s.phrase_starts.filter((x) => x !== m)
+    : [...s.phrase_starts, m].sort((a, b) => a - b);
+  // The current tones first, so the phrases that stay keep any flipped mora.
+  setSentenceEdit(s.text, { phrase_starts: s.phrase_starts, tones: s.tones });
+  await refreshPitch({ sentence: k, phrase_starts: starts });
+  await afterEdit(k);
+}
+studio.toggleBoundary = toggleBoundary;
+
+// Sets one style field (the edited style replaces the chosen one until reset).
+async function setStyleField(part, field, value, play = true) {
+  const style = pitch.edits.style ?? structuredClone(pitch.view.style);
+  style[part][field] = value;
+  pitch.edits.style = style;
+  keepEdits();
+  await refreshPitch();
+  if (play) await afterEdit(0);
+}
+studio.setStyleField = setStyleField;
+
+async function afterEdit(k) {
+  if (!$('pitch-play').checked) return;
+  const s = pitch.view?.sentences[k];
+  if (s) await speak(s.text).catch(() => {});
+}
+
+function resetPitch() {
+  pitch.edits = { omokage_prosody: 1, sentences: [] };
+  keepEdits();
+  return refreshPitch();
+}
+studio.resetPitch = resetPitch;
+
+// The edits as the file `omokage say --prosody` reads.
+function prosodyJson() {
+  keepEdits();
+  return JSON.stringify(pitch.edits, null, 2);
+}
+studio.prosodyJson = prosodyJson;
+
+function drawPitch() {
+  const box = $('pitch-sentences');
+  const view = pitch.view;
+  if (!view) { box.replaceChildren(); return; }
+  const rows = view.sentences.map((s, k) => sentenceSvg(s, k));
+  if (view.total_sentences > view.sentences.length) {
+    const more = document.createElement('span');
+    more.className = 'hint';
+    more.textContent = `the first ${view.sentences.length} of ${view.total_sentences} sentences are shown (all are spoken)`;
+    rows.push(more);
+  }
+  box.replaceChildren(...rows);
+  drawSliders();
+}
+
+function svgEl(name, attrs, text) {
+  const el = document.createElementNS(SVG, name);
+  for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, v);
+  if (text !== undefined) el.textContent = text;
+  return el;
+}
+
+// One sentence: F0 curve (log scale) above, the moras in a High and a Low row below.
+function sentenceSvg(s, k) {
+  // As wide as the panel (a long sentence scrolls), at least 200 px per second.
+  const left = 40;
+  const room = ($('pitch-sentences').clientWidth || 800) - left - 10;
+  const pxPerS = Math.max(200, room / Math.max(s.duration_s, 0.1));
+  const width = left + s.duration_s * pxPerS + 10;
+  const [top, bottom] = [8, 96];
+  const [hRow, lRow, rowH] = [106, 136, 24];
+  const svg = svgEl('svg', { width, height: 168, viewBox: `0 0 ${width} 168` });
+  svg.dataset.sentence = k;
+  const x = (t) => left + t * pxPerS;
+  const voiced = s.f0_hz.filter((f) => f > 0);
+  const lo = Math.log(Math.min(...voiced, 1e9) * 0.92);
+  const hi = Math.log(Math.max(...voiced, 1) * 1.08);
+  const y = (f) => bottom - ((Math.log(f) - lo) / Math.max(hi - lo, 1e-6)) * (bottom - top);
+  for (const f of [Math.exp(lo + 0.04), Math.exp(hi - 0.04)]) {
+    svg.append(svgEl('text', { x: 2, y: y(f) + 4, 'font-size': 10, fill: '#888' }, `${Math.round(f)}`));
+  }
+  // The F0 curve, broken where unvoiced.
+  let d = '';
+  let pen = false;
+  s.f0_hz.forEach((f, i) => {
+    if (f > 0) {
+      d += `${pen ? 'L' : 'M'}${x(i * s.frame_s).toFixed(1)},${y(f).toFixed(1)}`;
+      pen = true;
+    } else pen = false;
+  });
+  svg.append(svgEl('path', { d, fill: 'none', stroke: '#2d3142', 'stroke-width': 2, class: 'f0' }));
+  // Phrase starts.
+  for (const m of s.phrase_starts) {
+    const fixed = s.fixed_starts.includes(m);
+    svg.append(svgEl('line', {
+      x1: x(s.moras[m].start_s), x2: x(s.moras[m].start_s), y1: top, y2: lRow + rowH,
+      stroke: fixed ? '#bbb' : '#ef8354', 'stroke-width': fixed ? 1 : 2,
+      'stroke-dasharray': fixed ? '' : '4 3',
+    }));
+  }
+  s.moras.forEach((mora, m) => {
+    const high = mora.tone === 'H';
+    const g = svgEl('g', { class: 'mora' });
+    g.dataset.sentence = k;
+    g.dataset.mora = m;
+    const [x0, x1] = [x(mora.start_s) + 1, x(mora.end_s) - 1];
+    g.append(svgEl('rect', {
+      x: x0, y: high ? hRow : lRow, width: Math.max(x1 - x0, 4), height: rowH, rx: 4,
+      fill: high ? '#ef8354' : '#4f5d75',
+    }));
+    g.append(svgEl('text', {
+      x: (x0 + x1) / 2, y: (high ? hRow : lRow) + 17, 'text-anchor': 'middle',
+      'font-size': 14, fill: '#fff', 'pointer-events': 'none',
+    }, mora.kana.replace('’', '')));
+    g.append(svgEl('title', {}, `${mora.kana} ${high ? 'High' : 'Low'}: click to flip`));
+    g.addEventListener('click', () => flipMora(k, m).catch((e) => status(e.message, true)));
+    svg.append(g);
+    if (m > 0 && !s.fixed_starts.includes(m)) {
+      const gap = svgEl('rect', {
+        class: 'gap', x: x(mora.start_s) - 5, y: hRow - 4, width: 10, height: 2 * rowH + 14,
+      });
+      gap.dataset.sentence = k;
+      gap.dataset.gap = m;
+      gap.append(svgEl('title', {}, s.phrase_starts.includes(m) ? 'join the accent phrases' : 'start an accent phrase here'));
+      gap.addEventListener('click', () => toggleBoundary(k, m).catch((e) => status(e.message, true)));
+      svg.append(gap);
+    }
+  });
+  return svg;
+}
+
+function drawSliders() {
+  const view = pitch.view;
+  const box = $('pitch-sliders');
+  if (box.dataset.style === JSON.stringify(view.style)) return;
+  box.dataset.style = JSON.stringify(view.style);
+  box.replaceChildren(...SLIDERS.map(([part, field, text]) => {
+    const bound = view.bounds[part].find((b) => b.field === field);
+    const value = view.style[part][field];
+    let [min, max] = [bound.min, bound.max];
+    // The base F0 moves within an octave of its value.
+    if (field === 'base_f0_hz') [min, max] = [Math.max(min, value / 2), Math.min(max, value * 2)];
+    const label = document.createElement('label');
+    const shown = document.createElement('span');
+    shown.textContent = `${text}: ${value.toFixed(3)} ${bound.unit}`;
+    const input = document.createElement('input');
+    Object.assign(input, { type: 'range', min, max, step: (max - min) / 200, value });
+    input.dataset.field = field;
+    input.addEventListener('input', () => {
+      shown.textContent = `${text}: ${Number(input.value).toFixed(3)} ${bound.unit}`;
+      clearTimeout(input.timer);
+      input.timer = setTimeout(() => setStyleField(part, field, Number(input.value), false)
+        .catch((e) => status(e.message, true)), 120);
+    });
+    input.addEventListener('change', () => {
+      clearTimeout(input.timer);
+      setStyleField(part, field, Number(input.value)).catch((e) => status(e.message, true));
+    });
+    label.append(shown, input);
+    return label;
+  }));
+}
+
+function installPitchEditor() {
+  try {
+    const saved = JSON.parse(localStorage.getItem(STORE) || 'null');
+    if (saved?.omokage_prosody === 1) {
+      pitch.edits = saved;
+      if (saved.text) $('text').value = saved.text;
+    }
+  } catch (_) { /* nothing saved */ }
+  let timer = null;
+  $('text').addEventListener('input', () => {
+    clearTimeout(timer);
+    timer = setTimeout(() => { keepEdits(); refreshPitch().catch((e) => status(e.message, true)); }, 500);
+  });
+  for (const id of ['voice', 'speed']) {
+    $(id).addEventListener('change', () => refreshPitch().catch((e) => status(e.message, true)));
+  }
+  // Choosing a style drops the edited one.
+  $('style').addEventListener('change', () => {
+    delete pitch.edits.style;
+    keepEdits();
+    refreshPitch().catch((e) => status(e.message, true));
+  });
+  $('pitch-reset').addEventListener('click', () => resetPitch().catch((e) => status(e.message, true)));
+  $('pitch-save').addEventListener('click', () => {
+    const a = document.createElement('a');
+    a.href = URL.createObjectURL(new Blob([prosodyJson()], { type: 'application/json' }));
+    a.download = 'omokage.prosody.json';
+    a.click();
+    setTimeout(() => URL.revokeObjectURL(a.href), 60000);
+    status('saved the edits: speak them with omokage say --prosody omokage.prosody.json -o out.wav');
+  });
+  $('pitch-open').addEventListener('change', async () => {
+    const file = $('pitch-open').files[0];
+    if (!file) return;
+    try {
+      const edits = JSON.parse(await file.text());
+      if (edits?.omokage_prosody !== 1) throw new Error(`${file.name} is not an omokage prosody file`);
+      pitch.edits = { sentences: [], ...edits };
+      if (edits.text) $('text').value = edits.text;
+      keepEdits();
+      await refreshPitch();
+    } catch (e) {
+      status(e.message, true);
+    }
+  });
+}
+
 function fill(select, names, chosen) {
   select.replaceChildren(...names.map((n) => new Option(n, n, n === chosen, n === chosen)));
 }
@@ -416,8 +709,10 @@ async function start() {
     fill($('person'), studio.info.people, person);
     fill($('voice'), studio.info.voices, 'mei');
     fill($('style'), studio.info.styles, 'default');
+    installPitchEditor();
     await loadPerson(person);
     await openPoints(person);
+    await refreshPitch().catch((e) => status(e.message, true));
     studio.ready = true;
   } catch (e) {
     status(e.message, true);
@@ -445,6 +740,13 @@ async function start() {
   for (const button of document.querySelectorAll('[data-export]')) {
     button.addEventListener('click', () => exportAs(button.dataset.export).catch((e) => status(e.message, true)));
   }
+  // The style page announces a new style: list it and choose it.
+  window.addEventListener('omokage:styles', (e) => {
+    api('/api/info').then((info) => {
+      studio.info = info;
+      fill($('style'), info.styles, e.detail?.name ?? $('style').value);
+    }).catch((err) => status(err.message, true));
+  });
   requestAnimationFrame(frame);
 }
 

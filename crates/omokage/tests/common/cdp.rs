@@ -72,6 +72,18 @@ impl Browser {
     /// domains enabled and a viewport of exactly `width` x `height` CSS pixels at a device
     /// pixel ratio of 1 (the size of `innerWidth` x `innerHeight` and of screenshots).
     pub fn launch(chromium: &str, width: u32, height: u32) -> Result<Browser, String> {
+        Self::launch_with_args(chromium, width, height, &[])
+    }
+
+    /// [`Browser::launch`] with `extra` flags added to Chromium's command line after ours
+    /// (e.g. `--use-fake-ui-for-media-stream` and `--use-fake-device-for-media-stream`: a
+    /// microphone that beeps, allowed without asking).
+    pub fn launch_with_args(
+        chromium: &str,
+        width: u32,
+        height: u32,
+        extra: &[&str],
+    ) -> Result<Browser, String> {
         let profile = fresh_profile_dir()?;
         let mut command = Command::new(chromium);
         command
@@ -93,6 +105,7 @@ impl Browser {
                 "--use-angle=swiftshader",
                 "--enable-unsafe-swiftshader",
             ])
+            .args(extra)
             .arg(format!("--window-size={width},{height}"))
             .arg("about:blank")
             .stdin(Stdio::null())
