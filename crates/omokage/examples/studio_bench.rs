@@ -11,14 +11,14 @@
 //!    the first sentence's source at, for a one-sentence text, a ten-sentence text starting
 //!    with the same sentence, and one long sentence. Each after a warm-up (the very first,
 //!    which also creates the page's `AudioContext`, is reported as "cold"). The page is
-//!    instrumented from outside (its `fetch`, `decodeAudioData` and
+//!    instrumented from outside (its `fetch`, `createBuffer` and
 //!    `AudioBufferSourceNode.start` wrapped), which splits the figure into: the
-//!    `/api/sentences` round trip, the first `/api/speak` round trip (synthesis, JSON, the
-//!    transfer), base64 decoding, `decodeAudioData`, and the page's scheduling margin
-//!    (`start = max(end, currentTime + 0.1)`). The texts take turns run by run, so that
-//!    whatever else the machine does weighs on all alike. Two references: the same first
-//!    `/api/speak` sent by this program with the browser idle (synthesis and transfer
-//!    alone), and the one-sentence text with the page's animation loop stopped (the head
+//!    `/api/sentences` round trip, the first `/api/speak.bin` round trip (synthesis, the
+//!    transfer), the header parsed, the samples copied into an audio buffer, and the page's
+//!    scheduling margin (`start = max(end, currentTime + 0.04)`). The texts take turns run
+//!    by run, so that whatever else the machine does weighs on all alike. Two references:
+//!    the same first `/api/speak.bin` sent by this program with the browser idle (synthesis
+//!    and transfer alone), and the one-sentence text with the page's animation loop stopped (the head
 //!    not drawn: software WebGL competes for the CPUs in headless Chromium).
 //! 2. Load: every sentence alone (the baseline), then all of them at once from as many
 //!    threads (`POST /api/speak`, voice mei, style default); each must answer 200 with a
@@ -100,12 +100,11 @@ const LEGEND: &str = "  \
   observed:    the same, seen by polling the audio clock in the page
   segment:     the call to the first source scheduled (the first segment existing)
   sentences:   the /api/sentences round trip (to its JSON parsed)
-  speak:       the first /api/speak round trip (synthesis, transfer, JSON parsed)
-  base64:      its WAV to bytes; decode: decodeAudioData
-  other:       before /api/sentences (stop, AudioContext resume), between the requests,
-               decoded to scheduled
-  margin:      the page's scheduling lead (start = currentTime + 0.1 s)
-  direct:      the same first /api/speak sent by this program, the browser idle
+  speak:       the first /api/speak.bin round trip (synthesis, transfer, body received)
+  parse:       its JSON header parsed; copy: the PCM copied into an audio buffer, scheduled
+  other:       before /api/sentences (stop, AudioContext resume), between the requests
+  margin:      the page's scheduling lead (start = currentTime + 0.04 s)
+  direct:      the same first /api/speak.bin sent by this program, the browser idle
   audio:       the first sentence's duration";
 
 /// The page's files fetched during the load.
@@ -533,6 +532,34 @@ fn dechunk(mut data: &[u8]) -> Result<Vec<u8>> {
     }
 }
 
+/// Checks a `/api/speak.bin` reply: 200, a header length within the body, a JSON header
+/// whose `samples` is what follows it (16-bit PCM) and more than 0. Returns its duration, s.
+fn check_binary_speech(reply: &Reply) -> Result<f64> {
+    if reply.status != 200 {
+        bail!(
+            "status {}: {}",
+            reply.status,
+            String::from_utf8_lossy(&reply.body)
+        );
+    }
+    let body = &reply.body;
+    let len = body
+        .get(..4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+        .context("the reply is shorter than its header length")?;
+    let header = body
+        .get(4..4 + len)
+        .context("the header runs past the reply")?;
+    let v: Value = serde_json::from_slice(header).context("the header is not JSON")?;
+    let samples = v["samples"].as_u64().context("no samples")? as usize;
+    let pcm = body.len() - 4 - len;
+    if samples == 0 || pcm != 2 * samples {
+        bail!("{pcm} bytes of PCM for {samples} samples");
+    }
+    let rate = v["sample_rate_hz"].as_f64().context("no sample_rate_hz")?;
+    Ok(samples as f64 / rate.max(1.0))
+}
+
 /// Checks a `/api/speak` reply: 200, JSON, a RIFF/WAVE file that decodes and lasts more
 /// than 0 s (and as long as `duration_s` says, within 50 ms). Returns its duration, s.
 fn check_speech(reply: &Reply) -> Result<f64> {
@@ -630,8 +657,9 @@ fn ms(x: f64) -> String {
 
 // ------------------------------------------------------------------ latency in Chromium
 
-/// Wraps the page's `fetch`, `decodeAudioData` and `AudioBufferSourceNode.start` to record
-/// when each happened (`window.__bench`), without touching the page's code.
+/// Wraps the page's `fetch` (and its replies' `json` / `arrayBuffer`), `createBuffer` and
+/// `AudioBufferSourceNode.start` to record when each happened (`window.__bench`), without
+/// touching the page's code.
 const INSTRUMENT_JS: &str = r#"(() => {
   if (window.__bench) return true;
   const B = window.__bench = {
@@ -646,13 +674,16 @@ const INSTRUMENT_JS: &str = r#"(() => {
     rec.t_headers = performance.now();
     const json = res.json.bind(res);
     res.json = async () => { const v = await json(); rec.t_json = performance.now(); return v; };
+    const bytes = res.arrayBuffer.bind(res);
+    res.arrayBuffer = async () => {
+      const v = await bytes(); rec.t_json = performance.now(); rec.bytes = v.byteLength; return v;
+    };
     return res;
   };
-  const decode0 = BaseAudioContext.prototype.decodeAudioData;
-  BaseAudioContext.prototype.decodeAudioData = function (data, ...rest) {
-    const rec = { t0: performance.now(), bytes: data.byteLength };
-    B.decodes.push(rec);
-    return decode0.call(this, data, ...rest).then((b) => { rec.t1 = performance.now(); return b; });
+  const create0 = BaseAudioContext.prototype.createBuffer;
+  BaseAudioContext.prototype.createBuffer = function (...args) {
+    B.decodes.push({ t0: performance.now(), samples: args[1] });
+    return create0.apply(this, args);
   };
   const start0 = AudioBufferSourceNode.prototype.start;
   AudioBufferSourceNode.prototype.start = function (when = 0, ...rest) {
@@ -692,7 +723,7 @@ const MEASURE_JS: &str = r#"(async () => {
     c0, when: s.when, now_at_start: s.now, t0, t_start: s.t, t_sound,
     sentences_t0: sentences.t0, sentences_t1: sentences.t_json,
     speak_t0: speak.t0, speak_headers: speak.t_headers, speak_t1: speak.t_json,
-    decode_t0: decode.t0, decode_t1: decode.t1, wav_bytes: decode.bytes,
+    decode_t0: decode.t0, body_bytes: speak.bytes,
     first_duration_s: s.duration,
     speak_requests: B.fetches.filter((r) => r.url.includes('/api/speak')).length,
     output_latency_ms: 1000 * (ctx.outputLatency || 0),
@@ -716,17 +747,16 @@ struct Run {
     /// `/api/sentences` answered to the first `/api/speak` sent.
     between: f64,
     speak: f64,
-    /// The first `/api/speak`'s headers to its JSON parsed (the body's transfer and parse).
+    /// The first `/api/speak.bin`'s headers to its body received (the body's transfer).
     speak_body: f64,
-    /// JSON parsed to `decodeAudioData` called (base64 to bytes).
-    base64: f64,
-    decode: f64,
-    /// Decoded to the source started.
-    schedule: f64,
+    /// Body received to the audio buffer made (the JSON header parsed).
+    parse: f64,
+    /// Buffer made to the source started (the PCM copied in, the start scheduled).
+    copy: f64,
     /// The source's start ahead of the audio clock when it was started.
     margin: f64,
     first_duration_s: f64,
-    wav_bytes: f64,
+    body_bytes: f64,
     output_latency: f64,
 }
 
@@ -752,12 +782,11 @@ impl Run {
             between: f("speak_t0") - f("sentences_t1"),
             speak: f("speak_t1") - f("speak_t0"),
             speak_body: f("speak_t1") - f("speak_headers"),
-            base64: f("decode_t0") - f("speak_t1"),
-            decode: f("decode_t1") - f("decode_t0"),
-            schedule: f("t_start") - f("decode_t1"),
+            parse: f("decode_t0") - f("speak_t1"),
+            copy: f("t_start") - f("decode_t0"),
             margin,
             first_duration_s: f("first_duration_s"),
-            wav_bytes: f("wav_bytes"),
+            body_bytes: f("body_bytes"),
             output_latency: f("output_latency_ms"),
         })
     }
@@ -773,12 +802,11 @@ impl Run {
             "between_ms": r(self.between),
             "speak_round_trip_ms": r(self.speak),
             "speak_body_ms": r(self.speak_body),
-            "base64_ms": r(self.base64),
-            "decode_audio_ms": r(self.decode),
-            "schedule_ms": r(self.schedule),
+            "parse_ms": r(self.parse),
+            "copy_ms": r(self.copy),
             "margin_ms": r(self.margin),
             "first_sentence_duration_s": self.first_duration_s,
-            "wav_bytes": self.wav_bytes,
+            "body_bytes": self.body_bytes,
             "output_latency_ms": r(self.output_latency),
         })
     }
@@ -823,8 +851,8 @@ fn latency_part(chromium: &str, server: &Server, runs: usize) -> Result<(cdp::Br
         "segment",
         "sentences",
         "speak",
-        "base64",
-        "decode",
+        "parse",
+        "copy",
         "other",
         "margin",
         "direct",
@@ -886,9 +914,14 @@ fn latency_part(chromium: &str, server: &Server, runs: usize) -> Result<(cdp::Br
         let mut v = Vec::new();
         for _ in 0..runs {
             let t = Instant::now();
-            let reply = http(&server.addr, "POST", "/api/speak", Some(&speak_body(first)))?;
+            let reply = http(
+                &server.addr,
+                "POST",
+                "/api/speak.bin",
+                Some(&speak_body(first)),
+            )?;
             v.push(t.elapsed().as_secs_f64() * 1000.0);
-            check_speech(&reply).with_context(|| format!("speak {first}"))?;
+            check_binary_speech(&reply).with_context(|| format!("speak.bin {first}"))?;
         }
         direct.push(Stats::of(&v));
     }
@@ -938,9 +971,9 @@ fn latency_part(chromium: &str, server: &Server, runs: usize) -> Result<(cdp::Br
         let parts = [
             ("the /api/speak round trip", "speak_round_trip"),
             ("the scheduling margin", "margin"),
-            ("decodeAudioData", "decode_audio"),
+            ("the PCM copy", "copy"),
             ("the /api/sentences round trip", "sentences_round_trip"),
-            ("base64", "base64"),
+            ("the header parse", "parse"),
             ("the rest", "other"),
         ];
         let (largest, largest_ms) = parts
@@ -974,7 +1007,7 @@ fn latency_part(chromium: &str, server: &Server, runs: usize) -> Result<(cdp::Br
 fn summarize(name: &str, list: &[Run], direct: Option<&Stats>) -> Value {
     let st = |f: fn(&Run) -> f64| Stats::of(&list.iter().map(f).collect::<Vec<_>>());
     let first = st(|r| r.first_sound);
-    let other = st(|r| r.before + r.between + r.schedule);
+    let other = st(|r| r.before + r.between);
     println!(
         "  {:<16} {:>13} {:>8} {:>9} | {:>9} {:>7} {:>6} {:>6} {:>6} {:>6} {:>7} {:>5.2}s",
         name,
@@ -983,8 +1016,8 @@ fn summarize(name: &str, list: &[Run], direct: Option<&Stats>) -> Value {
         ms(st(|r| r.scheduled).p50),
         ms(st(|r| r.sentences).p50),
         ms(st(|r| r.speak).p50),
-        ms(st(|r| r.base64).p50),
-        ms(st(|r| r.decode).p50),
+        ms(st(|r| r.parse).p50),
+        ms(st(|r| r.copy).p50),
         ms(other.p50),
         ms(st(|r| r.margin).p50),
         direct.map_or("-".into(), |d| ms(d.p50)),
@@ -998,8 +1031,8 @@ fn summarize(name: &str, list: &[Run], direct: Option<&Stats>) -> Value {
         "sentences_round_trip": st(|r| r.sentences).json(),
         "speak_round_trip": st(|r| r.speak).json(),
         "speak_body": st(|r| r.speak_body).json(),
-        "base64": st(|r| r.base64).json(),
-        "decode_audio": st(|r| r.decode).json(),
+        "parse": st(|r| r.parse).json(),
+        "copy": st(|r| r.copy).json(),
         "other": other.json(),
         "margin": st(|r| r.margin).json(),
         "speak_without_browser": direct.map(Stats::json),

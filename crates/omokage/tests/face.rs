@@ -9,7 +9,7 @@ use std::process::Command;
 
 use common::{run, tempdir};
 
-use omokage_face_fit::{PointsFile, project};
+use omokage_face_fit::PointsFile;
 use omokage_generic_model::{GenericModel, View};
 use omokage_person::{Person, Photo, Texture, preview, synthetic};
 use omokage_render::Light;
@@ -88,13 +88,16 @@ fn astronaut_fits_renders_and_looks_like_the_photo() {
     let points = PointsFile::from_json(&std::fs::read_to_string(&points_path).unwrap()).unwrap();
     let f = &person.info.front;
     let mut worst = 0.0f64;
+    // The fit solved the photo's perspective camera (the default) and recorded it.
+    let camera = f
+        .camera
+        .expect("no camera in person.toml")
+        .camera(View::Front);
     for fp in model.feature_points_in(View::Front) {
-        let q = project(
-            View::Front,
-            person.mesh.positions[fp.vertex as usize],
-            f.scale_px_per_m,
-            f.translation_px,
-        );
+        let p = person.mesh.positions[fp.vertex as usize].map(f64::from);
+        let q = camera
+            .project(p)
+            .expect("a feature point behind the camera");
         let m = points.points[&fp.name];
         worst = worst.max((q[0] - m[0]).hypot(q[1] - m[1]));
     }

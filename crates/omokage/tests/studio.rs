@@ -727,6 +727,12 @@ fn http(url: &str, request_line: &str, raw: &[u8]) -> (u16, String) {
 
 /// [`http`], closing the sending side after `raw` when `cut`.
 fn request(url: &str, request_line: &str, raw: &[u8], cut: bool) -> (u16, String) {
+    let (status, body) = request_bytes(url, request_line, raw, cut);
+    (status, String::from_utf8_lossy(&body).into_owned())
+}
+
+/// [`request`] with the body as bytes.
+fn request_bytes(url: &str, request_line: &str, raw: &[u8], cut: bool) -> (u16, Vec<u8>) {
     use std::io::{Read, Write};
     let host = url.trim_start_matches("http://").trim_end_matches('/');
     let mut s = std::net::TcpStream::connect(host).expect("connect");
@@ -740,16 +746,14 @@ fn request(url: &str, request_line: &str, raw: &[u8], cut: bool) -> (u16, String
     }
     let mut out = Vec::new();
     let _ = s.read_to_end(&mut out);
-    let text = String::from_utf8_lossy(&out).into_owned();
-    let status = text
+    let split = out.windows(4).position(|w| w == b"\r\n\r\n");
+    let head = String::from_utf8_lossy(&out[..split.unwrap_or(out.len())]).into_owned();
+    let status = head
         .split_whitespace()
         .nth(1)
         .and_then(|c| c.parse().ok())
         .unwrap_or(0);
-    let body = text
-        .split_once("\r\n\r\n")
-        .map_or("", |(_, b)| b)
-        .to_string();
+    let body = split.map_or(Vec::new(), |i| out[i + 4..].to_vec());
     (status, body)
 }
 
@@ -781,6 +785,65 @@ fn tree(dir: &Path) -> Vec<String> {
     }
     out.sort();
     out
+}
+
+#[test]
+fn the_binary_speech_the_page_plays_is_the_json_speech_sample_for_sample() {
+    use base64::Engine as _;
+    let dir = common::tempdir("studio-speak-bin");
+    let server = serve(&dir.join("data"));
+    let body = r#"{"text":"今日は良い天気ですね。","voice":"mei","style":"tokyo"}"#;
+    let (status, json) = post(&server.url, "/api/speak", body);
+    assert_eq!(status, 200, "{json}");
+    let json: Value = serde_json::from_str(&json).unwrap();
+    let wav = base64::engine::general_purpose::STANDARD
+        .decode(json["wav_base64"].as_str().unwrap())
+        .unwrap();
+    let mut reader = hound::WavReader::new(std::io::Cursor::new(wav)).unwrap();
+    let rate = reader.spec().sample_rate;
+    let from_wav: Vec<i16> = reader.samples::<i16>().map(Result::unwrap).collect();
+
+    let raw = format!(
+        "Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    let (status, bin) = request_bytes(&server.url, "POST /api/speak.bin", raw.as_bytes(), false);
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&bin));
+    let len = u32::from_le_bytes(bin[..4].try_into().unwrap()) as usize;
+    let header: Value = serde_json::from_slice(&bin[4..4 + len]).unwrap();
+    let pcm: Vec<i16> = bin[4 + len..]
+        .chunks_exact(2)
+        .map(|b| i16::from_le_bytes([b[0], b[1]]))
+        .collect();
+    assert_eq!(bin[4 + len..].len() % 2, 0, "an odd byte after the samples");
+    assert_eq!(header["sample_rate_hz"].as_u64(), Some(u64::from(rate)));
+    assert_eq!(header["samples"].as_u64(), Some(pcm.len() as u64));
+    assert!(
+        pcm.len() > rate as usize,
+        "{} samples: under a second",
+        pcm.len()
+    );
+    assert_eq!(pcm, from_wav, "the binary samples differ from the WAV's");
+    assert_eq!(
+        header["plan"], json["plan"],
+        "the binary header's plan differs"
+    );
+    assert_eq!(header["phonemes"], json["phonemes"]);
+    assert!(header.get("wav_base64").is_none());
+
+    // Errors come as JSON, as from /api/speak.
+    let bad = r#"{"text":"","voice":"mei"}"#;
+    let raw = format!(
+        "Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{bad}",
+        bad.len()
+    );
+    let (status, err) = request_bytes(&server.url, "POST /api/speak.bin", raw.as_bytes(), false);
+    assert_eq!(status, 400);
+    let err: Value = serde_json::from_slice(&err).unwrap();
+    assert!(
+        err["error"].as_str().is_some_and(|e| !e.is_empty()),
+        "{err}"
+    );
 }
 
 #[test]

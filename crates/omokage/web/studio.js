@@ -55,11 +55,29 @@ async function api(path, body) {
   return data;
 }
 
-function base64Bytes(s) {
-  const bin = atob(s);
-  const out = new Uint8Array(bin.length);
-  for (let i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
-  return out.buffer;
+// One sentence from /api/speak.bin: a 4-byte little-endian header length, the JSON header
+// (plan, phonemes, sample rate), then 16-bit little-endian PCM copied straight into an
+// audio buffer (no base64, no WAV decoding).
+async function speakOne(ctx, body) {
+  const res = await fetch('/api/speak.bin', {
+    method: 'POST',
+    headers: { 'Content-Type': 'application/json' },
+    body: JSON.stringify(body),
+  });
+  if (!res.ok) {
+    const data = await res.json().catch(() => ({}));
+    throw new Error(data.error || `${res.status} ${res.statusText}`);
+  }
+  const bytes = await res.arrayBuffer();
+  const view = new DataView(bytes);
+  const length = view.getUint32(0, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(bytes, 4, length)));
+  const offset = 4 + length;
+  const count = Math.floor((bytes.byteLength - offset) / 2);
+  const buffer = ctx.createBuffer(1, Math.max(count, 1), header.sample_rate_hz);
+  const channel = buffer.getChannelData(0);
+  for (let i = 0; i < count; i++) channel[i] = view.getInt16(offset + 2 * i, true) / 32768;
+  return { ...header, buffer };
 }
 
 // The plan's weights and head pose at `t` seconds into its sentence (linear between
@@ -113,6 +131,13 @@ function frame() {
       });
     }
   }
+  // Idle frames (nothing changed, same canvas size) draw nothing: orbiting the head
+  // renders on its own.
+  const canvas = $('head');
+  const key = JSON.stringify([weights, pose, canvas?.clientWidth, canvas?.clientHeight]);
+  if (key === studio.lastFrame && head === studio.lastHead) return;
+  studio.lastFrame = key;
+  studio.lastHead = head;
   head.setWeights(weights);
   head.setPose(pose);
   head.render();
@@ -145,17 +170,17 @@ async function speak(text) {
     status('reading the text ...');
     const { sentences } = await api('/api/sentences', { text, voice: options.voice });
     const prosody = pitch.edits;
-    const fetchOne = (s) => api('/api/speak', { text: s, ...options, prosody });
+    const fetchOne = (s) => speakOne(ctx, { text: s, ...options, prosody });
     let pending = fetchOne(sentences[0]);
     let end = 0;
     for (let k = 0; k < sentences.length; k++) {
       const speech = await pending;
       if (generation !== studio.generation) return null;
       if (k + 1 < sentences.length) pending = fetchOne(sentences[k + 1]);
-      const buffer = await ctx.decodeAudioData(base64Bytes(speech.wav_base64));
-      // A small margin for the scheduling; later sentences follow the previous at once
-      // (or as soon as they are ready).
-      const start = Math.max(end, ctx.currentTime + 0.1);
+      const { buffer } = speech;
+      // A small margin for the scheduling (one or two audio render quanta and a frame);
+      // later sentences follow the previous at once (or as soon as they are ready).
+      const start = Math.max(end, ctx.currentTime + 0.04);
       const source = ctx.createBufferSource();
       source.buffer = buffer;
       source.connect(ctx.destination);
@@ -701,6 +726,9 @@ function fill(select, names, chosen) {
 }
 
 async function start() {
+  // Made now, so the first Speak pays only for resume() (browsers keep it suspended until
+  // the user's first gesture).
+  studio.ctx = new AudioContext();
   try {
     studio.info = await api('/api/info');
     // `?person=NAME` in the address opens that person.

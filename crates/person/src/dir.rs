@@ -31,6 +31,14 @@
 //! translation_px = [225.1, 108.3]
 //! mirrored = false
 //! rms_residual_px = 3.2
+//!
+//! [front.camera]                    # the photo's perspective camera, when one was solved
+//! centre_m = [0.0, 0.05, 0.02]      # the model point the head turns about
+//! angles_rad = [0.01, -0.03, 0.0]   # pitch, yaw, roll of the head as the photo shows it
+//! offset_px = [3.1, -20.4]          # the centre's image, from the image centre
+//! scale_px_per_m = 702.3            # magnification at the centre
+//! distance_m = 0.92                 # camera to centre (focal length = scale * distance)
+//! image_centre_px = [256.0, 256.0]  # principal point
 //! ```
 //!
 //! [`Person::save`] writes everything into an exclusive temporary sibling folder, then puts
@@ -104,7 +112,95 @@ pub struct SourceView {
     pub translation_px: [f64; 2],
     /// The side photo showed the left profile and was mirrored.
     pub mirrored: bool,
+    /// Root-mean-square distance of the fitted feature points from the marked ones, pixels.
     pub rms_residual_px: f64,
+    /// The photo's perspective camera, when the fit solved one (`scale_px_per_m` and
+    /// `translation_px` are then its weak-perspective equivalent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<SourceCamera>,
+}
+
+/// A photo's perspective camera in `person.toml` (see `omokage_face_fit::Camera`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceCamera {
+    /// The model point the head turns about, metres.
+    pub centre_m: [f64; 3],
+    /// Head rotation in the view's frame (pitch, yaw, roll as the photo shows it), radians.
+    pub angles_rad: [f64; 3],
+    /// Pixel offset of the centre's image from the image centre.
+    pub offset_px: [f64; 2],
+    /// Magnification at the centre, pixels per metre.
+    pub scale_px_per_m: f64,
+    /// Camera to centre, metres.
+    pub distance_m: f64,
+    /// The principal point, pixels.
+    pub image_centre_px: [f64; 2],
+}
+
+impl SourceCamera {
+    /// The record of `camera`.
+    pub fn of(camera: &omokage_face_fit::Camera) -> SourceCamera {
+        SourceCamera {
+            centre_m: camera.centre,
+            angles_rad: camera.angles,
+            offset_px: camera.offset_px,
+            scale_px_per_m: camera.scale,
+            distance_m: camera.distance_m,
+            image_centre_px: camera.image_centre,
+        }
+    }
+
+    /// The camera again, for `view`.
+    pub fn camera(&self, view: omokage_face_fit::View) -> omokage_face_fit::Camera {
+        omokage_face_fit::Camera {
+            view,
+            centre: self.centre_m,
+            angles: self.angles_rad,
+            offset_px: self.offset_px,
+            scale: self.scale_px_per_m,
+            distance_m: self.distance_m,
+            image_centre: self.image_centre_px,
+        }
+    }
+
+    fn validate(&self, which: &str) -> Result<(), String> {
+        let finite = self
+            .centre_m
+            .iter()
+            .chain(&self.angles_rad)
+            .chain(&self.offset_px)
+            .chain(&self.image_centre_px)
+            .all(|x| x.is_finite());
+        if !finite {
+            return Err(format!("{which}.camera has a value that is not a number"));
+        }
+        if self
+            .angles_rad
+            .iter()
+            .any(|a| a.abs() > std::f64::consts::FRAC_PI_2)
+        {
+            return Err(format!(
+                "{which}.camera.angles_rad = {:?} (more than a quarter turn)",
+                self.angles_rad
+            ));
+        }
+        positive(
+            &format!("{which}.camera.scale_px_per_m"),
+            self.scale_px_per_m,
+        )?;
+        positive(&format!("{which}.camera.distance_m"), self.distance_m)?;
+        Ok(())
+    }
+}
+
+/// `Ok` when `x` is a positive number; otherwise the message naming the field.
+fn positive(name: &str, x: f64) -> Result<(), String> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{name} = {x} (a positive number is expected)"))
+    }
 }
 
 fn file_name_ok(name: &str) -> bool {
@@ -126,13 +222,6 @@ impl PersonInfo {
         if !file_name_ok(&self.mesh) || !file_name_ok(&self.texture) {
             return Err("mesh and texture must be plain file names in the directory".into());
         }
-        let positive = |name: &str, x: f64| {
-            if x.is_finite() && x > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{name} = {x} (a positive number is expected)"))
-            }
-        };
         positive("fit.k_per_metre", self.fit.k_per_metre)?;
         positive("fit.k_times_head_height", self.fit.k_times_head_height)?;
         if !(16..=8192).contains(&self.fit.texture_size) {
@@ -170,6 +259,9 @@ impl PersonInfo {
             }
             if !(v.rms_residual_px.is_finite() && v.rms_residual_px >= 0.0) {
                 return Err(format!("{which}.rms_residual_px = {}", v.rms_residual_px));
+            }
+            if let Some(c) = &v.camera {
+                c.validate(which)?;
             }
         }
         Ok(())

@@ -309,6 +309,7 @@ pub fn build_person_from(
         translation_px: f.translation,
         mirrored: f.mirrored,
         rms_residual_px: f.rms_residual_px,
+        camera: f.camera.as_ref().map(dir::SourceCamera::of),
     };
     let info = PersonInfo {
         format_version: dir::FORMAT_VERSION,

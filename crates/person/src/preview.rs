@@ -53,6 +53,21 @@ pub fn view_camera(view: View, f: &Framing) -> Camera {
     }
 }
 
+/// The perspective camera of a solved photo camera `c`, for an image `h` pixels high: the
+/// same eye, direction and field of view, the principal point at the image centre.
+pub fn solved_camera(c: &omokage_face_fit::Camera, h: f32) -> Camera {
+    let (eye, fwd, up) = c.pose();
+    let d = c.distance_m;
+    let target: [f64; 3] = std::array::from_fn(|k| eye[k] + fwd[k] * d);
+    let fov_y = 2.0 * ((h as f64 / 2.0) / c.focal_px()).atan();
+    Camera::perspective(
+        eye.map(|v| v as f32),
+        target.map(|v| v as f32),
+        up.map(|v| v as f32),
+        fov_y as f32,
+    )
+}
+
 /// The camera that sees the model as a photo of `w x h` pixels with the weak-perspective
 /// alignment `pixel = scale * (a, -b) + translation` ((a, b) = (x, y) front, (z, y) side).
 pub fn photo_camera(view: View, scale: f32, t: [f32; 2], w: f32, h: f32) -> Camera {
@@ -159,8 +174,9 @@ pub fn render_preview(
     Ok((2 * size, 2 * size, c.rgba))
 }
 
-/// The head as the source photo of `view` saw it: same size and alignment as the photo
-/// (mirrored back if the side photo was a left profile).
+/// The head as the source photo of `view` saw it: same size and alignment as the photo,
+/// through its solved perspective camera when it has one (mirrored back if the side photo
+/// was a left profile).
 pub fn render_as_photo(
     person: &Person,
     source: &SourceView,
@@ -168,16 +184,19 @@ pub fn render_as_photo(
     light: &Light,
 ) -> Result<Vec<u8>, PersonError> {
     let [w, h] = source.image_size;
-    let cam = photo_camera(
-        view,
-        source.scale_px_per_m as f32,
-        [
-            source.translation_px[0] as f32,
-            source.translation_px[1] as f32,
-        ],
-        w as f32,
-        h as f32,
-    );
+    let cam = match &source.camera {
+        Some(c) => solved_camera(&c.camera(view), h as f32),
+        None => photo_camera(
+            view,
+            source.scale_px_per_m as f32,
+            [
+                source.translation_px[0] as f32,
+                source.translation_px[1] as f32,
+            ],
+            w as f32,
+            h as f32,
+        ),
+    };
     let img = render_positions(person, &person.mesh.positions, &cam, light, w, h)?;
     if !source.mirrored {
         return Ok(img);

@@ -119,18 +119,8 @@ impl PhotoCam {
         let dh = ((h * f).ceil() as usize).max(1);
         let (camera, projector) = match pv.fit.camera {
             Some(c) => {
-                // A perspective camera like the photo's: same eye, direction and field of
-                // view, the principal point at the centre.
-                let (eye, fwd, up) = c.pose();
-                let d = c.distance_m;
-                let target: [f64; 3] = std::array::from_fn(|k| eye[k] + fwd[k] * d);
-                let fov_y = 2.0 * ((h as f64 / 2.0) / c.focal_px()).atan();
-                let camera = omokage_render::Camera::perspective(
-                    eye.map(|v| v as f32),
-                    target.map(|v| v as f32),
-                    up.map(|v| v as f32),
-                    fov_y as f32,
-                );
+                // A perspective camera like the photo's.
+                let camera = crate::preview::solved_camera(&c, h);
                 let near = camera.near;
                 (camera, Projector::Camera { camera: c, near })
             }
