@@ -42,8 +42,13 @@ const IN_PLANE_PRIOR_RAD: f64 = 0.26;
 /// a person asked to face the camera (or to stand side on) does so within a few degrees,
 /// and the points tell such a turn from the person's own shape only weakly.
 const OUT_OF_PLANE_PRIOR_RAD: f64 = 0.07;
-/// Spread of a known focal length, natural log units (5 %).
-const FOCAL_PRIOR_LN: f64 = 0.05;
+/// Spread of a known focal length, natural log units (20 %): an EXIF focal length is the
+/// whole frame's, so a cropped photo's is too short by the crop. Measured on the camera
+/// shots of `tests/perspective_fit.rs` (person crate; faces' error below the generic
+/// head's at 0.6 / 1.0 / 1.5 m): no focal length 14 / 23 / 21 %; the true one held to 5 %:
+/// 23 / 26 / 28 %, but half of it (a 2x crop) -36 / -15 / 1 %; held to 20 %: 21 / 27 / 27 %,
+/// half of it 19 / 18 / 17 %.
+const FOCAL_PRIOR_LN: f64 = 0.2;
 /// Typical marking error, pixels: what the priors are weighed against.
 const MARKING_PX: f64 = 2.0;
 /// Nearest and farthest distance considered, metres.

@@ -218,10 +218,10 @@ pub fn build_person(
 }
 
 /// Builds a person from photos and points in memory (see [`build_person`]).
-pub fn build_person_from(
+pub fn build_person_from<'a>(
     model: &GenericModel,
-    front: &MarkedPhoto,
-    side: Option<&MarkedPhoto>,
+    front: &MarkedPhoto<'a>,
+    side: Option<&MarkedPhoto<'a>>,
     options: &BuildOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Person, PersonError> {
@@ -264,7 +264,25 @@ pub fn build_person_from(
             s.points.points.len()
         ))
     ));
-    let head = omokage_face_fit::fit(model, front.points, side.map(|s| s.points), &fit_options)
+    // The photo's EXIF focal length starts its camera, unless the points file gives one.
+    let mut with_focal = |m: &MarkedPhoto<'a>, which: &str| -> std::borrow::Cow<'a, PointsFile> {
+        match (m.points.focal_px, m.photo.focal_px()) {
+            (None, Some(f)) if options.projection == omokage_face_fit::Projection::Perspective => {
+                progress(&format!(
+                    "the {which} photo's EXIF focal length: {} mm (35 mm equivalent), {f:.0} px",
+                    m.photo.focal_35mm_mm.unwrap_or_default()
+                ));
+                std::borrow::Cow::Owned(PointsFile {
+                    focal_px: Some(f),
+                    ..m.points.clone()
+                })
+            }
+            _ => std::borrow::Cow::Borrowed(m.points),
+        }
+    };
+    let front_points = with_focal(front, "front");
+    let side_points = side.map(|s| with_focal(s, "side"));
+    let head = omokage_face_fit::fit(model, &front_points, side_points.as_deref(), &fit_options)
         .map_err(PersonError::Fit)?;
     progress(&format!(
         "projecting the photo{} into a {} px texture",

@@ -2,6 +2,8 @@
 //! header before any pixel is decoded, checked for truncation (the decoders fill a cut-off
 //! image with grey instead of failing), and turned upright by their EXIF orientation (all
 //! eight values), so pixel positions in a points file refer to the photo as it is shown.
+//! The EXIF 35 mm equivalent focal length, when the photo has one, is kept: it tells the fit
+//! how strong the photo's perspective is ([`Photo::focal_px`]).
 
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
@@ -72,6 +74,39 @@ pub struct Photo {
     pub height: u32,
     /// `width * height * 3` bytes (sRGB).
     pub rgb: Vec<u8>,
+    /// The lens's focal length as the EXIF data gives it, millimetres of the 35 mm
+    /// equivalent (tag `FocalLengthIn35mmFilm`), when it is there and plausible
+    /// ([`FOCAL_35MM_RANGE_MM`]).
+    pub focal_35mm_mm: Option<u16>,
+}
+
+/// The 35 mm equivalent focal lengths taken as real, millimetres (a fisheye to a long
+/// telephoto); a value outside is ignored.
+pub const FOCAL_35MM_RANGE_MM: (u16, u16) = (8, 1200);
+
+/// The diagonal of the 35 mm frame (36 x 24 mm), millimetres: the 35 mm equivalent focal
+/// length is defined by it.
+const FRAME_35MM_DIAGONAL_MM: f64 = 43.266_615;
+
+/// The 35 mm equivalent focal length in EXIF data (`Exif\0\0` and / or the TIFF structure),
+/// when present and within [`FOCAL_35MM_RANGE_MM`].
+fn exif_focal_35mm(raw: Vec<u8>) -> Option<u16> {
+    let raw = match raw.strip_prefix(b"Exif\0\0") {
+        Some(rest) => rest.to_vec(),
+        None => raw,
+    };
+    let mut reader = exif::Reader::new();
+    reader.continue_on_error(true);
+    let data = match reader.read_raw(raw) {
+        Ok(e) => e,
+        Err(exif::Error::PartialResult(partial)) => partial.into_inner().0,
+        Err(_) => return None,
+    };
+    let field = data.get_field(exif::Tag::FocalLengthIn35mmFilm, exif::In::PRIMARY)?;
+    let mm = u16::try_from(field.value.get_uint(0)?).ok()?;
+    (FOCAL_35MM_RANGE_MM.0..=FOCAL_35MM_RANGE_MM.1)
+        .contains(&mm)
+        .then_some(mm)
 }
 
 impl std::fmt::Debug for Photo {
@@ -135,6 +170,12 @@ impl Photo {
         limits.max_alloc = Some(MAX_PHOTO_PIXELS * 8 + (64 << 20));
         r.limits(limits);
         let mut decoder = r.into_decoder().map_err(decode_err)?;
+        // Unreadable EXIF data only loses the focal length, never the photo.
+        let focal_35mm_mm = decoder
+            .exif_metadata()
+            .ok()
+            .flatten()
+            .and_then(exif_focal_35mm);
         let orientation = decoder
             .orientation()
             .unwrap_or(image::metadata::Orientation::NoTransforms);
@@ -149,7 +190,17 @@ impl Photo {
             width: img.width(),
             height: img.height(),
             rgb,
+            focal_35mm_mm,
         })
+    }
+
+    /// The focal length in pixels of this photo, from its EXIF 35 mm equivalent: that
+    /// focal length over the 35 mm frame's diagonal is this photo's over its own diagonal
+    /// (so it survives cropping to another aspect ratio, not cropping to a part).
+    pub fn focal_px(&self) -> Option<f64> {
+        let diagonal = f64::from(self.width).hypot(f64::from(self.height));
+        self.focal_35mm_mm
+            .map(|mm| f64::from(mm) * diagonal / FRAME_35MM_DIAGONAL_MM)
     }
 
     /// A photo from RGB8 pixels.
@@ -161,7 +212,12 @@ impl Photo {
                 message: format!("{} bytes for {width} x {height} RGB pixels", rgb.len()),
             });
         }
-        Ok(Photo { width, height, rgb })
+        Ok(Photo {
+            width,
+            height,
+            rgb,
+            focal_35mm_mm: None,
+        })
     }
 
     /// The photo mirrored left to right.
@@ -179,6 +235,7 @@ impl Photo {
             width: self.width,
             height: self.height,
             rgb,
+            focal_35mm_mm: self.focal_35mm_mm,
         }
     }
 

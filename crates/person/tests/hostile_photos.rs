@@ -449,3 +449,147 @@ fn decompression_bombs_and_special_files_are_refused() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A TIFF (EXIF) block with the orientation in IFD0 and, in the Exif IFD it points to, the
+/// 35 mm equivalent focal length (`FocalLengthIn35mmFilm`, a SHORT), little-endian.
+fn exif_with_focal(orientation: u16, focal_35mm: u16) -> Vec<u8> {
+    let mut b = Vec::new();
+    b.extend_from_slice(b"II");
+    b.extend_from_slice(&42u16.to_le_bytes());
+    b.extend_from_slice(&8u32.to_le_bytes());
+    // IFD0 at 8: two entries (12 bytes each) and the next-IFD offset: 2 + 24 + 4 = 30 bytes.
+    let exif_ifd = 8 + 30u32;
+    b.extend_from_slice(&2u16.to_le_bytes());
+    for (tag, kind, value) in [
+        (0x0112u16, 3u16, u32::from(orientation)),
+        (0x8769, 4, exif_ifd),
+    ] {
+        b.extend_from_slice(&tag.to_le_bytes());
+        b.extend_from_slice(&kind.to_le_bytes());
+        b.extend_from_slice(&1u32.to_le_bytes());
+        if kind == 3 {
+            b.extend_from_slice(&(value as u16).to_le_bytes());
+            b.extend_from_slice(&[0, 0]);
+        } else {
+            b.extend_from_slice(&value.to_le_bytes());
+        }
+    }
+    b.extend_from_slice(&0u32.to_le_bytes());
+    assert_eq!(b.len() as u32, exif_ifd);
+    b.extend_from_slice(&1u16.to_le_bytes());
+    b.extend_from_slice(&0xa405u16.to_le_bytes());
+    b.extend_from_slice(&3u16.to_le_bytes());
+    b.extend_from_slice(&1u32.to_le_bytes());
+    b.extend_from_slice(&focal_35mm.to_le_bytes());
+    b.extend_from_slice(&[0, 0]);
+    b.extend_from_slice(&0u32.to_le_bytes());
+    b
+}
+
+#[test]
+fn the_exif_focal_length_gives_the_photos_focal_length_in_pixels() {
+    let (w, h) = (60usize, 40usize);
+    let up = upright(w, h);
+    let dir = scratch("focal");
+    // A phone's main camera (26 mm equivalent), stored sideways with orientation 6: the
+    // focal length in pixels is 26 mm over the 35 mm frame's diagonal, times the photo's.
+    let (sw, sh, stored) = stored_from_upright(6, &up, w, h);
+    for (kind, bytes) in [
+        ("jpeg", jpeg(sw, sh, &stored, Some(exif_with_focal(6, 26)))),
+        (
+            "png",
+            png(
+                sw,
+                sh,
+                &stored,
+                ExtendedColorType::Rgb8,
+                Some(exif_with_focal(6, 26)),
+            ),
+        ),
+    ] {
+        let path = dir.join(format!("phone.{kind}"));
+        std::fs::write(&path, &bytes).unwrap();
+        let photo = Photo::read(&path).unwrap();
+        assert_eq!([photo.width, photo.height], [w as u32, h as u32], "{kind}");
+        assert!(
+            mean_abs_diff(&photo.rgb, &up) < 4.0,
+            "{kind}: the orientation was lost"
+        );
+        assert_eq!(photo.focal_35mm_mm, Some(26), "{kind}");
+        let expected = 26.0 * (w as f64).hypot(h as f64) / 43.266_615;
+        let got = photo.focal_px().unwrap();
+        println!("{kind}: 26 mm equivalent on {w} x {h} px = {got:.2} px");
+        assert!((got - expected).abs() < 1e-9, "{kind}: {got} vs {expected}");
+    }
+    // No focal length, an implausible one (0 means unknown in EXIF; 5000 mm), or EXIF data
+    // that is not TIFF: the photo reads, without a focal length.
+    let cases: [(&str, Option<Vec<u8>>); 4] = [
+        ("none", None),
+        ("zero", Some(exif_with_focal(1, 0))),
+        ("huge", Some(exif_with_focal(1, 5000))),
+        ("garbage", Some(b"II*\0\xff\xff\xff\x7fnot an IFD".to_vec())),
+    ];
+    for (name, exif) in cases {
+        let path = dir.join(format!("{name}.jpg"));
+        std::fs::write(&path, jpeg(w, h, &up, exif)).unwrap();
+        let photo = Photo::read(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(photo.focal_35mm_mm, None, "{name}");
+        assert_eq!(photo.focal_px(), None, "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_photos_exif_focal_length_starts_its_camera() {
+    // A phone shot from 0.6 m (26 mm equivalent, strong perspective) saved as a JPEG with
+    // and without the EXIF focal length: the fit is told it, says so, and its camera's
+    // focal length comes out nearer the truth.
+    let model = GenericModel::load().unwrap();
+    let tex = omokage_person::generic_texture(&model).unwrap();
+    let mut shot = synthetic::CameraShot::new(synthetic::ShotView::Front).with_size(384, 512);
+    shot.distance_m = 0.6;
+    shot.yaw_deg = 3.0;
+    let (photo, points, truth) =
+        synthetic::photograph_shot(&model, &model.positions, &tex, &shot).unwrap();
+    let dir = scratch("exif-fit");
+    let mut errors = Vec::new();
+    for exif in [Some(exif_with_focal(1, 26)), None] {
+        let with = exif.is_some();
+        let path = dir.join(format!("front-{with}.jpg"));
+        std::fs::write(&path, jpeg(384, 512, &photo.rgb, exif)).unwrap();
+        let read = Photo::read(&path).unwrap();
+        let marked = omokage_person::MarkedPhoto {
+            photo: &read,
+            points: &points,
+            photo_path: path.clone(),
+            points_path: dir.join("front.points.json"),
+        };
+        let mut log = Vec::new();
+        let person = omokage_person::build_person_from(
+            &model,
+            &marked,
+            None,
+            &omokage_person::BuildOptions {
+                texture_size: 64,
+                ..Default::default()
+            },
+            &mut |m| log.push(m.to_string()),
+        )
+        .unwrap();
+        let said = log.iter().any(|m| m.contains("EXIF focal length: 26 mm"));
+        assert_eq!(said, with, "{log:?}");
+        let camera = person.info.front.camera.expect("no camera recorded");
+        let focal = camera.scale_px_per_m * camera.distance_m;
+        let error = (focal / truth.focal_px).ln().abs();
+        println!(
+            "EXIF focal length {}: solved {focal:.0} px, true {:.0} px ({:.0} % off)",
+            if with { "given" } else { "absent" },
+            truth.focal_px,
+            100.0 * error
+        );
+        errors.push(error);
+    }
+    assert!(errors[0] < 0.1, "{:.0} % off with EXIF", 100.0 * errors[0]);
+    assert!(errors[0] < errors[1], "{errors:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

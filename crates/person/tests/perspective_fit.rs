@@ -249,14 +249,15 @@ fn flipped_triangles(model: &GenericModel, head: &FittedHead) -> usize {
 }
 
 /// The exact points of a shot of `positions` taken from `distance` metres, the head framed
-/// at about 45 % of the image height whatever the distance (a zoom or a crop).
+/// at about 45 % of the image height whatever the distance (a zoom or a crop), and the
+/// shot's focal length, pixels.
 fn shot_points(
     model: &GenericModel,
     positions: &[[f32; 3]],
     seed: u64,
     view: ShotView,
     distance: f32,
-) -> PointsFile {
+) -> (PointsFile, f64) {
     let mut shot = CameraShot::random(seed, view);
     let (w, h) = if shot.width >= shot.height {
         (LONG_SIDE_PX, LONG_SIDE_PX * shot.height / shot.width)
@@ -270,9 +271,9 @@ fn shot_points(
     shot.focal_35mm = focal_px / diagonal * 43.266_615;
     shot.head_centre = [0.5, 0.45];
     let tex = omokage_person::generic_texture(model).unwrap();
-    photograph_shot(model, positions, &tex, &shot)
-        .unwrap_or_else(|e| panic!("shot {seed} {view:?} at {distance} m: {e}"))
-        .1
+    let (_, points, truth) = photograph_shot(model, positions, &tex, &shot)
+        .unwrap_or_else(|e| panic!("shot {seed} {view:?} at {distance} m: {e}"));
+    (points, truth.focal_px)
 }
 
 /// The points moved by uniform noise of `amplitude` pixels (each axis), deterministically.
@@ -320,12 +321,14 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     .unwrap();
     writeln!(
         table,
-        "{:>14} {:>5} {:>11} {:>11} {:>11} | {:>11} {:>11}",
-        "person", "m", "generic", "today", "camera", "today", "camera"
+        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11}",
+        "person", "m", "generic", "today", "camera", "+focal", "+crop 2x", "today", "camera"
     )
     .unwrap();
-    // lower than generic (%), per distance: today, camera, camera with noise
-    let mut gains: Vec<[Vec<f64>; 4]> = (0..3).map(|_| Default::default()).collect();
+    // lower than generic (%), per distance: today, camera, camera with noise, today with
+    // noise, camera with the true focal length, camera with half of it (the EXIF focal
+    // length of a photo cropped to half its size, read as if uncropped)
+    let mut gains: Vec<[Vec<f64>; 6]> = (0..3).map(|_| Default::default()).collect();
     let mut worse_than_today = Vec::new();
     for (i, person) in people.iter().enumerate() {
         let seed = 4000 + i as u64;
@@ -336,8 +339,14 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             } else {
                 ShotView::SideLeft
             };
-            let front = shot_points(&model, &person.positions, seed, ShotView::Front, distance);
-            let side = shot_points(&model, &person.positions, seed, side_view, distance);
+            let (front, front_focal) =
+                shot_points(&model, &person.positions, seed, ShotView::Front, distance);
+            let (side, side_focal) =
+                shot_points(&model, &person.positions, seed, side_view, distance);
+            let focal = |p: &PointsFile, f: f64| PointsFile {
+                focal_px: Some(f),
+                ..p.clone()
+            };
             let run = |f: &PointsFile, s: &PointsFile, o: &FitOptions| {
                 let head = fit(&model, f, Some(s), o)
                     .unwrap_or_else(|e| panic!("{} at {distance} m: {e}", person.name));
@@ -351,6 +360,16 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             };
             let today = run(&front, &side, &ortho);
             let camera = run(&front, &side, &persp);
+            let known = run(
+                &focal(&front, front_focal),
+                &focal(&side, side_focal),
+                &persp,
+            );
+            let cropped = run(
+                &focal(&front, front_focal / 2.0),
+                &focal(&side, side_focal / 2.0),
+                &persp,
+            );
             let (nf, ns) = (
                 with_noise(&front, noise, seed * 7 + d as u64),
                 with_noise(&side, noise, seed * 11 + d as u64),
@@ -360,11 +379,13 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             let mm = |x: (f64, f64)| format!("{:.2}/{:.2}", 1e3 * x.0, 1e3 * x.1);
             writeln!(
                 table,
-                "{:>14} {distance:>5.1} {:>11} {:>11} {:>11} | {:>11} {:>11}",
+                "{:>14} {distance:>5.1} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11}",
                 person.name,
                 mm(generic),
                 mm(today),
                 mm(camera),
+                mm(known),
+                mm(cropped),
                 mm(today_n),
                 mm(camera_n)
             )
@@ -374,6 +395,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             gains[d][1].push(lower(camera));
             gains[d][2].push(lower(camera_n));
             gains[d][3].push(lower(today_n));
+            gains[d][4].push(lower(known));
+            gains[d][5].push(lower(cropped));
             if camera.0 >= today.0 {
                 worse_than_today.push(format!("{} at {distance} m", person.name));
             }
@@ -386,7 +409,7 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             table,
             "at {} m, lower than the generic head: today mean {:.0} % (worst {:.0} %), camera \
              mean {:.0} % (worst {:.0} %, {} of {} at least 50 %); with click noise: today {:.0} %, \
-             camera {:.0} %",
+             camera {:.0} %; camera with the focal length {:.0} % (a 2x crop's {:.0} %)",
             DISTANCES_M[d],
             mean(&g[0]),
             min(&g[0]),
@@ -396,6 +419,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             g[1].len(),
             mean(&g[3]),
             mean(&g[2]),
+            mean(&g[4]),
+            mean(&g[5]),
         )
         .unwrap();
     }
@@ -414,6 +439,19 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
         worse_than_today.len() <= 1,
         "not better than today's: {worse_than_today:?}"
     );
+    // A focal length (from EXIF) helps when it is right and does little harm when it is a
+    // cropped photo's (half the true one): measured 21 / 27 / 27 % and 19 / 18 / 17 %.
+    for (d, g) in gains.iter().enumerate() {
+        assert!(
+            mean(&g[4]) > mean(&g[1]) + 2.0 && mean(&g[5]) > mean(&g[1]) - 10.0,
+            "at {} m: the camera fit gains {:.0} %, with the focal length {:.0} %, with a 2x \
+             crop's {:.0} %",
+            DISTANCES_M[d],
+            mean(&g[1]),
+            mean(&g[4]),
+            mean(&g[5])
+        );
+    }
     // Regression bars: what the camera fit reaches now (0.6 m: 14 %, 1 m: 23 %, 1.5 m:
     // 21 % lower than the generic head on average; today's fit -113, -57, -33 %), not the
     // issue's target of 50 % for every person, which is reported above.
