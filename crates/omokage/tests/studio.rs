@@ -101,6 +101,19 @@ fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
     )
     .unwrap_or_else(|e| panic!("the head did not load: {e}; console: {:?}", b.console()));
 
+    // Nothing in the page is wider than the window (no sideways scrolling at 900 px; a
+    // long pitch curve scrolls inside its own box).
+    let wide = b
+        .eval(
+            "(() => { const w = document.documentElement.clientWidth; \
+               return [...document.querySelectorAll('body *')] \
+                 .filter(e => !e.parentElement.closest('#pitch-sentences')) \
+                 .filter(e => e.getBoundingClientRect().right > w + 1) \
+                 .map(e => e.tagName + '#' + e.id); })()",
+        )
+        .unwrap();
+    assert_eq!(wide, serde_json::json!([]), "wider than the window");
+
     // The head is drawn: the canvas's middle is mostly not the background.
     let rect = b
         .eval(
