@@ -191,6 +191,30 @@ impl PhotoCam {
         }
     }
 
+    /// Cosine between the surface normal `nrm` at `p` and the direction to the camera, for
+    /// the point as this photo sees it (`mirror`: the side photo's mirrored use, a left
+    /// profile's other side). Through a solved camera the direction is the ray to its eye
+    /// (the head's turn and perspective included), else the view's axis.
+    fn cosine(&self, p: [f32; 3], nrm: [f32; 3], mirror: bool) -> f32 {
+        let (p, nrm) = if mirror {
+            ([-p[0], p[1], p[2]], [-nrm[0], nrm[1], nrm[2]])
+        } else {
+            (p, nrm)
+        };
+        match &self.projector {
+            Projector::Camera { camera, .. } => {
+                let (eye, _, _) = camera.pose();
+                let d: [f64; 3] = std::array::from_fn(|k| eye[k] - f64::from(p[k]));
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-9);
+                (0..3).map(|k| f64::from(nrm[k]) * d[k] / l).sum::<f64>() as f32
+            }
+            Projector::Aligned { .. } => match self.view {
+                View::Front => nrm[2],
+                View::Side => -nrm[0],
+            },
+        }
+    }
+
     /// The photo colour at `p` if `p` is inside the photo and not hidden.
     fn see(&self, p: [f32; 3]) -> Option<[f32; 3]> {
         let (q, d) = self.project(p);
@@ -322,12 +346,12 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
                         nrm = nrm.map(|x| x / l);
                     }
                     for cam in &s.cams {
-                        let looks: &[(bool, f32)] = match cam.view {
-                            View::Front => &[(false, nrm[2])],
-                            View::Side => &[(false, -nrm[0]), (true, nrm[0])],
+                        let looks: &[bool] = match cam.view {
+                            View::Front => &[false],
+                            View::Side => &[false, true],
                         };
-                        for &(mirror, cosine) in looks {
-                            let w = angle_weight(cosine);
+                        for &mirror in looks {
+                            let w = angle_weight(cam.cosine(p, nrm, mirror));
                             if w <= 0.0 {
                                 continue;
                             }
