@@ -438,11 +438,11 @@ async function loadPerson(name) {
 
 // The sliders: [part of the style, field, label].
 const SLIDERS = [
-  ['speaker', 'base_f0_hz', 'Base F0 (Hz)'],
+  ['speaker', 'base_f0_hz', 'Base F0'],
   ['speaker', 'rise_force', 'Rise force'],
   ['speaker', 'fall_force', 'Fall force'],
   ['nonlinguistic', 'phrase_start', 'Phrase start'],
-  ['nonlinguistic', 'declination_per_s', 'Declination (per s)'],
+  ['nonlinguistic', 'declination_per_s', 'Declination'],
   ['nonlinguistic', 'accent_phrase_reset', 'Accent phrase reset'],
   ['nonlinguistic', 'final_lowering', 'Final lowering'],
   ['nonlinguistic', 'question_rise', 'Question rise'],
@@ -655,12 +655,14 @@ function drawSliders() {
     if (field === 'base_f0_hz') [min, max] = [Math.max(min, value / 2), Math.min(max, value * 2)];
     const label = document.createElement('label');
     const shown = document.createElement('span');
-    shown.textContent = `${text}: ${value.toFixed(3)} ${bound.unit}`;
+    // Hz in whole hertz, the log-Hz fields to a thousandth.
+    const format = (v) => `${text}: ${v.toFixed(bound.unit === 'Hz' ? 0 : 3)} ${bound.unit}`;
+    shown.textContent = format(value);
     const input = document.createElement('input');
     Object.assign(input, { type: 'range', min, max, step: (max - min) / 200, value });
     input.dataset.field = field;
     input.addEventListener('input', () => {
-      shown.textContent = `${text}: ${Number(input.value).toFixed(3)} ${bound.unit}`;
+      shown.textContent = format(Number(input.value));
       clearTimeout(input.timer);
       input.timer = setTimeout(() => setStyleField(part, field, Number(input.value), false)
         .catch((e) => status(e.message, true)), 120);
