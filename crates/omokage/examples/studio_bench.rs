@@ -53,46 +53,30 @@ const TARGET_MS: f64 = 300.0;
 /// The one-sentence text, also the first sentence of the ten-sentence one.
 const ONE: &str = "駅前の新しいパン屋は、朝七時から開いています。";
 
-/// The other nine sentences of the ten-sentence text (from `omokage learn --script`).
-const NINE: &[&str] = &[
-    "今日はいい天気ですね。",
-    "明日の会議は何時に始まりますか？",
-    "私の弟は、去年から大阪の大学に通っています。",
-    "この資料を読んでおいてください。",
-    "本当にそれでいいんですか？",
-    "雨が降りそうなので、傘を持って行きましょう。",
-    "山の上から見る景色は、とてもきれいでした。",
-    "猫と犬と、どちらが好きですか？",
-    "電車が遅れたので、会議に間に合いませんでした。",
-];
-
 /// A long first sentence: the latency grows with the first sentence's length.
 const LONG: &str =
     "東京駅から新幹線に乗って、京都と大阪を回り、夜には神戸でおいしいものを食べる予定です。";
 
-/// The load's sentences, one per thread (cycled if `--load` asks for more).
-const LOAD_SENTENCES: &[&str] = &[
-    "今日はいい天気ですね。",
-    "明日の会議は何時に始まりますか？",
-    "駅前の新しいパン屋は、朝七時から開いています。",
-    "私の弟は、去年から大阪の大学に通っています。",
-    "この資料を読んでおいてください。",
-    "本当にそれでいいんですか？",
-    "雨が降りそうなので、傘を持って行きましょう。",
-    "山の上から見る景色は、とてもきれいでした。",
-    "猫と犬と、どちらが好きですか？",
-    "電車が遅れたので、会議に間に合いませんでした。",
-    "日曜日には、家族で公園に行くつもりです。",
-    "ありがとうございました。",
-    "東京駅から新幹線に乗って、京都と大阪を回り、夜には神戸でおいしいものを食べる予定です。",
-    "それは誰のかばんですか？",
+/// Sentences the load uses besides the reading list (`GET /api/script`).
+const MORE_LOAD_SENTENCES: &[&str] = &[
     "彼女は毎朝六時に起きて、公園を走ります。",
     "図書館は月曜日が休みなので、火曜日に行きます。",
-    "このお茶は少し苦いですが、体にいいそうです。",
-    "来週の土曜日に、友達と映画を見に行きます。",
-    "窓を開けると、海の音が聞こえてきました。",
-    "すみません、郵便局はどこにありますか？",
 ];
+
+/// The studio's reading list (`GET /api/script`, that of `omokage learn --script`).
+fn reading_list(server: &Server) -> Result<Vec<String>> {
+    let reply = http(&server.addr, "GET", "/api/script", None)?;
+    if reply.status != 200 {
+        bail!("GET /api/script: status {}", reply.status);
+    }
+    let v: Value = serde_json::from_slice(&reply.body).context("/api/script is not JSON")?;
+    let list: Vec<String> =
+        serde_json::from_value(v["sentences"].clone()).context("/api/script has no sentences")?;
+    if list.len() < 10 {
+        bail!("/api/script lists {} sentences, 10 are needed", list.len());
+    }
+    Ok(list)
+}
 
 /// What the latency table's columns are.
 const LEGEND: &str = "  \
@@ -826,8 +810,16 @@ fn latency_part(chromium: &str, server: &Server, runs: usize) -> Result<(cdp::Br
     let page_load_ms = loading.elapsed().as_secs_f64() * 1000.0;
     b.eval(INSTRUMENT_JS).map_err(|e| anyhow!(e))?;
 
+    // ONE and the reading list's first nine other sentences.
+    let script = reading_list(server)?;
     let ten = std::iter::once(ONE)
-        .chain(NINE.iter().copied())
+        .chain(
+            script
+                .iter()
+                .map(String::as_str)
+                .filter(|s| *s != ONE)
+                .take(9),
+        )
         .collect::<Vec<_>>()
         .join("");
     let cases = [
@@ -1094,8 +1086,10 @@ fn load_part(
     browser: Option<&mut cdp::Browser>,
 ) -> Result<(Value, bool)> {
     let n = options.load;
-    let texts: Vec<&'static str> = (0..n)
-        .map(|k| LOAD_SENTENCES[k % LOAD_SENTENCES.len()])
+    let mut sentences = reading_list(server)?;
+    sentences.extend(MORE_LOAD_SENTENCES.iter().map(|s| s.to_string()));
+    let texts: Vec<String> = (0..n)
+        .map(|k| sentences[k % sentences.len()].clone())
         .collect();
     let addr = server.addr.clone();
     let mut passed = true;
@@ -1130,10 +1124,10 @@ fn load_part(
     let done = Arc::new(AtomicBool::new(false));
     let speakers: Vec<_> = texts
         .iter()
-        .map(|&text| {
-            let (barrier, addr) = (Arc::clone(&barrier), addr.clone());
+        .map(|text| {
+            let (barrier, addr, text) = (Arc::clone(&barrier), addr.clone(), text.clone());
             std::thread::spawn(move || {
-                let body = speak_body(text);
+                let body = speak_body(&text);
                 barrier.wait();
                 let t = Instant::now();
                 let result = http(&addr, "POST", "/api/speak", Some(&body))

@@ -87,6 +87,20 @@ pub const SCRIPT: &[&str] = &[
     "それは誰のかばんですか？",
 ];
 
+/// The label file's entries, when a label file is given.
+fn read_lab(lab: Option<&Path>) -> Result<Option<Vec<omokage_align::LabEntry>>> {
+    lab.map(|p| omokage_align::read_lab(p).with_context(|| format!("cannot use {}", p.display())))
+        .transpose()
+}
+
+/// Phoneme times from the label entries when there are some, else from alignment.
+fn timing_source(entries: &Option<Vec<omokage_align::LabEntry>>) -> TimingSource<'_> {
+    match entries {
+        Some(e) => TimingSource::Lab(e),
+        None => TimingSource::Align,
+    }
+}
+
 fn read_recording(path: &Path) -> Result<omokage_pitch::Audio> {
     omokage_pitch::read_wav(path).with_context(|| format!("cannot use {}", path.display()))
 }
@@ -155,16 +169,8 @@ fn prepare(
     sentences: bool,
 ) -> Result<Vec<PreparedRecording>> {
     let audio = read_recording(wav)?;
-    let entries = match lab {
-        Some(p) => Some(
-            omokage_align::read_lab(p).with_context(|| format!("cannot use {}", p.display()))?,
-        ),
-        None => None,
-    };
-    let timing = match &entries {
-        Some(e) => TimingSource::Lab(e),
-        None => TimingSource::Align,
-    };
+    let entries = read_lab(lab)?;
+    let timing = timing_source(&entries);
     let prepared = if sentences {
         engine.prepare_recording_sentences(&audio, text, timing, style)
     } else {
@@ -512,16 +518,8 @@ fn prepare_shown(
 ) -> Result<Vec<PreparedRecording>> {
     let audio =
         omokage_pitch::read_wav(&r.wav).with_context(|| format!("cannot use {}", r.shown))?;
-    let entries = match &r.lab {
-        Some(p) => Some(
-            omokage_align::read_lab(p).with_context(|| format!("cannot use {}", p.display()))?,
-        ),
-        None => None,
-    };
-    let timing = match &entries {
-        Some(e) => TimingSource::Lab(e),
-        None => TimingSource::Align,
-    };
+    let entries = read_lab(r.lab.as_deref())?;
+    let timing = timing_source(&entries);
     engine
         .prepare_recording_sentences(&audio, &r.text, timing, prior)
         .with_context(|| format!("cannot analyse {}", r.shown))

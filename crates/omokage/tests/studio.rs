@@ -11,53 +11,10 @@ mod common;
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
 
 use serde_json::Value;
-
-/// `omokage serve` on a free port, stopped when dropped.
-struct Server {
-    child: Child,
-    url: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// Starts the studio with `data` as its folder; waits (up to 10 minutes: the first run
-/// fetches the dictionary and the voice) for the address it prints.
-fn serve(data: &Path) -> Server {
-    // The data must be in the cache first so the wait below is short.
-    let _ = common::engine();
-    let mut child = common::bin()
-        .args(["serve", "--port", "0", "--data"])
-        .arg(data)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("omokage serve");
-    let stderr = child.stderr.take().expect("stderr");
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if let Some(rest) = line.split("http://").nth(1) {
-                let _ = tx.send(format!(
-                    "http://{}",
-                    rest.split_whitespace().next().unwrap_or("")
-                ));
-            }
-        }
-    });
-    let url = rx
-        .recv_timeout(Duration::from_secs(600))
-        .expect("omokage serve printed no address");
-    Server { child, url }
-}
 
 /// The share of the region `[x0, y0, x1, y1]` (pixels) of a screenshot that is not the
 /// head canvas's background colour.
@@ -77,29 +34,29 @@ fn head_share(img: &image::RgbImage, r: [f64; 4]) -> f64 {
     face as f64 / all.max(1) as f64
 }
 
-/// The opening of the mouth in a weights object: the vowel shapes' sum.
-const OPENING_JS: &str = "w => ['a','i','u','e','o'].reduce((s, n) => s + (w[n] || 0), 0)";
-
-#[test]
-fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
-    let chromium = common::find_chromium();
-    if !common::tool_available(
-        "chromium",
-        chromium.is_some(),
-        "apt-get install -y chromium",
-    ) {
-        return;
-    }
-    let Some(chromium) = chromium else { return };
-    let dir = common::tempdir("studio");
-    let server = serve(&dir.join("data"));
-    let mut b = cdp::Browser::launch(chromium, 900, 700).expect("chromium");
+/// Chromium (a `w x h` window) showing the studio of `server`, its head loaded.
+fn open_studio(chromium: &str, server: &common::Server, w: u32, h: u32) -> cdp::Browser {
+    let mut b = cdp::Browser::launch(chromium, w, h).expect("chromium");
     b.navigate(&server.url).expect("the page loads");
     b.wait_for(
         "window.omokage && window.omokage.ready === true",
         Duration::from_secs(60),
     )
-    .unwrap_or_else(|e| panic!("the head did not load: {e}; console: {:?}", b.console()));
+    .unwrap_or_else(|e| panic!("the studio did not load: {e}; console: {:?}", b.console()));
+    b
+}
+
+/// The opening of the mouth in a weights object: the vowel shapes' sum.
+const OPENING_JS: &str = "w => ['a','i','u','e','o'].reduce((s, n) => s + (w[n] || 0), 0)";
+
+#[test]
+fn the_studio_shows_the_head_and_speaks_in_time_with_the_audio_clock() {
+    let Some(chromium) = common::chromium() else {
+        return;
+    };
+    let dir = common::tempdir("studio");
+    let server = common::serve(&dir.join("data"));
+    let mut b = open_studio(chromium, &server, 900, 700);
 
     // Nothing in the page is wider than the window (no sideways scrolling at 900 px; a
     // long pitch curve scrolls inside its own box).
@@ -559,24 +516,12 @@ fn vowel_span(timings: &Value, m: usize) -> (f64, f64) {
 
 #[test]
 fn a_high_low_flip_in_the_pitch_editor_moves_the_spoken_f0_that_way() {
-    let chromium = common::find_chromium();
-    if !common::tool_available(
-        "chromium",
-        chromium.is_some(),
-        "apt-get install -y chromium",
-    ) {
+    let Some(chromium) = common::chromium() else {
         return;
-    }
-    let Some(chromium) = chromium else { return };
+    };
     let dir = common::tempdir("studio-pitch");
-    let server = serve(&dir.join("data"));
-    let mut b = cdp::Browser::launch(chromium, 1100, 900).expect("chromium");
-    b.navigate(&server.url).expect("the page loads");
-    b.wait_for(
-        "window.omokage && window.omokage.ready === true",
-        Duration::from_secs(60),
-    )
-    .unwrap_or_else(|e| panic!("the page did not load: {e}; console: {:?}", b.console()));
+    let server = common::serve(&dir.join("data"));
+    let mut b = open_studio(chromium, &server, 1100, 900);
     // 雨が降っています: ア メ ガ | フ ッ テ | イ マ ス, HLL HLL LHL.
     let text = "雨が降っています。";
     let view = b
@@ -804,7 +749,7 @@ fn tree(dir: &Path) -> Vec<String> {
 fn the_binary_speech_the_page_plays_is_the_json_speech_sample_for_sample() {
     use base64::Engine as _;
     let dir = common::tempdir("studio-speak-bin");
-    let server = serve(&dir.join("data"));
+    let server = common::serve(&dir.join("data"));
     let body = r#"{"text":"今日は良い天気ですね。","voice":"mei","style":"tokyo"}"#;
     let (status, json) = post(&server.url, "/api/speak", body);
     assert_eq!(status, 200, "{json}");
@@ -865,7 +810,7 @@ fn the_studio_refuses_hostile_requests_and_stays_up() {
     let b64 = |bytes: &[u8]| base64::engine::general_purpose::STANDARD.encode(bytes);
     let dir = common::tempdir("studio-hostile");
     let data = dir.join("data");
-    let server = serve(&data);
+    let server = common::serve(&data);
     let url = server.url.clone();
     let ok = |what: &str| {
         let (status, body) = http(&url, "GET /api/info", b"\r\n");

@@ -11,58 +11,13 @@
 mod cdp;
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use base64::Engine as _;
 use omokage::styles::{load, osaka_style, tokyo_style};
 use omokage_f0model::style::Style;
 use serde_json::Value;
-
-/// `omokage serve` on a free port, stopped when dropped.
-struct Server {
-    child: Child,
-    url: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// Starts the studio with `data` as its folder; waits (up to 10 minutes: the first run
-/// fetches the dictionary and the voice) for the address it prints.
-fn serve(data: &Path) -> Server {
-    // The data must be in the cache first so the wait below is short.
-    let _ = common::engine();
-    let mut child = common::bin()
-        .args(["serve", "--port", "0", "--data"])
-        .arg(data)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("omokage serve");
-    let stderr = child.stderr.take().expect("stderr");
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if let Some(rest) = line.split("http://").nth(1) {
-                let _ = tx.send(format!(
-                    "http://{}",
-                    rest.split_whitespace().next().unwrap_or("")
-                ));
-            }
-        }
-    });
-    let url = rx
-        .recv_timeout(Duration::from_secs(600))
-        .expect("omokage serve printed no address");
-    Server { child, url }
-}
 
 /// Reading-list sentences recorded (0-based indices into `omokage learn --script`): short
 /// and long, statements and a question, several accent phrases each.
@@ -171,18 +126,12 @@ fn learn_in_page(b: &mut cdp::Browser, args: &str) -> Value {
 
 #[test]
 fn the_style_page_learns_a_style_that_the_speak_page_offers() {
-    let chromium = common::find_chromium();
-    if !common::tool_available(
-        "chromium",
-        chromium.is_some(),
-        "apt-get install -y chromium",
-    ) {
+    let Some(chromium) = common::chromium() else {
         return;
-    }
-    let Some(chromium) = chromium else { return };
+    };
     let dir = common::tempdir("studio-styles");
     let data = dir.join("data");
-    let server = serve(&data);
+    let server = common::serve(&data);
     let pid = server.child.id();
     let mut b = cdp::Browser::launch_with_args(
         chromium,

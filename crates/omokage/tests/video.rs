@@ -492,15 +492,9 @@ fn serve(page: String, video: Vec<u8>) -> (u16, std::sync::Arc<std::sync::Mutex<
 
 #[test]
 fn mp4_plays_to_the_end_in_headless_chromium() {
-    let chromium = common::find_chromium();
-    if !common::tool_available(
-        "chromium",
-        chromium.is_some(),
-        "apt-get install -y chromium",
-    ) {
+    let Some(chromium) = common::chromium() else {
         return;
-    }
-    let Some(chromium) = chromium else { return };
+    };
     let dir = tempdir("chromium");
     let out = dir.join("play.mp4");
     let o = common::bin()

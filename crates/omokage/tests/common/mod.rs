@@ -139,3 +139,59 @@ pub fn find_chromium() -> Option<&'static str> {
                 .is_ok_and(|o| o.status.success())
         })
 }
+
+/// The Chromium to drive, or `None` when it is missing off CI (reported as skipped; on CI
+/// a missing Chromium fails the test).
+pub fn chromium() -> Option<&'static str> {
+    let found = find_chromium();
+    if tool_available("chromium", found.is_some(), "apt-get install -y chromium") {
+        found
+    } else {
+        None
+    }
+}
+
+/// `omokage serve` on a free port, stopped when dropped.
+pub struct Server {
+    pub child: std::process::Child,
+    /// `http://127.0.0.1:PORT/`, as the server printed it.
+    pub url: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts the studio with `data` as its folder; waits (up to 10 minutes: the first run
+/// fetches the dictionary and the voice) for the address it prints.
+pub fn serve(data: &std::path::Path) -> Server {
+    use std::io::{BufRead, BufReader};
+    // The data must be in the cache first so the wait below is short.
+    let _ = engine();
+    let mut child = bin()
+        .args(["serve", "--port", "0", "--data"])
+        .arg(data)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("omokage serve");
+    let stderr = child.stderr.take().expect("stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if let Some(rest) = line.split("http://").nth(1) {
+                let _ = tx.send(format!(
+                    "http://{}",
+                    rest.split_whitespace().next().unwrap_or("")
+                ));
+            }
+        }
+    });
+    let url = rx
+        .recv_timeout(std::time::Duration::from_secs(600))
+        .expect("omokage serve printed no address");
+    Server { child, url }
+}
