@@ -783,12 +783,12 @@ fn found_points_are_near_the_true_ones() {
 /// generic head and no fit gets them closer; 12 of the 20 people gain more from the far
 /// shots, front + side.
 const MIN_GAIN_MM: f64 = 0.5;
-/// The mean kept fraction issue 10 asks for (not reached yet: 46 % measured), printed
-/// beside the measured one.
+/// The mean kept fraction issue 10 asks for (not reached yet: 57 % measured with a camera
+/// per photo, 46 % with the weak-perspective fit), printed beside the measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (46 %).
-const MIN_MEAN_KEPT: f64 = 0.40;
+/// little under what the points give now (57 %).
+const MIN_MEAN_KEPT: f64 = 0.50;
 
 /// Per person of one set of shots: generic, exact and automatic fits (front only, front +
 /// side); prints the table and returns the kept fractions (front + side) of those who count
