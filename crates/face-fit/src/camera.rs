@@ -370,29 +370,11 @@ fn levenberg_marquardt<const N: usize>(
     x
 }
 
-/// Solves `m x = b` by Gaussian elimination with partial pivoting.
-fn solve_linear<const N: usize>(mut m: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
-    for col in 0..N {
-        let piv = (col..N).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
-        if m[piv][col].abs() <= 1e-300 || m[piv][col].is_nan() {
-            return None;
-        }
-        m.swap(piv, col);
-        b.swap(piv, col);
-        let pivot_row = m[col];
-        for i in col + 1..N {
-            let f = m[i][col] / pivot_row[col];
-            for (x, p) in m[i][col..].iter_mut().zip(&pivot_row[col..]) {
-                *x -= f * p;
-            }
-            b[i] -= f * b[col];
-        }
-    }
-    let mut x = [0.0; N];
-    for i in (0..N).rev() {
-        let s: f64 = (i + 1..N).map(|j| m[i][j] * x[j]).sum();
-        x[i] = (b[i] - s) / m[i][i];
-    }
+/// Solves `m x = b` (the crate's Gauss-Jordan inverse); `None` when `m` is singular.
+fn solve_linear<const N: usize>(m: [[f64; N]; N], b: [f64; N]) -> Option<[f64; N]> {
+    let flat: Vec<f64> = m.iter().flatten().copied().collect();
+    let inv = crate::invert(&flat, N)?;
+    let x: [f64; N] = std::array::from_fn(|i| (0..N).map(|j| inv[i * N + j] * b[j]).sum());
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 

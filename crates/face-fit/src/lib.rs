@@ -71,6 +71,8 @@ pub enum FitError {
     Json(#[from] serde_json::Error),
     #[error("points file: image size {0} x {1} is not in 1..={MAX_IMAGE_SIDE}")]
     BadImageSize(u32, u32),
+    #[error("points file: focal_px = {0} is not a focal length (a positive number of pixels)")]
+    BadFocal(f64),
     #[error("point {name} = ({x}, {y}) is not a finite pixel position")]
     NotFinite { name: String, x: f64, y: f64 },
     #[error("point {name} = ({x:.1}, {y:.1}) is outside the {w} x {h} image")]
@@ -253,6 +255,11 @@ impl PointsFile {
         let [w, h] = self.image_size;
         if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
             return Err(FitError::BadImageSize(w, h));
+        }
+        if let Some(f) = self.focal_px
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(FitError::BadFocal(f));
         }
         for (name, &[x, y]) in &self.points {
             if !x.is_finite() || !y.is_finite() {
@@ -1081,7 +1088,7 @@ pub fn fit(
             let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
             let mut current = generic.clone();
             let mut result = None;
-            for _ in 0..CAMERA_ROUNDS {
+            for round in 0..CAMERA_ROUNDS {
                 // The front camera sees the current depths (z) at the generic x and y; the
                 // side camera the current widths (x) at the generic y and z.
                 let front_view: Vec<[f64; 3]> = generic
@@ -1115,9 +1122,12 @@ pub fn fit(
                         )
                     })
                     .transpose()?;
-                for (c, g) in current.iter_mut().zip(&generic) {
-                    let u = field(&f.1, s.as_ref().map(|x| &x.1), *g);
-                    *c = [g[0] + u[0], g[1] + u[1], g[2] + u[2]];
+                // The next round's depths (the last round's fields are applied below).
+                if round + 1 < CAMERA_ROUNDS {
+                    for (c, g) in current.iter_mut().zip(&generic) {
+                        let u = field(&f.1, s.as_ref().map(|x| &x.1), *g);
+                        *c = [g[0] + u[0], g[1] + u[1], g[2] + u[2]];
+                    }
                 }
                 result = Some((f.0, f.1, s));
             }

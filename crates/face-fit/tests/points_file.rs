@@ -146,3 +146,28 @@ fn a_partial_file_parses_and_names_what_it_lacks() {
         FitError::UnknownPoint { .. }
     ));
 }
+
+#[test]
+fn a_focal_length_is_optional_kept_and_must_be_positive() {
+    let with = |focal: &str| {
+        PointsFile::from_json(&format!(
+            r#"{{ "photo": "f", "image_size": [64, 48], "view": "front",
+                 "points": {{ "chin": [5.0, 3.0] }}, "focal_px": {focal} }}"#
+        ))
+    };
+    let p = with("812.5").unwrap();
+    assert_eq!(p.focal_px, Some(812.5));
+    assert_eq!(PointsFile::from_json(&p.to_json()).unwrap(), p);
+    for bad in ["0", "-40"] {
+        let e = with(bad).unwrap_err();
+        assert!(matches!(e, FitError::BadFocal(_)), "{bad}: {e}");
+        assert!(e.to_string().contains("focal_px"), "{e}");
+    }
+    // JSON has no infinity or NaN, but a file built in memory may.
+    for bad in [f64::NAN, f64::INFINITY] {
+        let mut q = p.clone();
+        q.focal_px = Some(bad);
+        assert!(matches!(q.validate(), Err(FitError::BadFocal(_))), "{bad}");
+    }
+    assert!(matches!(with("\"long\"").unwrap_err(), FitError::Json(_)));
+}
