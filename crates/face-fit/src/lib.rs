@@ -105,6 +105,8 @@ pub enum FitError {
     IllConditioned(f64),
     #[error("K must be positive and finite, got {0}")]
     BadK(f64),
+    #[error("the smoothing must be a number >= 0, got {0}")]
+    BadSmoothing(f64),
 }
 
 /// A photo's marked feature points, as stored in a JSON points file:
@@ -364,6 +366,8 @@ pub struct FitOptions {
     pub use_confidence: bool,
     /// How a photo is taken to show the head. Default [`Projection::Perspective`].
     pub projection: Projection,
+    /// How the field meets the points. Default [`Method::Smooth`].
+    pub method: Method,
 }
 
 impl Default for FitOptions {
@@ -373,9 +377,47 @@ impl Default for FitOptions {
             affine: true,
             use_confidence: true,
             projection: Projection::Perspective,
+            method: Method::Smooth,
         }
     }
 }
+
+/// How the displacement field meets the feature points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// The paper's interpolation (eq. 2-3): the field passes exactly through every point's
+    /// displacement.
+    Rbf,
+    /// The same radial basis functions with a smoothing term: `(A + lambda I) u = U_fea`
+    /// instead of `A u = U_fea` (eq. 3), lambda = [`DEFAULT_SMOOTHING`]. A point's
+    /// displacement is then met only as far as its neighbours agree with it, so a point
+    /// placed a millimetre off (a click, a detector, a camera not quite solved) dents the
+    /// head less; the affine term is still met exactly. This is the posterior mean of a
+    /// Gaussian-process prior with the kernel `exp(-K r)` and point noise of variance
+    /// lambda times the kernel's: a smooth prior for the displacement field.
+    Smooth,
+    /// As [`Method::Smooth`] with another lambda (0 is [`Method::Rbf`]).
+    SmoothWith(f64),
+}
+
+impl Method {
+    /// The smoothing lambda added to the interpolation matrix's diagonal.
+    pub fn smoothing(self) -> f64 {
+        match self {
+            Method::Rbf => 0.0,
+            Method::Smooth => DEFAULT_SMOOTHING,
+            Method::SmoothWith(l) => l,
+        }
+    }
+}
+
+/// The default smoothing of [`Method::Smooth`], in units of the kernel's value at zero
+/// distance. Measured on 24 synthetic people photographed at 0.6 / 1.0 / 1.5 m
+/// (`crates/person/tests/perspective_fit.rs`, face region below the generic head's error, on
+/// average): exact points 14 / 23 / 21 % with the paper's exact interpolation, 24 / 25 / 24 %
+/// with lambda = 1; with +-3 px click noise -12 / 0 / -6 % and 13 / 19 / 17 %. lambda 0.3
+/// and 3 do worse with noise (12 % and 19 % at 1 m) or exact points (26 % and 22 %).
+pub const DEFAULT_SMOOTHING: f64 = 1.0;
 
 /// How a photo is taken to show the head.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -478,17 +520,22 @@ pub struct Rbf {
 
 impl Rbf {
     /// Solves for the coefficients so that the interpolant reproduces `values` at `centres`
-    /// exactly. Errors when two centres coincide (`names` label them), or the system is
-    /// singular or ill-conditioned.
+    /// exactly (`smoothing` 0) or, with `smoothing` lambda > 0, solves `(A + lambda I) u =
+    /// U_fea` (see [`Method::Smooth`]). Errors when two centres coincide (`names` label
+    /// them), or the system is singular or ill-conditioned.
     pub fn new(
         centres: Vec<[f64; 3]>,
         values: &[[f64; 2]],
         k: f64,
         affine: Option<View>,
         names: &[String],
+        smoothing: f64,
     ) -> Result<Self, FitError> {
         if !(k.is_finite() && k > 0.0) {
             return Err(FitError::BadK(k));
+        }
+        if !(smoothing.is_finite() && smoothing >= 0.0) {
+            return Err(FitError::BadSmoothing(smoothing));
         }
         let m = centres.len();
         assert_eq!(values.len(), m);
@@ -506,6 +553,7 @@ impl Rbf {
                 }
                 a[i * n + j] = (-k * r).exp();
             }
+            a[i * n + i] += smoothing;
             if let Some(view) = affine {
                 let q = plane(view, centres[i]);
                 for (c, x) in [1.0, q[0], q[1]].into_iter().enumerate() {
@@ -873,6 +921,7 @@ impl ViewPoints {
         k: f64,
         affine: bool,
         camera: Option<Camera>,
+        smoothing: f64,
     ) -> Result<(ViewFit, Rbf), FitError> {
         let view = self.view;
         let mut centres = Vec::new();
@@ -905,7 +954,14 @@ impl ViewPoints {
                 push(*mv, &mut names, format!("{name} (mirror)"));
             }
         }
-        let rbf = Rbf::new(centres, &values, k, affine.then_some(view), &names)?;
+        let rbf = Rbf::new(
+            centres,
+            &values,
+            k,
+            affine.then_some(view),
+            &names,
+            smoothing,
+        )?;
         Ok((
             ViewFit {
                 view,
@@ -999,7 +1055,7 @@ pub fn align_view(
     let points = prepare_view(model, file, view, None, true)?;
     let targets = points.orthographic_targets();
     points
-        .interpolate(model, &targets, default_k(model), true, None)
+        .interpolate(model, &targets, default_k(model), true, None, 0.0)
         .map(|(v, _)| v)
 }
 
@@ -1057,6 +1113,7 @@ pub fn fit(
     if !(k.is_finite() && k > 0.0) {
         return Err(FitError::BadK(k));
     }
+    let smoothing = options.method.smoothing();
     let front_points = prepare_view(model, front, View::Front, None, options.use_confidence)?;
     let side_points = side
         .map(|s| {
@@ -1073,11 +1130,19 @@ pub fn fit(
                 k,
                 options.affine,
                 None,
+                smoothing,
             )?;
             let s = side_points
                 .as_ref()
                 .map(|(p, _)| {
-                    p.interpolate(model, &p.orthographic_targets(), k, options.affine, None)
+                    p.interpolate(
+                        model,
+                        &p.orthographic_targets(),
+                        k,
+                        options.affine,
+                        None,
+                        smoothing,
+                    )
                 })
                 .transpose()?;
             (f.0, f.1, s)
@@ -1108,6 +1173,7 @@ pub fn fit(
                     k,
                     options.affine,
                     Some(fc),
+                    smoothing,
                 )?;
                 let s = side_points
                     .as_ref()
@@ -1119,6 +1185,7 @@ pub fn fit(
                             k,
                             options.affine,
                             Some(sc),
+                            smoothing,
                         )
                     })
                     .transpose()?;

@@ -1,7 +1,9 @@
 mod common;
 
 use common::{IMAGE, Rng, flipped_triangles, mean_distance_after_similarity, photos, reshape};
-use omokage_face_fit::{FitError, FitOptions, PointsFile, Rbf, View, default_k, fit};
+use omokage_face_fit::{
+    FitError, FitOptions, FittedHead, Method, PointsFile, Rbf, View, default_k, fit,
+};
 use omokage_generic_model::GenericModel;
 
 fn model() -> GenericModel {
@@ -22,7 +24,15 @@ fn interpolation_reproduces_feature_displacements_exactly() {
             .map(|_| [rng.sym() * 0.01, rng.sym() * 0.01])
             .collect();
         let names: Vec<String> = (0..centres.len()).map(|i| i.to_string()).collect();
-        let rbf = Rbf::new(centres.clone(), &values, default_k(&m), Some(view), &names).unwrap();
+        let rbf = Rbf::new(
+            centres.clone(),
+            &values,
+            default_k(&m),
+            Some(view),
+            &names,
+            0.0,
+        )
+        .unwrap();
         let worst = centres
             .iter()
             .zip(&values)
@@ -41,7 +51,11 @@ fn interpolation_reproduces_feature_displacements_exactly() {
     // and through a whole fit: the fitted feature vertices land on the marked points
     let person = reshape(&m.positions, &mut Rng(11));
     let (front, _) = photos(&m, &person);
-    let head = fit(&m, &front, None, &common::ortho()).unwrap();
+    let exact = FitOptions {
+        method: Method::Rbf,
+        ..common::ortho()
+    };
+    let head = fit(&m, &front, None, &exact).unwrap();
     let (s, t) = (head.front.scale, head.front.translation);
     let mut worst = 0.0f64;
     for f in m.feature_points_in(View::Front) {
@@ -311,6 +325,7 @@ fn coincident_model_points_are_refused() {
         40.0,
         None,
         &["a".into(), "b".into()],
+        0.0,
     )
     .unwrap_err();
     assert!(matches!(e, FitError::CoincidentModelPoints { .. }));
@@ -345,6 +360,7 @@ fn an_unsure_point_pulls_the_head_less_and_a_sure_one_fully() {
         }
         let options = FitOptions {
             use_confidence,
+            method: Method::Rbf,
             ..common::ortho()
         };
         fit(&m, &f, Some(&side), &options).unwrap().positions
@@ -370,4 +386,73 @@ fn an_unsure_point_pulls_the_head_less_and_a_sure_one_fully() {
     let (a, b, c) = (plain[v][0], half[v][0], moved_sure[v][0]);
     let share = (b - a) / (c - a);
     assert!((share - 0.5).abs() < 0.1, "{share}");
+}
+
+/// The feature vertices' largest distance from their marked positions (front photo), metres.
+fn worst_front_residual(m: &GenericModel, front: &PointsFile, head: &FittedHead) -> f64 {
+    let (s, t) = (head.front.scale, head.front.translation);
+    m.feature_points_in(View::Front)
+        .map(|f| {
+            let q = front.points[&f.name];
+            let p = head.positions[f.vertex as usize];
+            (p[0] as f64 - (q[0] - t[0]) / s)
+                .abs()
+                .max((p[1] as f64 + (q[1] - t[1]) / s).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn smoothing_follows_what_the_points_agree_on_and_damps_a_lone_outlier() {
+    let m = model();
+    let person = reshape(&m.positions, &mut Rng(11));
+    let (front, _) = photos(&m, &person);
+    let with = |method: Method, f: &PointsFile| {
+        fit(
+            &m,
+            f,
+            None,
+            &FitOptions {
+                method,
+                ..common::ortho()
+            },
+        )
+        .unwrap()
+    };
+    // the smoothed field no longer passes exactly through the points, but close by
+    let smooth = with(Method::Smooth, &front);
+    let off = worst_front_residual(&m, &front, &smooth);
+    println!("smoothed: worst feature residual {:.2} mm", 1e3 * off);
+    assert!(off > 1e-5 && off < 0.004, "{off}");
+    // and less smoothing comes closer
+    let light = worst_front_residual(&m, &front, &with(Method::SmoothWith(0.01), &front));
+    assert!(light < off / 5.0, "{light} vs {off}");
+    // one point clicked 1 cm off: the exact fit follows it fully, the smoothed one in part
+    let mut moved = front.clone();
+    moved.points.get_mut("nose_tip").unwrap()[0] += 20.0;
+    let v = m.feature_point("nose_tip").unwrap().vertex as usize;
+    let pull = |method: Method| {
+        (with(method, &moved).positions[v][0] - with(method, &front).positions[v][0]) as f64
+    };
+    let (exact, smoothed) = (pull(Method::Rbf), pull(Method::Smooth));
+    println!(
+        "nose tip 1 cm off: exact fit moves it {:.1} mm, smoothed {:.1} mm",
+        1e3 * exact,
+        1e3 * smoothed
+    );
+    assert!(exact > 0.009 && smoothed < 0.7 * exact && smoothed > 0.1 * exact);
+    // bad values are refused
+    for l in [-1.0, f64::NAN, f64::INFINITY] {
+        let e = fit(
+            &m,
+            &front,
+            None,
+            &FitOptions {
+                method: Method::SmoothWith(l),
+                ..common::ortho()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, FitError::BadSmoothing(_)), "{e}");
+    }
 }

@@ -161,6 +161,12 @@ pub(crate) struct FitArgs {
     /// afar: a scale and a shift per photo).
     #[arg(long, value_enum, default_value = "perspective")]
     pub(crate) projection: ProjectionArg,
+    /// How the head meets the points: `smooth` (radial basis functions with a smoothing
+    /// term) follows each point as far as its neighbours agree, so a point placed a little
+    /// off dents the head less; `rbf` is the paper's interpolation, exactly through every
+    /// point.
+    #[arg(long, value_enum, default_value = "smooth")]
+    pub(crate) method: MethodArg,
     /// Output person directory (person.toml, mesh.bin, texture.png); replaced atomically.
     #[arg(short, long, value_name = "DIR")]
     pub(crate) output: PathBuf,
@@ -173,6 +179,15 @@ pub(crate) enum ProjectionArg {
     Perspective,
     /// A scale and a shift per photo (the paper's).
     Orthographic,
+}
+
+/// `face fit --method`.
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum MethodArg {
+    /// Radial basis functions with a smoothing term.
+    Smooth,
+    /// The paper's exact radial basis interpolation.
+    Rbf,
 }
 
 #[derive(Args)]
@@ -384,6 +399,10 @@ pub(crate) fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()>
         projection: match a.projection {
             ProjectionArg::Perspective => omokage_face_fit::Projection::Perspective,
             ProjectionArg::Orthographic => omokage_face_fit::Projection::Orthographic,
+        },
+        method: match a.method {
+            MethodArg::Smooth => omokage_face_fit::Method::Smooth,
+            MethodArg::Rbf => omokage_face_fit::Method::Rbf,
         },
     };
     let inputs: Vec<&Path> = [

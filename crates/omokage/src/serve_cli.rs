@@ -972,6 +972,7 @@ fn fit_person(
         texture_size: omokage_person::DEFAULT_TEXTURE_SIZE,
         ignore_confidence: false,
         projection: crate::face_cli::ProjectionArg::Perspective,
+        method: crate::face_cli::MethodArg::Smooth,
         output: out.to_path_buf(),
     };
     let said = std::sync::Mutex::new(Vec::<String>::new());

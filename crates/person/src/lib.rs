@@ -130,6 +130,9 @@ pub struct BuildOptions {
     /// How the photos are taken to show the head (face-fit's default: a perspective
     /// camera per photo).
     pub projection: omokage_face_fit::Projection,
+    /// How the field meets the points (face-fit's default: smoothed radial basis
+    /// functions).
+    pub method: omokage_face_fit::Method,
 }
 
 impl Default for BuildOptions {
@@ -141,6 +144,7 @@ impl Default for BuildOptions {
             texture_size: DEFAULT_TEXTURE_SIZE,
             use_confidence: true,
             projection: omokage_face_fit::Projection::Perspective,
+            method: omokage_face_fit::Method::Smooth,
         }
     }
 }
@@ -255,6 +259,7 @@ pub fn build_person_from<'a>(
         affine: options.affine,
         use_confidence: options.use_confidence,
         projection: options.projection,
+        method: options.method,
     };
     progress(&format!(
         "fitting the generic head to {} feature points{}",

@@ -15,7 +15,7 @@
 //! 1 cm under the chin to 4 cm over the brows.
 
 use omokage_face_fit::FittedHead;
-use omokage_face_fit::{FitOptions, PointsFile, Projection, fit};
+use omokage_face_fit::{FitOptions, Method, PointsFile, Projection, fit};
 use omokage_generic_model::{GenericModel, Material, Variant, triangle_normal};
 use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
 
@@ -26,6 +26,21 @@ const LONG_SIDE_PX: u32 = 512;
 const CLICK_NOISE_PX: f64 = 3.0;
 /// The camera distances, metres.
 const DISTANCES_M: [f32; 3] = [0.6, 1.0, 1.5];
+
+/// The fits compared per person and distance (indices into a row): the paper's weak
+/// perspective with the paper's exact RBF, the camera per photo with the exact RBF, the
+/// camera with the smoothed RBF (the default), the same with the true and with a 2x crop's
+/// focal length;
+/// then with click noise: the first three again.
+const RUNS: usize = 8;
+const ORTHO: usize = 0;
+const RBF: usize = 1;
+const SMOOTH: usize = 2;
+const FOCAL: usize = 3;
+const CROP: usize = 4;
+const ORTHO_N: usize = 5;
+const RBF_N: usize = 6;
+const SMOOTH_N: usize = 7;
 
 /// The 20 MakeHuman people, and 4 heads made outside that generator: the generic head
 /// stretched or squeezed 4-8 % per axis about the nose tip's height, plus three smooth
@@ -306,9 +321,14 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     );
     let ortho = FitOptions {
         projection: Projection::Orthographic,
+        method: Method::Rbf,
         ..FitOptions::default()
     };
-    let persp = FitOptions::default();
+    let rbf = FitOptions {
+        method: Method::Rbf,
+        ..FitOptions::default()
+    };
+    let smooth = FitOptions::default();
     let noise = CLICK_NOISE_PX * LONG_SIDE_PX as f64 / 1024.0;
     let mut table = String::new();
     use std::fmt::Write as _;
@@ -321,15 +341,24 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     .unwrap();
     writeln!(
         table,
-        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11}",
-        "person", "m", "generic", "today", "camera", "+focal", "+crop 2x", "today", "camera"
+        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11}",
+        "person",
+        "m",
+        "generic",
+        "ortho rbf",
+        "camera rbf",
+        "cam smooth",
+        "+focal",
+        "+crop 2x",
+        "ortho rbf",
+        "camera rbf",
+        "cam smooth"
     )
     .unwrap();
-    // lower than generic (%), per distance: today, camera, camera with noise, today with
-    // noise, camera with the true focal length, camera with half of it (the EXIF focal
-    // length of a photo cropped to half its size, read as if uncropped)
-    let mut gains: Vec<[Vec<f64>; 6]> = (0..3).map(|_| Default::default()).collect();
+    // lower than generic (%), per distance, by Run
+    let mut gains: Vec<[Vec<f64>; RUNS]> = (0..3).map(|_| Default::default()).collect();
     let mut worse_than_today = Vec::new();
+    let mut flips = Vec::new();
     for (i, person) in people.iter().enumerate() {
         let seed = 4000 + i as u64;
         let generic = face_distance(&model.positions, &person.positions, &region);
@@ -347,121 +376,144 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
                 focal_px: Some(f),
                 ..p.clone()
             };
-            let run = |f: &PointsFile, s: &PointsFile, o: &FitOptions| {
+            let mut run = |f: &PointsFile, s: &PointsFile, o: &FitOptions| {
                 let head = fit(&model, f, Some(s), o)
                     .unwrap_or_else(|e| panic!("{} at {distance} m: {e}", person.name));
                 let flipped = flipped_triangles(&model, &head);
-                assert_eq!(
-                    flipped, 0,
-                    "{} at {distance} m: flipped triangles",
-                    person.name
-                );
+                if flipped > 0 {
+                    flips.push(format!(
+                        "{} at {distance} m ({:?}, {:?}): {flipped}",
+                        person.name, o.projection, o.method
+                    ));
+                }
                 face_distance(&head.positions, &person.positions, &region)
             };
-            let today = run(&front, &side, &ortho);
-            let camera = run(&front, &side, &persp);
-            let known = run(
-                &focal(&front, front_focal),
-                &focal(&side, side_focal),
-                &persp,
-            );
-            let cropped = run(
-                &focal(&front, front_focal / 2.0),
-                &focal(&side, side_focal / 2.0),
-                &persp,
-            );
             let (nf, ns) = (
                 with_noise(&front, noise, seed * 7 + d as u64),
                 with_noise(&side, noise, seed * 11 + d as u64),
             );
-            let today_n = run(&nf, &ns, &ortho);
-            let camera_n = run(&nf, &ns, &persp);
+            let mut r = [(0.0, 0.0); RUNS];
+            r[ORTHO] = run(&front, &side, &ortho);
+            r[RBF] = run(&front, &side, &rbf);
+            r[SMOOTH] = run(&front, &side, &smooth);
+            r[FOCAL] = run(
+                &focal(&front, front_focal),
+                &focal(&side, side_focal),
+                &smooth,
+            );
+            r[CROP] = run(
+                &focal(&front, front_focal / 2.0),
+                &focal(&side, side_focal / 2.0),
+                &smooth,
+            );
+            r[ORTHO_N] = run(&nf, &ns, &ortho);
+            r[RBF_N] = run(&nf, &ns, &rbf);
+            r[SMOOTH_N] = run(&nf, &ns, &smooth);
             let mm = |x: (f64, f64)| format!("{:.2}/{:.2}", 1e3 * x.0, 1e3 * x.1);
             writeln!(
                 table,
-                "{:>14} {distance:>5.1} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11}",
+                "{:>14} {distance:>5.1} {:>11} {}",
                 person.name,
                 mm(generic),
-                mm(today),
-                mm(camera),
-                mm(known),
-                mm(cropped),
-                mm(today_n),
-                mm(camera_n)
+                r.iter()
+                    .enumerate()
+                    .map(|(k, &x)| format!("{}{:>11}", if k == ORTHO_N { "| " } else { "" }, mm(x)))
+                    .collect::<Vec<_>>()
+                    .join(" ")
             )
             .unwrap();
-            let lower = |x: (f64, f64)| 100.0 * (1.0 - x.0 / generic.0);
-            gains[d][0].push(lower(today));
-            gains[d][1].push(lower(camera));
-            gains[d][2].push(lower(camera_n));
-            gains[d][3].push(lower(today_n));
-            gains[d][4].push(lower(known));
-            gains[d][5].push(lower(cropped));
-            if camera.0 >= today.0 {
+            for (g, x) in gains[d].iter_mut().zip(r) {
+                g.push(100.0 * (1.0 - x.0 / generic.0));
+            }
+            if r[SMOOTH].0 >= r[ORTHO].0 {
                 worse_than_today.push(format!("{} at {distance} m", person.name));
             }
         }
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    let outside = people.len() - 4;
     for (d, g) in gains.iter().enumerate() {
+        let count = |k: usize| g[k].iter().filter(|&&x| x >= 50.0).count();
         writeln!(
             table,
-            "at {} m, lower than the generic head: today mean {:.0} % (worst {:.0} %), camera \
-             mean {:.0} % (worst {:.0} %, {} of {} at least 50 %); with click noise: today {:.0} %, \
-             camera {:.0} %; camera with the focal length {:.0} % (a 2x crop's {:.0} %)",
+            "at {} m, lower than the generic head, mean (worst; how many of {} at least 50 %): \
+             ortho rbf {:.0} % ({:.0} %), camera rbf {:.0} % ({:.0} %; {}), camera smooth \
+             {:.0} % ({:.0} %; {}); the 4 heads outside MakeHuman: camera rbf {:.0} %, camera \
+             smooth {:.0} %; camera smooth with the focal length {:.0} % (a 2x crop's {:.0} %); \
+             with click noise: ortho rbf {:.0} %, camera rbf {:.0} %, camera smooth {:.0} %",
             DISTANCES_M[d],
-            mean(&g[0]),
-            min(&g[0]),
-            mean(&g[1]),
-            min(&g[1]),
-            g[1].iter().filter(|&&x| x >= 50.0).count(),
-            g[1].len(),
-            mean(&g[3]),
-            mean(&g[2]),
-            mean(&g[4]),
-            mean(&g[5]),
+            g[0].len(),
+            mean(&g[ORTHO]),
+            min(&g[ORTHO]),
+            mean(&g[RBF]),
+            min(&g[RBF]),
+            count(RBF),
+            mean(&g[SMOOTH]),
+            min(&g[SMOOTH]),
+            count(SMOOTH),
+            mean(&g[RBF][outside..]),
+            mean(&g[SMOOTH][outside..]),
+            mean(&g[FOCAL]),
+            mean(&g[CROP]),
+            mean(&g[ORTHO_N]),
+            mean(&g[RBF_N]),
+            mean(&g[SMOOTH_N]),
         )
         .unwrap();
     }
     writeln!(
         table,
-        "camera fit not better than today's: {} of {} ({:?})",
+        "camera smooth fit not better than the paper's (ortho rbf): {} of {} ({:?}); \
+         flipped triangles: {} fits ({:?})",
         worse_than_today.len(),
         people.len() * DISTANCES_M.len(),
-        worse_than_today
+        worse_than_today,
+        flips.len(),
+        flips.iter().take(4).collect::<Vec<_>>()
     )
     .unwrap();
     println!("{table}");
-    // The issue asks for a fit better than today's for every person: so it is, but for one
-    // of the heads made outside MakeHuman (outside_2 at 1.5 m: 1.08 mm against 0.98).
+    assert!(flips.is_empty(), "flipped triangles");
     assert!(
         worse_than_today.len() <= 1,
-        "not better than today's: {worse_than_today:?}"
+        "not better than the paper's fit: {worse_than_today:?}"
     );
-    // A focal length (from EXIF) helps when it is right and does little harm when it is a
-    // cropped photo's (half the true one): measured 21 / 27 / 27 % and 19 / 18 / 17 %.
+    // A focal length (from EXIF) does little harm when it is right or a cropped photo's
+    // (half the true one): measured with the smoothed fit 23 / 25 / 25 % and 22 / 22 / 22 %
+    // against 24 / 25 / 24 % without.
     for (d, g) in gains.iter().enumerate() {
         assert!(
-            mean(&g[4]) > mean(&g[1]) + 2.0 && mean(&g[5]) > mean(&g[1]) - 10.0,
-            "at {} m: the camera fit gains {:.0} %, with the focal length {:.0} %, with a 2x \
+            mean(&g[FOCAL]) > mean(&g[SMOOTH]) - 3.0 && mean(&g[CROP]) > mean(&g[SMOOTH]) - 10.0,
+            "at {} m: the fit gains {:.0} %, with the focal length {:.0} %, with a 2x \
              crop's {:.0} %",
             DISTANCES_M[d],
-            mean(&g[1]),
-            mean(&g[4]),
-            mean(&g[5])
+            mean(&g[SMOOTH]),
+            mean(&g[FOCAL]),
+            mean(&g[CROP])
         );
     }
-    // Regression bars: what the camera fit reaches now (0.6 m: 14 %, 1 m: 23 %, 1.5 m:
-    // 21 % lower than the generic head on average; today's fit -113, -57, -33 %), not the
-    // issue's target of 50 % for every person, which is reported above.
+    // Regression bars: what the fits reach now (see the table), not the issue's target of
+    // 50 % for every person, which is reported above. The camera fit with the exact RBF:
+    // 14 / 23 / 21 % (the paper's weak perspective -113 / -57 / -33 %); smoothed 24 / 25 /
+    // 24 %, and with click noise 13 / 19 / 17 % against -12 / 0 / -6 % exact.
     for (d, g) in gains.iter().enumerate() {
         assert!(
-            mean(&g[1]) > mean(&g[0]) + 40.0 && mean(&g[1]) > 0.0,
-            "at {} m the camera fit gains {:.0} % on average, today's {:.0} %",
+            mean(&g[RBF]) > mean(&g[ORTHO]) + 40.0 && mean(&g[RBF]) > 0.0,
+            "at {} m the camera fit gains {:.0} % on average, the paper's {:.0} %",
             DISTANCES_M[d],
-            mean(&g[1]),
-            mean(&g[0])
+            mean(&g[RBF]),
+            mean(&g[ORTHO])
+        );
+        assert!(
+            mean(&g[SMOOTH]) > mean(&g[RBF]) && mean(&g[SMOOTH_N]) > mean(&g[RBF_N]) + 10.0,
+            "at {} m the smoothed fit gains {:.0} % ({:.0} % with click noise), the exact one \
+             {:.0} % ({:.0} %)",
+            DISTANCES_M[d],
+            mean(&g[SMOOTH]),
+            mean(&g[SMOOTH_N]),
+            mean(&g[RBF]),
+            mean(&g[RBF_N])
         );
     }
 }

@@ -12,12 +12,13 @@ pub const SCALE: f64 = 2000.0;
 pub type Person = omokage_generic_model::Variant;
 
 /// The fit's options for the photos made here, which are orthographic (`synthetic_points`:
-/// a scale and a shift): the weak-perspective fit, the paper's set-up. (The perspective
-/// fit, the default, is measured on camera shots in the person crate's
-/// `tests/perspective_fit.rs`.)
+/// a scale and a shift) with exact points: the weak-perspective fit and the exact
+/// interpolation, the paper's set-up. (The perspective, smoothed fit, the default, is
+/// measured on camera shots in the person crate's `tests/perspective_fit.rs`.)
 pub fn ortho() -> omokage_face_fit::FitOptions {
     omokage_face_fit::FitOptions {
         projection: omokage_face_fit::Projection::Orthographic,
+        method: omokage_face_fit::Method::Rbf,
         ..omokage_face_fit::FitOptions::default()
     }
 }
