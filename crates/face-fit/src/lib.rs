@@ -11,7 +11,9 @@
 //! 2. The feature points' displacements `U_fea^i` in that plane are interpolated to every
 //!    vertex with radial basis functions `f(r) = exp(-K r)` over 3D distances between
 //!    generic-model vertices: solve `U_fea^k = sum_i f(r_ik) u^i` (eq. 3, an m x m system),
-//!    then `U^j = sum_i f(r_ij) u^i` (eq. 2). See [`Rbf`].
+//!    then `U^j = sum_i f(r_ij) u^i` (eq. 2). See [`Rbf`]. By default ([`Method::Smooth`])
+//!    eq. 3 gets a smoothing term, `U_fea^k = sum_i f(r_ik) u^i + lambda_k u^k`, so the field
+//!    meets each point only as far as its neighbours agree ([`Method::Rbf`]: exactly).
 //! 3. Front gives `(x_front, y_front)`, side `(y_side, z_side)`; combined by eq. 5:
 //!    `x = x_front`, `y = (y_front + y_side) / 2`, `z = z_side`. With a front photo only,
 //!    `y = y_front` and z stays the generic model's.
@@ -360,8 +362,8 @@ pub struct FitOptions {
     /// Use the points' confidences (when a file has them): a point's weight in the photo's
     /// alignment and the share of its displacement that the field carries are
     /// [`confidence_weight`] of its confidence, so an unsure point pulls the head toward
-    /// itself less and the generic shape fills in. Points without a confidence (marked by
-    /// hand) count fully, so hand-marked files fit exactly as the paper's method. Default
+    /// itself less and the generic shape fills in; with [`Method::Smooth`] it is also
+    /// smoothed more. Points without a confidence (marked by hand) count fully. Default
     /// `true`; `false` treats every point as certain.
     pub use_confidence: bool,
     /// How a photo is taken to show the head. Default [`Projection::Perspective`].
@@ -389,7 +391,8 @@ pub enum Method {
     /// displacement.
     Rbf,
     /// The same radial basis functions with a smoothing term: `(A + lambda I) u = U_fea`
-    /// instead of `A u = U_fea` (eq. 3), lambda = [`DEFAULT_SMOOTHING`]. A point's
+    /// instead of `A u = U_fea` (eq. 3), lambda = [`DEFAULT_SMOOTHING`] (divided by the
+    /// point's confidence weight, so an unsure point is smoothed more). A point's
     /// displacement is then met only as far as its neighbours agree with it, so a point
     /// placed a millimetre off (a click, a detector, a camera not quite solved) dents the
     /// head less; the affine term is still met exactly. This is the posterior mean of a
@@ -418,6 +421,9 @@ impl Method {
 /// with lambda = 1; with +-3 px click noise -12 / 0 / -6 % and 13 / 19 / 17 %. lambda 0.3
 /// and 3 do worse with noise (12 % and 19 % at 1 m) or exact points (26 % and 22 %).
 pub const DEFAULT_SMOOTHING: f64 = 1.0;
+
+/// A point of weight `w` ([`confidence_weight`]) is smoothed by `lambda / max(w, this)`.
+const MIN_SMOOTHING_WEIGHT: f64 = 0.1;
 
 /// How a photo is taken to show the head.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -520,22 +526,23 @@ pub struct Rbf {
 
 impl Rbf {
     /// Solves for the coefficients so that the interpolant reproduces `values` at `centres`
-    /// exactly (`smoothing` 0) or, with `smoothing` lambda > 0, solves `(A + lambda I) u =
-    /// U_fea` (see [`Method::Smooth`]). Errors when two centres coincide (`names` label
-    /// them), or the system is singular or ill-conditioned.
+    /// exactly (`smoothing` empty or all 0) or, with a smoothing `lambda_i` per centre,
+    /// solves `(A + diag(lambda)) u = U_fea` (see [`Method::Smooth`]). Errors when two
+    /// centres coincide (`names` label them), a `lambda_i` is negative or not finite, or the
+    /// system is singular or ill-conditioned.
     pub fn new(
         centres: Vec<[f64; 3]>,
         values: &[[f64; 2]],
         k: f64,
         affine: Option<View>,
         names: &[String],
-        smoothing: f64,
+        smoothing: &[f64],
     ) -> Result<Self, FitError> {
         if !(k.is_finite() && k > 0.0) {
             return Err(FitError::BadK(k));
         }
-        if !(smoothing.is_finite() && smoothing >= 0.0) {
-            return Err(FitError::BadSmoothing(smoothing));
+        if let Some(&bad) = smoothing.iter().find(|l| !(l.is_finite() && **l >= 0.0)) {
+            return Err(FitError::BadSmoothing(bad));
         }
         let m = centres.len();
         assert_eq!(values.len(), m);
@@ -553,7 +560,7 @@ impl Rbf {
                 }
                 a[i * n + j] = (-k * r).exp();
             }
-            a[i * n + i] += smoothing;
+            a[i * n + i] += smoothing.get(i).copied().unwrap_or(0.0);
             if let Some(view) = affine {
                 let q = plane(view, centres[i]);
                 for (c, x) in [1.0, q[0], q[1]].into_iter().enumerate() {
@@ -929,10 +936,13 @@ impl ViewPoints {
         let mut names = Vec::new();
         let mut displacements = Vec::new();
         let mut used = HashSet::new();
+        let mut lambdas = Vec::new();
         for (i, (vertex, mirror, name)) in self.points.iter().enumerate() {
             let g = plane(view, to_f64(model.positions[*vertex as usize]));
             // An unsure point carries only part of its displacement (the rest: generic).
             let w = self.weights[i];
+            // ... and is smoothed more: its neighbours decide more of its displacement.
+            let lambda = smoothing / w.max(MIN_SMOOTHING_WEIGHT);
             let d = [w * (targets[i][0] - g[0]), w * (targets[i][1] - g[1])];
             // plane -> (first, second) value layout: front (dx, dy), side (dy, dz)
             let val = match view {
@@ -941,6 +951,7 @@ impl ViewPoints {
             };
             let mut push = |v: u32, names: &mut Vec<String>, label: String| {
                 if used.insert(v) {
+                    lambdas.push(lambda);
                     centres.push(to_f64(model.positions[v as usize]));
                     values.push(val);
                     names.push(label);
@@ -960,7 +971,7 @@ impl ViewPoints {
             k,
             affine.then_some(view),
             &names,
-            smoothing,
+            &lambdas,
         )?;
         Ok((
             ViewFit {

@@ -30,7 +30,7 @@ fn interpolation_reproduces_feature_displacements_exactly() {
             default_k(&m),
             Some(view),
             &names,
-            0.0,
+            &[],
         )
         .unwrap();
         let worst = centres
@@ -325,7 +325,7 @@ fn coincident_model_points_are_refused() {
         40.0,
         None,
         &["a".into(), "b".into()],
-        0.0,
+        &[],
     )
     .unwrap_err();
     assert!(matches!(e, FitError::CoincidentModelPoints { .. }));

@@ -780,15 +780,17 @@ fn found_points_are_near_the_true_ones() {
 /// Smallest improvement of the exact fit over the generic head, mm, for a person to count in
 /// the kept fraction: below it the fraction is a ratio of noise (a few tenths of a mm of
 /// point noise move a fit that much). `young_heavy` and `muscular` are within 0.4 mm of the
-/// generic head and no fit gets them closer; 12 of the 20 people gain more from the far
-/// shots, front + side.
+/// generic head and no fit gets them closer; 10 of the 20 people gain more from the far
+/// shots, front + side (12 with the exact interpolation, which gains more from exact
+/// points and far less from found ones).
 const MIN_GAIN_MM: f64 = 0.5;
-/// The mean kept fraction issue 10 asks for (not reached yet: 57 % measured with a camera
-/// per photo, 46 % with the weak-perspective fit), printed beside the measured one.
+/// The mean kept fraction issue 10 asks for (not reached yet: 63 % measured with the
+/// smoothed fit, 57 % with the exact interpolation, 46 % with the weak-perspective fit),
+/// printed beside the measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (57 %).
-const MIN_MEAN_KEPT: f64 = 0.50;
+/// little under what the points give now (63 %).
+const MIN_MEAN_KEPT: f64 = 0.55;
 
 /// Per person of one set of shots: generic, exact and automatic fits (front only, front +
 /// side); prints the table and returns the kept fractions (front + side) of those who count
