@@ -20,6 +20,7 @@
 //! k_per_metre = 26.19               # K of f(r) = exp(-K r)
 //! k_times_head_height = 6.0
 //! affine = true
+//! smoothing = 1.0                   # lambda of the smoothed RBF (0: exact, the paper's)
 //! texture_size = 1024
 //! photo_coverage = 0.41             # skin texels mostly from the photos
 //!
@@ -90,6 +91,10 @@ pub struct FitInfo {
     pub k_per_metre: f64,
     pub k_times_head_height: f64,
     pub affine: bool,
+    /// The smoothing lambda of the interpolation (before a point's confidence divides it);
+    /// 0 is the paper's exact interpolation (and what files without it were made with).
+    #[serde(default)]
+    pub smoothing: f64,
     pub texture_size: u32,
     pub photo_coverage: f64,
 }
@@ -224,6 +229,12 @@ impl PersonInfo {
         }
         positive("fit.k_per_metre", self.fit.k_per_metre)?;
         positive("fit.k_times_head_height", self.fit.k_times_head_height)?;
+        if !(self.fit.smoothing.is_finite() && self.fit.smoothing >= 0.0) {
+            return Err(format!(
+                "fit.smoothing = {} (a number >= 0)",
+                self.fit.smoothing
+            ));
+        }
         if !(16..=8192).contains(&self.fit.texture_size) {
             return Err(format!(
                 "fit.texture_size = {} (16 to 8192 pixels)",

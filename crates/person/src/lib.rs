@@ -348,6 +348,7 @@ pub fn build_person_from<'a>(
             k_per_metre: head.k,
             k_times_head_height: head.k * model.head_height as f64,
             affine: options.affine,
+            smoothing: options.method.smoothing(),
             texture_size: options.texture_size,
             photo_coverage: tex.photo_coverage,
         },

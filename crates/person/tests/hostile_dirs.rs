@@ -247,6 +247,10 @@ fn wrong_types_and_values_in_person_toml_name_the_field() {
             "k_per_metre",
         ),
         (
+            set(&["fit", "smoothing"], Some(V::Float(-0.5))),
+            "smoothing",
+        ),
+        (
             set(&["front", "scale_px_per_m"], Some(V::Float(f64::INFINITY))),
             "scale_px_per_m",
         ),
