@@ -42,6 +42,7 @@
 //! their mirror vertices, so both ears follow.
 
 pub mod camera;
+pub mod outline;
 
 use std::collections::{BTreeMap, HashSet};
 
@@ -109,6 +110,8 @@ pub enum FitError {
     BadK(f64),
     #[error("the smoothing must be a number >= 0, got {0}")]
     BadSmoothing(f64),
+    #[error("outline point ({x}, {y}) is not a pixel position inside the {w} x {h} image")]
+    BadOutline { x: f64, y: f64, w: u32, h: u32 },
 }
 
 /// A photo's marked feature points, as stored in a JSON points file:
@@ -157,6 +160,12 @@ pub struct PointsFile {
     /// perspective fit then starts its camera from it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub focal_px: Option<f64>,
+    /// Pixel positions `[x, y]` on the head's outline in the photo (any order, any density;
+    /// the automatic point finder writes the edge of the person's segmentation). In a side
+    /// photo the fit moves the generic head's profile contour onto it (see [`outline`]);
+    /// not used for a front photo yet.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outline: Vec<[f64; 2]>,
 }
 
 /// Deserializes the `confidence` object, refusing a name that occurs twice.
@@ -282,6 +291,16 @@ impl PointsFile {
                     h,
                 });
             }
+        }
+        if let Some(&[x, y]) = self.outline.iter().find(|&&[x, y]| {
+            !(x.is_finite()
+                && y.is_finite()
+                && x >= 0.0
+                && y >= 0.0
+                && x <= w as f64
+                && y <= h as f64)
+        }) {
+            return Err(FitError::BadOutline { x, y, w, h });
         }
         for (name, &c) in &self.confidence {
             if !self.points.contains_key(name) {
@@ -752,6 +771,15 @@ fn check_layout(points: &BTreeMap<String, [f64; 2]>, view: View) -> Result<(), F
     Ok(())
 }
 
+/// How a photo's displacements are interpolated: `K` (per metre), the affine term, the
+/// smoothing lambda (see [`Method`]).
+#[derive(Debug, Clone, Copy)]
+struct Interp {
+    k: f64,
+    affine: bool,
+    smoothing: f64,
+}
+
 /// One photo's points, checked and aligned to the generic model by a scale and a shift.
 struct ViewPoints {
     view: View,
@@ -768,6 +796,8 @@ struct ViewPoints {
     rms_residual_px: f64,
     image_size: [u32; 2],
     focal_px: Option<f64>,
+    /// The photo's outline, pixels (a left profile mirrored).
+    outline: Vec<[f64; 2]>,
 }
 
 /// Checks one photo's points and aligns them to the generic model by a scale and a shift
@@ -870,6 +900,17 @@ fn prepare_view(
         rms_residual_px: rms,
         image_size: file.image_size,
         focal_px: file.focal_px,
+        outline: file
+            .outline
+            .iter()
+            .map(|&[x, y]| {
+                if mirrored {
+                    [file.image_size[0] as f64 - x, y]
+                } else {
+                    [x, y]
+                }
+            })
+            .collect(),
     })
 }
 
@@ -925,11 +966,15 @@ impl ViewPoints {
         &self,
         model: &GenericModel,
         targets: &[[f64; 2]],
-        k: f64,
-        affine: bool,
+        how: Interp,
         camera: Option<Camera>,
-        smoothing: f64,
+        extra: &[(u32, [f64; 2])],
     ) -> Result<(ViewFit, Rbf), FitError> {
+        let Interp {
+            k,
+            affine,
+            smoothing,
+        } = how;
         let view = self.view;
         let mut centres = Vec::new();
         let mut values = Vec::new();
@@ -965,6 +1010,27 @@ impl ViewPoints {
                 push(*mv, &mut names, format!("{name} (mirror)"));
             }
         }
+        // Outline targets (model plane coordinates) of vertices that are not points.
+        let lambda = if smoothing > 0.0 {
+            outline::OUTLINE_SMOOTHING
+        } else {
+            0.0
+        };
+        for &(v, target) in extra {
+            if used.insert(v) {
+                let g = plane(view, to_f64(model.positions[v as usize]));
+                let d = [target[0] - g[0], target[1] - g[1]];
+                let val = match view {
+                    View::Front => [d[0], d[1]],
+                    View::Side => [d[1], d[0]],
+                };
+                lambdas.push(lambda);
+                centres.push(to_f64(model.positions[v as usize]));
+                values.push(val);
+                names.push(format!("outline at vertex {v}"));
+                displacements.push((v, val));
+            }
+        }
         let rbf = Rbf::new(
             centres,
             &values,
@@ -986,6 +1052,53 @@ impl ViewPoints {
             },
             rbf,
         ))
+    }
+}
+
+impl ViewPoints {
+    /// The side photo's interpolation with its outline: `first` (from the points alone)
+    /// when the photo has none; else again with the outline's targets for the generic
+    /// head's profile contour (see [`outline`]), seen where `first` and the front field
+    /// put it, through `camera` or the weak-perspective alignment.
+    fn with_outline(
+        &self,
+        model: &GenericModel,
+        first: (ViewFit, Rbf),
+        front: &Rbf,
+        targets: &[[f64; 2]],
+        how: Interp,
+        camera: Option<Camera>,
+    ) -> Result<(ViewFit, Rbf), FitError> {
+        if self.outline.is_empty() || self.view != View::Side {
+            return Ok(first);
+        }
+        let contour = outline::profile_contour(model);
+        let mut current = vec![[0.0; 3]; model.positions.len()];
+        for &v in &contour {
+            let g = to_f64(model.positions[v as usize]);
+            let u = field(front, Some(&first.1), g);
+            current[v as usize] = [g[0] + u[0], g[1] + u[1], g[2] + u[2]];
+        }
+        let (s, t) = (self.scale, self.translation);
+        let extra = match &camera {
+            Some(c) => outline::outline_targets(
+                &contour,
+                &current,
+                &self.outline,
+                c.scale,
+                |p| c.project(p),
+                |px, p| c.back_project(px, p),
+            ),
+            None => outline::outline_targets(
+                &contour,
+                &current,
+                &self.outline,
+                s,
+                |p| Some([s * p[2] + t[0], -s * p[1] + t[1]]),
+                |px, p| [p[0], -(px[1] - t[1]) / s, (px[0] - t[0]) / s],
+            ),
+        };
+        self.interpolate(model, targets, how, camera, &extra)
     }
 }
 
@@ -1066,7 +1179,17 @@ pub fn align_view(
     let points = prepare_view(model, file, view, None, true)?;
     let targets = points.orthographic_targets();
     points
-        .interpolate(model, &targets, default_k(model), true, None, 0.0)
+        .interpolate(
+            model,
+            &targets,
+            Interp {
+                k: default_k(model),
+                affine: true,
+                smoothing: 0.0,
+            },
+            None,
+            &[],
+        )
         .map(|(v, _)| v)
 }
 
@@ -1124,7 +1247,11 @@ pub fn fit(
     if !(k.is_finite() && k > 0.0) {
         return Err(FitError::BadK(k));
     }
-    let smoothing = options.method.smoothing();
+    let how = Interp {
+        k,
+        affine: options.affine,
+        smoothing: options.method.smoothing(),
+    };
     let front_points = prepare_view(model, front, View::Front, None, options.use_confidence)?;
     let side_points = side
         .map(|s| {
@@ -1138,22 +1265,16 @@ pub fn fit(
             let f = front_points.interpolate(
                 model,
                 &front_points.orthographic_targets(),
-                k,
-                options.affine,
+                how,
                 None,
-                smoothing,
+                &[],
             )?;
             let s = side_points
                 .as_ref()
                 .map(|(p, _)| {
-                    p.interpolate(
-                        model,
-                        &p.orthographic_targets(),
-                        k,
-                        options.affine,
-                        None,
-                        smoothing,
-                    )
+                    let targets = p.orthographic_targets();
+                    let first = p.interpolate(model, &targets, how, None, &[])?;
+                    p.with_outline(model, first, &f.1, &targets, how, None)
                 })
                 .transpose()?;
             (f.0, f.1, s)
@@ -1181,23 +1302,17 @@ pub fn fit(
                 let f = front_points.interpolate(
                     model,
                     &front_points.camera_targets(&fc, &front_view),
-                    k,
-                    options.affine,
+                    how,
                     Some(fc),
-                    smoothing,
+                    &[],
                 )?;
                 let s = side_points
                     .as_ref()
                     .map(|(p, fixed)| {
                         let sc = p.camera(&side_view, *fixed);
-                        p.interpolate(
-                            model,
-                            &p.camera_targets(&sc, &side_view),
-                            k,
-                            options.affine,
-                            Some(sc),
-                            smoothing,
-                        )
+                        let targets = p.camera_targets(&sc, &side_view);
+                        let first = p.interpolate(model, &targets, how, Some(sc), &[])?;
+                        p.with_outline(model, first, &f.1, &targets, how, Some(sc))
                     })
                     .transpose()?;
                 // The next round's depths (the last round's fields are applied below).
@@ -1311,5 +1426,6 @@ pub fn synthetic_points(
         points,
         confidence: BTreeMap::new(),
         focal_px: None,
+        outline: Vec::new(),
     }
 }

@@ -171,3 +171,29 @@ fn a_focal_length_is_optional_kept_and_must_be_positive() {
     }
     assert!(matches!(with("\"long\"").unwrap_err(), FitError::Json(_)));
 }
+
+#[test]
+fn an_outline_is_optional_kept_and_inside_the_photo() {
+    let with = |outline: &str| {
+        PointsFile::from_json(&format!(
+            r#"{{ "photo": "s", "image_size": [64, 48], "view": "side",
+                 "points": {{ "chin": [5.0, 3.0] }}, "outline": {outline} }}"#
+        ))
+    };
+    let p = with("[[1.5, 2.5], [63.0, 47.0]]").unwrap();
+    assert_eq!(p.outline, vec![[1.5, 2.5], [63.0, 47.0]]);
+    assert_eq!(PointsFile::from_json(&p.to_json()).unwrap(), p);
+    // a file without one writes none
+    let mut q = p.clone();
+    q.outline.clear();
+    assert!(!q.to_json().contains("outline"));
+    for bad in ["[[70.0, 3.0]]", "[[-1.0, 3.0]]", "[[3.0, 48.5]]"] {
+        let e = with(bad).unwrap_err();
+        assert!(matches!(e, FitError::BadOutline { .. }), "{bad}: {e}");
+        assert!(e.to_string().contains("64 x 48"), "{e}");
+    }
+    let mut q = p.clone();
+    q.outline.push([f64::NAN, 1.0]);
+    assert!(matches!(q.validate(), Err(FitError::BadOutline { .. })));
+    assert!(matches!(with("[[1.0]]").unwrap_err(), FitError::Json(_)));
+}

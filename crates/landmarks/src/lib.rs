@@ -565,7 +565,7 @@ impl FrontPoints {
     /// `{ "photo", "image_size", "view": "front", "points": { name: [x, y] },
     /// "confidence": { name: c } }` (pixels to 0.01, confidences to 0.001).
     pub fn to_points_json(&self, photo: &str) -> String {
-        points_json(photo, self.image_size, "front", &self.points)
+        points_json(photo, self.image_size, "front", &self.points, &[])
     }
 }
 
@@ -575,6 +575,7 @@ pub(crate) fn points_json(
     image_size: [u32; 2],
     view: &str,
     found: &BTreeMap<&'static str, Point>,
+    outline: &[[f64; 2]],
 ) -> String {
     let round = |v: f64, k: f64| (v * k).round() / k;
     let points: BTreeMap<&str, [f64; 2]> = found
@@ -593,13 +594,25 @@ pub(crate) fn points_json(
         view: &'a str,
         points: BTreeMap<&'a str, [f64; 2]>,
         confidence: BTreeMap<&'a str, f64>,
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        outline: Vec<[f64; 2]>,
     }
+    let [w, h] = image_size.map(f64::from);
     let file = File {
         photo,
         image_size,
         view,
         points,
         confidence,
+        outline: outline
+            .iter()
+            .map(|p| {
+                [
+                    round(p[0].clamp(0.0, w), 10.0),
+                    round(p[1].clamp(0.0, h), 10.0),
+                ]
+            })
+            .collect(),
     };
     // Strings and finite numbers always serialise.
     serde_json::to_string_pretty(&file).unwrap_or_default()

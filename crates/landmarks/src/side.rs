@@ -136,9 +136,11 @@ impl SidePoints {
     }
 
     /// The points as a points file for face fit, with the confidences beside them (as
-    /// [`FrontPoints::to_points_json`](crate::FrontPoints::to_points_json), `"view": "side"`).
+    /// [`FrontPoints::to_points_json`](crate::FrontPoints::to_points_json), `"view": "side"`)
+    /// and the profile's [`outline`](SidePoints::outline), which face fit moves the head's
+    /// profile onto.
     pub fn to_points_json(&self, photo: &str) -> String {
-        crate::points_json(photo, self.image_size, "side", &self.points)
+        crate::points_json(photo, self.image_size, "side", &self.points, &self.outline)
     }
 }
 

@@ -324,6 +324,9 @@ pub fn view_points(
                 None => merged.confidence.remove(name),
             };
         }
+        if !f.outline.is_empty() {
+            merged.outline = f.outline.clone(); // the file's outline wins too
+        }
         let names: Vec<&str> = f.points.keys().map(String::as_str).collect();
         say(&format!(
             "{}: {} point{} from {} ({}), {} found automatically",

@@ -6,7 +6,8 @@
 //! When the points file carries confidences (the automatic point finder writes them), each
 //! point is drawn in the colour of its confidence instead: green at least [`CONFIDENT`],
 //! yellow at least [`DOUBTFUL`], red below (white: a point without one, e.g. marked by
-//! hand in a file of found points).
+//! hand in a file of found points). A side photo's outline (found with the points) is drawn
+//! as a cyan trail.
 
 use omokage_face_fit::{PointsFile, ViewFit, project};
 use omokage_generic_model::{GenericModel, View};
@@ -29,6 +30,8 @@ const MEDIUM: [u8; 4] = [250, 220, 30, 255];
 const LOW: [u8; 4] = [235, 35, 35, 255];
 const NO_CONFIDENCE: [u8; 4] = [255, 255, 255, 255];
 const SHADOW: [u8; 4] = [0, 0, 0, 255];
+/// The outline's colour (cyan).
+const OUTLINE: [u8; 4] = [60, 220, 230, 255];
 const LABEL: [u8; 4] = [255, 255, 255, 255];
 /// Height of the overlay: the points' region is zoomed to about this many pixels.
 const CHECK_HEIGHT_PX: f64 = 900.0;
@@ -130,6 +133,11 @@ pub fn draw_check(
     let r = 2.5 * scale as f32;
     let by_confidence = !points.confidence.is_empty();
     let link = if by_confidence { LINK_GREY } else { LINK };
+    // the outline the fit moves the profile onto, under the points
+    for &o in &points.outline {
+        let q = to_view(o);
+        c.disc(q[0], q[1], 0.8 * scale as f32, OUTLINE);
+    }
     for m in &misfits {
         c.line(to_view(m.marked_px), to_view(m.generic_px), link);
     }
@@ -150,7 +158,7 @@ pub fn draw_check(
     let legend: &[&str] = if by_confidence {
         &[
             "points by confidence: green 0.7 and up, yellow 0.4 to 0.7, red under 0.4",
-            "blue: generic head, aligned   long grey lines: check those points",
+            "blue: generic head, aligned   long grey lines: check those points   cyan: outline",
         ]
     } else {
         &["red: marked   blue: generic head, aligned   long yellow lines: check those points"]

@@ -32,7 +32,7 @@ const DISTANCES_M: [f32; 3] = [0.6, 1.0, 1.5];
 /// camera with the smoothed RBF (the default), the same with the true and with a 2x crop's
 /// focal length;
 /// then with click noise: the first three again.
-const RUNS: usize = 8;
+const RUNS: usize = 10;
 const ORTHO: usize = 0;
 const RBF: usize = 1;
 const SMOOTH: usize = 2;
@@ -41,6 +41,9 @@ const CROP: usize = 4;
 const ORTHO_N: usize = 5;
 const RBF_N: usize = 6;
 const SMOOTH_N: usize = 7;
+/// The smoothed camera fit with the side photo's exact outline, without and with noise.
+const OUTLINE: usize = 8;
+const OUTLINE_N: usize = 9;
 
 /// The 20 MakeHuman people, and 4 heads made outside that generator: the generic head
 /// stretched or squeezed 4-8 % per axis about the nose tip's height, plus three smooth
@@ -272,7 +275,7 @@ fn shot_points(
     seed: u64,
     view: ShotView,
     distance: f32,
-) -> (PointsFile, f64) {
+) -> (PointsFile, f64, Vec<[f64; 2]>) {
     let mut shot = CameraShot::random(seed, view);
     let (w, h) = if shot.width >= shot.height {
         (LONG_SIDE_PX, LONG_SIDE_PX * shot.height / shot.width)
@@ -288,7 +291,7 @@ fn shot_points(
     let tex = omokage_person::generic_texture(model).unwrap();
     let (_, points, truth) = photograph_shot(model, positions, &tex, &shot)
         .unwrap_or_else(|e| panic!("shot {seed} {view:?} at {distance} m: {e}"));
-    (points, truth.focal_px)
+    (points, truth.focal_px, truth.outline_px())
 }
 
 /// The points moved by uniform noise of `amplitude` pixels (each axis), deterministically.
@@ -341,7 +344,7 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     .unwrap();
     writeln!(
         table,
-        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11}",
+        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} | {:>11} {:>11}",
         "person",
         "m",
         "generic",
@@ -352,7 +355,9 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
         "+crop 2x",
         "ortho rbf",
         "camera rbf",
-        "cam smooth"
+        "cam smooth",
+        "+outline",
+        "noise+outl"
     )
     .unwrap();
     // lower than generic (%), per distance, by Run
@@ -368,10 +373,14 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             } else {
                 ShotView::SideLeft
             };
-            let (front, front_focal) =
+            let (front, front_focal, _) =
                 shot_points(&model, &person.positions, seed, ShotView::Front, distance);
-            let (side, side_focal) =
+            let (side, side_focal, side_outline) =
                 shot_points(&model, &person.positions, seed, side_view, distance);
+            let outlined = |p: &PointsFile| PointsFile {
+                outline: side_outline.clone(),
+                ..p.clone()
+            };
             let focal = |p: &PointsFile, f: f64| PointsFile {
                 focal_px: Some(f),
                 ..p.clone()
@@ -409,6 +418,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             r[ORTHO_N] = run(&nf, &ns, &ortho);
             r[RBF_N] = run(&nf, &ns, &rbf);
             r[SMOOTH_N] = run(&nf, &ns, &smooth);
+            r[OUTLINE] = run(&front, &outlined(&side), &smooth);
+            r[OUTLINE_N] = run(&nf, &outlined(&ns), &smooth);
             let mm = |x: (f64, f64)| format!("{:.2}/{:.2}", 1e3 * x.0, 1e3 * x.1);
             writeln!(
                 table,
@@ -417,7 +428,14 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
                 mm(generic),
                 r.iter()
                     .enumerate()
-                    .map(|(k, &x)| format!("{}{:>11}", if k == ORTHO_N { "| " } else { "" }, mm(x)))
+                    .map(|(k, &x)| {
+                        let bar = if k == ORTHO_N || k == OUTLINE {
+                            "| "
+                        } else {
+                            ""
+                        };
+                        format!("{bar}{:>11}", mm(x))
+                    })
                     .collect::<Vec<_>>()
                     .join(" ")
             )
@@ -441,7 +459,9 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
              ortho rbf {:.0} % ({:.0} %), camera rbf {:.0} % ({:.0} %; {}), camera smooth \
              {:.0} % ({:.0} %; {}); the 4 heads outside MakeHuman: camera rbf {:.0} %, camera \
              smooth {:.0} %; camera smooth with the focal length {:.0} % (a 2x crop's {:.0} %); \
-             with click noise: ortho rbf {:.0} %, camera rbf {:.0} %, camera smooth {:.0} %",
+             with click noise: ortho rbf {:.0} %, camera rbf {:.0} %, camera smooth {:.0} %; \
+             with the side photo's outline {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 4 \
+             outside MakeHuman {:.0} %",
             DISTANCES_M[d],
             g[0].len(),
             mean(&g[ORTHO]),
@@ -459,6 +479,11 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[ORTHO_N]),
             mean(&g[RBF_N]),
             mean(&g[SMOOTH_N]),
+            mean(&g[OUTLINE]),
+            min(&g[OUTLINE]),
+            count(OUTLINE),
+            mean(&g[OUTLINE_N]),
+            mean(&g[OUTLINE][outside..]),
         )
         .unwrap();
     }
@@ -541,8 +566,8 @@ fn photos_from_different_distances_and_zooms_make_one_head() {
             ShotView::SideLeft
         };
         let lower = |front_m: f32, side_m: f32| {
-            let (f, _) = shot_points(&model, &person.positions, seed, ShotView::Front, front_m);
-            let (s, _) = shot_points(&model, &person.positions, seed, side_view, side_m);
+            let (f, ..) = shot_points(&model, &person.positions, seed, ShotView::Front, front_m);
+            let (s, ..) = shot_points(&model, &person.positions, seed, side_view, side_m);
             let head = fit(&model, &f, Some(&s), &persp)
                 .unwrap_or_else(|e| panic!("{} at {front_m} / {side_m} m: {e}", person.name));
             assert_eq!(flipped_triangles(&model, &head), 0, "{}", person.name);

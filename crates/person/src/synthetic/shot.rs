@@ -583,6 +583,32 @@ pub const CLEAR_SEARCH_PX: f64 = 8.0;
 pub const VISIBILITY_TOLERANCE_M: f64 = 0.004;
 
 impl ShotTruth {
+    /// The head's exact outline in the photo: the centre of every pixel at least half
+    /// covered by the head with a 4-neighbour that is not (pixels), for a points file's
+    /// `outline`.
+    pub fn outline_px(&self) -> Vec<[f64; 2]> {
+        let (w, h) = (self.shot.width as usize, self.shot.height as usize);
+        let inside = |x: usize, y: usize| self.head_mask[y * w + x] >= 128;
+        let mut out = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                if inside(x, y)
+                    && (x == 0
+                        || y == 0
+                        || x + 1 == w
+                        || y + 1 == h
+                        || !inside(x - 1, y)
+                        || !inside(x + 1, y)
+                        || !inside(x, y - 1)
+                        || !inside(x, y + 1))
+                {
+                    out.push([x as f64 + 0.5, y as f64 + 0.5]);
+                }
+            }
+        }
+        out
+    }
+
     /// Model -> world.
     pub fn world(&self, p: [f32; 3]) -> [f64; 3] {
         apply(&self.head_transform, p)
@@ -1211,6 +1237,7 @@ pub fn photograph_shot(
         points,
         confidence: Default::default(),
         focal_px: None,
+        outline: Vec::new(),
     };
     Ok((photo, file, truth))
 }
