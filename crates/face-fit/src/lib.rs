@@ -14,6 +14,8 @@
 //!    then `U^j = sum_i f(r_ij) u^i` (eq. 2). See [`Rbf`]. By default ([`Method::Smooth`])
 //!    eq. 3 gets a smoothing term, `U_fea^k = sum_i f(r_ik) u^i + lambda_k u^k`, so the field
 //!    meets each point only as far as its neighbours agree ([`Method::Rbf`]: exactly).
+//!    A side photo's outline adds targets on the generic head's profile contour (see
+//!    [`outline`]).
 //! 3. Front gives `(x_front, y_front)`, side `(y_side, z_side)`; combined by eq. 5:
 //!    `x = x_front`, `y = (y_front + y_side) / 2`, `z = z_side`. With a front photo only,
 //!    `y = y_front` and z stays the generic model's.
