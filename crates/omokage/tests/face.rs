@@ -83,26 +83,37 @@ fn astronaut_fits_renders_and_looks_like_the_photo() {
     assert_eq!(person.info.views, ["front"]);
     assert!(person.info.side.is_none());
 
-    // every fitted feature point projects onto its marked point (front alignment)
+    // every fitted feature point projects near its marked point: the default fit is
+    // smoothed (`--method smooth`), so a point is met as far as its neighbours agree
+    // (measured: median 2.0 px, worst 5.8 px on this 512 px photo; the exact interpolation
+    // is tested in face-fit)
     let model = GenericModel::load().unwrap();
     let points = PointsFile::from_json(&std::fs::read_to_string(&points_path).unwrap()).unwrap();
     let f = &person.info.front;
-    let mut worst = 0.0f64;
+    assert!((person.info.fit.smoothing - omokage_face_fit::DEFAULT_SMOOTHING).abs() < 1e-12);
     // The fit solved the photo's perspective camera (the default) and recorded it.
     let camera = f
         .camera
         .expect("no camera in person.toml")
         .camera(View::Front);
-    for fp in model.feature_points_in(View::Front) {
-        let p = person.mesh.positions[fp.vertex as usize].map(f64::from);
-        let q = camera
-            .project(p)
-            .expect("a feature point behind the camera");
-        let m = points.points[&fp.name];
-        worst = worst.max((q[0] - m[0]).hypot(q[1] - m[1]));
-    }
-    println!("largest feature-point reprojection error: {worst:.2e} px");
-    assert!(worst < 0.05, "{worst} px");
+    let mut errors: Vec<f64> = model
+        .feature_points_in(View::Front)
+        .map(|fp| {
+            let p = person.mesh.positions[fp.vertex as usize].map(f64::from);
+            let q = camera
+                .project(p)
+                .expect("a feature point behind the camera");
+            let m = points.points[&fp.name];
+            (q[0] - m[0]).hypot(q[1] - m[1])
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
+    println!("feature-point reprojection error: median {median:.2} px, worst {worst:.2} px");
+    assert!(
+        median < 3.5 && worst < 9.0,
+        "median {median} px, worst {worst} px"
+    );
 
     // rendered with the photo's alignment (flat light: texture colours as they are), the
     // head looks like the photo around the eyes, the mouth and on the cheeks -- and much

@@ -282,7 +282,28 @@ impl PersonInfo {
 /// Whether the folder `dir` may be replaced by a person directory: it is empty, or holds
 /// only a person directory's files (with its `person.toml`). A folder with anything else in
 /// it (the user's photos, another program's files) is never replaced.
+///
+/// Another fit writing the same directory swaps its folder in atomically and then empties
+/// the old one; a listing that began just before the swap reads the old folder as it is
+/// being emptied (a `mesh.bin` without its `person.toml`), so a refusal is looked at again
+/// a few times before it stands.
 fn replaceable(dir: &Path) -> Result<(), String> {
+    let mut result = replaceable_now(dir);
+    for _ in 0..REPLACEABLE_RETRIES {
+        if result.is_ok() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        result = replaceable_now(dir);
+    }
+    result
+}
+
+/// How many times [`replaceable`] looks again at a folder it would refuse.
+const REPLACEABLE_RETRIES: usize = 3;
+
+/// One look of [`replaceable`].
+fn replaceable_now(dir: &Path) -> Result<(), String> {
     let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot list it: {e}"))?;
     let mut has_info = false;
     for e in entries {
