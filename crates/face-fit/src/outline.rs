@@ -27,10 +27,14 @@ const MAX_ALONG_M: f64 = 0.003;
 /// and 3 give the same face-region figures within a point (crates/person perspective_fit).
 pub const OUTLINE_SMOOTHING: f64 = 1.0;
 
-/// The generic head's profile contour: midline skin vertices, each the farthest from the
-/// head's centre (in the side view's plane) within [`CONTOUR_STEP_DEG`] of direction,
-/// ordered around the centre, without those near a side feature point or below the neck's
-/// points (the neck's cut, a collar).
+/// Cell size of the generic head's side silhouette, metres.
+const SILHOUETTE_CELL_M: f64 = 0.001;
+
+/// The generic head's profile contour: midline skin vertices on the head's silhouette in a
+/// side view (within [`SILHOUETTE_CELL_M`] of its edge, so not the mouth's or the
+/// throat's inside), each the farthest from the head's centre within [`CONTOUR_STEP_DEG`]
+/// of direction, ordered around the centre, without those near a side feature point or
+/// below the neck's points (the neck's cut, a collar).
 pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
     let pos = |v: u32| model.positions[v as usize];
     let side_points: Vec<[f32; 3]> = model
@@ -45,20 +49,20 @@ pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
     let Some(tragus) = model.feature_point("tragus").map(|f| pos(f.vertex)) else {
         return Vec::new();
     };
+    let skin = model.part(Material::Skin);
+    let on_edge = silhouette_edge(model, &model.triangles[skin]);
     // the head's centre in (z, y): over the ear, halfway up to the eyes
     let centre = [tragus[2] as f64 + 0.02, tragus[1] as f64 * 0.5];
-    let mut skin = vec![false; model.positions.len()];
-    for (t, m) in model.triangles.iter().zip(&model.triangle_materials) {
-        if *m == Material::Skin {
-            for &v in t {
-                skin[v as usize] = true;
-            }
-        }
-    }
     let bins = (360.0 / CONTOUR_STEP_DEG).round() as usize;
     let mut best: Vec<Option<(f64, u32)>> = vec![None; bins];
+    let mut is_skin = vec![false; model.positions.len()];
+    for t in &model.triangles[model.part(Material::Skin)] {
+        for &v in t {
+            is_skin[v as usize] = true;
+        }
+    }
     for (v, p) in model.positions.iter().enumerate() {
-        if !skin[v] || p[0].abs() > 1e-4 || p[1] < lowest {
+        if !is_skin[v] || p[0].abs() > 1e-4 || p[1] < lowest || !on_edge(*p) {
             continue;
         }
         let (dz, dy) = (p[2] as f64 - centre[0], p[1] as f64 - centre[1]);
@@ -80,6 +84,86 @@ pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
             })
         })
         .collect()
+}
+
+/// The side silhouette of `triangles` (rasterised in (z, y) at [`SILHOUETTE_CELL_M`]): a test
+/// of whether a point lies on its edge (its cell inside, a cell within one of it outside).
+fn silhouette_edge<'a>(
+    model: &'a GenericModel,
+    triangles: &'a [[u32; 3]],
+) -> impl Fn([f32; 3]) -> bool + 'a {
+    let c = SILHOUETTE_CELL_M;
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for t in triangles {
+        for &v in t {
+            let p = model.positions[v as usize];
+            for (k, x) in [p[2] as f64, p[1] as f64].into_iter().enumerate() {
+                lo[k] = lo[k].min(x);
+                hi[k] = hi[k].max(x);
+            }
+        }
+    }
+    let (lo, hi) = (
+        [lo[0] - 2.0 * c, lo[1] - 2.0 * c],
+        [hi[0] + 2.0 * c, hi[1] + 2.0 * c],
+    );
+    let (w, h) = (
+        ((hi[0] - lo[0]) / c).ceil().max(1.0) as usize,
+        ((hi[1] - lo[1]) / c).ceil().max(1.0) as usize,
+    );
+    let mut inside = vec![false; w * h];
+    for t in triangles {
+        let q: Vec<[f64; 2]> = t
+            .iter()
+            .map(|&v| {
+                let p = model.positions[v as usize];
+                [(p[2] as f64 - lo[0]) / c, (p[1] as f64 - lo[1]) / c]
+            })
+            .collect();
+        let (x0, x1) = (
+            q.iter().map(|p| p[0]).fold(f64::MAX, f64::min),
+            q.iter().map(|p| p[0]).fold(f64::MIN, f64::max),
+        );
+        let (y0, y1) = (
+            q.iter().map(|p| p[1]).fold(f64::MAX, f64::min),
+            q.iter().map(|p| p[1]).fold(f64::MIN, f64::max),
+        );
+        let area =
+            (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[2][0] - q[0][0]) * (q[1][1] - q[0][1]);
+        for y in (y0.floor().max(0.0) as usize)..=(y1.ceil() as usize).min(h - 1) {
+            for x in (x0.floor().max(0.0) as usize)..=(x1.ceil() as usize).min(w - 1) {
+                let p = [x as f64 + 0.5, y as f64 + 0.5];
+                let edge = |a: [f64; 2], b: [f64; 2]| {
+                    (b[0] - a[0]) * (p[1] - a[1]) - (p[0] - a[0]) * (b[1] - a[1])
+                };
+                let (e0, e1, e2) = (edge(q[0], q[1]), edge(q[1], q[2]), edge(q[2], q[0]));
+                let covered = if area >= 0.0 {
+                    e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0
+                } else {
+                    e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0
+                };
+                // a cell the triangle's corner falls in counts too (thin triangles)
+                if covered
+                    || q.iter()
+                        .any(|c| c[0].floor() as usize == x && c[1].floor() as usize == y)
+                {
+                    inside[y * w + x] = true;
+                }
+            }
+        }
+    }
+    move |p: [f32; 3]| {
+        let x = ((p[2] as f64 - lo[0]) / c) as isize;
+        let y = ((p[1] as f64 - lo[1]) / c) as isize;
+        let at = |x: isize, y: isize| {
+            x >= 0
+                && y >= 0
+                && (x as usize) < w
+                && (y as usize) < h
+                && inside[y as usize * w + x as usize]
+        };
+        (-2..=2).any(|dy| (-2..=2).any(|dx| !at(x + dx, y + dy)))
+    }
 }
 
 /// Where the photo's outline puts each contour vertex: `(vertex, target in the side view's
@@ -120,19 +204,21 @@ pub fn outline_targets(
         }
         let t = [t[0] / len, t[1] / len];
         let n = [t[1], -t[0]];
-        // the outline point nearest the normal line through q, within reach
-        let mut pick: Option<(f64, f64)> = None;
+        // where the outline crosses the normal through q nearest to q (the outline points
+        // within reach of the normal line; another crossing, such as the nose's underside
+        // seen from its bridge, is farther)
+        let mut pick: Option<f64> = None;
         for o in outline {
             let d = [o[0] - q[0], o[1] - q[1]];
             let (along, across) = (d[0] * t[0] + d[1] * t[1], d[0] * n[0] + d[1] * n[1]);
             if along.abs() <= max_along
                 && across.abs() <= max_move
-                && pick.is_none_or(|(best, _)| along.abs() < best)
+                && pick.is_none_or(|best| across.abs() < best.abs())
             {
-                pick = Some((along.abs(), across));
+                pick = Some(across);
             }
         }
-        if let Some((_, across)) = pick {
+        if let Some(across) = pick {
             let v = contour[i];
             let target = [q[0] + across * n[0], q[1] + across * n[1]];
             let p = back_project(target, current[v as usize]);

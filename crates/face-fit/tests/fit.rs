@@ -456,3 +456,111 @@ fn smoothing_follows_what_the_points_agree_on_and_damps_a_lone_outlier() {
         assert!(matches!(e, FitError::BadSmoothing(_)), "{e}");
     }
 }
+
+/// A side photo's outline of `positions` as the weak-perspective photo of `side` shows it:
+/// the skin's triangles filled into the photo's pixels, the centre of every filled pixel
+/// with an empty 4-neighbour (pixels).
+fn side_outline(m: &GenericModel, positions: &[[f32; 3]], side: &PointsFile) -> Vec<[f64; 2]> {
+    // the photo's alignment, from two of its points: pixel = s (z, -y) + t
+    let (a, b) = ("nose_tip", "back_of_head");
+    let (pa, pb) = (side.points[a], side.points[b]);
+    let at = |n: &str| positions[m.feature_point(n).unwrap().vertex as usize].map(f64::from);
+    let (qa, qb) = (at(a), at(b));
+    let s = (pa[0] - pb[0]) / (qa[2] - qb[2]);
+    let t = [pa[0] - s * qa[2], pa[1] + s * qa[1]];
+    let (w, h) = (IMAGE[0] as usize, IMAGE[1] as usize);
+    let mut filled = vec![false; w * h];
+    let skin = m.part(omokage_generic_model::Material::Skin);
+    for tri in &m.triangles[skin] {
+        let q: Vec<[f64; 2]> = tri
+            .iter()
+            .map(|&v| {
+                let p = positions[v as usize].map(f64::from);
+                [s * p[2] + t[0], -s * p[1] + t[1]]
+            })
+            .collect();
+        let lo = [
+            q.iter().map(|p| p[0]).fold(f64::MAX, f64::min),
+            q.iter().map(|p| p[1]).fold(f64::MAX, f64::min),
+        ];
+        let hi = [
+            q.iter().map(|p| p[0]).fold(f64::MIN, f64::max),
+            q.iter().map(|p| p[1]).fold(f64::MIN, f64::max),
+        ];
+        let side_of = |a: [f64; 2], b: [f64; 2], p: [f64; 2]| {
+            (b[0] - a[0]) * (p[1] - a[1]) - (p[0] - a[0]) * (b[1] - a[1])
+        };
+        for y in (lo[1].floor().max(0.0) as usize)..=(hi[1].ceil() as usize).min(h - 1) {
+            for x in (lo[0].floor().max(0.0) as usize)..=(hi[0].ceil() as usize).min(w - 1) {
+                let p = [x as f64 + 0.5, y as f64 + 0.5];
+                let e = [
+                    side_of(q[0], q[1], p),
+                    side_of(q[1], q[2], p),
+                    side_of(q[2], q[0], p),
+                ];
+                if e.iter().all(|&x| x >= 0.0) || e.iter().all(|&x| x <= 0.0) {
+                    filled[y * w + x] = true;
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let f = |x: usize, y: usize| filled[y * w + x];
+            if f(x, y) && !(f(x - 1, y) && f(x + 1, y) && f(x, y - 1) && f(x, y + 1)) {
+                out.push([x as f64 + 0.5, y as f64 + 0.5]);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_side_outline_brings_the_profile_onto_it() {
+    let m = model();
+    let contour = omokage_face_fit::outline::profile_contour(&m);
+    let people = common::people(&m);
+    let (mut without, mut with) = (0.0, 0.0);
+    for p in people.iter().take(6) {
+        let (front, side) = photos(&m, &p.positions);
+        let outline = side_outline(&m, &p.positions, &side);
+        let outlined = PointsFile {
+            outline: outline.clone(),
+            ..side.clone()
+        };
+        // the contour's mean distance from the true outline in the photo, pixels
+        let off = |s: &PointsFile| {
+            let head = fit(&m, &front, Some(s), &common::ortho()).unwrap();
+            assert_eq!(flipped_triangles(&m, &head), 0, "{}", p.name);
+            let side_fit = head.side.as_ref().unwrap();
+            let (sc, t) = (side_fit.scale, side_fit.translation);
+            contour
+                .iter()
+                .map(|&v| {
+                    let q = head.positions[v as usize].map(f64::from);
+                    let px = [sc * q[2] + t[0], -sc * q[1] + t[1]];
+                    outline
+                        .iter()
+                        .map(|o| (o[0] - px[0]).hypot(o[1] - px[1]))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .sum::<f64>()
+                / contour.len() as f64
+        };
+        let (a, b) = (off(&side), off(&outlined));
+        println!(
+            "{:>14}: the profile contour {a:.2} px from the outline without it, {b:.2} px with",
+            p.name
+        );
+        without += a;
+        with += b;
+    }
+    println!(
+        "mean: {:.2} px without, {:.2} px with",
+        without / 6.0,
+        with / 6.0
+    );
+    // measured: 1.47 px without, 0.91 px with (the pixel grid of the outline alone is ~0.4)
+    assert!(with < 0.75 * without, "{with} vs {without}");
+}
