@@ -164,8 +164,9 @@ pub struct PointsFile {
     pub focal_px: Option<f64>,
     /// Pixel positions `[x, y]` on the head's outline in the photo (any order, any density;
     /// the automatic point finder writes the edge of the person's segmentation). In a side
-    /// photo the fit moves the generic head's profile contour onto it (see [`outline`]);
-    /// not used for a front photo yet.
+    /// photo the smoothed fit ([`Method::Smooth`]) moves the generic head's profile contour
+    /// onto it (see [`outline`]); the paper's exact interpolation ([`Method::Rbf`]) and a
+    /// front photo do not use it.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub outline: Vec<[f64; 2]>,
 }
@@ -409,7 +410,7 @@ impl Default for FitOptions {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Method {
     /// The paper's interpolation (eq. 2-3): the field passes exactly through every point's
-    /// displacement.
+    /// displacement; a side photo's outline is not used, so this is the paper's method alone.
     Rbf,
     /// The same radial basis functions with a smoothing term: `(A + lambda I) u = U_fea`
     /// instead of `A u = U_fea` (eq. 3), lambda = [`DEFAULT_SMOOTHING`] (divided by the
@@ -1013,11 +1014,6 @@ impl ViewPoints {
             }
         }
         // Outline targets (model plane coordinates) of vertices that are not points.
-        let lambda = if smoothing > 0.0 {
-            outline::OUTLINE_SMOOTHING
-        } else {
-            0.0
-        };
         for &(v, target) in extra {
             if used.insert(v) {
                 let g = plane(view, to_f64(model.positions[v as usize]));
@@ -1026,7 +1022,7 @@ impl ViewPoints {
                     View::Front => [d[0], d[1]],
                     View::Side => [d[1], d[0]],
                 };
-                lambdas.push(lambda);
+                lambdas.push(outline::OUTLINE_SMOOTHING);
                 centres.push(to_f64(model.positions[v as usize]));
                 values.push(val);
                 names.push(format!("outline at vertex {v}"));
@@ -1055,13 +1051,12 @@ impl ViewPoints {
             rbf,
         ))
     }
-}
 
-impl ViewPoints {
     /// The side photo's interpolation with its outline: `first` (from the points alone)
-    /// when the photo has none; else again with the outline's targets for the generic
-    /// head's profile contour (see [`outline`]), seen where `first` and the front field
-    /// put it, through `camera` or the weak-perspective alignment.
+    /// when the photo has none or the interpolation is the paper's exact one; else again
+    /// with the outline's targets for the generic head's profile contour (see [`outline`]),
+    /// seen where `first` and the front field put it, through `camera` or the
+    /// weak-perspective alignment.
     fn with_outline(
         &self,
         model: &GenericModel,
@@ -1071,7 +1066,7 @@ impl ViewPoints {
         how: Interp,
         camera: Option<Camera>,
     ) -> Result<(ViewFit, Rbf), FitError> {
-        if self.outline.is_empty() || self.view != View::Side {
+        if self.outline.is_empty() || self.view != View::Side || how.smoothing == 0.0 {
             return Ok(first);
         }
         let contour = outline::profile_contour(model);

@@ -530,8 +530,12 @@ fn a_side_outline_brings_the_profile_onto_it() {
             ..side.clone()
         };
         // the contour's mean distance from the true outline in the photo, pixels
+        let smooth = FitOptions {
+            method: Method::Smooth,
+            ..common::ortho()
+        };
         let off = |s: &PointsFile| {
-            let head = fit(&m, &front, Some(s), &common::ortho()).unwrap();
+            let head = fit(&m, &front, Some(s), &smooth).unwrap();
             assert_eq!(flipped_triangles(&m, &head), 0, "{}", p.name);
             let side_fit = head.side.as_ref().unwrap();
             let (sc, t) = (side_fit.scale, side_fit.translation);
@@ -561,6 +565,19 @@ fn a_side_outline_brings_the_profile_onto_it() {
         without / 6.0,
         with / 6.0
     );
-    // measured: 1.47 px without, 0.91 px with (the pixel grid of the outline alone is ~0.4)
-    assert!(with < 0.75 * without, "{with} vs {without}");
+    // the paper's exact interpolation leaves the outline alone
+    let (front, side) = photos(&m, &people[0].positions);
+    let outlined = PointsFile {
+        outline: side_outline(&m, &people[0].positions, &side),
+        ..side.clone()
+    };
+    let exact = |s: &PointsFile| {
+        fit(&m, &front, Some(s), &common::ortho())
+            .unwrap()
+            .positions
+    };
+    assert_eq!(exact(&side), exact(&outlined));
+    // measured: 1.64 px without, 1.14 px with (smoothed: the outline is met as far as its
+    // neighbours agree; the outline's own pixel grid is ~0.4 px)
+    assert!(with < 0.8 * without, "{with} vs {without}");
 }
