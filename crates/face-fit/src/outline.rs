@@ -3,8 +3,8 @@
 //! A profile photo shows the whole curve of the head's midline: forehead, nose, lips, chin,
 //! throat, and over the top to the back of the head and the nape. The generic head's
 //! occluding contour in that view is its midline's outer edge ([`profile_contour`]: the
-//! midline vertices farthest out from the head's centre, a few degrees apart, ordered
-//! around it). After the points' fit, each contour vertex is seen through the photo's
+//! midline vertices on its side silhouette, a few degrees apart round the head's centre,
+//! in that order). After the points' fit, each contour vertex is seen through the photo's
 //! camera, and where the photo's outline crosses the contour's normal there, the vertex is
 //! moved to it ([`outline_targets`]): only across the contour (along it, the outline says
 //! nothing), only when the outline is near (hair, a collar or a missed edge are left
@@ -22,6 +22,8 @@ const NEAR_POINT_M: f64 = 0.008;
 const MAX_MOVE_M: f64 = 0.012;
 /// How far along the contour (across its normal) the outline point may lie, metres.
 const MAX_ALONG_M: f64 = 0.003;
+/// Contour neighbours farther apart than this (the gap at the neck) give no normal, metres.
+const MAX_NEIGHBOUR_M: f64 = 0.03;
 /// Smoothing lambda of an outline target in the interpolation (see `Method::Smooth`):
 /// an outline is dense but each of its points is less sure than a feature point. 0.3, 1
 /// and 3 give the same face-region figures within a point (crates/person perspective_fit).
@@ -87,7 +89,7 @@ pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
 }
 
 /// The side silhouette of `triangles` (rasterised in (z, y) at [`SILHOUETTE_CELL_M`]): a test
-/// of whether a point lies on its edge (its cell inside, a cell within one of it outside).
+/// of whether a point lies on its edge (a cell within two of its own is outside).
 fn silhouette_edge<'a>(
     model: &'a GenericModel,
     triangles: &'a [[u32; 3]],
@@ -190,11 +192,18 @@ pub fn outline_targets(
     let (max_move, max_along) = (MAX_MOVE_M * px_per_m, (MAX_ALONG_M * px_per_m).max(1.5));
     let mut out = Vec::new();
     for i in 0..contour.len() {
-        let (Some(q), Some(a), Some(b)) = (
-            seen[i],
-            seen[(i + contour.len() - 1) % contour.len()],
-            seen[(i + 1) % contour.len()],
-        ) else {
+        let (before, after) = (
+            (i + contour.len() - 1) % contour.len(),
+            (i + 1) % contour.len(),
+        );
+        let apart = |j: usize| {
+            let (p, r) = (current[contour[i] as usize], current[contour[j] as usize]);
+            (0..3).map(|k| (p[k] - r[k]).powi(2)).sum::<f64>().sqrt() > MAX_NEIGHBOUR_M
+        };
+        if apart(before) || apart(after) {
+            continue; // an end of the contour: the normal would cross the neck's gap
+        }
+        let (Some(q), Some(a), Some(b)) = (seen[i], seen[before], seen[after]) else {
             continue;
         };
         let t = [b[0] - a[0], b[1] - a[1]];

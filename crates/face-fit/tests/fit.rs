@@ -577,7 +577,7 @@ fn a_side_outline_brings_the_profile_onto_it() {
             .positions
     };
     assert_eq!(exact(&side), exact(&outlined));
-    // measured: 1.64 px without, 1.14 px with (smoothed: the outline is met as far as its
+    // measured: 1.64 px without, 1.20 px with (smoothed: the outline is met as far as its
     // neighbours agree; the outline's own pixel grid is ~0.4 px)
     assert!(with < 0.8 * without, "{with} vs {without}");
 }
