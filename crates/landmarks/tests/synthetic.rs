@@ -785,8 +785,8 @@ fn found_points_are_near_the_true_ones() {
 /// points and far less from found ones).
 const MIN_GAIN_MM: f64 = 0.5;
 /// The mean kept fraction issue 10 asks for (not reached yet: 65 % measured with the
-/// smoothed fit and the side outline, 57 % with the exact interpolation, 46 % with the weak-perspective fit),
-/// printed beside the measured one.
+/// smoothed fit and the side outline, 57 % with the exact interpolation, 46 % with the
+/// weak-perspective fit), printed beside the measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
 /// little under what the points give now (65 %).
