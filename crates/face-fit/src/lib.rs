@@ -1097,6 +1097,65 @@ impl ViewPoints {
         };
         self.interpolate(model, targets, how, camera, &extra)
     }
+    /// The front photo's interpolation with its outline: `first` (from the points alone)
+    /// when the photo has none or the interpolation is the paper's exact one; else again
+    /// with the outline's targets for the face's contour (see [`outline::face_contour`]) of
+    /// the head where `first` puts it, at the depths of `depths` (model positions, metres),
+    /// through `camera` or the weak-perspective alignment.
+    fn with_face_outline(
+        &self,
+        model: &GenericModel,
+        first: (ViewFit, Rbf),
+        depths: &[[f64; 3]],
+        targets: &[[f64; 2]],
+        how: Interp,
+        camera: Option<Camera>,
+    ) -> Result<(ViewFit, Rbf), FitError> {
+        if self.outline.is_empty() || self.view != View::Front || how.smoothing == 0.0 {
+            return Ok(first);
+        }
+        let current: Vec<[f64; 3]> = model
+            .positions
+            .iter()
+            .zip(depths)
+            .map(|(&g, d)| {
+                let g = to_f64(g);
+                let u = first.1.eval(g);
+                [g[0] + u[0], g[1] + u[1], d[2]]
+            })
+            .collect();
+        let (s, t) = (self.scale, self.translation);
+        let extra = match &camera {
+            Some(c) => {
+                let eye = c.pose().0;
+                let contour = outline::face_contour(
+                    model,
+                    &current,
+                    |p| [eye[0] - p[0], eye[1] - p[1], eye[2] - p[2]],
+                    |p| c.project(p),
+                );
+                outline::face_outline_targets(
+                    &contour,
+                    &current,
+                    &self.outline,
+                    c.scale,
+                    |px, p| c.back_project(px, p),
+                )
+            }
+            None => {
+                let contour = outline::face_contour(
+                    model,
+                    &current,
+                    |_| [0.0, 0.0, 1.0],
+                    |p| Some([s * p[0] + t[0], -s * p[1] + t[1]]),
+                );
+                outline::face_outline_targets(&contour, &current, &self.outline, s, |px, p| {
+                    [(px[0] - t[0]) / s, -(px[1] - t[1]) / s, p[2]]
+                })
+            }
+        };
+        self.interpolate(model, targets, how, camera, &extra)
+    }
 }
 
 /// The side photo's scale relative to the front photo's, from the image heights of the
@@ -1259,13 +1318,10 @@ pub fn fit(
         .transpose()?;
     let (front_fit, front_rbf, side_fit) = match options.projection {
         Projection::Orthographic => {
-            let f = front_points.interpolate(
-                model,
-                &front_points.orthographic_targets(),
-                how,
-                None,
-                &[],
-            )?;
+            let targets = front_points.orthographic_targets();
+            let first = front_points.interpolate(model, &targets, how, None, &[])?;
+            let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
+            let f = front_points.with_face_outline(model, first, &generic, &targets, how, None)?;
             let s = side_points
                 .as_ref()
                 .map(|(p, _)| {
@@ -1296,12 +1352,15 @@ pub fn fit(
                     .map(|(g, c)| [c[0], g[1], g[2]])
                     .collect();
                 let fc = front_points.camera(&front_view, None);
-                let f = front_points.interpolate(
+                let targets = front_points.camera_targets(&fc, &front_view);
+                let first = front_points.interpolate(model, &targets, how, Some(fc), &[])?;
+                let f = front_points.with_face_outline(
                     model,
-                    &front_points.camera_targets(&fc, &front_view),
+                    first,
+                    &front_view,
+                    &targets,
                     how,
                     Some(fc),
-                    &[],
                 )?;
                 let s = side_points
                     .as_ref()

@@ -12,7 +12,9 @@
 //! join the points in the side photo's interpolation with their own smoothing
 //! ([`OUTLINE_SMOOTHING`]).
 
-use omokage_generic_model::{GenericModel, Material, View};
+use std::collections::HashMap;
+
+use omokage_generic_model::{GenericModel, Material, SideSilhouette, View};
 
 /// Angular spacing of the contour's vertices around the head's centre, degrees.
 const CONTOUR_STEP_DEG: f64 = 3.0;
@@ -29,11 +31,14 @@ const MAX_NEIGHBOUR_M: f64 = 0.03;
 /// and 3 give the same face-region figures within a point (crates/person perspective_fit).
 pub const OUTLINE_SMOOTHING: f64 = 1.0;
 
+/// The face's outline in a front photo starts this far ahead of the tragus, metres.
+pub const FACE_AHEAD_OF_TRAGUS_M: f64 = 0.01;
+
 /// Cell size of the generic head's side silhouette, metres.
 const SILHOUETTE_CELL_M: f64 = 0.001;
 
 /// The generic head's profile contour: midline skin vertices on the head's silhouette in a
-/// side view (within [`SILHOUETTE_CELL_M`] of its edge, so not the mouth's or the
+/// side view (within two cells of [`SILHOUETTE_CELL_M`] of its edge, so not the mouth's or the
 /// throat's inside), each the farthest from the head's centre within [`CONTOUR_STEP_DEG`]
 /// of direction, ordered around the centre, without those near a side feature point or
 /// below the neck's points (the neck's cut, a collar).
@@ -52,7 +57,7 @@ pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
         return Vec::new();
     };
     let skin = model.part(Material::Skin);
-    let on_edge = silhouette_edge(model, &model.triangles[skin]);
+    let mask = SideSilhouette::new(model, &model.triangles[skin], SILHOUETTE_CELL_M);
     // the head's centre in (z, y): over the ear, halfway up to the eyes
     let centre = [tragus[2] as f64 + 0.02, tragus[1] as f64 * 0.5];
     let bins = (360.0 / CONTOUR_STEP_DEG).round() as usize;
@@ -64,7 +69,11 @@ pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
         }
     }
     for (v, p) in model.positions.iter().enumerate() {
-        if !is_skin[v] || p[0].abs() > 1e-4 || p[1] < lowest || !on_edge(*p) {
+        if !is_skin[v]
+            || p[0].abs() > 1e-4
+            || p[1] < lowest
+            || !mask.near_edge(p[2] as f64, p[1] as f64, 2)
+        {
             continue;
         }
         let (dz, dy) = (p[2] as f64 - centre[0], p[1] as f64 - centre[1]);
@@ -88,86 +97,6 @@ pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
         .collect()
 }
 
-/// The side silhouette of `triangles` (rasterised in (z, y) at [`SILHOUETTE_CELL_M`]): a test
-/// of whether a point lies on its edge (a cell within two of its own is outside).
-fn silhouette_edge<'a>(
-    model: &'a GenericModel,
-    triangles: &'a [[u32; 3]],
-) -> impl Fn([f32; 3]) -> bool + 'a {
-    let c = SILHOUETTE_CELL_M;
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for t in triangles {
-        for &v in t {
-            let p = model.positions[v as usize];
-            for (k, x) in [p[2] as f64, p[1] as f64].into_iter().enumerate() {
-                lo[k] = lo[k].min(x);
-                hi[k] = hi[k].max(x);
-            }
-        }
-    }
-    let (lo, hi) = (
-        [lo[0] - 2.0 * c, lo[1] - 2.0 * c],
-        [hi[0] + 2.0 * c, hi[1] + 2.0 * c],
-    );
-    let (w, h) = (
-        ((hi[0] - lo[0]) / c).ceil().max(1.0) as usize,
-        ((hi[1] - lo[1]) / c).ceil().max(1.0) as usize,
-    );
-    let mut inside = vec![false; w * h];
-    for t in triangles {
-        let q: Vec<[f64; 2]> = t
-            .iter()
-            .map(|&v| {
-                let p = model.positions[v as usize];
-                [(p[2] as f64 - lo[0]) / c, (p[1] as f64 - lo[1]) / c]
-            })
-            .collect();
-        let (x0, x1) = (
-            q.iter().map(|p| p[0]).fold(f64::MAX, f64::min),
-            q.iter().map(|p| p[0]).fold(f64::MIN, f64::max),
-        );
-        let (y0, y1) = (
-            q.iter().map(|p| p[1]).fold(f64::MAX, f64::min),
-            q.iter().map(|p| p[1]).fold(f64::MIN, f64::max),
-        );
-        let area =
-            (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[2][0] - q[0][0]) * (q[1][1] - q[0][1]);
-        for y in (y0.floor().max(0.0) as usize)..=(y1.ceil() as usize).min(h - 1) {
-            for x in (x0.floor().max(0.0) as usize)..=(x1.ceil() as usize).min(w - 1) {
-                let p = [x as f64 + 0.5, y as f64 + 0.5];
-                let edge = |a: [f64; 2], b: [f64; 2]| {
-                    (b[0] - a[0]) * (p[1] - a[1]) - (p[0] - a[0]) * (b[1] - a[1])
-                };
-                let (e0, e1, e2) = (edge(q[0], q[1]), edge(q[1], q[2]), edge(q[2], q[0]));
-                let covered = if area >= 0.0 {
-                    e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0
-                } else {
-                    e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0
-                };
-                // a cell the triangle's corner falls in counts too (thin triangles)
-                if covered
-                    || q.iter()
-                        .any(|c| c[0].floor() as usize == x && c[1].floor() as usize == y)
-                {
-                    inside[y * w + x] = true;
-                }
-            }
-        }
-    }
-    move |p: [f32; 3]| {
-        let x = ((p[2] as f64 - lo[0]) / c) as isize;
-        let y = ((p[1] as f64 - lo[1]) / c) as isize;
-        let at = |x: isize, y: isize| {
-            x >= 0
-                && y >= 0
-                && (x as usize) < w
-                && (y as usize) < h
-                && inside[y as usize * w + x as usize]
-        };
-        (-2..=2).any(|dy| (-2..=2).any(|dx| !at(x + dx, y + dy)))
-    }
-}
-
 /// Where the photo's outline puts each contour vertex: `(vertex, target in the side view's
 /// plane (z, y), metres)`. `current` are the vertices' positions after the points' fit
 /// (metres); `project` maps a model point to the photo (pixels; `None` when it cannot be
@@ -189,8 +118,7 @@ pub fn outline_targets(
         .iter()
         .map(|&v| project(current[v as usize]))
         .collect();
-    let (max_move, max_along) = (MAX_MOVE_M * px_per_m, (MAX_ALONG_M * px_per_m).max(1.5));
-    let mut out = Vec::new();
+    let mut across = Vec::new();
     for i in 0..contour.len() {
         let (before, after) = (
             (i + contour.len() - 1) % contour.len(),
@@ -211,11 +139,30 @@ pub fn outline_targets(
         if len < 1e-9 {
             continue;
         }
-        let t = [t[0] / len, t[1] / len];
-        let n = [t[1], -t[0]];
-        // where the outline crosses the normal through q nearest to q (the outline points
-        // within reach of the normal line; another crossing, such as the nose's underside
-        // seen from its bridge, is farther)
+        across.push((contour[i], q, [t[1] / len, -t[0] / len]));
+    }
+    move_across(&across, current, outline, px_per_m, back_project)
+        .into_iter()
+        .map(|(v, p)| (v, [p[2], p[1]]))
+        .collect()
+}
+
+/// Moves each `(vertex, image position, image normal)` across to where the outline crosses
+/// the normal line nearest to the image position: the vertex's new model position (at its
+/// depth in `current`), or nothing when no outline pixel lies within reach of the line.
+fn move_across(
+    across: &[(u32, [f64; 2], [f64; 2])],
+    current: &[[f64; 3]],
+    outline: &[[f64; 2]],
+    px_per_m: f64,
+    back_project: impl Fn([f64; 2], [f64; 3]) -> [f64; 3],
+) -> Vec<(u32, [f64; 3])> {
+    let (max_move, max_along) = (MAX_MOVE_M * px_per_m, (MAX_ALONG_M * px_per_m).max(1.5));
+    let mut out = Vec::new();
+    for &(v, q, n) in across {
+        let t = [-n[1], n[0]];
+        // the outline points within reach of the normal line, the nearest crossing (another
+        // crossing, such as the nose's underside seen from its bridge, is farther)
         let mut pick: Option<f64> = None;
         for o in outline {
             let d = [o[0] - q[0], o[1] - q[1]];
@@ -228,13 +175,152 @@ pub fn outline_targets(
             }
         }
         if let Some(across) = pick {
-            let v = contour[i];
             let target = [q[0] + across * n[0], q[1] + across * n[1]];
-            let p = back_project(target, current[v as usize]);
-            out.push((v, [p[2], p[1]]));
+            out.push((v, back_project(target, current[v as usize])));
         }
     }
     out
+}
+
+/// The face's outline in a front photo, from the temples down the cheeks and the jaw to
+/// the chin, as vertices of the head at `current` (metres, the model's vertex order): the
+/// skin vertices on its occluding contour for a camera that `toward_camera` points to
+/// (from a model point, any length), in front of the ears ([`FACE_AHEAD_OF_TRAGUS_M`]),
+/// from the chin's height to just over the temples, beside the eyes or below the mouth's
+/// corners (the eyes' and the nose's own contours are between), away from the front points
+/// ([`NEAR_POINT_M`]), and of those the farthest in the image from the nose tip within
+/// each [`CONTOUR_STEP_DEG`] of direction (so not the nose's, the lips' or the eyelids'
+/// own contours). Each comes with where it is seen (`project`, pixels) and its outward
+/// normal there (a unit vector in the image).
+pub fn face_contour(
+    model: &GenericModel,
+    current: &[[f64; 3]],
+    toward_camera: impl Fn([f64; 3]) -> [f64; 3],
+    project: impl Fn([f64; 3]) -> Option<[f64; 2]>,
+) -> Vec<(u32, [f64; 2], [f64; 2])> {
+    let generic = |n: &str| {
+        model
+            .feature_point(n)
+            .map(|f| model.positions[f.vertex as usize])
+    };
+    let (Some(tragus), Some(chin), Some(temple), Some(eye), Some(mouth), Some(nose)) = (
+        generic("tragus"),
+        generic("chin"),
+        generic("temple_r"),
+        generic("eye_r_outer"),
+        generic("mouth_r_corner"),
+        model.feature_point("nose_tip"),
+    ) else {
+        return Vec::new();
+    };
+    let Some(centre) = project(current[nose.vertex as usize]) else {
+        return Vec::new();
+    };
+    let front_points: Vec<[f32; 3]> = model
+        .feature_points_in(View::Front)
+        .map(|f| model.positions[f.vertex as usize])
+        .collect();
+    let skin = &model.triangles[model.part(Material::Skin)];
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    // each edge's facing triangles (bit 0: one faces the camera, bit 1: one faces away),
+    // and area-weighted vertex normals
+    let mut edges: HashMap<(u32, u32), u8> = HashMap::new();
+    let mut normals = vec![[0.0f64; 3]; current.len()];
+    for t in skin {
+        let [a, b, c] = t.map(|v| current[v as usize]);
+        let n = cross(sub(b, a), sub(c, a));
+        let mid = std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0);
+        let bit = if dot(n, toward_camera(mid)) > 0.0 {
+            1
+        } else {
+            2
+        };
+        for (i, j) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            *edges.entry((i.min(j), i.max(j))).or_default() |= bit;
+        }
+        for &v in t {
+            for k in 0..3 {
+                normals[v as usize][k] += n[k];
+            }
+        }
+    }
+    let mut on_contour = vec![false; current.len()];
+    for (&(i, j), &bits) in &edges {
+        if bits == 3 {
+            on_contour[i as usize] = true;
+            on_contour[j as usize] = true;
+        }
+    }
+    let bins = (360.0 / CONTOUR_STEP_DEG).round() as usize;
+    let mut best: Vec<Option<(f64, u32, [f64; 2])>> = vec![None; bins];
+    for (v, &on) in on_contour.iter().enumerate() {
+        let g = model.positions[v];
+        if !on
+            || g[2] < tragus[2] + FACE_AHEAD_OF_TRAGUS_M as f32
+            || g[1] < chin[1] - 0.005
+            || g[1] > temple[1] + 0.01
+            || (g[0].abs() < eye[0].abs() && g[1] > mouth[1])
+            || front_points.iter().any(|q| {
+                let d2: f32 = (0..3).map(|k| (g[k] - q[k]).powi(2)).sum();
+                d2.sqrt() < NEAR_POINT_M as f32
+            })
+        {
+            continue;
+        }
+        let p = current[v];
+        let Some(q) = project(p) else {
+            continue;
+        };
+        let n = normals[v];
+        let len = dot(n, n).sqrt();
+        if len == 0.0 {
+            continue;
+        }
+        let step = 0.005 / len;
+        let Some(qn) = project(std::array::from_fn(|k| p[k] + step * n[k])) else {
+            continue;
+        };
+        let d = [qn[0] - q[0], qn[1] - q[1]];
+        let dl = d[0].hypot(d[1]);
+        if dl < 1e-9 {
+            continue;
+        }
+        let (dx, dy) = (q[0] - centre[0], q[1] - centre[1]);
+        let angle = dy.atan2(dx).to_degrees().rem_euclid(360.0);
+        let bin = ((angle / CONTOUR_STEP_DEG) as usize).min(bins - 1);
+        let r = dx.hypot(dy);
+        if best[bin].is_none_or(|(rb, _, _)| r > rb) {
+            best[bin] = Some((r, v as u32, [d[0] / dl, d[1] / dl]));
+        }
+    }
+    best.into_iter()
+        .flatten()
+        .filter_map(|(_, v, n)| project(current[v as usize]).map(|q| (v, q, n)))
+        .collect()
+}
+
+/// Where the front photo's outline puts each face contour vertex (see [`face_contour`]):
+/// `(vertex, target in the front view's plane (x, y), metres)`. The arguments as for
+/// [`outline_targets`].
+pub fn face_outline_targets(
+    contour: &[(u32, [f64; 2], [f64; 2])],
+    current: &[[f64; 3]],
+    outline: &[[f64; 2]],
+    px_per_m: f64,
+    back_project: impl Fn([f64; 2], [f64; 3]) -> [f64; 3],
+) -> Vec<(u32, [f64; 2])> {
+    move_across(contour, current, outline, px_per_m, back_project)
+        .into_iter()
+        .map(|(v, p)| (v, [p[0], p[1]]))
+        .collect()
 }
 
 #[cfg(test)]

@@ -16,11 +16,13 @@
 //! - Texture coordinates: u to the right, v downward, `(0, 0)` is the top-left corner of the
 //!   texture image (the glTF convention).
 
+mod silhouette;
 mod variants;
 
 use std::collections::HashSet;
 use std::ops::Range;
 
+pub use silhouette::SideSilhouette;
 pub use variants::{Variant, mean_distance_after_similarity};
 
 use serde::Deserialize;

@@ -134,10 +134,11 @@
 //! photos, 0.03-0.05 inter-ocular distances, but up to twice that at 0.6-1.5 m, where the
 //! jaw and ear are nearer the camera than the profile).
 //!
-//! [`Models::view`] tells front from profile: the mesh's yaw under [`FRONT_MAX_YAW_DEG`] is
-//! a front photo; otherwise the outline analysis decides the direction. [`Models::front`]
+//! [`Models::view`] tells front from profile: the mesh's yaw under [`CLEARLY_FRONT_YAW_DEG`]
+//! is a front photo, and so is one under [`FRONT_MAX_YAW_DEG`] whose outline is no clear
+//! profile; otherwise the outline analysis decides the direction. [`Models::front`]
 //! refuses a head turned that far ([`LandmarkError::ProfileAsFront`]), [`Models::side`] a
-//! face the mesh sees from the front ([`LandmarkError::FrontAsProfile`]).
+//! photo judged a front view ([`LandmarkError::FrontAsProfile`]).
 //!
 //! # Example
 //!
@@ -198,8 +199,9 @@ pub use drawn::{
     INKED_MIN_STEPS, PhotoLook,
 };
 pub use side::{
-    CLEAR_PROFILE_MM, FRONT_MAX_YAW_DEG, Facing, Found, MIN_PROFILE_DEPTH_PX, PhotoView,
-    SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints, ViewGuess, ViewKind,
+    CLEAR_PROFILE_MM, CLEARLY_FRONT_YAW_DEG, FRONT_MAX_YAW_DEG, Facing, Found,
+    MIN_PROFILE_DEPTH_PX, PhotoView, SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints,
+    ViewGuess, ViewKind,
 };
 
 use std::collections::BTreeMap;

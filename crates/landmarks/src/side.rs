@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
-use omokage_generic_model::{GenericModel, Material};
+use omokage_generic_model::{GenericModel, Material, SideSilhouette};
 
 use crate::{
     FrontPoints, Image, LandmarkError, Mask, Models, Point, SEGMENTATION_SIDE, Source, Warning,
@@ -152,7 +152,7 @@ pub const CLEAR_PROFILE_MM: f64 = 4.0;
 
 /// Yaw (degrees) under which the mesh's face is taken as a front view without looking at
 /// the outline.
-const CLEARLY_FRONT_YAW_DEG: f64 = 20.0;
+pub const CLEARLY_FRONT_YAW_DEG: f64 = 20.0;
 
 /// Smallest accepted head in a side photo: the profile's depth (nose tip to the back of the
 /// head), photo pixels.
@@ -161,24 +161,30 @@ pub const MIN_PROFILE_DEPTH_PX: f64 = 80.0;
 impl Models {
     /// Finds the side-view feature points of the head in a profile photo (either direction).
     ///
-    /// A photo whose outline is no clear profile and in which the face mesh sees a face
-    /// turned less than [`FRONT_MAX_YAW_DEG`] is refused ([`LandmarkError::FrontAsProfile`]).
+    /// A photo that [`Models::view`] judges a front view (a face turned less than
+    /// [`CLEARLY_FRONT_YAW_DEG`], or less than [`FRONT_MAX_YAW_DEG`] when the outline is no
+    /// clear profile) is refused ([`LandmarkError::FrontAsProfile`]).
     pub fn side(&self, image: Image<'_>) -> Result<SidePoints, LandmarkError> {
+        let yaw = self
+            .find_face(&image)
+            .ok()
+            .map(|f| crate::points::mesh_yaw_deg(&f.mesh));
+        let front = |limit: f64| yaw.filter(|y| y.abs() < limit);
+        if let Some(y) = front(CLEARLY_FRONT_YAW_DEG) {
+            return Err(LandmarkError::FrontAsProfile { yaw_deg: y });
+        }
         let profile = self.profile(&image);
-        // A profile with a clear direction is taken as it is: on a true profile the mesh's
-        // yaw is no measurement (it has read 34 degrees on one).
+        // On a true profile the mesh's yaw is no measurement (it has read 34 degrees on
+        // one): a clear profile is taken as it is.
         if let Ok(p) = &profile
             && p.is_clear_profile()
         {
             return profile;
         }
-        if let Ok(face) = self.find_face(&image)
-            && let yaw = crate::points::mesh_yaw_deg(&face.mesh)
-            && yaw.abs() < FRONT_MAX_YAW_DEG
-        {
-            return Err(LandmarkError::FrontAsProfile { yaw_deg: yaw });
+        match front(FRONT_MAX_YAW_DEG) {
+            Some(y) => Err(LandmarkError::FrontAsProfile { yaw_deg: y }),
+            None => profile,
         }
-        profile
     }
 
     /// Judges whether a photo shows a face from the front or a profile, and which way.
@@ -863,83 +869,21 @@ fn build_generic_profile(model: Option<&GenericModel>) -> GenericProfile {
         [p[2] as f64, -(p[1] as f64)]
     };
     let skin = model.part(Material::Skin);
-    let tris: Vec<[[f64; 2]; 3]> = model.triangles[skin]
-        .iter()
-        .map(|t| [side(t[0]), side(t[1]), side(t[2])])
-        .collect();
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for t in &tris {
-        for p in t {
-            for k in 0..2 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-    }
-    let c = GENERIC_CELL_M;
-    let (nx, ny) = (
-        ((hi[0] - lo[0]) / c).ceil() as usize + 3,
-        ((hi[1] - lo[1]) / c).ceil() as usize + 3,
-    );
-    let org = [lo[0] - c, lo[1] - c];
-    let mut grid = vec![false; nx * ny];
-    for t in &tris {
-        let (a, b, cc) = (t[0], t[1], t[2]);
-        let area = (b[0] - a[0]) * (cc[1] - a[1]) - (b[1] - a[1]) * (cc[0] - a[0]);
-        if area.abs() < 1e-14 {
-            continue;
-        }
-        let i0 = ((a[0].min(b[0]).min(cc[0]) - org[0]) / c).floor().max(0.0) as usize;
-        let i1 = ((a[0].max(b[0]).max(cc[0]) - org[0]) / c).ceil() as usize;
-        let j0 = ((a[1].min(b[1]).min(cc[1]) - org[1]) / c).floor().max(0.0) as usize;
-        let j1 = ((a[1].max(b[1]).max(cc[1]) - org[1]) / c).ceil() as usize;
-        for j in j0..=j1.min(ny - 1) {
-            for i in i0..=i1.min(nx - 1) {
-                let p = [org[0] + (i as f64 + 0.5) * c, org[1] + (j as f64 + 0.5) * c];
-                let e = |u: [f64; 2], v: [f64; 2]| {
-                    ((v[0] - u[0]) * (p[1] - u[1]) - (v[1] - u[1]) * (p[0] - u[0])) / area
-                };
-                if e(a, b) >= -1e-9 && e(b, cc) >= -1e-9 && e(cc, a) >= -1e-9 {
-                    grid[j * nx + i] = true;
-                }
-            }
-        }
-    }
+    let mask = SideSilhouette::new(model, &model.triangles[skin], GENERIC_CELL_M);
     let mut points = BTreeMap::new();
     for f in model.feature_points_in(omokage_generic_model::View::Side) {
         points.insert(f.name.clone(), side(f.vertex));
     }
-    let chin_y = points.get("chin").map_or(hi[1], |p| p[1]);
-    let mut edge = Vec::new();
-    for j in 0..ny {
-        for i in 0..nx {
-            if !grid[j * nx + i] {
-                continue;
-            }
-            for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                let (ni, nj) = (i as i64 + di, j as i64 + dj);
-                let outside = ni < 0
-                    || nj < 0
-                    || ni >= nx as i64
-                    || nj >= ny as i64
-                    || !grid[nj as usize * nx + ni as usize];
-                if !outside {
-                    continue;
-                }
-                let at = [
-                    org[0] + (i as f64 + 0.5 + 0.5 * di as f64) * c,
-                    org[1] + (j as f64 + 0.5 + 0.5 * dj as f64) * c,
-                ];
-                if at[1] > chin_y + 0.04 {
-                    continue;
-                }
-                edge.push(EdgePoint {
-                    at,
-                    normal: [di as f64, dj as f64],
-                });
-            }
-        }
-    }
+    // the mask is in (z, y) with y up; this frame has y down
+    let chin_y = points.get("chin").map_or(f64::MAX, |p| p[1]);
+    let edge: Vec<EdgePoint> = mask
+        .boundary()
+        .map(|(at, normal)| EdgePoint {
+            at: [at[0], -at[1]],
+            normal: [normal[0], -normal[1]],
+        })
+        .filter(|e| e.at[1] <= chin_y + 0.04)
+        .collect();
     // The silhouette's normal at each named point on it: the mean of the edge's normals
     // within 4 mm.
     let mut normals = BTreeMap::new();

@@ -32,7 +32,7 @@ const DISTANCES_M: [f32; 3] = [0.6, 1.0, 1.5];
 /// camera with the smoothed RBF (the default), the same with the true and with a 2x crop's
 /// focal length;
 /// then with click noise: the first three again.
-const RUNS: usize = 10;
+const RUNS: usize = 12;
 const ORTHO: usize = 0;
 const RBF: usize = 1;
 const SMOOTH: usize = 2;
@@ -44,6 +44,10 @@ const SMOOTH_N: usize = 7;
 /// The smoothed camera fit with the side photo's exact outline, without and with noise.
 const OUTLINE: usize = 8;
 const OUTLINE_N: usize = 9;
+/// The same with the front photo's exact face outline too (temples, cheeks, jaw: see
+/// `ShotTruth::face_outline_px`), without and with noise.
+const FACE: usize = 10;
+const FACE_N: usize = 11;
 
 /// The 20 MakeHuman people, and 4 heads made outside that generator: the generic head
 /// stretched or squeezed 4-8 % per axis about the nose tip's height, plus three smooth
@@ -291,7 +295,11 @@ fn shot_points(
     let tex = omokage_person::generic_texture(model).unwrap();
     let (_, points, truth) = photograph_shot(model, positions, &tex, &shot)
         .unwrap_or_else(|e| panic!("shot {seed} {view:?} at {distance} m: {e}"));
-    (points, truth.focal_px, truth.outline_px())
+    let outline = match view {
+        ShotView::Front => truth.face_outline_px(model, positions),
+        _ => truth.outline_px(),
+    };
+    (points, truth.focal_px, outline)
 }
 
 /// The points moved by uniform noise of `amplitude` pixels (each axis), deterministically.
@@ -344,7 +352,7 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     .unwrap();
     writeln!(
         table,
-        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} | {:>11} {:>11}",
+        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} {:>11}",
         "person",
         "m",
         "generic",
@@ -357,7 +365,9 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
         "camera rbf",
         "cam smooth",
         "+outline",
-        "noise+outl"
+        "noise+outl",
+        "+face",
+        "noise+face"
     )
     .unwrap();
     // lower than generic (%), per distance, by Run
@@ -373,12 +383,16 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             } else {
                 ShotView::SideLeft
             };
-            let (front, front_focal, _) =
+            let (front, front_focal, front_outline) =
                 shot_points(&model, &person.positions, seed, ShotView::Front, distance);
             let (side, side_focal, side_outline) =
                 shot_points(&model, &person.positions, seed, side_view, distance);
             let outlined = |p: &PointsFile| PointsFile {
                 outline: side_outline.clone(),
+                ..p.clone()
+            };
+            let faced = |p: &PointsFile| PointsFile {
+                outline: front_outline.clone(),
                 ..p.clone()
             };
             let focal = |p: &PointsFile, f: f64| PointsFile {
@@ -420,6 +434,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             r[SMOOTH_N] = run(&nf, &ns, &smooth);
             r[OUTLINE] = run(&front, &outlined(&side), &smooth);
             r[OUTLINE_N] = run(&nf, &outlined(&ns), &smooth);
+            r[FACE] = run(&faced(&front), &outlined(&side), &smooth);
+            r[FACE_N] = run(&faced(&nf), &outlined(&ns), &smooth);
             let mm = |x: (f64, f64)| format!("{:.2}/{:.2}", 1e3 * x.0, 1e3 * x.1);
             writeln!(
                 table,
@@ -461,7 +477,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
              smooth {:.0} %; camera smooth with the focal length {:.0} % (a 2x crop's {:.0} %); \
              with click noise: ortho rbf {:.0} %, camera rbf {:.0} %, camera smooth {:.0} %; \
              with the side photo's outline {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 4 \
-             outside MakeHuman {:.0} %",
+             outside MakeHuman {:.0} %; with the front photo's face outline too {:.0} % ({:.0} %; \
+             {}), with click noise {:.0} %, the 4 outside MakeHuman {:.0} %",
             DISTANCES_M[d],
             g[0].len(),
             mean(&g[ORTHO]),
@@ -484,6 +501,11 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             count(OUTLINE),
             mean(&g[OUTLINE_N]),
             mean(&g[OUTLINE][outside..]),
+            mean(&g[FACE]),
+            min(&g[FACE]),
+            count(FACE),
+            mean(&g[FACE_N]),
+            mean(&g[FACE][outside..]),
         )
         .unwrap();
     }
@@ -539,6 +561,21 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[SMOOTH_N]),
             mean(&g[RBF]),
             mean(&g[RBF_N])
+        );
+        // The outlines add a point or two: side 25 / 26 / 25 %, and the front's face
+        // outline too 26 / 27 / 25 % (with click noise 15 / 20 / 19 %).
+        assert!(
+            mean(&g[OUTLINE]) > mean(&g[SMOOTH]) - 0.5
+                && mean(&g[FACE]) > mean(&g[OUTLINE]) - 0.5
+                && mean(&g[FACE_N]) > mean(&g[SMOOTH_N]) - 0.5,
+            "at {} m with the outlines the fit gains {:.0} % (side) and {:.0} % (and front; \
+             {:.0} % with click noise), without {:.0} % ({:.0} %)",
+            DISTANCES_M[d],
+            mean(&g[OUTLINE]),
+            mean(&g[FACE]),
+            mean(&g[FACE_N]),
+            mean(&g[SMOOTH]),
+            mean(&g[SMOOTH_N])
         );
     }
 }

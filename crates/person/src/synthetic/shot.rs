@@ -609,6 +609,45 @@ impl ShotTruth {
         out
     }
 
+    /// The face's exact outline in a front photo of the head at `positions` (the
+    /// photographed vertex positions, metres): the face's occluding contour from the
+    /// temples down the cheeks and the jaw to the chin, as
+    /// [`omokage_face_fit::outline::face_contour`] finds it on the photographed head
+    /// through this camera, without what is hidden, joined into a line of points at most a
+    /// pixel apart (pixels, for a points file's `outline`).
+    pub fn face_outline_px(&self, model: &GenericModel, positions: &[[f32; 3]]) -> Vec<[f64; 2]> {
+        let world: Vec<[f64; 3]> = positions.iter().map(|&p| self.world(p)).collect();
+        let eye = self.eye;
+        let contour = omokage_face_fit::outline::face_contour(
+            model,
+            &world,
+            |p| [eye[0] - p[0], eye[1] - p[1], eye[2] - p[2]],
+            |p| Some(self.project_world(p).0),
+        );
+        let seen: Vec<[f64; 2]> = contour
+            .iter()
+            .filter(|(v, _, _)| !self.occluded(positions[*v as usize]))
+            .map(|&(_, q, _)| q)
+            .collect();
+        // neighbours in the contour's order (round the nose) closer than 1 cm are joined
+        let join_px = 0.01 * self.focal_px / self.shot.distance_m as f64;
+        let mut out = Vec::new();
+        for (i, &a) in seen.iter().enumerate() {
+            out.push(a);
+            if let Some(&b) = seen.get(i + 1) {
+                let d = (b[0] - a[0]).hypot(b[1] - a[1]);
+                if d < join_px {
+                    let n = d.ceil() as usize;
+                    for k in 1..n {
+                        let t = k as f64 / n as f64;
+                        out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Model -> world.
     pub fn world(&self, p: [f32; 3]) -> [f64; 3] {
         apply(&self.head_transform, p)
