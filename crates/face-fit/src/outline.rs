@@ -1,4 +1,4 @@
-//! The head's outline in a side photo as dense evidence between the feature points.
+//! The head's outline in a photo as dense evidence between the feature points.
 //!
 //! A profile photo shows the whole curve of the head's midline: forehead, nose, lips, chin,
 //! throat, and over the top to the back of the head and the nape. The generic head's
@@ -11,15 +11,22 @@
 //! alone), and not next to a feature point (the points are better evidence). Those targets
 //! join the points in the side photo's interpolation with their own smoothing
 //! ([`OUTLINE_SMOOTHING`]).
+//!
+//! A front photo shows the face's outline from temple to temple round the jaw and the
+//! chin. There the occluding contour depends on the camera (the nearer it is, the further
+//! forward round the cheeks it runs), so it is found anew for each camera
+//! ([`face_contour`]: the skin edges between triangles that face the camera and ones that
+//! face away, of those the outermost seen from the nose tip) and moved the same way, along
+//! its normal in the image ([`face_outline_targets`]).
 
 use std::collections::HashMap;
 
 use omokage_generic_model::{GenericModel, Material, SideSilhouette, View};
 
 /// Angular spacing of the contour's vertices around the head's centre, degrees.
-const CONTOUR_STEP_DEG: f64 = 3.0;
+pub const CONTOUR_STEP_DEG: f64 = 3.0;
 /// Contour vertices closer than this to a side feature point are left to the point, metres.
-const NEAR_POINT_M: f64 = 0.008;
+pub const NEAR_POINT_M: f64 = 0.008;
 /// Farthest an outline may be from the contour's image to move it, metres (at the head).
 const MAX_MOVE_M: f64 = 0.012;
 /// How far along the contour (across its normal) the outline point may lie, metres.
@@ -35,7 +42,7 @@ pub const OUTLINE_SMOOTHING: f64 = 1.0;
 pub const FACE_AHEAD_OF_TRAGUS_M: f64 = 0.01;
 
 /// Cell size of the generic head's side silhouette, metres.
-const SILHOUETTE_CELL_M: f64 = 0.001;
+pub const SILHOUETTE_CELL_M: f64 = 0.001;
 
 /// The generic head's profile contour: midline skin vertices on the head's silhouette in a
 /// side view (within two cells of [`SILHOUETTE_CELL_M`] of its edge, so not the mouth's or the

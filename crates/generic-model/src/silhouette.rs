@@ -7,8 +7,8 @@ use crate::GenericModel;
 /// triangle covers its centre, so the boundary is unbiased to half a cell.
 ///
 /// Cell `(i, j)` spans z from `origin[0] + i * cell` and y from `origin[1] + j * cell`
-/// (metres): i grows toward the face (+z), j upward (+y). The mask has a border of at least
-/// two empty cells on every side.
+/// (metres): i grows toward the face (+z), j upward (+y). The rows are laid from the top of
+/// the triangles down, and the mask has a border of at least two empty cells on every side.
 #[derive(Debug, Clone)]
 pub struct SideSilhouette {
     /// The corner of cell (0, 0), (z, y) metres.
@@ -42,11 +42,15 @@ impl SideSilhouette {
         if lo[0] > hi[0] {
             (lo, hi) = ([0.0; 2], [0.0; 2]);
         }
-        let origin = [lo[0] - 2.0 * cell, lo[1] - 2.0 * cell];
         let (width, height) = (
             ((hi[0] - lo[0]) / cell).ceil() as usize + 5,
             ((hi[1] - lo[1]) / cell).ceil() as usize + 5,
         );
+        // the rows are laid from the top (two empty cells above the highest point)
+        let origin = [
+            lo[0] - 2.0 * cell,
+            hi[1] + 2.0 * cell - height as f64 * cell,
+        ];
         let mut inside = vec![false; width * height];
         for t in triangles {
             let q = t.map(|v| {
@@ -112,14 +116,14 @@ impl SideSilhouette {
         (-cells..=cells).any(|dj| (-cells..=cells).any(|di| !self.inside(i + di, j + dj)))
     }
 
-    /// The silhouette's boundary: for every inside cell and each of its 4 neighbours that is
-    /// outside, the midpoint of the side they share (z, y metres) and the outward normal
+    /// The silhouette's boundary, row by row from the top: for every inside cell and each of
+    /// its 4 neighbours that is outside, the midpoint of the side they share (z, y metres) and the outward normal
     /// (a unit step along z or y).
     pub fn boundary(&self) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
         let c = self.cell;
-        (0..self.height as isize).flat_map(move |j| {
+        (0..self.height as isize).rev().flat_map(move |j| {
             (0..self.width as isize).flat_map(move |i| {
-                [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)]
+                [(-1isize, 0isize), (1, 0), (0, 1), (0, -1)]
                     .into_iter()
                     .filter(move |&(di, dj)| self.inside(i, j) && !self.inside(i + di, j + dj))
                     .map(move |(di, dj)| {
