@@ -110,7 +110,7 @@
 //!    in the generic silhouette's normal there; `head_top` the outline's top at the generic
 //!    top's place less 1 cm of hair (kept within 2 cm of the generic proportion);
 //!    `forehead` on the outline a third of the way from the nasion up to the head top;
-//!    `back_of_head` the most posterior point; `upper_forehead`, `crown`, `occiput_upper`
+//!    `back_of_head` on the outline at the generic height; `upper_forehead`, `crown`, `occiput_upper`
 //!    the extremes in the generic normals there; `neck_front` / `neck_back` on the outline
 //!    2.5 cm below the chin; `throat` the deepest point between the chin and the neck's
 //!    front, `under_chin` the outline halfway between; `nape` the deepest point between the

@@ -1180,11 +1180,12 @@ const GENERIC_IOD_M: f64 = 0.0916;
 /// (toward the face, down): the mean offset of our rule from the generic head's vertex of
 /// that name on 20 synthetic people photographed as phones do and from ten times as far
 /// (`crates/landmarks/tests/synthetic.rs`), where the two agree: the back of the head's
-/// vertex lies below the most posterior point, the forehead's above a third of the way up,
+/// vertex lies above the outline at the generic head's height, the forehead's above a
+/// third of the way up,
 /// the upper forehead's behind the outline's extreme, the neck's front higher and further
 /// forward, the under-chin point further back.
 const SIDE_OFFSETS: &[(&str, f64, f64)] = &[
-    ("back_of_head", 0.0, 0.07),
+    ("back_of_head", 0.0, -0.045),
     ("forehead", 0.0, -0.09),
     ("upper_forehead", -0.09, 0.0),
     ("neck_front", 0.04, 0.055),
@@ -1338,11 +1339,15 @@ fn place_points(
         .map(|p| [p[0], fy])
         .unwrap_or(gp("forehead"));
     out.insert("forehead", (fh, Kind::OnOutline));
-    // The skull's outline points: the extreme in the generic normal there.
+    // The back of the head: the outline at the generic head's height (the back is too flat
+    // to place it by its shape: its most posterior point wanders up and down by 0.1
+    // inter-ocular distances; at the generic height it is off by half that).
     let boh_y = gp("back_of_head")[1];
-    let bo =
-        max_by(&mut back_in(boh_y - 0.04, boh_y + 0.04), &|p| -p[0]).unwrap_or(gp("back_of_head"));
+    let bo = max_by(&mut back_in(boh_y - 0.002, boh_y + 0.002), &|p| -p[0])
+        .map(|p| [p[0], boh_y])
+        .unwrap_or(gp("back_of_head"));
     out.insert("back_of_head", (bo, Kind::UnderHair));
+    // The skull's outline points: the extreme in the generic normal there.
     for (name, kind) in [
         ("upper_forehead", Kind::OnOutline),
         ("crown", Kind::UnderHair),
