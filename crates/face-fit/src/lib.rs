@@ -1023,7 +1023,10 @@ impl ViewPoints {
                     View::Front => [d[0], d[1]],
                     View::Side => [d[1], d[0]],
                 };
-                lambdas.push(outline::OUTLINE_SMOOTHING);
+                lambdas.push(match view {
+                    View::Front => outline::FACE_OUTLINE_SMOOTHING,
+                    View::Side => outline::OUTLINE_SMOOTHING,
+                });
                 centres.push(to_f64(model.positions[v as usize]));
                 values.push(val);
                 names.push(format!("outline at vertex {v}"));

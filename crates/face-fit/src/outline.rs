@@ -37,6 +37,15 @@ const MAX_NEIGHBOUR_M: f64 = 0.03;
 /// an outline is dense but each of its points is less sure than a feature point. 0.3, 1
 /// and 3 give the same face-region figures within a point (crates/person perspective_fit).
 pub const OUTLINE_SMOOTHING: f64 = 1.0;
+/// The same for a front photo's face outline (see [`face_contour`]).
+pub const FACE_OUTLINE_SMOOTHING: f64 = 3.0;
+
+/// The face's edge in a front photo: where the skin turns from facing the camera to facing
+/// more than this far away (the cosine of the angle between the surface normal and the
+/// direction to the camera). At the cheeks that is just inside the occluding contour; at
+/// the jaw, whose underside still faces a level camera a little, it is the jaw's edge the
+/// photo shows (an occluding contour, cosine 0, would be found only from above).
+pub const FACING_COS: f64 = 0.25;
 
 /// The face's outline in a front photo starts this far ahead of the tragus, metres.
 pub const FACE_AHEAD_OF_TRAGUS_M: f64 = 0.01;
@@ -195,7 +204,8 @@ fn move_across(
 /// (from a model point, any length), in front of the ears ([`FACE_AHEAD_OF_TRAGUS_M`]),
 /// from the chin's height to just over the temples, beside the eyes or below the mouth's
 /// corners (the eyes' and the nose's own contours are between), away from the front points
-/// ([`NEAR_POINT_M`]), and of those the farthest in the image from the nose tip within
+/// ([`NEAR_POINT_M`]), with the normal pointing away from the nose tip in the image, and
+/// of those the farthest in the image from the nose tip within
 /// each [`CONTOUR_STEP_DEG`] of direction (so not the nose's, the lips' or the eyelids'
 /// own contours). Each comes with where it is seen (`project`, pixels) and its outward
 /// normal there (a unit vector in the image).
@@ -237,7 +247,8 @@ pub fn face_contour(
         ]
     };
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    // each edge's facing triangles (bit 0: one faces the camera, bit 1: one faces away),
+    // each edge's facing triangles (bit 0: one faces the camera, bit 1: one faces away,
+    // both by FACING_COS),
     // and area-weighted vertex normals
     let mut edges: HashMap<(u32, u32), u8> = HashMap::new();
     let mut normals = vec![[0.0f64; 3]; current.len()];
@@ -245,11 +256,9 @@ pub fn face_contour(
         let [a, b, c] = t.map(|v| current[v as usize]);
         let n = cross(sub(b, a), sub(c, a));
         let mid = std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0);
-        let bit = if dot(n, toward_camera(mid)) > 0.0 {
-            1
-        } else {
-            2
-        };
+        let to = toward_camera(mid);
+        let cos = dot(n, to) / (dot(n, n) * dot(to, to)).sqrt().max(1e-30);
+        let bit = if cos > FACING_COS { 1 } else { 2 };
         for (i, j) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
             *edges.entry((i.min(j), i.max(j))).or_default() |= bit;
         }
@@ -301,6 +310,9 @@ pub fn face_contour(
             continue;
         }
         let (dx, dy) = (q[0] - centre[0], q[1] - centre[1]);
+        if d[0] * dx + d[1] * dy <= 0.0 {
+            continue; // facing the nose: a fold inside the face, or behind the jaw
+        }
         let angle = dy.atan2(dx).to_degrees().rem_euclid(360.0);
         let bin = ((angle / CONTOUR_STEP_DEG) as usize).min(bins - 1);
         let r = dx.hypot(dy);
@@ -384,5 +396,96 @@ mod tests {
         }
         let far = outline_targets(&contour, &current, &ring(0.13), 1000.0, project, back);
         assert!(far.is_empty());
+    }
+
+    #[test]
+    fn the_face_contour_runs_round_the_jaw_and_moves_out_to_a_wider_face() {
+        let model = GenericModel::load().unwrap();
+        let generic: Vec<[f64; 3]> = model.positions.iter().map(|p| p.map(f64::from)).collect();
+        // seen from the front, orthographically, at 1000 px per metre
+        let project = |p: [f64; 3]| Some([500.0 + 1000.0 * p[0], 500.0 - 1000.0 * p[1]]);
+        let back =
+            |px: [f64; 2], p: [f64; 3]| [(px[0] - 500.0) / 1000.0, (500.0 - px[1]) / 1000.0, p[2]];
+        let contour = face_contour(&model, &generic, |_| [0.0, 0.0, 1.0], project);
+        let at = |n: &str| model.positions[model.feature_point(n).unwrap().vertex as usize];
+        let mouth = at("mouth_r_corner");
+        let x = |v: u32| generic[v as usize][0];
+        let y = |v: u32| generic[v as usize][1];
+        let left = contour.iter().filter(|c| x(c.0) > 0.03).count();
+        let right = contour.iter().filter(|c| x(c.0) < -0.03).count();
+        let jaw = contour
+            .iter()
+            .filter(|c| x(c.0).abs() < 0.03 && y(c.0) < mouth[1] as f64 - 0.02)
+            .count();
+        assert!(
+            left >= 8 && right >= 8 && jaw >= 3,
+            "{left} / {right} / {jaw}"
+        );
+        // the sides are the face's edge: within 4 mm of the widest skin ahead of the ears at
+        // their height
+        let tragus = at("tragus")[2] as f64 + FACE_AHEAD_OF_TRAGUS_M;
+        let skin: Vec<u32> = model.triangles[model.part(Material::Skin)]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        let on_edge = contour
+            .iter()
+            .filter(|c| x(c.0).abs() > 0.03)
+            .filter(|c| {
+                let widest = skin
+                    .iter()
+                    .filter(|&&v| {
+                        generic[v as usize][2] >= tragus
+                            && (y(v) - y(c.0)).abs() < 0.003
+                            && x(v) * x(c.0) > 0.0
+                    })
+                    .map(|&v| x(v).abs())
+                    .fold(0.0, f64::max);
+                x(c.0).abs() > widest - 0.004
+            })
+            .count();
+        assert!(
+            on_edge * 10 >= (left + right) * 9,
+            "{on_edge} of {}",
+            left + right
+        );
+
+        // a face 6 % wider: its outline (the wide head's contour, joined up) draws the
+        // sides out by about 6 % of their distance from the midline
+        let wide: Vec<[f64; 3]> = generic.iter().map(|p| [p[0] * 1.06, p[1], p[2]]).collect();
+        let seen: Vec<[f64; 2]> = face_contour(&model, &wide, |_| [0.0, 0.0, 1.0], project)
+            .into_iter()
+            .map(|(_, q, _)| q)
+            .collect();
+        let mut outline = Vec::new();
+        for pair in seen.windows(2) {
+            let (a, b) = (pair[0], pair[1]);
+            let d = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let n = if d < 10.0 { d.ceil() as usize } else { 1 };
+            for k in 0..n {
+                let t = k as f64 / n as f64;
+                outline.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+            }
+        }
+        let targets = face_outline_targets(&contour, &generic, &outline, 1000.0, back);
+        assert!(
+            targets.len() * 2 >= contour.len(),
+            "{} of {}",
+            targets.len(),
+            contour.len()
+        );
+        let sides: Vec<f64> = targets
+            .iter()
+            .filter(|(v, _)| x(*v).abs() > 0.05)
+            .map(|&(v, t)| t[0] / x(v) - 1.0)
+            .collect();
+        assert!(sides.len() >= 6, "{} side targets", sides.len());
+        let mean = sides.iter().sum::<f64>() / sides.len() as f64;
+        assert!(
+            (0.04..0.08).contains(&mean),
+            "sides moved out by {:.1} %",
+            100.0 * mean
+        );
     }
 }

@@ -163,8 +163,9 @@ pub(crate) struct FitArgs {
     pub(crate) projection: ProjectionArg,
     /// How the head meets the points: `smooth` (radial basis functions with a smoothing
     /// term) follows each point as far as its neighbours agree, so a point placed a little
-    /// off dents the head less, and moves the head's profile onto a side photo's outline;
-    /// `rbf` is the paper's interpolation alone, exactly through every point.
+    /// off dents the head less, and moves the head's profile onto a side photo's outline
+    /// (and the face's edge onto a front file's `outline`, when it has one); `rbf` is the
+    /// paper's interpolation alone, exactly through every point.
     #[arg(long, value_enum, default_value = "smooth")]
     pub(crate) method: MethodArg,
     /// Output person directory (person.toml, mesh.bin, texture.png); replaced atomically.

@@ -6,8 +6,8 @@
 //! When the points file carries confidences (the automatic point finder writes them), each
 //! point is drawn in the colour of its confidence instead: green at least [`CONFIDENT`],
 //! yellow at least [`DOUBTFUL`], red below (white: a point without one, e.g. marked by
-//! hand in a file of found points). A side photo's outline (found with the points) is drawn
-//! as a cyan trail.
+//! hand in a file of found points). A file's outline (a side photo's is found with the
+//! points) is drawn as a cyan trail.
 
 use omokage_face_fit::{PointsFile, ViewFit, project};
 use omokage_generic_model::{GenericModel, View};
@@ -133,7 +133,7 @@ pub fn draw_check(
     let r = 2.5 * scale as f32;
     let by_confidence = !points.confidence.is_empty();
     let link = if by_confidence { LINK_GREY } else { LINK };
-    // the outline the fit moves the profile onto, under the points
+    // the outline the fit moves the head's contour onto, under the points
     for &o in &points.outline {
         let q = to_view(o);
         c.disc(q[0], q[1], 0.8 * scale as f32, OUTLINE);
