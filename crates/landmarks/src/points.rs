@@ -162,15 +162,23 @@ pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<
         ("brow_r_top", &BROW_R_UPPER, &BROW_R_LOWER),
         ("brow_l_top", &BROW_L_UPPER, &BROW_L_LOWER),
     ] {
-        // The highest point of the brow's middle line (between its upper and lower edges).
-        let best = upper
+        // The highest point of the brow's middle line (between its upper and lower edges):
+        // the top of the parabola through its highest mesh point and their neighbours (the
+        // mesh points are a quarter of the brow apart).
+        let line: Vec<[f64; 2]> = upper
             .iter()
             .zip(lower.iter())
-            .map(|(&i, &j)| mid(i, j))
-            .min_by(|p, q| frame.local(*p)[1].total_cmp(&frame.local(*q)[1]));
-        if let Some(p) = best {
-            put(name, p, inner, Source::Mesh);
-        }
+            .map(|(&i, &j)| frame.local(mid(i, j)))
+            .collect();
+        let Some(k) = (0..line.len()).min_by(|&a, &b| line[a][1].total_cmp(&line[b][1])) else {
+            continue;
+        };
+        let top = if k > 0 && k + 1 < line.len() {
+            parabola_top(line[k - 1], line[k], line[k + 1]).unwrap_or(line[k])
+        } else {
+            line[k]
+        };
+        put(name, frame.photo(top[0], top[1]), inner, Source::Mesh);
     }
 
     // Heights in the face frame (pixels, down positive).
@@ -428,6 +436,27 @@ const MESH_POINTS: &[(&str, usize)] = &[
 
 /// The subnasale's mesh point.
 const SUBNASALE: usize = 2;
+
+/// The extreme of the parabola `y(x)` through three points (`b` the extreme one of them),
+/// kept between `a` and `c`; `None` when they are in a line or not ordered along x.
+fn parabola_top(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<[f64; 2]> {
+    let (d1, d2) = (b[0] - a[0], c[0] - b[0]);
+    if d1 * d2 <= 0.0 {
+        return None;
+    }
+    // y = y_b + s (x - x_b) + q (x - x_b)^2 through a and c
+    let (s1, s2) = ((b[1] - a[1]) / d1, (c[1] - b[1]) / d2);
+    let q = (s2 - s1) / (d1 + d2);
+    if q.abs() < 1e-12 {
+        return None;
+    }
+    let s = s1 + q * d1;
+    let lo = a[0].min(c[0]);
+    let hi = a[0].max(c[0]);
+    let x = (b[0] - s / (2.0 * q)).clamp(lo, hi);
+    let t = x - b[0];
+    Some([x, b[1] + s * t + q * t * t])
+}
 
 /// Named points halfway between two mesh points (the brow's ends, between its upper and
 /// lower edges).
