@@ -129,10 +129,14 @@
 //! Confidence: `b = (1 - residual / 8 mm) x 1.2`, clamped to 0.3 ..= 1 (x 0.6 when the
 //! direction is uncertain), times 0.85 for the profile's shape points (nose, lips, nasion,
 //! chin), 0.6 for outline points placed by height or direction, 0.45 where hair may cover
-//! the skull (head top, crown, back of the head, nape, neck's back), 0.6 for the face's
-//! inside points and 0.5 for the jaw and the ear (as accurate as the outline's on far
-//! photos, 0.03-0.05 inter-ocular distances, but up to twice that at 0.6-1.5 m, where the
-//! jaw and ear are nearer the camera than the profile).
+//! the skull (head top, crown, back of the head, nape, neck's back), 0.35 for the face's
+//! inside points (the eye corner, the nose's wing, the mouth's corner: carried from the
+//! profile, they are off the midline, so the head's turn and perspective move them; the
+//! eye's is the side view's least accurate point, 0.076 inter-ocular distances median, and
+//! at 0.6 the fits were worse, 71 % of the exact points' gain kept against 73 %) and 0.5
+//! for the jaw and the ear (as accurate as the outline's on far photos, 0.03-0.05
+//! inter-ocular distances, but up to twice that at 0.6-1.5 m, where the jaw and ear are
+//! nearer the camera than the profile).
 //!
 //! [`Models::view`] tells front from profile: the mesh's yaw under [`CLEARLY_FRONT_YAW_DEG`]
 //! is a front photo, and so is one under [`FRONT_MAX_YAW_DEG`] whose outline is no clear

@@ -1161,7 +1161,7 @@ impl Kind {
             Kind::Shape => 0.85,
             Kind::OnOutline => 0.6,
             Kind::UnderHair => 0.45,
-            Kind::FaceInside => 0.6,
+            Kind::FaceInside => 0.35,
             Kind::HeadInside => 0.5,
         }
     }

@@ -784,13 +784,13 @@ fn found_points_are_near_the_true_ones() {
 /// shots, front + side (12 with the exact interpolation, which gains more from exact
 /// points and far less from found ones).
 const MIN_GAIN_MM: f64 = 0.5;
-/// The mean kept fraction issue 10 asks for (not reached yet: 71 % measured with the
+/// The mean kept fraction issue 10 asks for (not reached yet: 73 % measured with the
 /// smoothed fit and the side outline; before the brows' tops were interpolated 66 %, and
 /// then 57 % with the exact interpolation, 46 % with the weak-perspective fit), printed
 /// beside the measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (71 %; the mean of 10 people moves a few points
+/// little under what the points give now (73 %; the mean of 10 people moves a few points
 /// with any change).
 const MIN_MEAN_KEPT: f64 = 0.62;
 
