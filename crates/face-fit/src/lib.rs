@@ -15,7 +15,7 @@
 //!    eq. 3 gets a smoothing term, `U_fea^k = sum_i f(r_ik) u^i + lambda_k u^k`, so the field
 //!    meets each point only as far as its neighbours agree ([`Method::Rbf`]: exactly).
 //!    A side photo's outline adds targets on the generic head's profile contour, a front
-//!    photo's on the face's occluding contour (see [`outline`]).
+//!    photo's on the face's edge (see [`outline`]).
 //! 3. Front gives `(x_front, y_front)`, side `(y_side, z_side)`; combined by eq. 5:
 //!    `x = x_front`, `y = (y_front + y_side) / 2`, `z = z_side`. With a front photo only,
 //!    `y = y_front` and z stays the generic model's.
@@ -165,8 +165,8 @@ pub struct PointsFile {
     /// Pixel positions `[x, y]` on the head's outline in the photo (any order, any density;
     /// the automatic point finder writes the edge of the person's segmentation in a side
     /// photo). The smoothed fit ([`Method::Smooth`]) moves the generic head's profile
-    /// contour onto a side photo's outline, and the face's occluding contour (temples,
-    /// cheeks, jaw) onto a front photo's (see [`outline`]); the paper's exact
+    /// contour onto a side photo's outline, and the face's edge (temples, cheeks, jaw) onto
+    /// a front photo's (see [`outline`]); the paper's exact
     /// interpolation ([`Method::Rbf`]) does not use it.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub outline: Vec<[f64; 2]>,
@@ -1101,6 +1101,7 @@ impl ViewPoints {
         };
         self.interpolate(model, targets, how, camera, &extra)
     }
+
     /// The front photo's interpolation with its outline: `first` (from the points alone)
     /// when the photo has none or the interpolation is the paper's exact one; else again
     /// with the outline's targets for the face's contour (see [`outline::face_contour`]) of

@@ -13,11 +13,11 @@
 //! ([`OUTLINE_SMOOTHING`]).
 //!
 //! A front photo shows the face's outline from temple to temple round the jaw and the
-//! chin. There the occluding contour depends on the camera (the nearer it is, the further
+//! chin. Where the face's edge lies depends on the camera (the nearer it is, the further
 //! forward round the cheeks it runs), so it is found anew for each camera
-//! ([`face_contour`]: the skin edges between triangles that face the camera and ones that
-//! face away, of those the outermost seen from the nose tip) and moved the same way, along
-//! its normal in the image ([`face_outline_targets`]).
+//! ([`face_contour`]: the skin edges between triangles that face the camera and ones turned
+//! away from it, of those the outermost seen from the nose tip) and moved the same way,
+//! along its normal in the image ([`face_outline_targets`]).
 
 use std::collections::HashMap;
 
@@ -198,17 +198,17 @@ fn move_across(
     out
 }
 
-/// The face's outline in a front photo, from the temples down the cheeks and the jaw to
-/// the chin, as vertices of the head at `current` (metres, the model's vertex order): the
-/// skin vertices on its occluding contour for a camera that `toward_camera` points to
-/// (from a model point, any length), in front of the ears ([`FACE_AHEAD_OF_TRAGUS_M`]),
-/// from the chin's height to just over the temples, beside the eyes or below the mouth's
-/// corners (the eyes' and the nose's own contours are between), away from the front points
-/// ([`NEAR_POINT_M`]), with the normal pointing away from the nose tip in the image, and
-/// of those the farthest in the image from the nose tip within
-/// each [`CONTOUR_STEP_DEG`] of direction (so not the nose's, the lips' or the eyelids'
-/// own contours). Each comes with where it is seen (`project`, pixels) and its outward
-/// normal there (a unit vector in the image).
+/// The face's edge in a front photo, from the temples down the cheeks and the jaw to the
+/// chin, as vertices of the head at `current` (metres, the model's vertex order): the skin
+/// vertices between triangles that face a camera `toward_camera` points to (from a model
+/// point, any length) and ones turned away from it past [`FACING_COS`], in front of the
+/// ears ([`FACE_AHEAD_OF_TRAGUS_M`]), from the chin's height to just over the temples,
+/// beside the eyes or below the mouth's corners (the eyes' and the nose's own edges are
+/// between), away from the front points ([`NEAR_POINT_M`]), with the normal pointing away
+/// from the nose tip in the image, and of those the farthest in the image from the nose tip
+/// within each [`CONTOUR_STEP_DEG`] of direction (so not the nose's, the lips' or the
+/// eyelids' own edges). Each comes with where it is seen (`project`, pixels) and its
+/// outward normal there (a unit vector in the image).
 pub fn face_contour(
     model: &GenericModel,
     current: &[[f64; 3]],

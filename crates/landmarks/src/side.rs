@@ -1181,9 +1181,8 @@ const GENERIC_IOD_M: f64 = 0.0916;
 /// that name on 20 synthetic people photographed as phones do and from ten times as far
 /// (`crates/landmarks/tests/synthetic.rs`), where the two agree: the back of the head's
 /// vertex lies above the outline at the generic head's height, the forehead's above a
-/// third of the way up,
-/// the upper forehead's behind the outline's extreme, the neck's front higher and further
-/// forward, the under-chin point further back.
+/// third of the way up, the upper forehead's behind the outline's extreme, the neck's front
+/// higher and further forward, the under-chin point further back.
 const SIDE_OFFSETS: &[(&str, f64, f64)] = &[
     ("back_of_head", 0.0, -0.045),
     ("forehead", 0.0, -0.09),

@@ -610,8 +610,8 @@ impl ShotTruth {
     }
 
     /// The face's exact outline in a front photo of the head at `positions` (the
-    /// photographed vertex positions, metres): the face's occluding contour from the
-    /// temples down the cheeks and the jaw to the chin, as
+    /// photographed vertex positions, metres): the face's edge from the temples down the
+    /// cheeks and the jaw to the chin, as
     /// [`omokage_face_fit::outline::face_contour`] finds it on the photographed head
     /// through this camera, without what is hidden, joined into a line of points at most a
     /// pixel apart (pixels, for a points file's `outline`).
