@@ -25,7 +25,8 @@ use omokage_generic_model::{GenericModel, Material, SideSilhouette, View};
 
 /// Angular spacing of the contour's vertices around the head's centre, degrees.
 pub const CONTOUR_STEP_DEG: f64 = 3.0;
-/// Contour vertices closer than this to a side feature point are left to the point, metres.
+/// Contour vertices closer than this to a feature point of the photo's view are left to
+/// the point, metres.
 pub const NEAR_POINT_M: f64 = 0.008;
 /// Farthest an outline may be from the contour's image to move it, metres (at the head).
 const MAX_MOVE_M: f64 = 0.012;
@@ -54,8 +55,8 @@ pub const FACE_AHEAD_OF_TRAGUS_M: f64 = 0.01;
 pub const SILHOUETTE_CELL_M: f64 = 0.001;
 
 /// The generic head's profile contour: midline skin vertices on the head's silhouette in a
-/// side view (within two cells of [`SILHOUETTE_CELL_M`] of its edge, so not the mouth's or the
-/// throat's inside), each the farthest from the head's centre within [`CONTOUR_STEP_DEG`]
+/// side view (within two cells of [`SILHOUETTE_CELL_M`] of its edge, so not the mouth's or
+/// the throat's inside), each the farthest from the head's centre within [`CONTOUR_STEP_DEG`]
 /// of direction, ordered around the centre, without those near a side feature point or
 /// below the neck's points (the neck's cut, a collar).
 pub fn profile_contour(model: &GenericModel) -> Vec<u32> {
