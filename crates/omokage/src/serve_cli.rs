@@ -772,14 +772,15 @@ async fn export(
                 .map_err(internal),
             _ => {
                 let head = studio.head(&req.person)?;
-                talking::validate(req.size, 25).map_err(|e| bad(e.to_string()))?;
+                let size = talking::FrameSize::square(req.size);
+                talking::validate(size, 25).map_err(|e| bad(e.to_string()))?;
                 let path = std::env::temp_dir().join(format!(
                     "omokage-studio-{}-{}.mp4",
                     std::process::id(),
                     EXPORTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
                 ));
                 let options = talking::VideoOptions {
-                    size: req.size,
+                    size,
                     ..Default::default()
                 };
                 let output = talking::VideoOutput::Mp4 {

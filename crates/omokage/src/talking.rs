@@ -47,8 +47,11 @@ pub const DEFAULT_BACKGROUND: [u8; 4] = [206, 208, 214, 255];
 /// Everything that can go wrong while making a talking-head video.
 #[derive(Debug, thiserror::Error)]
 pub enum TalkError {
-    #[error("invalid video size {0}: must be an even number of pixels in 16..=2048")]
-    BadSize(u32),
+    #[error(
+        "invalid video size {0}: width and height must be even numbers of pixels in \
+         16..=2048 (give one number for a square, or WIDTHxHEIGHT)"
+    )]
+    BadSize(String),
     #[error("invalid frame rate {0}: must be 1..=60 frames per second")]
     BadFps(u32),
     #[error("invalid background colour {0:?}: use #RRGGBB")]
@@ -75,10 +78,64 @@ pub enum TalkError {
     Thread,
 }
 
+/// A video frame's size, pixels. Written `640` (a square) or `1920x1080`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameSize {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+}
+
+impl FrameSize {
+    /// A square frame `side x side` pixels.
+    pub fn square(side: u32) -> Self {
+        FrameSize {
+            width: side,
+            height: side,
+        }
+    }
+
+    /// Whether both sides are even and in [`MIN_SIZE`]`..=`[`MAX_SIZE`].
+    pub fn is_valid(self) -> bool {
+        [self.width, self.height]
+            .iter()
+            .all(|s| (MIN_SIZE..=MAX_SIZE).contains(s) && s.is_multiple_of(2))
+    }
+}
+
+impl std::fmt::Display for FrameSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}", self.width, self.height)
+    }
+}
+
+impl std::str::FromStr for FrameSize {
+    type Err = TalkError;
+
+    /// `N` (a square) or `WxH` (also `W*H`); checked with [`FrameSize::is_valid`].
+    fn from_str(s: &str) -> Result<Self, TalkError> {
+        let bad = || TalkError::BadSize(s.to_string());
+        let t = s.trim();
+        let size = match t.split_once(['x', 'X', '*']) {
+            Some((w, h)) => FrameSize {
+                width: w.trim().parse().map_err(|_| bad())?,
+                height: h.trim().parse().map_err(|_| bad())?,
+            },
+            None => FrameSize::square(t.parse().map_err(|_| bad())?),
+        };
+        if size.is_valid() {
+            Ok(size)
+        } else {
+            Err(bad())
+        }
+    }
+}
+
 /// Checks a size and a frame rate before anything is computed.
-pub fn validate(size: u32, fps: u32) -> Result<(), TalkError> {
-    if !(MIN_SIZE..=MAX_SIZE).contains(&size) || !size.is_multiple_of(2) {
-        return Err(TalkError::BadSize(size));
+pub fn validate(size: FrameSize, fps: u32) -> Result<(), TalkError> {
+    if !size.is_valid() {
+        return Err(TalkError::BadSize(size.to_string()));
     }
     if !(MIN_FPS..=MAX_FPS).contains(&fps) {
         return Err(TalkError::BadFps(fps));
@@ -214,6 +271,9 @@ pub fn frame_count(duration_s: f64, fps: u32) -> usize {
 }
 
 /// Renders frames of one head at one size.
+///
+/// The head fills the frame's height as it fills a square one; in a frame taller than wide
+/// it fills the width instead, and sits in the upper part ([`PORTRAIT_HEAD_CENTRE`]).
 pub struct FaceRenderer<'a> {
     head: &'a Head,
     renderer: Renderer,
@@ -224,25 +284,37 @@ pub struct FaceRenderer<'a> {
     blink: Option<&'a Shape>,
     positions: Vec<[f32; 3]>,
     pivot: [f32; 3],
+    /// The model point at the frame's centre, model units.
     centre: [f32; 3],
+    /// The frame's height in model units.
     extent: f32,
-    size: u32,
+    size: FrameSize,
 }
 
+/// In a frame taller than wide, the head's centre is this far down, a fraction of the
+/// frame's height (above the middle, where a person's head is in a portrait).
+pub const PORTRAIT_HEAD_CENTRE: f32 = 0.4;
+
 impl<'a> FaceRenderer<'a> {
-    /// A `size x size` renderer with a front orthographic camera framing the head.
-    pub fn new(head: &'a Head, size: u32, background: Background) -> Result<Self, TalkError> {
+    /// A renderer of `size` with a front orthographic camera framing the head.
+    pub fn new(head: &'a Head, size: FrameSize, background: Background) -> Result<Self, TalkError> {
         validate(size, MIN_FPS)?;
-        let f = omokage_person::preview::framing(&head.mesh.positions);
+        let mut f = omokage_person::preview::framing(&head.mesh.positions);
         let mut lo = f32::INFINITY;
         for p in &head.mesh.positions {
             lo = lo.min(p[1]);
+        }
+        let head_centre = f.centre;
+        if size.height > size.width {
+            // the head across the width, its centre above the middle
+            f.extent *= size.height as f32 / size.width as f32;
+            f.centre[1] -= (0.5 - PORTRAIT_HEAD_CENTRE) * f.extent;
         }
         let camera = omokage_person::preview::view_camera(omokage_generic_model::View::Front, &f);
         let shapes = MouthShape::ALL.map(|s| head.mesh.shape(s.name()));
         Ok(FaceRenderer {
             head,
-            renderer: Renderer::new(size, size)?,
+            renderer: Renderer::new(size.width, size.height)?,
             camera,
             light: Light::default(),
             background,
@@ -250,7 +322,11 @@ impl<'a> FaceRenderer<'a> {
             blink: head.mesh.shape("blink"),
             positions: head.mesh.positions.clone(),
             // Turn about the neck, below the head's centre.
-            pivot: [f.centre[0], lo + 0.2 * (f.centre[1] - lo), f.centre[2]],
+            pivot: [
+                head_centre[0],
+                lo + 0.2 * (head_centre[1] - lo),
+                head_centre[2],
+            ],
             centre: f.centre,
             extent: f.extent,
             size,
@@ -303,10 +379,11 @@ impl<'a> FaceRenderer<'a> {
         let q: [f32; 3] = std::array::from_fn(|r| {
             m[r][0] * point[0] + m[r][1] * point[1] + m[r][2] * point[2] + m[r][3]
         });
-        let s = self.size as f32 / self.extent;
+        let (w, h) = (self.size.width as f32, self.size.height as f32);
+        let s = h / self.extent;
         [
-            (q[0] - self.centre[0]) * s + self.size as f32 / 2.0,
-            (self.centre[1] - q[1]) * s + self.size as f32 / 2.0,
+            (q[0] - self.centre[0]) * s + w / 2.0,
+            (self.centre[1] - q[1]) * s + h / 2.0,
         ]
     }
 
@@ -362,7 +439,7 @@ pub enum VideoOutput {
 #[derive(Debug, Clone)]
 pub struct VideoOptions {
     /// Width and height, pixels.
-    pub size: u32,
+    pub size: FrameSize,
     /// Frames per second.
     pub fps: u32,
     /// A colour, or an image stretched to the frame.
@@ -374,7 +451,7 @@ pub struct VideoOptions {
 impl Default for VideoOptions {
     fn default() -> Self {
         VideoOptions {
-            size: 640,
+            size: FrameSize::square(640),
             fps: 25,
             background: Background::Color(DEFAULT_BACKGROUND),
             plan: PlanConfig {
@@ -443,12 +520,20 @@ pub fn render_video(
                 AudioChoice::Aac => AudioConfig::aac_48k(),
                 AudioChoice::Opus => AudioConfig::opus_48k(),
             };
-            let mut w = Mp4Writer::create(path, VideoConfig::new(size, size, fps), Some(a))?;
+            let config = VideoConfig::new(size.width, size.height, fps);
+            let mut w = Mp4Writer::create(path, config, Some(a))?;
             w.push_audio(&speech.samples);
             Writer::Mp4(Box::new(w))
         }
-        VideoOutput::Gif(path) => Writer::Gif(Box::new(GifWriter::create(path, size, size, fps)?)),
-        VideoOutput::Frames(dir) => Writer::Frames(PngSequenceWriter::create(dir, size, size)?),
+        VideoOutput::Gif(path) => Writer::Gif(Box::new(GifWriter::create(
+            path,
+            size.width,
+            size.height,
+            fps,
+        )?)),
+        VideoOutput::Frames(dir) => {
+            Writer::Frames(PngSequenceWriter::create(dir, size.width, size.height)?)
+        }
     };
     let mut face = FaceRenderer::new(head, size, options.background.clone())?;
     let mut encode_s = 0.0;

@@ -21,9 +21,11 @@ pub struct VideoArgs {
     /// generic head].
     #[arg(long, value_name = "DIR")]
     pub person: Option<PathBuf>,
-    /// Video width and height in pixels (even, 16 to 2048).
-    #[arg(long, default_value_t = 640)]
-    pub size: u32,
+    /// Video size in pixels: one number for a square (`640`), or WIDTHxHEIGHT (`1920x1080`,
+    /// `1080x1920` for vertical video); each side even, 16 to 2048. The head fills the
+    /// height, or in a vertical frame the width, above the middle.
+    #[arg(long, value_name = "N|WxH", default_value = "640")]
+    pub size: String,
     /// Video frames per second (1 to 60).
     #[arg(long, default_value_t = 25)]
     pub fps: u32,
@@ -105,7 +107,8 @@ pub fn plan_outputs(
     if outputs.is_empty() && args.display_plan.is_none() {
         return Ok((wav, None));
     }
-    talking::validate(args.size, args.fps)?;
+    let size: talking::FrameSize = args.size.parse()?;
+    talking::validate(size, args.fps)?;
     if !(-100.0..=200.0).contains(&args.lead_ms) {
         bail!("invalid --lead-ms {}: must be -100 to 200", args.lead_ms);
     }
@@ -127,7 +130,7 @@ pub fn plan_outputs(
         None => Head::generic()?,
     };
     let options = VideoOptions {
-        size: args.size,
+        size,
         fps: args.fps,
         background,
         plan: omokage_display_plan::PlanConfig {

@@ -215,7 +215,7 @@ fn mouth_shapes_at_vowel_centres_and_closures() {
     let size = 320;
     let mut face = FaceRenderer::new(
         &head,
-        size,
+        talking::FrameSize::square(size),
         omokage_render::Background::Color([0, 0, 0, 255]),
     )
     .unwrap();
@@ -346,6 +346,16 @@ fn bad_video_input_gives_clear_errors_and_no_output() {
         "invalid video size 641",
         &out,
     );
+    assert_fails(
+        &["say", "あ", "-o", o, "--size", "320x181"],
+        "invalid video size 320x181",
+        &out,
+    );
+    assert_fails(
+        &["say", "あ", "-o", o, "--size", "320by180"],
+        "WIDTHxHEIGHT",
+        &out,
+    );
     let missing = dir.join("nobody");
     assert_fails(
         &["say", "あ", "-o", o, "--person", missing.to_str().unwrap()],
@@ -405,6 +415,107 @@ fn gif_and_png_frames_are_written() {
     assert!(bytes.starts_with(b"GIF8"));
     let n = std::fs::read_dir(&frames).unwrap().count();
     assert!(n >= 5, "{n} PNG frames");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The box `[left, top, right, bottom]` (pixels, exclusive) of a PNG frame's pixels that are
+/// not the black background, and the frame's size.
+fn head_box(png: &Path) -> ([usize; 4], [usize; 2]) {
+    let img = image::open(png).unwrap().to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mut b = [w, h, 0, 0];
+    for (x, y, p) in img.enumerate_pixels() {
+        if p.0.iter().map(|&c| c as u32).sum::<u32>() > 60 {
+            let (x, y) = (x as usize, y as usize);
+            b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
+        }
+    }
+    (b, [w, h])
+}
+
+#[test]
+fn any_frame_size_wide_and_vertical() {
+    let dir = tempdir("sizes");
+    let say = |size: &str, out: &Path, frames: &Path| {
+        let o = common::bin()
+            .args([
+                "say",
+                "こんにちは。",
+                "-q",
+                "--fps",
+                "5",
+                "--background",
+                "#000000",
+            ])
+            .args(["--size", size, "-o"])
+            .arg(out)
+            .arg("--frames")
+            .arg(frames)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{size}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    let first = |frames: &Path| {
+        let mut names: Vec<_> = std::fs::read_dir(frames)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        names.sort();
+        names[0].clone()
+    };
+    // square, wide and vertical frames of the same speech
+    let (sq, wide, tall) = (dir.join("sq"), dir.join("wide"), dir.join("tall"));
+    say("160", &dir.join("sq.gif"), &sq);
+    say("320x180", &dir.join("wide.mp4"), &wide);
+    say("180x320", &dir.join("tall.gif"), &tall);
+    let (s, s_size) = head_box(&first(&sq));
+    let (w, w_size) = head_box(&first(&wide));
+    let (t, t_size) = head_box(&first(&tall));
+    assert_eq!(
+        (s_size, w_size, t_size),
+        ([160, 160], [320, 180], [180, 320])
+    );
+    let centre_x = |b: [usize; 4]| (b[0] + b[2]) as f64 / 2.0;
+    let height = |b: [usize; 4]| (b[3] - b[1]) as f64;
+    let width = |b: [usize; 4]| (b[2] - b[0]) as f64;
+    // wide: the head as tall (relative to the frame) as in the square, in the middle
+    assert!(
+        (height(w) / 180.0 - height(s) / 160.0).abs() < 0.03,
+        "head {} of 180 px high, {} of 160 in the square",
+        height(w),
+        height(s)
+    );
+    assert!((centre_x(w) - 160.0).abs() < 4.0, "wide: head box {w:?}");
+    // vertical: the head as wide (relative to the frame) as in the square, clear of the
+    // sides and the top, above the middle
+    assert!(
+        (width(t) / 180.0 - width(s) / 160.0).abs() < 0.03,
+        "head {} of 180 px wide, {} of 160 in the square",
+        width(t),
+        width(s)
+    );
+    assert!(
+        (centre_x(t) - 90.0).abs() < 4.0 && t[0] > 0 && t[2] < 180,
+        "tall: {t:?}"
+    );
+    let middle = (t[1] + t[3]) as f64 / 2.0 / 320.0;
+    assert!(
+        t[1] > 0 && middle < 0.5,
+        "tall: head box {t:?}, its middle at {middle:.2}"
+    );
+    if have_ffmpeg() {
+        let o = Command::new("ffprobe")
+            .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+            .args(["stream=width,height", "-of", "csv=p=0"])
+            .arg(dir.join("wide.mp4"))
+            .output()
+            .unwrap();
+        assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), "320,180");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
