@@ -20,7 +20,7 @@ use omokage_person::{HeadMesh, Person, PersonError, Shape, Texture};
 use omokage_render::transform::{Mat4, mul, rotate_x, rotate_y, rotate_z, translate};
 use omokage_render::{Background, Camera, Light, Mesh, RenderError, Renderer};
 use omokage_video::{
-    AudioConfig, GifWriter, Mp4Writer, PngSequenceWriter, VideoConfig, VideoError,
+    ApngWriter, AudioConfig, GifWriter, Mp4Writer, PngSequenceWriter, VideoConfig, VideoError,
 };
 
 use crate::engine::{Speech, SpeechPlan};
@@ -431,6 +431,9 @@ pub enum VideoOutput {
     Mp4 { path: PathBuf, audio: AudioChoice },
     /// An animated GIF (no sound).
     Gif(PathBuf),
+    /// An animated PNG (no sound), alpha kept: with a transparent background the head can
+    /// be laid over other footage.
+    Apng(PathBuf),
     /// A folder of `frame_NNNNNN.png`.
     Frames(PathBuf),
 }
@@ -476,6 +479,7 @@ pub struct VideoStats {
 enum Writer {
     Mp4(Box<Mp4Writer>),
     Gif(Box<GifWriter>),
+    Apng(Box<ApngWriter>),
     Frames(PngSequenceWriter),
 }
 
@@ -484,6 +488,7 @@ impl Writer {
         match self {
             Writer::Mp4(w) => w.push_frame(rgba),
             Writer::Gif(w) => w.push_frame(rgba),
+            Writer::Apng(w) => w.push_frame(rgba),
             Writer::Frames(w) => w.push_frame(rgba),
         }
     }
@@ -492,6 +497,7 @@ impl Writer {
         match self {
             Writer::Mp4(w) => w.finish().map(|_| ()),
             Writer::Gif(w) => w.finish().map(|_| ()),
+            Writer::Apng(w) => w.finish().map(|_| ()),
             Writer::Frames(w) => w.finish().map(|_| ()),
         }
     }
@@ -530,6 +536,13 @@ pub fn render_video(
             size.width,
             size.height,
             fps,
+        )?)),
+        VideoOutput::Apng(path) => Writer::Apng(Box::new(ApngWriter::create(
+            path,
+            size.width,
+            size.height,
+            fps,
+            u32::try_from(n).map_err(|_| VideoError::TooManyFrames(u32::MAX))?,
         )?)),
         VideoOutput::Frames(dir) => {
             Writer::Frames(PngSequenceWriter::create(dir, size.width, size.height)?)

@@ -36,9 +36,14 @@ pub struct VideoArgs {
     /// mouth shapes already leads by about 30 ms, so the default takes 15 ms back).
     #[arg(long, value_name = "MS", default_value_t = talking::DEFAULT_LEAD_MS, allow_negative_numbers = true)]
     pub lead_ms: f64,
-    /// Video background: a colour (#RRGGBB) or an image file (PNG or JPEG, stretched to the
-    /// frame).
-    #[arg(long, value_name = "#RRGGBB|IMAGE", default_value = "#CED0D6")]
+    /// Video background: a colour (#RRGGBB), an image file (PNG or JPEG, stretched to the
+    /// frame) or `transparent` (for an animated PNG, PNG frames or a GIF, to lay the head
+    /// over other footage).
+    #[arg(
+        long,
+        value_name = "#RRGGBB|IMAGE|transparent",
+        default_value = "#CED0D6"
+    )]
     pub background: String,
     /// Also write the mouth-shape display plan: JSON (per-frame weights, ARKit names, head
     /// pose) or, for a .tsv file, Rhubarb-style mouth cues.
@@ -80,13 +85,14 @@ pub fn plan_outputs(
                 },
             }),
             Some("gif") => outputs.push(VideoOutput::Gif(path.to_path_buf())),
+            Some("png") => outputs.push(VideoOutput::Apng(path.to_path_buf())),
             _ => bail!(
                 "cannot write {}: the output must be {}",
                 path.display(),
                 if allow_wav {
-                    "a .wav, .mp4 or .gif file"
+                    "a .wav, .mp4, .gif or .png (animated) file"
                 } else {
-                    "a .mp4 or .gif file"
+                    "a .mp4, .gif or .png (animated) file"
                 }
             ),
         }
@@ -112,7 +118,15 @@ pub fn plan_outputs(
     if !(-100.0..=200.0).contains(&args.lead_ms) {
         bail!("invalid --lead-ms {}: must be -100 to 200", args.lead_ms);
     }
-    let background = if args.background.starts_with('#') {
+    let background = if args.background.eq_ignore_ascii_case("transparent") {
+        if outputs.iter().any(|o| matches!(o, VideoOutput::Mp4 { .. })) {
+            bail!(
+                "--background transparent: an MP4 (H.264) has no transparency; write an \
+                 animated PNG (-o out.png), PNG frames (--frames DIR) or a GIF"
+            );
+        }
+        Background::Color([0, 0, 0, 0])
+    } else if args.background.starts_with('#') {
         Background::Color(talking::parse_colour(&args.background)?)
     } else {
         let path = Path::new(&args.background);

@@ -519,6 +519,76 @@ fn any_frame_size_wide_and_vertical() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn a_transparent_background_in_an_animated_png_and_png_frames() {
+    let dir = tempdir("alpha");
+    let (apng, frames, mp4) = (dir.join("a.png"), dir.join("f"), dir.join("a.mp4"));
+    let o = common::bin()
+        .args([
+            "say",
+            "こんにちは。",
+            "-q",
+            "--fps",
+            "10",
+            "--size",
+            "96x128",
+        ])
+        .args(["--background", "transparent", "-o"])
+        .arg(&apng)
+        .arg("--frames")
+        .arg(&frames)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pngs = std::fs::read_dir(&frames).unwrap().count();
+    // the animated PNG: every frame, 1/10 s each, RGBA
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&apng).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let actl = reader.info().animation_control.unwrap();
+    assert_eq!(actl.num_frames as usize, pngs);
+    assert_eq!(reader.info().color_type, png::ColorType::Rgba);
+    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (96, 128));
+    let fc = reader.info().frame_control.unwrap();
+    assert_eq!((fc.delay_num, fc.delay_den), (1, 10));
+    // clear round the head, opaque on it: about as much of each as on a plain background
+    let alpha: Vec<u8> = buf.chunks_exact(4).map(|p| p[3]).collect();
+    let clear = alpha.iter().filter(|&&a| a == 0).count() as f64 / alpha.len() as f64;
+    let opaque = alpha.iter().filter(|&&a| a == 255).count() as f64 / alpha.len() as f64;
+    assert!(alpha[0] == 0 && alpha[alpha.len() - 1] == 0, "corners");
+    assert!(
+        clear > 0.3 && opaque > 0.2 && clear + opaque > 0.99,
+        "{clear} clear, {opaque} opaque"
+    );
+    let centre = (40 * 96 + 48) * 4;
+    assert_eq!(buf[centre + 3], 255, "the face's middle");
+    // a PNG frame carries the same alpha
+    let first = image::open(frames.join("frame_000000.png"))
+        .unwrap()
+        .to_rgba8();
+    let same = first
+        .pixels()
+        .zip(alpha.iter())
+        .filter(|(p, a)| p.0[3] == **a)
+        .count();
+    assert_eq!(same, alpha.len());
+    // an MP4 cannot be transparent: refused before anything is made
+    assert_fails(
+        &[
+            "say",
+            "あ",
+            "-o",
+            mp4.to_str().unwrap(),
+            "--background",
+            "transparent",
+        ],
+        "has no transparency",
+        &mp4,
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Serves `page` at `/` and `video` at `/v.mp4` (with byte ranges) until the process ends.
 /// Serves the page and the video (with byte ranges) on loopback; a request for
 /// `/report?...` stores its query in the returned slot (how the page reports back).

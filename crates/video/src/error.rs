@@ -55,6 +55,17 @@ pub enum VideoError {
     /// `finish` was called before any frame was pushed.
     #[error("no video frames were pushed; a video needs at least one frame")]
     NoFrames,
+    /// An animated PNG was given more frames than its header announced.
+    #[error("the animated PNG announced {0} frames; no more can be added")]
+    TooManyFrames(u32),
+    /// An animated PNG was finished before every announced frame was written.
+    #[error("the animated PNG announced {announced} frames but only {written} were written")]
+    MissingFrames {
+        /// Frames written.
+        written: u64,
+        /// Frames the header announced.
+        announced: u32,
+    },
     /// The H.264 encoder (OpenH264) failed.
     #[error("H.264 encoder (OpenH264) failed: {0}")]
     H264(String),

@@ -1,5 +1,5 @@
 //! Video files for omokage: a streaming MP4 writer (H.264 + AAC-LC or Opus, `moov` first),
-//! animated GIF and PNG sequences. Input is RGBA frames and mono `f32` audio; this crate knows
+//! animated GIF, animated PNG (APNG, with alpha) and PNG sequences. Input is RGBA frames and mono `f32` audio; this crate knows
 //! nothing of faces or speech.
 //!
 //! - Video: OpenH264 (compiled from Cisco's BSD-2 source; no H.264 patent licence comes with
@@ -30,7 +30,8 @@ pub use mp4::{
     Mp4Writer, OPUS_PRE_SKIP, RateControl, VideoConfig,
 };
 pub use still::{
-    GifWriter, PngSequenceWriter, png_frame_name, write_gif, write_png, write_png_frames,
+    ApngWriter, GifWriter, PngSequenceWriter, png_frame_name, write_gif, write_png,
+    write_png_frames,
 };
 
 /// The colour encoding of the MP4's H.264 stream.

@@ -1,4 +1,4 @@
-//! GIF and PNG-sequence writers (no audio), both atomic, on `omokage-files`.
+//! GIF, animated-PNG and PNG-sequence writers (no audio), all atomic, on `omokage-files`.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -162,6 +162,152 @@ impl GifWriter {
         let Ok(shared) = Arc::try_unwrap(out.0) else {
             return Err(VideoError::Image(
                 "the GIF encoder kept its output open after finishing".into(),
+            ));
+        };
+        let (writer, error) = shared.into_inner().unwrap_or_else(|p| p.into_inner());
+        if let Some(e) = error {
+            return Err(VideoError::io(&path)(e));
+        }
+        let file = writer
+            .into_inner()
+            .map_err(|e| VideoError::io(&path)(e.into_error()))?;
+        file.commit()?;
+        Ok(frames)
+    }
+}
+
+/// Streaming animated-PNG (APNG) writer: RGBA with its alpha kept, so a head rendered on a
+/// transparent background can be laid over other footage. Loops forever; every frame lasts
+/// `1 / fps` s. The number of frames is given up front (APNG's header holds it).
+///
+/// Atomic like [`GifWriter`]: an exclusive temporary beside the target, renamed into place
+/// by [`ApngWriter::finish`] once every announced frame is written.
+pub struct ApngWriter {
+    width: u32,
+    height: u32,
+    frames: u64,
+    announced: u32,
+    path: PathBuf,
+    out: SharedWriter,
+    encoder: png::Writer<SharedWriter>,
+}
+
+impl std::fmt::Debug for ApngWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ApngWriter")
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field("frames", &self.frames)
+            .field("announced", &self.announced)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ApngWriter {
+    /// Creates the temporary file next to `path` for `frames` frames of `width` x `height`
+    /// pixels at `fps` frames per second, and writes the header.
+    ///
+    /// # Errors
+    /// [`VideoError::BadSize`], [`VideoError::BadFps`], [`VideoError::NoFrames`] for 0
+    /// frames, or [`VideoError::File`] when `path` cannot be an output.
+    pub fn create(
+        path: impl AsRef<Path>,
+        width: u32,
+        height: u32,
+        fps: u32,
+        frames: u32,
+    ) -> Result<Self> {
+        let path = path.as_ref();
+        validate_size(width, height)?;
+        if fps == 0 || fps > MAX_FPS || fps > u32::from(u16::MAX) {
+            return Err(VideoError::BadFps(fps));
+        }
+        if frames == 0 {
+            return Err(VideoError::NoFrames);
+        }
+        let file = OutputFile::create(path)?;
+        let out = SharedWriter(Arc::new(Mutex::new((BufWriter::new(file), None))));
+        let image_error =
+            |e: png::EncodingError| VideoError::Image(format!("{}: {e}", path.display()));
+        let mut encoder = png::Encoder::new(out.clone(), width, height);
+        encoder.set_color(png::ColorType::Rgba);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_compression(png::Compression::Fast);
+        encoder.set_animated(frames, 0).map_err(image_error)?;
+        encoder
+            .set_frame_delay(1, fps as u16)
+            .map_err(image_error)?;
+        let encoder = encoder.write_header().map_err(image_error)?;
+        Ok(Self {
+            width,
+            height,
+            frames: 0,
+            announced: frames,
+            path: path.to_path_buf(),
+            out,
+            encoder,
+        })
+    }
+
+    /// Appends one RGBA frame.
+    ///
+    /// # Errors
+    /// [`VideoError::FrameLength`], [`VideoError::TooManyFrames`] past the announced
+    /// number, or the write's error.
+    pub fn push_frame(&mut self, rgba: &[u8]) -> Result<()> {
+        check_frame(rgba, self.width, self.height, self.frames)?;
+        if self.frames >= u64::from(self.announced) {
+            return Err(VideoError::TooManyFrames(self.announced));
+        }
+        self.encoder
+            .write_image_data(rgba)
+            .map_err(|e| self.error(e))?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    fn error(&self, e: png::EncodingError) -> VideoError {
+        let io = self
+            .out
+            .0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .1
+            .take();
+        match io {
+            Some(io) => VideoError::io(&self.path)(io),
+            None => VideoError::Image(format!("{}: {e}", self.path.display())),
+        }
+    }
+
+    /// Writes the end of the APNG and renames it into place; returns the number of frames.
+    ///
+    /// # Errors
+    /// [`VideoError::MissingFrames`] when fewer frames were pushed than announced.
+    pub fn finish(self) -> Result<u64> {
+        if self.frames < u64::from(self.announced) {
+            return Err(VideoError::MissingFrames {
+                written: self.frames,
+                announced: self.announced,
+            });
+        }
+        let ApngWriter {
+            encoder,
+            frames,
+            out,
+            path,
+            ..
+        } = self;
+        if let Err(e) = encoder.finish() {
+            let io = out.0.lock().unwrap_or_else(|p| p.into_inner()).1.take();
+            return Err(match io {
+                Some(io) => VideoError::io(&path)(io),
+                None => VideoError::Image(format!("{}: {e}", path.display())),
+            });
+        }
+        let Ok(shared) = Arc::try_unwrap(out.0) else {
+            return Err(VideoError::Image(
+                "the PNG encoder kept its output open after finishing".into(),
             ));
         };
         let (writer, error) = shared.into_inner().unwrap_or_else(|p| p.into_inner());

@@ -1,11 +1,11 @@
-//! Bad input, atomic output, GIF and PNG sequences (no ffmpeg needed).
+//! Bad input, atomic output, GIF, animated PNG and PNG sequences (no ffmpeg needed).
 
 mod common;
 
 use common::*;
 use omokage_video::{
-    AudioCodec, AudioConfig, GifWriter, Mp4Writer, RateControl, VideoConfig, VideoError,
-    png_frame_name, write_gif, write_png_frames,
+    ApngWriter, AudioCodec, AudioConfig, GifWriter, Mp4Writer, RateControl, VideoConfig,
+    VideoError, png_frame_name, write_gif, write_png_frames,
 };
 
 fn entries(dir: &std::path::Path) -> Vec<String> {
@@ -203,5 +203,73 @@ fn png_sequence_is_written_atomically_and_replaces_an_earlier_run() {
     assert!(matches!(e, VideoError::DirNotEmpty(_)), "{e}");
     assert_eq!(entries(&other), ["notes.txt"]);
     assert_eq!(entries(&dir), ["frames", "other"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn apng_keeps_alpha_every_frame_and_its_timing() {
+    let dir = scratch("apng");
+    let out = dir.join("anim.png");
+    // the synthetic frames with their black made transparent
+    let frames: Vec<Vec<u8>> = (0..FRAMES)
+        .map(|k| {
+            let mut f = synthetic_frame(k);
+            for px in f.chunks_exact_mut(4) {
+                if px[0] < 128 {
+                    px[3] = 0;
+                }
+            }
+            f
+        })
+        .collect();
+    let mut w = ApngWriter::create(&out, W, H, FPS, FRAMES).unwrap();
+    for f in &frames {
+        w.push_frame(f).unwrap();
+    }
+    // one more than announced is refused
+    assert!(matches!(
+        w.push_frame(&frames[0]),
+        Err(VideoError::TooManyFrames(n)) if n == FRAMES
+    ));
+    assert_eq!(w.finish().unwrap(), FRAMES as u64);
+    assert_eq!(entries(&dir), ["anim.png"]);
+
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&out).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let actl = reader.info().animation_control.unwrap();
+    assert_eq!((actl.num_frames, actl.num_plays), (FRAMES, 0));
+    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+    for k in 0..FRAMES {
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width, info.height), (W, H), "frame {k}");
+        let fc = reader.info().frame_control.unwrap();
+        assert_eq!((fc.delay_num, fc.delay_den), (1, FPS as u16), "frame {k}");
+        assert_eq!(
+            &buf[..info.buffer_size()],
+            &frames[k as usize][..],
+            "frame {k}"
+        );
+    }
+    // transparent where the frame was black, opaque on the box once it shows
+    let last = &frames[FRAMES as usize - 1];
+    assert_eq!(last[3], 0);
+    assert!(last.chunks_exact(4).any(|p| p[3] == 255));
+
+    // fewer frames than announced: an error, and nothing left behind
+    let short = dir.join("short.png");
+    let mut w = ApngWriter::create(&short, W, H, FPS, 3).unwrap();
+    w.push_frame(&frames[0]).unwrap();
+    assert!(matches!(
+        w.finish(),
+        Err(VideoError::MissingFrames {
+            written: 1,
+            announced: 3
+        })
+    ));
+    assert_eq!(entries(&dir), ["anim.png"]);
+    assert!(matches!(
+        ApngWriter::create(dir.join("z.png"), W, H, FPS, 0),
+        Err(VideoError::NoFrames)
+    ));
     std::fs::remove_dir_all(&dir).unwrap();
 }
