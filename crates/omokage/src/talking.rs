@@ -289,6 +289,7 @@ pub struct FaceRenderer<'a> {
     /// The frame's height in model units.
     extent: f32,
     size: FrameSize,
+    smooth_outline: bool,
 }
 
 /// In a frame taller than wide, the head's centre is this far down, a fraction of the
@@ -330,6 +331,7 @@ impl<'a> FaceRenderer<'a> {
             centre: f.centre,
             extent: f.extent,
             size,
+            smooth_outline: true,
         })
     }
 
@@ -412,7 +414,16 @@ impl<'a> FaceRenderer<'a> {
             &self.light,
             transform,
         )?;
+        if self.smooth_outline {
+            self.renderer.smooth_outline(&mesh, &self.background);
+        }
         Ok(self.renderer.image())
+    }
+
+    /// Whether the head's outline is anti-aliased (the default; see
+    /// [`omokage_render::Renderer::smooth_outline`]).
+    pub fn set_smooth_outline(&mut self, on: bool) {
+        self.smooth_outline = on;
     }
 }
 

@@ -552,14 +552,16 @@ fn a_transparent_background_in_an_animated_png_and_png_frames() {
     assert_eq!((info.width, info.height), (96, 128));
     let fc = reader.info().frame_control.unwrap();
     assert_eq!((fc.delay_num, fc.delay_den), (1, 10));
-    // clear round the head, opaque on it: about as much of each as on a plain background
+    // clear round the head, opaque on it, partly clear only along the (anti-aliased)
+    // outline, a band a pixel wide
     let alpha: Vec<u8> = buf.chunks_exact(4).map(|p| p[3]).collect();
     let clear = alpha.iter().filter(|&&a| a == 0).count() as f64 / alpha.len() as f64;
     let opaque = alpha.iter().filter(|&&a| a == 255).count() as f64 / alpha.len() as f64;
+    let partial = 1.0 - clear - opaque;
     assert!(alpha[0] == 0 && alpha[alpha.len() - 1] == 0, "corners");
     assert!(
-        clear > 0.3 && opaque > 0.2 && clear + opaque > 0.99,
-        "{clear} clear, {opaque} opaque"
+        clear > 0.3 && opaque > 0.2 && (0.005..0.05).contains(&partial),
+        "{clear} clear, {opaque} opaque, {partial} partly"
     );
     let centre = (40 * 96 + 48) * 4;
     assert_eq!(buf[centre + 3], 255, "the face's middle");
@@ -587,6 +589,91 @@ fn a_transparent_background_in_an_animated_png_and_png_frames() {
         &mp4,
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// PSNR (dB) of `a` against the reference `r` (RGBA frames of one size) over the pixels
+/// `band` (their indices), RGB only.
+fn psnr(a: &[u8], r: &[u8], band: &[usize]) -> f64 {
+    let mut se = 0.0;
+    for &k in band {
+        for c in 0..3 {
+            se += (a[k * 4 + c] as f64 - r[k * 4 + c] as f64).powi(2);
+        }
+    }
+    let mse = se / (band.len() * 3).max(1) as f64;
+    10.0 * (255.0f64.powi(2) / mse.max(1e-12)).log10()
+}
+
+#[test]
+fn the_outline_is_anti_aliased_toward_a_4x4_supersampled_frame() {
+    // The same frame at 160 px, and at 640 px averaged over 4 x 4 pixels (the reference):
+    // PSNR over the outline band (the pixels the reference's silhouette crosses), without
+    // and with the outline's anti-aliasing, head upright and turned.
+    let head = Head::generic().unwrap();
+    let bg = omokage_render::Background::Color(talking::DEFAULT_BACKGROUND);
+    let (n, k) = (160usize, 4usize);
+    let mut small =
+        FaceRenderer::new(&head, talking::FrameSize::square(n as u32), bg.clone()).unwrap();
+    let mut big = FaceRenderer::new(
+        &head,
+        talking::FrameSize::square((n * k) as u32),
+        bg.clone(),
+    )
+    .unwrap();
+    big.set_smooth_outline(false);
+    let weights = omokage_display_plan::Weights::default();
+    for (what, yaw, roll) in [("upright", 0.0, 0.0), ("turned", 0.35, 0.12)] {
+        let pose = omokage_display_plan::HeadPose {
+            yaw_rad: yaw,
+            pitch_rad: 0.05,
+            roll_rad: roll,
+        };
+        let reference_big = big.render(&weights, &pose).unwrap().to_vec();
+        // the reference and how much of each pixel the head covers (its background is
+        // opaque, so coverage is where the big frame differs from the background)
+        let mut reference = vec![0u8; n * n * 4];
+        let mut band = Vec::new();
+        for y in 0..n {
+            for x in 0..n {
+                let (mut sum, mut covered) = ([0u32; 4], 0);
+                for dy in 0..k {
+                    for dx in 0..k {
+                        let q = ((y * k + dy) * n * k + x * k + dx) * 4;
+                        let p = &reference_big[q..q + 4];
+                        for c in 0..4 {
+                            sum[c] += p[c] as u32;
+                        }
+                        if p[..3] != talking::DEFAULT_BACKGROUND[..3] {
+                            covered += 1;
+                        }
+                    }
+                }
+                for c in 0..4 {
+                    reference[(y * n + x) * 4 + c] = ((sum[c] + 8) / 16) as u8;
+                }
+                if covered > 0 && covered < k * k {
+                    band.push(y * n + x);
+                }
+            }
+        }
+        assert!(
+            band.len() > 200,
+            "{what}: outline band of {} pixels",
+            band.len()
+        );
+        small.set_smooth_outline(false);
+        let plain = psnr(small.render(&weights, &pose).unwrap(), &reference, &band);
+        small.set_smooth_outline(true);
+        let smooth = psnr(small.render(&weights, &pose).unwrap(), &reference, &band);
+        println!(
+            "{what}: outline band {} px, PSNR {plain:.1} dB without, {smooth:.1} dB with",
+            band.len()
+        );
+        assert!(
+            smooth > plain + 3.0,
+            "{what}: {plain:.1} dB without, {smooth:.1} dB with"
+        );
+    }
 }
 
 /// Serves `page` at `/` and `video` at `/v.mp4` (with byte ranges) until the process ends.

@@ -66,14 +66,18 @@ fn main() {
     let mut frames = 300usize;
     let mut size = 640u32;
     let mut png: Option<String> = None;
+    let mut smooth = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--frames" => frames = args.next().and_then(|v| v.parse().ok()).unwrap_or(frames),
             "--size" => size = args.next().and_then(|v| v.parse().ok()).unwrap_or(size),
             "--png" => png = args.next(),
+            "--smooth-outline" => smooth = true,
             _ => {
-                eprintln!("usage: render_bench [--frames N] [--size PX] [--png FILE]");
+                eprintln!(
+                    "usage: render_bench [--frames N] [--size PX] [--png FILE] [--smooth-outline]"
+                );
                 std::process::exit(2);
             }
         }
@@ -105,6 +109,9 @@ fn main() {
         let t0 = Instant::now();
         r.clear(&bg);
         stats = r.draw(&mesh, &tex, &camera, &light, model).unwrap();
+        if smooth {
+            r.smooth_outline(&mesh, &bg);
+        }
         let dt = t0.elapsed().as_secs_f64() * 1e3;
         if f >= 10 {
             times.push(dt);

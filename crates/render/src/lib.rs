@@ -37,6 +37,7 @@
 // read closer to the maths than iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+mod outline;
 mod png_io;
 mod raster;
 mod scene;

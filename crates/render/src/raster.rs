@@ -87,6 +87,11 @@ pub struct Renderer {
     verts: Vec<VertBox>,
     normals: Vec<[f32; 3]>,
     batch: Box<Batch>,
+    /// Whether the last draw's model matrix mirrored (for its triangles' facing).
+    mirrored: bool,
+    /// Per-pixel distances and the mesh's edges for [`Renderer::smooth_outline`].
+    outline_scratch: Vec<f32>,
+    outline_edges: crate::outline::Edges,
 }
 
 /// `Vert` behind a newtype so `Renderer` can derive `Debug` without printing buffers.
@@ -135,6 +140,9 @@ impl Renderer {
             verts: Vec::new(),
             normals: Vec::new(),
             batch: Batch::new(),
+            mirrored: false,
+            outline_scratch: Vec::new(),
+            outline_edges: Default::default(),
         })
     }
 
@@ -158,6 +166,42 @@ impl Renderer {
     /// nothing was drawn.
     pub fn depth(&self) -> &[f32] {
         &self.depth
+    }
+
+    /// Anti-aliases the outline of what the last [`Renderer::draw_with`] of `mesh` drew
+    /// against `background` (the one the frame was cleared with): each pixel the
+    /// silhouette crosses is blended with the background by the part of it the silhouette
+    /// covers, measured from the exact silhouette edges (the mesh's edges with one
+    /// front-facing triangle). Edges inside the drawing (a nose over a cheek) are left as
+    /// they are. Over a transparent background the alpha carries the coverage. Does
+    /// nothing when `mesh` is not the mesh last drawn (another vertex count).
+    pub fn smooth_outline(&mut self, mesh: &Mesh, background: &Background) {
+        if mesh.positions.len() != self.verts.len() {
+            return;
+        }
+        let s = SUBPIXEL as f32;
+        let screen: Vec<Option<[f32; 2]>> = self
+            .verts
+            .iter()
+            .map(|v| (v.0.out == 0).then(|| [v.0.screen.x as f32 / s, v.0.screen.y as f32 / s]))
+            .collect();
+        let (w, h) = (self.width, self.height);
+        let back = |i: usize, j: usize| match background {
+            Background::Color(c) => *c,
+            Background::Image(t) => stretched_pixel(t, w, h, i, j),
+        };
+        crate::outline::smooth_outline(
+            &mut self.color,
+            &self.depth,
+            w as usize,
+            h as usize,
+            &screen,
+            mesh.triangles,
+            self.mirrored,
+            back,
+            &mut self.outline_scratch,
+            &mut self.outline_edges,
+        );
     }
 
     /// Fills the image with the background and resets the depth buffer.
@@ -248,6 +292,7 @@ impl Renderer {
             vb.0 = Vert { clip, out, screen };
         }
 
+        self.mirrored = det < 0.0;
         let enc = encode_lut();
         let mut ctx = Ctx {
             width: self.width as i64,
@@ -803,29 +848,39 @@ fn shade(
     written
 }
 
-/// Bilinear stretch of a texture to `w x h`, in sRGB bytes.
-fn stretch(t: &Texture, w: u32, h: u32, out: &mut [u8]) {
+/// Pixel `(i, j)` of [`stretch`]'s `w x h` image of `t`.
+fn stretched_pixel(t: &Texture, w: u32, h: u32, i: usize, j: usize) -> [u8; 4] {
+    if t.width() == w && t.height() == h {
+        let o = (j * w as usize + i) * 4;
+        let p = &t.rgba()[o..o + 4];
+        return [p[0], p[1], p[2], p[3]];
+    }
     let (tw, th) = (t.width() as usize, t.height() as usize);
     let sx = tw as f32 / w as f32;
     let sy = th as f32 / h as f32;
     let rgba = t.rgba();
+    let y = ((j as f32 + 0.5) * sy - 0.5).clamp(0.0, (th - 1) as f32);
+    let y0 = y as usize;
+    let y1 = (y0 + 1).min(th - 1);
+    let fy = y - y0 as f32;
+    let x = ((i as f32 + 0.5) * sx - 0.5).clamp(0.0, (tw - 1) as f32);
+    let x0 = x as usize;
+    let x1 = (x0 + 1).min(tw - 1);
+    let fx = x - x0 as f32;
+    std::array::from_fn(|k| {
+        let p = |xx: usize, yy: usize| rgba[(yy * tw + xx) * 4 + k] as f32;
+        let top = p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx;
+        let bot = p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx;
+        (top * (1.0 - fy) + bot * fy + 0.5) as u8
+    })
+}
+
+/// Bilinear stretch of a texture to `w x h`, in sRGB bytes.
+fn stretch(t: &Texture, w: u32, h: u32, out: &mut [u8]) {
     for j in 0..h as usize {
-        let y = ((j as f32 + 0.5) * sy - 0.5).clamp(0.0, (th - 1) as f32);
-        let y0 = y as usize;
-        let y1 = (y0 + 1).min(th - 1);
-        let fy = y - y0 as f32;
         for i in 0..w as usize {
-            let x = ((i as f32 + 0.5) * sx - 0.5).clamp(0.0, (tw - 1) as f32);
-            let x0 = x as usize;
-            let x1 = (x0 + 1).min(tw - 1);
-            let fx = x - x0 as f32;
             let o = (j * w as usize + i) * 4;
-            for k in 0..4 {
-                let p = |xx: usize, yy: usize| rgba[(yy * tw + xx) * 4 + k] as f32;
-                let top = p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx;
-                let bot = p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx;
-                out[o + k] = (top * (1.0 - fy) + bot * fy + 0.5) as u8;
-            }
+            out[o..o + 4].copy_from_slice(&stretched_pixel(t, w, h, i, j));
         }
     }
 }

@@ -1,5 +1,6 @@
 //! Measured properties of the rasterizer: texel-exact mapping, perspective correctness,
-//! depth, near-plane clipping, Lambert shading, the top-left fill rule, errors.
+//! depth, near-plane clipping, Lambert shading, the top-left fill rule, errors, the
+//! outline's anti-aliasing.
 
 use omokage_render::{
     Background, Camera, DrawOptions, Light, Mesh, RenderError, Renderer, Texture, Wrap,
@@ -901,4 +902,99 @@ fn materials_select_textures() {
     .unwrap();
     assert_eq!(pixel(&r, 15, 5), BG);
     assert!(r.depth()[5 * w as usize + 15].is_infinite());
+}
+
+#[test]
+fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
+    // A white triangle with slanted edges over a transparent background: after
+    // `smooth_outline` every pixel's alpha is the part of it the triangle covers (measured
+    // by 16 x 16 samples per pixel), within a small error; without it, 0 or 255.
+    let (w, h) = (64u32, 48u32);
+    let corners = [[6.3f32, 40.7], [57.2, 33.1], [21.9, 4.4]];
+    // counter-clockwise as seen (y up), so front-facing
+    let positions: Vec<[f32; 3]> = [corners[0], corners[1], corners[2]]
+        .iter()
+        .map(|p| at(w, h, p[0], p[1], 0.0))
+        .collect();
+    let uvs = [[0.0, 0.0]; 3];
+    let triangles = [[0u32, 1, 2]];
+    let mesh = Mesh {
+        positions: &positions,
+        normals: None,
+        uvs: &uvs,
+        triangles: &triangles,
+        material: None,
+    };
+    let inside = |x: f32, y: f32| {
+        let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
+        let s = [
+            e(corners[0], corners[1]),
+            e(corners[1], corners[2]),
+            e(corners[2], corners[0]),
+        ];
+        s.iter().all(|&v| v >= 0.0) || s.iter().all(|&v| v <= 0.0)
+    };
+    let coverage = |i: u32, j: u32| {
+        let n = 16;
+        let mut c = 0;
+        for a in 0..n {
+            for b in 0..n {
+                let (x, y) = (
+                    i as f32 + (a as f32 + 0.5) / n as f32,
+                    j as f32 + (b as f32 + 0.5) / n as f32,
+                );
+                c += inside(x, y) as u32;
+            }
+        }
+        c as f32 / (n * n) as f32
+    };
+    let bg = Background::Color([0, 0, 0, 0]);
+    let mut r = Renderer::new(w, h).unwrap();
+    let tex = Texture::solid([255, 255, 255, 255]);
+    let error = |r: &Renderer| {
+        let (mut sum, mut n, mut worst) = (0.0f32, 0, 0.0f32);
+        for j in 0..h {
+            for i in 0..w {
+                let c = coverage(i, j);
+                if c > 0.0 && c < 1.0 {
+                    let e = (pixel(r, i, j)[3] as f32 / 255.0 - c).abs();
+                    sum += e;
+                    n += 1;
+                    worst = worst.max(e);
+                }
+            }
+        }
+        (sum / n as f32, worst)
+    };
+    r.clear(&bg);
+    r.draw_with(
+        &mesh,
+        &[&tex],
+        &pixel_camera(w, h),
+        &unlit(),
+        transform::identity(),
+        &DrawOptions::default(),
+    )
+    .unwrap();
+    let (plain, _) = error(&r);
+    r.smooth_outline(&mesh, &bg);
+    let (smooth, worst) = error(&r);
+    println!("coverage error: {plain:.3} without, {smooth:.3} with (worst {worst:.3})");
+    assert!(plain > 0.2, "{plain}");
+    // measured: 0.204 without, 0.016 with (worst 0.26, at the corners)
+    assert!(
+        smooth < 0.04 && worst < 0.35,
+        "mean {smooth}, worst {worst}"
+    );
+    // the colour stays white where the alpha is partial, inside is untouched
+    let mid = pixel(&r, 28, 28);
+    assert_eq!(mid, [255, 255, 255, 255]);
+    for j in 0..h {
+        for i in 0..w {
+            let p = pixel(&r, i, j);
+            if p[3] > 0 {
+                assert_eq!(&p[..3], &[255, 255, 255], "({i}, {j})");
+            }
+        }
+    }
 }
