@@ -78,8 +78,11 @@ pub(crate) fn smooth_outline(
         })
         .collect();
     let faces = |t: u32| t != u32::MAX && front[t as usize];
-    scratch.clear();
-    scratch.resize(width * height, f32::INFINITY);
+    // (kept at +inf between calls: only the pixels touched are reset at the end)
+    if scratch.len() != width * height {
+        scratch.clear();
+        scratch.resize(width * height, f32::INFINITY);
+    }
     let mut touched = Vec::new();
     for &(i, j, s, t) in &edges.edges {
         if faces(s) == faces(t) {
@@ -96,6 +99,18 @@ pub(crate) fn smooth_outline(
         let y0 = (a[1].min(b[1]) - 1.0).floor().max(0.0) as usize;
         let x1 = ((a[0].max(b[0]) + 1.0).ceil() as usize).min(width);
         let y1 = ((a[1].max(b[1]) + 1.0).ceil() as usize).min(height);
+        if x0 >= x1 || y0 >= y1 {
+            continue;
+        }
+        // an edge with the head all round it (a fold inside the face) has nothing to blend:
+        // an outline edge has background at a corner of its box, a pixel off the line
+        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
+        if corners
+            .iter()
+            .all(|&(x, y)| depth[y * width + x].is_finite())
+        {
+            continue;
+        }
         for y in y0..y1 {
             for x in x0..x1 {
                 let p = [x as f32 + 0.5, y as f32 + 0.5];
@@ -104,13 +119,14 @@ pub(crate) fn smooth_outline(
                 } else {
                     0.0
                 };
-                let dist = (p[0] - a[0] - t * d[0]).hypot(p[1] - a[1] - t * d[1]);
+                let (ex, ey) = (p[0] - a[0] - t * d[0], p[1] - a[1] - t * d[1]);
+                let dist2 = ex * ex + ey * ey;
                 let k = y * width + x;
-                if dist < REACH_PX && dist < scratch[k] {
+                if dist2 < REACH_PX * REACH_PX && dist2 < scratch[k] {
                     if scratch[k].is_infinite() {
                         touched.push(k);
                     }
-                    scratch[k] = dist;
+                    scratch[k] = dist2;
                 }
             }
         }
@@ -119,7 +135,7 @@ pub(crate) fn smooth_outline(
     let mut out: Vec<(usize, [u8; 4])> = Vec::with_capacity(touched.len());
     for &k in &touched {
         let (x, y) = (k % width, k / width);
-        let dist = scratch[k];
+        let dist = scratch[k].sqrt();
         // the 8 neighbours on the other side (head for a background pixel, and back)
         let mut sum = [0f32; 4];
         let mut n = 0;
@@ -185,5 +201,8 @@ pub(crate) fn smooth_outline(
     }
     for (k, px) in out {
         color[k * 4..k * 4 + 4].copy_from_slice(&px);
+    }
+    for k in touched {
+        scratch[k] = f32::INFINITY;
     }
 }
