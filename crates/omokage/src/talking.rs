@@ -476,11 +476,14 @@ impl Default for VideoOptions {
     }
 }
 
+/// Most threads [`render_video`] renders frames on (besides the one that encodes them).
+pub const RENDER_THREADS: usize = 4;
+
 /// What [`render_video`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VideoStats {
     pub frames: usize,
-    /// Seconds spent rendering (render thread).
+    /// Seconds spent rendering, summed over the render threads.
     pub render_s: f64,
     /// Seconds spent encoding and writing (calling thread), including finishing the file.
     pub encode_s: f64,
@@ -559,43 +562,65 @@ pub fn render_video(
             Writer::Frames(PngSequenceWriter::create(dir, size.width, size.height)?)
         }
     };
-    let mut face = FaceRenderer::new(head, size, options.background.clone())?;
+    // Frames are rendered on up to RENDER_THREADS threads (frame k on thread k mod R), each
+    // with its own renderer, and encoded in order on this one.
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |p| p.get())
+        .clamp(1, RENDER_THREADS)
+        .min(n.max(1));
+    let mut faces = Vec::with_capacity(threads);
+    for _ in 0..threads {
+        faces.push(FaceRenderer::new(head, size, options.background.clone())?);
+    }
     let mut encode_s = 0.0;
     let render_s = std::thread::scope(|scope| -> Result<f64, TalkError> {
-        let (frame_tx, frame_rx) = mpsc::sync_channel::<Vec<u8>>(3);
-        let (back_tx, back_rx) = mpsc::channel::<Vec<u8>>();
         let plan = &plan;
-        let worker = scope.spawn(move || -> Result<f64, TalkError> {
-            let mut spent = 0.0;
-            for k in 0..n {
-                let started = Instant::now();
-                let frame = plan.frame(k as f64 / fps as f64);
-                let img = face.render(&frame.weights, &frame.head)?;
-                let mut buf = back_rx.try_recv().unwrap_or_default();
-                buf.clear();
-                buf.extend_from_slice(img);
-                spent += started.elapsed().as_secs_f64();
-                if frame_tx.send(buf).is_err() {
-                    break;
+        let mut frames_in = Vec::with_capacity(threads);
+        let mut recycle = Vec::with_capacity(threads);
+        let mut workers = Vec::with_capacity(threads);
+        for (r, mut face) in faces.into_iter().enumerate() {
+            let (frame_tx, frame_rx) = mpsc::sync_channel::<Vec<u8>>(2);
+            let (back_tx, back_rx) = mpsc::channel::<Vec<u8>>();
+            frames_in.push(frame_rx);
+            recycle.push(back_tx);
+            workers.push(scope.spawn(move || -> Result<f64, TalkError> {
+                let mut spent = 0.0;
+                for k in (r..n).step_by(threads) {
+                    let started = Instant::now();
+                    let frame = plan.frame(k as f64 / fps as f64);
+                    let img = face.render(&frame.weights, &frame.head)?;
+                    let mut buf = back_rx.try_recv().unwrap_or_default();
+                    buf.clear();
+                    buf.extend_from_slice(img);
+                    spent += started.elapsed().as_secs_f64();
+                    if frame_tx.send(buf).is_err() {
+                        break;
+                    }
                 }
-            }
-            Ok(spent)
-        });
+                Ok(spent)
+            }));
+        }
         let mut done = 0;
         let mut failed = None;
-        for buf in frame_rx.iter() {
+        while done < n {
+            let Ok(buf) = frames_in[done % threads].recv() else {
+                break; // that thread stopped: its error is below
+            };
             let started = Instant::now();
             if let Err(e) = writer.push(&buf) {
                 failed = Some(e);
                 break;
             }
             encode_s += started.elapsed().as_secs_f64();
+            let _ = recycle[done % threads].send(buf);
             done += 1;
             progress(done, n);
-            let _ = back_tx.send(buf);
         }
-        drop(frame_rx);
-        let spent = worker.join().map_err(|_| TalkError::Thread)??;
+        drop(frames_in);
+        let mut spent = 0.0;
+        for w in workers {
+            spent += w.join().map_err(|_| TalkError::Thread)??;
+        }
         if let Some(e) = failed {
             return Err(e.into());
         }
