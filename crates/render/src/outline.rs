@@ -88,7 +88,10 @@ pub(crate) fn smooth_outline(
         if faces(s) == faces(t) {
             continue; // both sides face the camera (inside) or neither (unseen)
         }
-        let (Some(a), Some(b)) = (screen[i as usize], screen[j as usize]) else {
+        let (Some(a), Some(b)) = (
+            screen.get(i as usize).copied().flatten(),
+            screen.get(j as usize).copied().flatten(),
+        ) else {
             continue;
         };
         let (d, len2) = (
