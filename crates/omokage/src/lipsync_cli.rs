@@ -32,7 +32,7 @@ pub struct LipsyncArgs {
     /// synthesis of the text automatically.
     #[arg(long, value_name = "FILE")]
     pub lab: Option<PathBuf>,
-    /// Output video: .mp4 (with the recording as its sound) or .gif.
+    /// Output video: .mp4 (with the recording as its sound), .gif or .png (animated PNG).
     #[arg(
         long,
         short = 'o',

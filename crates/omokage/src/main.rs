@@ -41,7 +41,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Speak Japanese text: a WAV file (48 kHz, 16-bit mono), or a talking-head video
-    /// (.mp4 with sound, .gif, or --frames DIR).
+    /// (.mp4 with sound, .gif, animated .png, or --frames DIR).
     Say(SayArgs),
     /// Show how a text is read: accent phrases and the High/Low of every mora.
     Text(TextArgs),
@@ -92,7 +92,8 @@ struct InputArgs {
 struct SayArgs {
     #[command(flatten)]
     input: InputArgs,
-    /// Output file: .wav (speech only), .mp4 (talking head with sound) or .gif.
+    /// Output file: .wav (speech only), .mp4 (talking head with sound), .gif or .png (an
+    /// animated PNG, which can have a transparent background).
     #[arg(
         long,
         short = 'o',
