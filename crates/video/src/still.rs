@@ -68,6 +68,37 @@ impl Write for SharedWriter {
     }
 }
 
+impl SharedWriter {
+    /// The error of an encoder writing to `path`: the I/O error behind it when there was
+    /// one (a full disk), named by the file, else the encoder's own message.
+    fn error(&self, path: &Path, e: impl std::fmt::Display) -> VideoError {
+        let io = self.0.lock().unwrap_or_else(|p| p.into_inner()).1.take();
+        match io {
+            Some(io) => VideoError::io(path)(io),
+            None => VideoError::Image(format!("{}: {e}", path.display())),
+        }
+    }
+
+    /// Flushes the temporary file and renames it onto `path`, once the encoder (`what`) has
+    /// let go of its handle.
+    fn commit(self, path: &Path, what: &str) -> Result<()> {
+        let Ok(shared) = Arc::try_unwrap(self.0) else {
+            return Err(VideoError::Image(format!(
+                "the {what} encoder kept its output open after finishing"
+            )));
+        };
+        let (writer, error) = shared.into_inner().unwrap_or_else(|p| p.into_inner());
+        if let Some(e) = error {
+            return Err(VideoError::io(path)(e));
+        }
+        let file = writer
+            .into_inner()
+            .map_err(|e| VideoError::io(path)(e.into_error()))?;
+        file.commit()?;
+        Ok(())
+    }
+}
+
 impl std::fmt::Debug for GifWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("GifWriter")
@@ -129,18 +160,7 @@ impl GifWriter {
             .expect("length checked above");
         let frame = Frame::from_parts(image, 0, 0, Delay::from_numer_denom_ms(cs * 10, 1));
         if let Err(e) = self.encoder.encode_frame(frame) {
-            // an I/O error (a full disk) is reported as such, naming the file
-            let io = self
-                .out
-                .0
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .1
-                .take();
-            return Err(match io {
-                Some(io) => VideoError::io(&self.path)(io),
-                None => VideoError::Image(format!("{}: {e}", self.path.display())),
-            });
+            return Err(self.out.error(&self.path, e));
         }
         self.frames += 1;
         Ok(())
@@ -159,19 +179,7 @@ impl GifWriter {
             ..
         } = self;
         drop(encoder); // writes the GIF trailer and drops its handle on `out`
-        let Ok(shared) = Arc::try_unwrap(out.0) else {
-            return Err(VideoError::Image(
-                "the GIF encoder kept its output open after finishing".into(),
-            ));
-        };
-        let (writer, error) = shared.into_inner().unwrap_or_else(|p| p.into_inner());
-        if let Some(e) = error {
-            return Err(VideoError::io(&path)(e));
-        }
-        let file = writer
-            .into_inner()
-            .map_err(|e| VideoError::io(&path)(e.into_error()))?;
-        file.commit()?;
+        out.commit(&path, "GIF")?;
         Ok(frames)
     }
 }
@@ -227,8 +235,7 @@ impl ApngWriter {
         }
         let file = OutputFile::create(path)?;
         let out = SharedWriter(Arc::new(Mutex::new((BufWriter::new(file), None))));
-        let image_error =
-            |e: png::EncodingError| VideoError::Image(format!("{}: {e}", path.display()));
+        let image_error = |e: png::EncodingError| out.error(path, e);
         let mut encoder = png::Encoder::new(out.clone(), width, height);
         encoder.set_color(png::ColorType::Rgba);
         encoder.set_depth(png::BitDepth::Eight);
@@ -259,25 +266,11 @@ impl ApngWriter {
         if self.frames >= u64::from(self.announced) {
             return Err(VideoError::TooManyFrames(self.announced));
         }
-        self.encoder
-            .write_image_data(rgba)
-            .map_err(|e| self.error(e))?;
+        if let Err(e) = self.encoder.write_image_data(rgba) {
+            return Err(self.out.error(&self.path, e));
+        }
         self.frames += 1;
         Ok(())
-    }
-
-    fn error(&self, e: png::EncodingError) -> VideoError {
-        let io = self
-            .out
-            .0
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .1
-            .take();
-        match io {
-            Some(io) => VideoError::io(&self.path)(io),
-            None => VideoError::Image(format!("{}: {e}", self.path.display())),
-        }
     }
 
     /// Writes the end of the APNG and renames it into place; returns the number of frames.
@@ -299,25 +292,9 @@ impl ApngWriter {
             ..
         } = self;
         if let Err(e) = encoder.finish() {
-            let io = out.0.lock().unwrap_or_else(|p| p.into_inner()).1.take();
-            return Err(match io {
-                Some(io) => VideoError::io(&path)(io),
-                None => VideoError::Image(format!("{}: {e}", path.display())),
-            });
+            return Err(out.error(&path, e));
         }
-        let Ok(shared) = Arc::try_unwrap(out.0) else {
-            return Err(VideoError::Image(
-                "the PNG encoder kept its output open after finishing".into(),
-            ));
-        };
-        let (writer, error) = shared.into_inner().unwrap_or_else(|p| p.into_inner());
-        if let Some(e) = error {
-            return Err(VideoError::io(&path)(e));
-        }
-        let file = writer
-            .into_inner()
-            .map_err(|e| VideoError::io(&path)(e.into_error()))?;
-        file.commit()?;
+        out.commit(&path, "PNG")?;
         Ok(frames)
     }
 }
