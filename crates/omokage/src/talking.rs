@@ -318,7 +318,7 @@ impl<'a> FaceRenderer<'a> {
             renderer: Renderer::new(size.width, size.height)?,
             camera,
             light: Light::default(),
-            background,
+            background: background.fitted(size.width, size.height)?,
             shapes,
             blink: head.mesh.shape("blink"),
             positions: head.mesh.positions.clone(),

@@ -848,6 +848,22 @@ fn shade(
     written
 }
 
+impl Background {
+    /// The same background for frames of `width x height` pixels: an image is stretched
+    /// to that size once, so that [`Renderer::clear`] copies it instead of stretching it
+    /// for every frame. A colour is returned as it is.
+    pub fn fitted(&self, width: u32, height: u32) -> Result<Background, RenderError> {
+        match self {
+            Background::Image(t) if t.width() != width || t.height() != height => {
+                let mut rgba = vec![0u8; width as usize * height as usize * 4];
+                stretch(t, width, height, &mut rgba);
+                Ok(Background::Image(Texture::new(width, height, rgba)?))
+            }
+            other => Ok(other.clone()),
+        }
+    }
+}
+
 /// Pixel `(i, j)` of [`stretch`]'s `w x h` image of `t`.
 fn stretched_pixel(t: &Texture, w: u32, h: u32, i: usize, j: usize) -> [u8; 4] {
     if t.width() == w && t.height() == h {
