@@ -18,7 +18,7 @@ use omokage_display_plan::{
 use omokage_generic_model::GenericModel;
 use omokage_person::{HeadMesh, Person, PersonError, Shape, Texture};
 use omokage_render::transform::{Mat4, mul, rotate_x, rotate_y, rotate_z, translate};
-use omokage_render::{Background, Camera, Light, Mesh, RenderError, Renderer};
+use omokage_render::{Background, Camera, Light, Mesh, Occlusion, RenderError, Renderer};
 use omokage_video::{
     ApngWriter, AudioConfig, GifWriter, Mp4Writer, PngSequenceWriter, VideoConfig, VideoError,
 };
@@ -162,7 +162,8 @@ pub struct LipVertices {
     pub right: u32,
 }
 
-/// A head ready to animate: mesh with its mouth shapes, texture, lip vertices.
+/// A head ready to animate: mesh with its mouth shapes, texture, lip vertices and its
+/// ambient occlusion.
 #[derive(Debug, Clone)]
 pub struct Head {
     /// The person's name, or `generic`.
@@ -170,6 +171,123 @@ pub struct Head {
     pub mesh: HeadMesh,
     pub texture: Texture,
     pub lips: LipVertices,
+    /// Vertices of the teeth, shaded as if they faced the camera (see [`shading_normals`]).
+    pub teeth: Vec<u32>,
+    /// Per-vertex ambient occlusion with the mouth closed and open.
+    pub ambient: AmbientOcclusion,
+}
+
+/// The teeth's vertices of a head mesh (triangles of the generic model's teeth material).
+pub fn teeth_vertices(mesh: &HeadMesh) -> Vec<u32> {
+    let teeth = omokage_generic_model::Material::Teeth.index();
+    let mut v: Vec<u32> = mesh
+        .triangles
+        .iter()
+        .zip(&mesh.materials)
+        .filter(|(_, m)| **m == teeth)
+        .flat_map(|(t, _)| *t)
+        .collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// The normals a head is shaded with: the mesh's smooth normals, except that the teeth's
+/// lean toward the viewer (+z). The teeth are a coarse shell whose visible edges face up
+/// and down; lit by their own normals the upper teeth, facing down, away from a key light
+/// above, came out as grey as the shadowed skin beside them, and real teeth, translucent and
+/// lit from every side inside the mouth, are bright across.
+pub fn shading_normals(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    teeth: &[u32],
+    out: &mut Vec<[f32; 3]>,
+) {
+    omokage_render::vertex_normals(positions, triangles, out);
+    for &v in teeth {
+        if let Some(n) = out.get_mut(v as usize) {
+            let m = [0.3 * n[0], 0.3 * n[1], 0.3 * n[2] + 1.0];
+            let l = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt().max(1e-9);
+            *n = [m[0] / l, m[1] / l, m[2] / l];
+        }
+    }
+}
+
+/// The mouth shape whose opening [`AmbientOcclusion::open`] is baked with (the widest).
+pub const OPEN_MOUTH_SHAPE: &str = "a";
+
+/// How much ambient light reaches each vertex (1 = all of it), baked once per head on its
+/// neutral mesh and on the mouth wide open ([`OPEN_MOUTH_SHAPE`] at full weight); a frame
+/// blends the two by how far its lips are apart. Darkens the creases (nostrils, eyelids,
+/// ears, under the jaw) and, above all, the mouth's inside: the cavity goes dark behind the
+/// teeth and the tongue as a real one does, brighter the wider the mouth opens.
+#[derive(Debug, Clone, Default)]
+pub struct AmbientOcclusion {
+    /// Openness per vertex, mouth closed, `[0, 1]`.
+    pub closed: Vec<f32>,
+    /// Openness per vertex, mouth open, `[0, 1]`.
+    pub open: Vec<f32>,
+    /// Distance between the lips' midpoints (stomion) closed and open, model units.
+    pub gap: [f32; 2],
+}
+
+impl AmbientOcclusion {
+    /// Bakes both states of `mesh` (its `a` shape opens the mouth; without one both states
+    /// are the neutral mesh's).
+    pub fn bake(mesh: &HeadMesh, lips: LipVertices, teeth: &[u32]) -> Result<Self, TalkError> {
+        let bake = |positions: &[[f32; 3]]| -> Result<Vec<f32>, TalkError> {
+            let mut normals = Vec::new();
+            shading_normals(positions, &mesh.triangles, teeth, &mut normals);
+            let m = Mesh {
+                positions,
+                normals: Some(&normals),
+                uvs: &mesh.uvs,
+                triangles: &mesh.triangles,
+                material: None,
+                occlusion: None,
+            };
+            Ok(Occlusion::default().bake(&m)?)
+        };
+        let mut open_pos = mesh.positions.clone();
+        if let Some(shape) = mesh.shape(OPEN_MOUTH_SHAPE) {
+            for &(i, d) in &shape.deltas {
+                if let Some(p) = open_pos.get_mut(i as usize) {
+                    p[0] += d[0];
+                    p[1] += d[1];
+                    p[2] += d[2];
+                }
+            }
+        }
+        let gap = |p: &[[f32; 3]]| -> f32 {
+            let (a, b) = (p[lips.upper as usize], p[lips.lower as usize]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        let closed = bake(&mesh.positions)?;
+        let open = bake(&open_pos)?;
+        Ok(AmbientOcclusion {
+            gap: [gap(&mesh.positions), gap(&open_pos)],
+            closed,
+            open,
+        })
+    }
+
+    /// Blends the two states into `out` for a mesh whose lips are `gap` apart (model
+    /// units): closed at or below the neutral gap, open at or beyond the open one.
+    pub fn blend(&self, gap: f32, out: &mut Vec<f32>) {
+        let [g0, g1] = self.gap;
+        let t = if g1 > g0 + 1e-9 {
+            ((gap - g0) / (g1 - g0)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        out.clear();
+        out.extend(
+            self.closed
+                .iter()
+                .zip(&self.open)
+                .map(|(c, o)| c + t * (o - c)),
+        );
+    }
 }
 
 fn lip_vertices(model: &GenericModel) -> Result<LipVertices, String> {
@@ -213,11 +331,15 @@ impl Head {
                 })
                 .collect(),
         };
+        let teeth = teeth_vertices(&mesh);
+        let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
         Ok(Head {
             name: "generic".into(),
             mesh,
             texture,
             lips,
+            teeth,
+            ambient,
         })
     }
 
@@ -245,11 +367,15 @@ impl Head {
                 message: format!("the mesh has {n} vertices, not the generic head's topology"),
             });
         }
+        let teeth = teeth_vertices(&person.mesh);
+        let ambient = AmbientOcclusion::bake(&person.mesh, lips, &teeth)?;
         Ok(Head {
             name: person.info.name.clone(),
             mesh: person.mesh,
             texture: person.texture,
             lips,
+            teeth,
+            ambient,
         })
     }
 }
@@ -290,6 +416,10 @@ pub struct FaceRenderer<'a> {
     extent: f32,
     size: FrameSize,
     smooth_outline: bool,
+    /// This frame's ambient occlusion per vertex (`None`: off).
+    occlusion: Option<Vec<f32>>,
+    /// This frame's shading normals ([`shading_normals`]).
+    normals: Vec<[f32; 3]>,
 }
 
 /// In a frame taller than wide, the head's centre is this far down, a fraction of the
@@ -332,6 +462,8 @@ impl<'a> FaceRenderer<'a> {
             extent: f.extent,
             size,
             smooth_outline: true,
+            occlusion: (!head.ambient.closed.is_empty()).then(Vec::new),
+            normals: Vec::new(),
         })
     }
 
@@ -399,12 +531,29 @@ impl<'a> FaceRenderer<'a> {
     pub fn render(&mut self, w: &Weights, pose: &HeadPose) -> Result<&[u8], TalkError> {
         self.morph(w);
         let transform = self.transform(pose);
+        if let Some(occ) = &mut self.occlusion {
+            let l = self.head.lips;
+            let (a, b) = (
+                self.positions[l.upper as usize],
+                self.positions[l.lower as usize],
+            );
+            let gap =
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+            self.head.ambient.blend(gap, occ);
+        }
+        shading_normals(
+            &self.positions,
+            &self.head.mesh.triangles,
+            &self.head.teeth,
+            &mut self.normals,
+        );
         let mesh = Mesh {
             positions: &self.positions,
-            normals: None,
+            normals: Some(&self.normals),
             uvs: &self.head.mesh.uvs,
             triangles: &self.head.mesh.triangles,
             material: None,
+            occlusion: self.occlusion.as_deref(),
         };
         self.renderer.clear(&self.background);
         self.renderer.draw(
@@ -418,6 +567,11 @@ impl<'a> FaceRenderer<'a> {
             self.renderer.smooth_outline(&mesh, &self.background);
         }
         Ok(self.renderer.image())
+    }
+
+    /// Whether the head is shaded with its ambient occlusion (the default).
+    pub fn set_occlusion(&mut self, on: bool) {
+        self.occlusion = (on && !self.head.ambient.closed.is_empty()).then(Vec::new);
     }
 
     /// Whether the head's outline is anti-aliased (the default; see
@@ -638,4 +792,73 @@ pub fn render_video(
         encode_s,
         duration_s,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Mean sRGB luminance of the pixels strictly between the lips' midpoints, on the
+    /// columns of the middle third of the mouth's width, and the brightest of them.
+    fn mouth_inside(face: &FaceRenderer, img: &[u8], pose: &HeadPose) -> (f64, f64) {
+        let [up, lo, l, r] = face.lip_pixels(pose);
+        let w = face.size.width as usize;
+        let (x0, x1) = (l[0].min(r[0]), l[0].max(r[0]));
+        let third = (x1 - x0) / 3.0;
+        let (mut sum, mut n, mut max) = (0.0, 0usize, 0.0f64);
+        for y in (up[1].ceil() as usize + 1)..(lo[1].floor() as usize).saturating_sub(1) {
+            for x in ((x0 + third) as usize)..((x1 - third) as usize) {
+                let p = &img[(y * w + x) * 4..];
+                let lum = 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+                sum += lum;
+                max = max.max(lum);
+                n += 1;
+            }
+        }
+        assert!(n > 50, "only {n} pixels between the lips");
+        (sum / n as f64, max)
+    }
+
+    #[test]
+    fn the_open_mouth_is_dark_inside_with_bright_teeth_and_the_skin_barely_changes() {
+        let head = Head::generic().unwrap();
+        let started = Instant::now();
+        let baked = AmbientOcclusion::bake(&head.mesh, head.lips, &head.teeth).unwrap();
+        eprintln!(
+            "occlusion bake (both states): {:.0} ms",
+            started.elapsed().as_secs_f64() * 1e3
+        );
+        assert_eq!(baked.closed.len(), head.mesh.positions.len());
+        assert!(baked.gap[1] > baked.gap[0] + 0.005, "gaps {:?}", baked.gap);
+        let size = FrameSize::square(320);
+        let mut face = FaceRenderer::new(&head, size, Background::Color([0, 0, 0, 255])).unwrap();
+        let pose = HeadPose::default();
+        let open = Weights {
+            a: 1.0,
+            ..Weights::default()
+        };
+        let with = face.render(&open, &pose).unwrap().to_vec();
+        let (dark, teeth) = mouth_inside(&face, &with, &pose);
+        face.set_occlusion(false);
+        let without = face.render(&open, &pose).unwrap().to_vec();
+        let (flat, _) = mouth_inside(&face, &without, &pose);
+        eprintln!(
+            "inside the open mouth: mean luminance {dark:.0} with occlusion, {flat:.0} without; brightest {teeth:.0}"
+        );
+        // The cavity at least a third darker, and the teeth still near white.
+        assert!(
+            dark < 0.67 * flat,
+            "cavity {dark:.0} vs {flat:.0} without occlusion"
+        );
+        assert!(teeth > 170.0, "teeth at most {teeth:.0}");
+        // The face outside the mouth: the forehead and the cheeks lose little.
+        let forehead = |img: &[u8]| {
+            let p = face.project(head.mesh.positions[head.lips.upper as usize], &pose);
+            let (x, y) = (p[0] as usize, (p[1] - 0.45 * size.height as f32) as usize);
+            let q = &img[(y * size.width as usize + x) * 4..];
+            q[1] as f64
+        };
+        let (a, b) = (forehead(&with), forehead(&without));
+        assert!(a > 0.9 * b, "forehead {a} with occlusion vs {b}");
+    }
 }

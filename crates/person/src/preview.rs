@@ -95,6 +95,7 @@ pub fn render_positions(
         uvs: &person.mesh.uvs,
         triangles: &person.mesh.triangles,
         material: None,
+        occlusion: None,
     };
     let mut r = Renderer::new(w, h)?;
     r.clear(&Background::Color(BACKGROUND));

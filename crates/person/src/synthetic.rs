@@ -63,6 +63,7 @@ pub fn photograph(
         uvs: &model.uvs,
         triangles: &model.triangles,
         material: None,
+        occlusion: None,
     };
     let mut r = Renderer::new(size, size)?;
     r.clear(&Background::Color(PHOTO_BACKGROUND));

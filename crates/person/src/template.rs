@@ -56,6 +56,7 @@ pub fn draw_template(
         uvs: &model.uvs,
         triangles: &model.triangles,
         material: None,
+        occlusion: None,
     };
     let f = framing(&model.positions);
     let mut r = Renderer::new(head_px, head_px)?;

@@ -424,6 +424,7 @@ pub fn project_texture(
         uvs: &model.uvs,
         triangles: &model.triangles,
         material: None,
+        occlusion: None,
     };
     let light = Light::default();
     let mut cams = vec![PhotoCam::new(View::Front, &front, &mesh, &light)?];

@@ -89,6 +89,7 @@ fn main() {
         uvs: &uv,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let tex = checker(512, 16);
     let fov = 30f32.to_radians();

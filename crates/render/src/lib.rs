@@ -12,7 +12,7 @@
 //! let positions = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]];
 //! let uvs = [[0.0, 1.0], [1.0, 1.0], [0.5, 0.0]];
 //! let triangles = [[0, 1, 2]];
-//! let mesh = Mesh { positions: &positions, normals: None, uvs: &uvs, triangles: &triangles, material: None };
+//! let mesh = Mesh { positions: &positions, normals: None, uvs: &uvs, triangles: &triangles, material: None, occlusion: None };
 //! let texture = Texture::solid([200, 120, 90, 255]);
 //! let camera = Camera::perspective([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8);
 //! let mut renderer = Renderer::new(64, 64).unwrap();
@@ -37,6 +37,7 @@
 // read closer to the maths than iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+mod occlusion;
 mod outline;
 mod png_io;
 mod raster;
@@ -44,8 +45,9 @@ mod scene;
 mod texture;
 pub mod transform;
 
+pub use occlusion::Occlusion;
 pub use png_io::{decode_png, encode_png, read_png, write_png};
-pub use raster::{DrawOptions, DrawStats, Renderer};
+pub use raster::{DrawOptions, DrawStats, Renderer, vertex_normals};
 pub use scene::{Background, Camera, Light, Mesh, Projection};
 pub use texture::{Texture, Wrap, linear_to_srgb8, srgb8_to_linear};
 
@@ -108,6 +110,9 @@ pub enum RenderError {
     /// The light direction is zero or not finite, or an intensity is not finite.
     #[error("invalid light: {0}")]
     InvalidLight(&'static str),
+    /// Ambient-occlusion settings out of range, or a mesh with non-finite positions.
+    #[error("invalid occlusion bake: {0}")]
+    InvalidOcclusion(&'static str),
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io {

@@ -15,8 +15,8 @@ const HALF: i64 = SUBPIXEL / 2;
 const GUARD: f32 = 4.0;
 /// Bit for "this vertex has a non-finite clip-space position".
 const NONFINITE: u8 = 0x80;
-/// Number of interpolated attributes besides depth: u, v, nx, ny, nz.
-const NA: usize = 5;
+/// Number of interpolated attributes besides depth: u, v, nx, ny, nz, occlusion.
+const NA: usize = 6;
 
 /// Per-call drawing options.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -279,9 +279,10 @@ impl Renderer {
             ];
             let nw = normalize3(nw).unwrap_or([0.0; 3]);
             let uv = mesh.uvs[i];
+            let occ = mesh.occlusion.map_or(1.0, |o| o[i].clamp(0.0, 1.0));
             let clip = ClipVert {
                 c,
-                a: [uv[0], uv[1], nw[0], nw[1], nw[2]],
+                a: [uv[0], uv[1], nw[0], nw[1], nw[2], occ],
             };
             let out = outcode(&c);
             let screen = if out == 0 {
@@ -399,23 +400,7 @@ fn triangles_avx2(
 }
 
 fn validate(mesh: &Mesh, textures: &[&Texture]) -> Result<(), RenderError> {
-    let n = mesh.positions.len();
-    if mesh.uvs.len() != n {
-        return Err(RenderError::AttributeLength {
-            attribute: "uvs",
-            expected: n,
-            actual: mesh.uvs.len(),
-        });
-    }
-    if let Some(normals) = mesh.normals
-        && normals.len() != n
-    {
-        return Err(RenderError::AttributeLength {
-            attribute: "normals",
-            expected: n,
-            actual: normals.len(),
-        });
-    }
+    validate_geometry(mesh)?;
     if let Some(m) = mesh.material
         && m.len() != mesh.triangles.len()
     {
@@ -425,16 +410,7 @@ fn validate(mesh: &Mesh, textures: &[&Texture]) -> Result<(), RenderError> {
             actual: m.len(),
         });
     }
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        for &i in tri {
-            if i as usize >= n {
-                return Err(RenderError::IndexOutOfRange {
-                    triangle: t,
-                    index: i,
-                    vertices: n,
-                });
-            }
-        }
+    for t in 0..mesh.triangles.len() {
         let m = mesh.material.map_or(0, |m| m[t]);
         if m as usize >= textures.len() {
             return Err(RenderError::MaterialOutOfRange {
@@ -447,12 +423,56 @@ fn validate(mesh: &Mesh, textures: &[&Texture]) -> Result<(), RenderError> {
     Ok(())
 }
 
-/// Area-weighted vertex normals (indices already validated); zero for unused vertices.
-fn smooth_normals(mesh: &Mesh, out: &mut Vec<[f32; 3]>) {
+/// Checks the per-vertex attribute lengths and the triangles' vertex indices.
+pub(crate) fn validate_geometry(mesh: &Mesh) -> Result<(), RenderError> {
+    let n = mesh.positions.len();
+    let lengths = [
+        ("uvs", Some(mesh.uvs.len())),
+        ("normals", mesh.normals.map(|v| v.len())),
+        ("occlusion", mesh.occlusion.map(|v| v.len())),
+    ];
+    for (attribute, len) in lengths {
+        if let Some(actual) = len
+            && actual != n
+        {
+            return Err(RenderError::AttributeLength {
+                attribute,
+                expected: n,
+                actual,
+            });
+        }
+    }
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for &i in tri {
+            if i as usize >= n {
+                return Err(RenderError::IndexOutOfRange {
+                    triangle: t,
+                    index: i,
+                    vertices: n,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Area-weighted vertex normals of `mesh` (indices already validated).
+pub(crate) fn smooth_normals(mesh: &Mesh, out: &mut Vec<[f32; 3]>) {
+    vertex_normals(mesh.positions, mesh.triangles, out);
+}
+
+/// Area-weighted unit vertex normals of a triangle mesh into `out` (one per position; zero
+/// for a vertex no triangle uses, and triangles with an index out of range are skipped).
+/// The normals [`Mesh::normals`] `= None` draws with: compute them yourself to change some
+/// before drawing.
+pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]], out: &mut Vec<[f32; 3]>) {
     out.clear();
-    out.resize(mesh.positions.len(), [0.0; 3]);
-    for tri in mesh.triangles {
-        let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
+    out.resize(positions.len(), [0.0; 3]);
+    for tri in triangles {
+        if tri.iter().any(|&i| i as usize >= positions.len()) {
+            continue;
+        }
+        let [a, b, c] = tri.map(|i| positions[i as usize]);
         let f = cross3(sub3(b, a), sub3(c, a));
         if !f.iter().all(|x| x.is_finite()) {
             continue;
@@ -836,11 +856,13 @@ fn shade(
             (nx * l[0] + ny * l[1] + nz * l[2]) * (1.0 / (n2 + 1e-30).sqrt()),
             0.0,
         );
+        // Occlusion / w over 1 / w: the interpolated openness.
+        let occ = (row[7] + ddx[7] * f) / (row[1] + ddx[1] * f);
         let idx = b.idx[k];
         let p = &mut color[idx * 4..idx * 4 + 4];
-        p[0] = encode(sh.enc, t[0] * (ar + dr * ndl));
-        p[1] = encode(sh.enc, t[1] * (ag + dg * ndl));
-        p[2] = encode(sh.enc, t[2] * (ab + db * ndl));
+        p[0] = encode(sh.enc, t[0] * occ * (ar + dr * ndl));
+        p[1] = encode(sh.enc, t[1] * occ * (ag + dg * ndl));
+        p[2] = encode(sh.enc, t[2] * occ * (ab + db * ndl));
         p[3] = 255;
         depth[idx] = b.z[k];
         written += 1;

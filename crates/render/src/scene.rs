@@ -20,6 +20,9 @@ pub struct Mesh<'a> {
     /// Per-triangle material: an index into the textures given to
     /// [`Renderer::draw_with`](crate::Renderer::draw_with). `None`: material 0 everywhere.
     pub material: Option<&'a [u16]>,
+    /// Per-vertex openness to ambient light in `[0, 1]` (1 = open; see
+    /// [`Occlusion`](crate::Occlusion)), multiplying the lit colour. `None`: 1 everywhere.
+    pub occlusion: Option<&'a [f32]>,
 }
 
 /// How the camera projects.

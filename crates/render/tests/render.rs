@@ -114,6 +114,7 @@ fn orthographic_quad_maps_texels_to_exact_pixels() {
         uvs: &uvs,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let mut r = Renderer::new(w, h).unwrap();
     r.clear(&Background::Color(BG));
@@ -163,6 +164,7 @@ fn perspective_correct_checker_edges() {
         uvs: &uvs,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let tex = checker(7 * 16, 7, [0, 0, 0, 255], [255, 255, 255, 255]);
     let fov = 60f32.to_radians();
@@ -249,6 +251,7 @@ fn nearer_triangle_occludes_farther_in_either_order() {
         uvs: &uvs,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let near: &'static [[f32; 3]] = Box::leak(near.into_boxed_slice());
     let far: &'static [[f32; 3]] = Box::leak(far.into_boxed_slice());
@@ -298,6 +301,7 @@ fn triangle_crossing_the_near_plane_covers_the_lower_half() {
         uvs: &uvs,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let camera = Camera::perspective(
         [0.0, 0.0, 0.0],
@@ -359,6 +363,7 @@ fn lambert_follows_the_cosine() {
         uvs: &uvs,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let light = Light::new([0.0, 0.0, 1.0], 1.0, 0.0);
     let mut r = Renderer::new(w, h).unwrap();
@@ -424,6 +429,7 @@ fn coverage_counts(w: u32, h: u32, pts: &[[f32; 2]], tris: &[[u32; 3]]) -> Vec<u
             uvs: &uvs,
             triangles: &one,
             material: None,
+            occlusion: None,
         };
         r.draw_with(
             &mesh,
@@ -528,6 +534,7 @@ fn sphere_covers_its_analytic_silhouette_and_writes_a_png() {
         uvs: &uv,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let size = 256u32;
     let fov = 30f32.to_radians();
@@ -577,6 +584,7 @@ fn back_faces_are_culled_and_mirrors_keep_front_faces() {
             uvs: &uvs,
             triangles: tris,
             material: None,
+            occlusion: None,
         };
         let mut r = Renderer::new(w, h).unwrap();
         r.draw_with(&mesh, &[&tex], &pixel_camera(w, h), &unlit(), model, opts)
@@ -651,6 +659,7 @@ fn bad_meshes_cameras_and_lights_are_errors_and_draw_nothing() {
         uvs: &uvs,
         triangles: tris,
         material: None,
+        occlusion: None,
     };
     let e = r.draw(&mesh(&[[0, 1, 2], [0, 3, 1]]), &tex, &cam, &light, id);
     assert!(matches!(
@@ -689,6 +698,7 @@ fn bad_meshes_cameras_and_lights_are_errors_and_draw_nothing() {
     let mat = [1u16];
     let bad_material = Mesh {
         material: Some(&mat),
+        occlusion: None,
         ..mesh(&[[0, 1, 2]])
     };
     assert!(matches!(
@@ -764,6 +774,7 @@ fn non_finite_and_degenerate_input_does_not_panic() {
         uvs: &uvs,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let cam = Camera::perspective([0.3, 0.2, 2.0], [0.3, 0.2, 0.0], [0.0, 1.0, 0.0], 1.0);
     for wrap in [Wrap::Clamp, Wrap::Repeat] {
@@ -796,6 +807,7 @@ fn non_finite_and_degenerate_input_does_not_panic() {
         uvs: &uvs[..3],
         triangles: &tris[..1],
         material: None,
+        occlusion: None,
     };
     let mut r = Renderer::new(20, 10).unwrap();
     let s = r
@@ -821,6 +833,7 @@ fn renderer_reuses_its_buffers_and_backgrounds_fill() {
         uvs: &uv,
         triangles: &tris,
         material: None,
+        occlusion: None,
     };
     let cam = Camera::perspective([0.0, 0.0, 4.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8);
     // Background image of another size: stretched; corners keep the corner colours.
@@ -870,6 +883,7 @@ fn materials_select_textures() {
         uvs: &uvs,
         triangles: &tris,
         material: Some(&mat),
+        occlusion: None,
     };
     let (a, b) = (
         Texture::solid([255, 0, 0, 255]),
@@ -924,6 +938,7 @@ fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
         uvs: &uvs,
         triangles: &triangles,
         material: None,
+        occlusion: None,
     };
     let inside = |x: f32, y: f32| {
         let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
@@ -997,4 +1012,66 @@ fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
             }
         }
     }
+}
+
+/// Per-vertex occlusion multiplies the lit colour in linear light and is interpolated
+/// across the triangle: 0.25 on the left edge, 1 on the right, so the middle column gets
+/// the linear colour times 0.625.
+#[test]
+fn occlusion_darkens_in_linear_light_interpolated_across_a_quad() {
+    let (w, h) = (64u32, 16u32);
+    let pos = [
+        at(w, h, 0.0, 16.0, 0.0),
+        at(w, h, 64.0, 16.0, 0.0),
+        at(w, h, 64.0, 0.0, 0.0),
+        at(w, h, 0.0, 0.0, 0.0),
+    ];
+    let uvs = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+    let tris = [[0, 1, 2], [0, 2, 3]];
+    let occ = [0.25, 1.0, 1.0, 0.25];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+        occlusion: Some(&occ),
+    };
+    let tex = Texture::solid([200, 200, 200, 255]);
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    r.draw(
+        &mesh,
+        &tex,
+        &pixel_camera(w, h),
+        &unlit(),
+        transform::identity(),
+    )
+    .unwrap();
+    let lin = srgb8_to_linear(200);
+    for x in [0u32, 16, 32, 48, 63] {
+        let t = (x as f32 + 0.5) / 64.0;
+        let want = linear_to_srgb8(lin * (0.25 + 0.75 * t));
+        let got = pixel(&r, x, 8)[0];
+        assert!(
+            got.abs_diff(want) <= 1,
+            "column {x}: {got}, expected {want}"
+        );
+    }
+    // A wrong length is refused, not read past.
+    let short = [1.0f32; 3];
+    let bad = Mesh {
+        occlusion: Some(&short),
+        ..mesh
+    };
+    assert!(
+        r.draw(
+            &bad,
+            &tex,
+            &pixel_camera(w, h),
+            &unlit(),
+            transform::identity()
+        )
+        .is_err()
+    );
 }

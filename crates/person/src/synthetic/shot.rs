@@ -1026,6 +1026,7 @@ pub fn photograph_shot(
         uvs: &model.uvs,
         triangles: &model.triangles,
         material: None,
+        occlusion: None,
     };
     r.draw(&head, &toned, &camera, &light, head_transform)?;
     let head_depth = r.depth().to_vec();
@@ -1091,6 +1092,7 @@ pub fn photograph_shot(
             uvs: &uvs,
             triangles: &bm.triangles,
             material: Some(&bm.material),
+            occlusion: None,
         };
         r.draw_with(
             &mesh,
