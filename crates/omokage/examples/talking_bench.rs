@@ -47,7 +47,9 @@ fn main() {
     }
     let bake_s = started.elapsed().as_secs_f64();
     // ka ki ku ke ko ma ... for 10 s: every mouth shape, 100 ms a phoneme
-    let syllables = ["k", "a", "m", "i", "s", "u", "t", "e", "n", "o", "p", "a", "w", "o"];
+    let syllables = [
+        "k", "a", "m", "i", "s", "u", "t", "e", "n", "o", "p", "a", "w", "o",
+    ];
     let timings: Vec<PhonemeTiming> = (0..100)
         .map(|k| {
             let t = 0.1 * k as f64;

@@ -6,6 +6,7 @@
 
 pub mod analysis;
 pub mod engine;
+pub mod eyes;
 pub mod output;
 pub mod progress;
 pub mod prosody;

@@ -24,6 +24,7 @@ use omokage_video::{
 };
 
 use crate::engine::{Speech, SpeechPlan};
+use crate::eyes::{Eyes, gaze_rotation, replace_eyes};
 
 /// Smallest output side, pixels.
 pub const MIN_SIZE: u32 = 16;
@@ -175,6 +176,8 @@ pub struct Head {
     pub teeth: Vec<u32>,
     /// Per-vertex ambient occlusion with the mouth closed and open.
     pub ambient: AmbientOcclusion,
+    /// The fine eyeballs that replaced the mesh's own (`None` when it has none).
+    pub eyes: Option<Eyes>,
 }
 
 /// The teeth's vertices of a head mesh (triangles of the generic model's teeth material).
@@ -317,7 +320,7 @@ impl Head {
             model.texture.rgba.clone(),
         )?;
         let materials = model.triangle_materials.iter().map(|m| m.index()).collect();
-        let mesh = HeadMesh {
+        let mut mesh = HeadMesh {
             positions: model.positions.clone(),
             uvs: model.uvs.clone(),
             triangles: model.triangles.clone(),
@@ -331,6 +334,7 @@ impl Head {
                 })
                 .collect(),
         };
+        let eyes = replace_eyes(&mut mesh, &texture)?;
         let teeth = teeth_vertices(&mesh);
         let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
         Ok(Head {
@@ -340,6 +344,7 @@ impl Head {
             lips,
             teeth,
             ambient,
+            eyes,
         })
     }
 
@@ -367,15 +372,18 @@ impl Head {
                 message: format!("the mesh has {n} vertices, not the generic head's topology"),
             });
         }
-        let teeth = teeth_vertices(&person.mesh);
-        let ambient = AmbientOcclusion::bake(&person.mesh, lips, &teeth)?;
+        let mut mesh = person.mesh;
+        let eyes = replace_eyes(&mut mesh, &person.texture)?;
+        let teeth = teeth_vertices(&mesh);
+        let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
         Ok(Head {
             name: person.info.name.clone(),
-            mesh: person.mesh,
+            mesh,
             texture: person.texture,
             lips,
             teeth,
             ambient,
+            eyes,
         })
     }
 }
@@ -420,6 +428,8 @@ pub struct FaceRenderer<'a> {
     occlusion: Option<Vec<f32>>,
     /// This frame's shading normals ([`shading_normals`]).
     normals: Vec<[f32; 3]>,
+    /// Per triangle: 0 = the head's texture, 1 = the eyes'.
+    materials: Vec<u16>,
 }
 
 /// In a frame taller than wide, the head's centre is this far down, a fraction of the
@@ -464,6 +474,16 @@ impl<'a> FaceRenderer<'a> {
             smooth_outline: true,
             occlusion: (!head.ambient.closed.is_empty()).then(Vec::new),
             normals: Vec::new(),
+            materials: head
+                .mesh
+                .materials
+                .iter()
+                .map(|&m| {
+                    u16::from(
+                        head.eyes.is_some() && m == omokage_generic_model::Material::Eyes.index(),
+                    )
+                })
+                .collect(),
         })
     }
 
@@ -530,6 +550,11 @@ impl<'a> FaceRenderer<'a> {
     /// Renders one frame; returns the RGBA image.
     pub fn render(&mut self, w: &Weights, pose: &HeadPose) -> Result<&[u8], TalkError> {
         self.morph(w);
+        // The eyes hold the camera: turned against the head's turn.
+        let gaze = gaze_rotation(-pose.yaw_rad as f32, -pose.pitch_rad as f32);
+        if let Some(eyes) = &self.head.eyes {
+            eyes.pose(&gaze, &mut self.positions);
+        }
         let transform = self.transform(pose);
         if let Some(occ) = &mut self.occlusion {
             let l = self.head.lips;
@@ -547,21 +572,27 @@ impl<'a> FaceRenderer<'a> {
             &self.head.teeth,
             &mut self.normals,
         );
+        let mut textures = vec![&self.head.texture];
+        if let Some(eyes) = &self.head.eyes {
+            eyes.normals(&gaze, &mut self.normals);
+            textures.push(&eyes.texture);
+        }
         let mesh = Mesh {
             positions: &self.positions,
             normals: Some(&self.normals),
             uvs: &self.head.mesh.uvs,
             triangles: &self.head.mesh.triangles,
-            material: None,
+            material: Some(&self.materials),
             occlusion: self.occlusion.as_deref(),
         };
         self.renderer.clear(&self.background);
-        self.renderer.draw(
+        self.renderer.draw_with(
             &mesh,
-            &self.head.texture,
+            &textures,
             &self.camera,
             &self.light,
             transform,
+            &omokage_render::DrawOptions::default(),
         )?;
         if self.smooth_outline {
             self.renderer.smooth_outline(&mesh, &self.background);
@@ -860,5 +891,104 @@ mod tests {
         };
         let (a, b) = (forehead(&with), forehead(&without));
         assert!(a > 0.9 * b, "forehead {a} with occlusion vs {b}");
+    }
+
+    /// Pixels of the eyes' texture within 1.5 iris radii of each eyeball's front pole:
+    /// (sclera-white, iris or pupil) counts; and for the left eye the pupil's bounding box
+    /// (width, height) and the iris's width on the pupil's row, pixels, with the iris
+    /// diameter expected there.
+    fn eye_pixels(face: &FaceRenderer, img: &[u8], pose: &HeadPose) -> (usize, usize, [f32; 4]) {
+        let eyes = face.head.eyes.as_ref().unwrap();
+        let w = face.size.width as usize;
+        let (mut white, mut dark) = (0, 0);
+        let mut out = [0.0; 4];
+        for b in &eyes.balls {
+            let front = [b.centre[0], b.centre[1], b.centre[2] + b.radius];
+            let c = face.project(front, pose);
+            let iris_r = b.radius * (crate::eyes::IRIS_DEG as f32).to_radians().sin();
+            let edge = face.project([front[0] + iris_r, front[1], front[2]], pose);
+            let r_px = (edge[0] - c[0]).abs();
+            let r = 1.5 * r_px;
+            let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+            let px = |x: usize, y: usize| {
+                let p = &img[(y * w + x) * 4..];
+                (p[0] as i32, p[1] as i32, p[2] as i32)
+            };
+            let is_iris = |(pr, pg, pb): (i32, i32, i32)| pr < 140 && pr > pb && pr + pg + pb < 300;
+            for y in (c[1] - r) as usize..(c[1] + r) as usize {
+                for x in (c[0] - r) as usize..(c[0] + r) as usize {
+                    let (pr, pg, pb) = px(x, y);
+                    if pr > 200 && pg > 195 && pr - pb < 30 {
+                        white += 1;
+                    } else if is_iris((pr, pg, pb)) || pr + pg + pb < 80 {
+                        dark += 1;
+                    }
+                    if pr + pg + pb < 45 {
+                        lo = [lo[0].min(x as f32), lo[1].min(y as f32)];
+                        hi = [hi[0].max(x as f32), hi[1].max(y as f32)];
+                    }
+                }
+            }
+            if b.centre[0] > 0.0 && lo[0].is_finite() {
+                // the iris's run along the pupil's middle row
+                let y = ((lo[1] + hi[1]) / 2.0) as usize;
+                let x0 = ((lo[0] + hi[0]) / 2.0) as usize;
+                let dark_at = |x: usize| {
+                    let p = px(x, y);
+                    is_iris(p) || p.0 + p.1 + p.2 < 80
+                };
+                let (mut a, mut z) = (x0, x0);
+                while a > 0 && dark_at(a - 1) {
+                    a -= 1;
+                }
+                while z + 1 < w && dark_at(z + 1) {
+                    z += 1;
+                }
+                out = [
+                    hi[0] - lo[0] + 1.0,
+                    hi[1] - lo[1] + 1.0,
+                    (z - a + 1) as f32,
+                    2.0 * r_px,
+                ];
+            }
+        }
+        (white, dark, out)
+    }
+
+    #[test]
+    fn the_irises_are_round_and_a_blink_hides_the_eyeballs() {
+        let head = Head::generic().unwrap();
+        let size = FrameSize::square(640);
+        let mut face = FaceRenderer::new(&head, size, Background::Color([0, 0, 0, 255])).unwrap();
+        let pose = HeadPose::default();
+        let open = face.render(&Weights::default(), &pose).unwrap().to_vec();
+        let (white, dark, [pw, ph, iw, expected]) = eye_pixels(&face, &open, &pose);
+        eprintln!(
+            "eyes open: {white} sclera and {dark} iris pixels; left pupil {pw} x {ph} px, \
+             iris {iw} px wide (a circle of the eyeball's iris: {expected:.1} px)"
+        );
+        assert!(
+            white > 100 && dark > 200,
+            "open eyes: {white} white, {dark} dark pixels"
+        );
+        assert!(
+            (0.8..1.25).contains(&(pw / ph)),
+            "pupil {pw} x {ph} px is not round"
+        );
+        assert!(
+            (iw - expected).abs() <= 3.0,
+            "iris {iw} px wide, {expected:.1} expected"
+        );
+        let shut = Weights {
+            blink: 1.0,
+            ..Weights::default()
+        };
+        let closed = face.render(&shut, &pose).unwrap().to_vec();
+        let (white, dark, _) = eye_pixels(&face, &closed, &pose);
+        eprintln!("eyes shut: {white} sclera and {dark} iris pixels");
+        assert!(
+            white + dark < 10,
+            "the eyeballs show through the closed lids: {white} + {dark}"
+        );
     }
 }
