@@ -1,5 +1,5 @@
 //! The display plan (paper §4.4): from the phoneme times the synthesizer fixes *before* any
-//! audio is made, a time-stamped plan of mouth-shape weights, blinks and head motion, sampled
+//! audio is made, a time-stamped plan of mouth-shape weights, blinks, head motion and gaze, sampled
 //! at any frame rate and exported as JSON (with ARKit face-unit names) or as a Rhubarb Lip
 //! Sync style TSV.
 //!
@@ -52,7 +52,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-pub use life::HeadPose;
+pub use life::{Gaze, HeadPose};
 pub use shape::{ARKIT_UNITS, BLINK_RECIPE, SHAPE_COUNT, Shape, Weights};
 
 use coart::{Class, Dominance, Resolved};
@@ -121,6 +121,11 @@ pub struct PlanConfig {
     pub nod_lead_s: f64,
     /// Nod at each sentence start (the first phoneme after a `sil`) besides the hints.
     pub nod_at_sentence_starts: bool,
+    /// Whether the eyes make small saccades (jumps of the gaze away from the camera and back,
+    /// every 0.5-2 s); without, they hold the camera.
+    pub saccades: bool,
+    /// Largest horizontal saccade, degrees (default 1.5; vertical ones up to half).
+    pub saccade_deg: f64,
 }
 
 impl Default for PlanConfig {
@@ -141,6 +146,8 @@ impl Default for PlanConfig {
             nod_duration_s: 0.5,
             nod_lead_s: 0.1,
             nod_at_sentence_starts: true,
+            saccades: true,
+            saccade_deg: 1.5,
         }
     }
 }
@@ -196,6 +203,8 @@ pub struct Frame {
     pub weights: Weights,
     /// Head orientation.
     pub head: HeadPose,
+    /// Where the eyes look, relative to the camera.
+    pub gaze: Gaze,
 }
 
 /// A frame in the JSON export.
@@ -209,6 +218,9 @@ pub struct FrameExport {
     pub arkit: BTreeMap<String, f64>,
     /// Head orientation, radians.
     pub head: HeadPose,
+    /// Where the eyes look relative to the camera, radians (absent in older exports: 0).
+    #[serde(default)]
+    pub gaze: Gaze,
 }
 
 /// The JSON export: every value rounded to 1e-6 (so it survives a text round trip exactly).
@@ -287,6 +299,7 @@ pub struct DisplayPlan {
     blinks: Vec<f64>,
     blink_duration_s: f64,
     head: Option<life::HeadMotion>,
+    saccades: Option<life::Saccades>,
 }
 
 fn check_config(c: &PlanConfig) -> Result<(), PlanError> {
@@ -303,6 +316,7 @@ fn check_config(c: &PlanConfig) -> Result<(), PlanError> {
         c.nod_deg,
         c.nod_duration_s,
         c.nod_lead_s,
+        c.saccade_deg,
     ];
     if fin.iter().any(|v| !v.is_finite()) {
         return bad("all settings must be finite");
@@ -321,11 +335,11 @@ fn check_config(c: &PlanConfig) -> Result<(), PlanError> {
     {
         return bad("need blink_duration_s <= blink_min_interval_s <= blink_max_interval_s");
     }
-    if [c.yaw_deg, c.pitch_deg, c.roll_deg, c.nod_deg]
+    if [c.yaw_deg, c.pitch_deg, c.roll_deg, c.nod_deg, c.saccade_deg]
         .iter()
         .any(|&v| !(0.0..=30.0).contains(&v))
     {
-        return bad("head angles must be in [0, 30] degrees");
+        return bad("head and gaze angles must be in [0, 30] degrees");
     }
     if c.nod_deg > c.pitch_deg {
         return bad("nod_deg must not exceed pitch_deg");
@@ -528,6 +542,9 @@ impl DisplayPlan {
             blinks,
             blink_duration_s: config.blink_duration_s,
             head,
+            saccades: config.saccades.then(|| {
+                life::Saccades::new(config.seed, duration_s, config.saccade_deg.to_radians())
+            }),
         })
     }
 
@@ -600,12 +617,21 @@ impl DisplayPlan {
         self.head.as_ref().map(|h| h.pose(t_s)).unwrap_or_default()
     }
 
-    /// Weights and head pose at `t_s`.
+    /// Where the eyes look at `t_s`, relative to the camera (0 when saccades are off).
+    pub fn gaze(&self, t_s: f64) -> Gaze {
+        self.saccades
+            .as_ref()
+            .map(|s| s.gaze(t_s))
+            .unwrap_or_default()
+    }
+
+    /// Weights, head pose and gaze at `t_s`.
     pub fn frame(&self, t_s: f64) -> Frame {
         Frame {
             t_s,
             weights: self.sample(t_s),
             head: self.head_pose(t_s),
+            gaze: self.gaze(t_s),
         }
     }
 
@@ -650,6 +676,10 @@ impl DisplayPlan {
                         pitch_rad: round6(f.head.pitch_rad),
                         roll_rad: round6(f.head.roll_rad),
                     },
+                    gaze: Gaze {
+                        yaw_rad: round6(f.gaze.yaw_rad),
+                        pitch_rad: round6(f.gaze.pitch_rad),
+                    },
                 }
             })
             .collect();
@@ -663,7 +693,7 @@ impl DisplayPlan {
 
     /// The JSON export as text: `{fps, duration_s, anticipation_s, frames: [{t, weights: {rest,
     /// a, i, u, e, o, m, N, w, y, f, blink}, arkit: {jawOpen, ...}, head: {yaw_rad, pitch_rad,
-    /// roll_rad}}]}`.
+    /// roll_rad}, gaze: {yaw_rad, pitch_rad}}]}`.
     pub fn to_json(&self, fps: f64) -> Result<String, PlanError> {
         self.export(fps)?.to_json()
     }

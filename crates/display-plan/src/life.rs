@@ -168,3 +168,69 @@ impl HeadMotion {
         }
     }
 }
+
+/// Where the eyes look, relative to the camera (0, 0: straight into it), radians; the same
+/// axes as [`HeadPose`]: `yaw_rad` positive toward the subject's left, `pitch_rad` positive
+/// down.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Gaze {
+    /// Horizontal angle.
+    pub yaw_rad: f64,
+    /// Vertical angle; positive looks down.
+    pub pitch_rad: f64,
+}
+
+/// How long one saccade (the jump between fixations) takes, seconds.
+pub(crate) const SACCADE_S: f64 = 0.04;
+
+/// Fixations: the eyes hold the camera and now and then jump a little away and back.
+#[derive(Debug, Clone)]
+pub(crate) struct Saccades {
+    /// (start time s, yaw rad, pitch rad), in time order; the first at 0 on the camera.
+    fixations: Vec<(f64, f64, f64)>,
+}
+
+impl Saccades {
+    /// Fixations over `[0, duration_s)`, each held `U(0.5, 2)` s; after a look at the camera
+    /// the next is off it (within `bound_rad` horizontally and half that vertically), after
+    /// one off it the next is back on it half of the time.
+    pub fn new(seed: u64, duration_s: f64, bound_rad: f64) -> Self {
+        let mut rng = Rng::new(seed ^ 0x5ACC_ADE5_0000_0003);
+        let mut fixations = vec![(0.0, 0.0, 0.0)];
+        let mut t = rng.uniform(0.5, 2.0);
+        let mut on_camera = true;
+        while t < duration_s {
+            let back = !on_camera && rng.uniform(0.0, 1.0) < 0.5;
+            if back {
+                fixations.push((t, 0.0, 0.0));
+            } else {
+                let yaw = rng.uniform(-bound_rad, bound_rad);
+                let pitch = rng.uniform(-0.5 * bound_rad, 0.5 * bound_rad);
+                fixations.push((t, yaw, pitch));
+            }
+            on_camera = back;
+            t += rng.uniform(0.5, 2.0);
+        }
+        Saccades { fixations }
+    }
+
+    /// The gaze at `t`: the fixation that has begun, reached from the one before over
+    /// [`SACCADE_S`] (a smooth step).
+    pub fn gaze(&self, t: f64) -> Gaze {
+        let k = self.fixations.partition_point(|f| f.0 <= t);
+        if k == 0 {
+            return Gaze::default();
+        }
+        let (start, yaw, pitch) = self.fixations[k - 1];
+        let (py, pp) = if k >= 2 {
+            (self.fixations[k - 2].1, self.fixations[k - 2].2)
+        } else {
+            (yaw, pitch)
+        };
+        let u = smoothstep((t - start) / SACCADE_S);
+        Gaze {
+            yaw_rad: py + u * (yaw - py),
+            pitch_rad: pp + u * (pitch - pp),
+        }
+    }
+}

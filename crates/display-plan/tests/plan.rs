@@ -423,6 +423,76 @@ fn head_pose_is_bounded_and_smooth() {
 }
 
 #[test]
+fn the_gaze_holds_the_camera_with_small_quick_saccades() {
+    let cfg = PlanConfig::default();
+    let plan = long_plan(60.0, &cfg);
+    let bound = cfg.saccade_deg;
+    // Sampled every 5 ms: bounded, on the camera much of the time, and every change
+    // of fixation a jump of at most 40 ms between holds of at least half a second.
+    let (mut on, mut n) = (0usize, 0usize);
+    let mut moving_since: Option<f64> = None;
+    let mut last_jump_end = -1.0f64;
+    let mut jumps = 0;
+    let mut prev = plan.gaze(0.0);
+    for k in 1..12_000 {
+        let t = k as f64 * 0.005;
+        let g = plan.gaze(t);
+        let (yaw, pitch) = (g.yaw_rad.to_degrees(), g.pitch_rad.to_degrees());
+        assert!(
+            yaw.abs() <= bound + 1e-9 && pitch.abs() <= 0.5 * bound + 1e-9,
+            "{g:?} at {t}"
+        );
+        n += 1;
+        if yaw == 0.0 && pitch == 0.0 {
+            on += 1;
+        }
+        let moved = g != prev;
+        match (moved, moving_since) {
+            (true, None) => {
+                assert!(
+                    t - last_jump_end >= 0.45,
+                    "fixation held only {} s at {t}",
+                    t - last_jump_end
+                );
+                moving_since = Some(t);
+            }
+            (false, Some(s)) => {
+                assert!(t - s <= 0.05 + 1e-9, "saccade took {} s at {t}", t - s);
+                moving_since = None;
+                last_jump_end = t;
+                jumps += 1;
+            }
+            _ => {}
+        }
+        prev = g;
+    }
+    let frac = on as f64 / n as f64;
+    assert!(
+        (0.25..0.75).contains(&frac),
+        "on the camera {frac:.2} of the time"
+    );
+    assert!((25..=130).contains(&jumps), "{jumps} saccades in 60 s");
+    // Deterministic; another seed looks elsewhere; off means straight at the camera.
+    assert_eq!(long_plan(60.0, &cfg).gaze(7.3), plan.gaze(7.3));
+    let other = long_plan(
+        60.0,
+        &PlanConfig {
+            seed: 9,
+            ..cfg.clone()
+        },
+    );
+    assert!((0..600).any(|k| other.gaze(k as f64 * 0.1) != plan.gaze(k as f64 * 0.1)));
+    let still = long_plan(
+        60.0,
+        &PlanConfig {
+            saccades: false,
+            ..cfg
+        },
+    );
+    assert!((0..600).all(|k| still.gaze(k as f64 * 0.1) == Default::default()));
+}
+
+#[test]
 fn nod_hints_dip_the_head() {
     let ph = amamimumemo();
     let cfg = PlanConfig {

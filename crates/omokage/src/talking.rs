@@ -12,8 +12,8 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use omokage_display_plan::{
-    DisplayPlan, HeadPose, PhonemeTiming, PlanConfig, PlanError, SHAPE_COUNT, Shape as MouthShape,
-    Weights,
+    DisplayPlan, Gaze, HeadPose, PhonemeTiming, PlanConfig, PlanError, SHAPE_COUNT,
+    Shape as MouthShape, Weights,
 };
 use omokage_generic_model::GenericModel;
 use omokage_person::{HeadMesh, Person, PersonError, Shape, Texture};
@@ -547,11 +547,25 @@ impl<'a> FaceRenderer<'a> {
         [l.upper, l.lower, l.left, l.right].map(|v| self.project(self.positions[v as usize], pose))
     }
 
-    /// Renders one frame; returns the RGBA image.
+    /// Renders one frame, the eyes on the camera; returns the RGBA image.
     pub fn render(&mut self, w: &Weights, pose: &HeadPose) -> Result<&[u8], TalkError> {
+        self.render_with_gaze(w, pose, &Gaze::default())
+    }
+
+    /// Renders one frame with the eyes looking `gaze` away from the camera (a display
+    /// plan's [`Frame::gaze`](omokage_display_plan::Frame)); returns the RGBA image.
+    pub fn render_with_gaze(
+        &mut self,
+        w: &Weights,
+        pose: &HeadPose,
+        gaze: &Gaze,
+    ) -> Result<&[u8], TalkError> {
         self.morph(w);
-        // The eyes hold the camera: turned against the head's turn.
-        let gaze = gaze_rotation(-pose.yaw_rad as f32, -pose.pitch_rad as f32);
+        // The eyes hold the camera (turned against the head's turn), plus the saccade.
+        let gaze = gaze_rotation(
+            (gaze.yaw_rad - pose.yaw_rad) as f32,
+            (gaze.pitch_rad - pose.pitch_rad) as f32,
+        );
         if let Some(eyes) = &self.head.eyes {
             eyes.pose(&gaze, &mut self.positions);
         }
@@ -773,7 +787,7 @@ pub fn render_video(
                 for k in (r..n).step_by(threads) {
                     let started = Instant::now();
                     let frame = plan.frame(k as f64 / fps as f64);
-                    let img = face.render(&frame.weights, &frame.head)?;
+                    let img = face.render_with_gaze(&frame.weights, &frame.head, &frame.gaze)?;
                     let mut buf = back_rx.try_recv().unwrap_or_default();
                     buf.clear();
                     buf.extend_from_slice(img);
@@ -897,11 +911,11 @@ mod tests {
     /// (sclera-white, iris or pupil) counts; and for the left eye the pupil's bounding box
     /// (width, height) and the iris's width on the pupil's row, pixels, with the iris
     /// diameter expected there.
-    fn eye_pixels(face: &FaceRenderer, img: &[u8], pose: &HeadPose) -> (usize, usize, [f32; 4]) {
+    fn eye_pixels(face: &FaceRenderer, img: &[u8], pose: &HeadPose) -> (usize, usize, [f32; 5]) {
         let eyes = face.head.eyes.as_ref().unwrap();
         let w = face.size.width as usize;
         let (mut white, mut dark) = (0, 0);
-        let mut out = [0.0; 4];
+        let mut out = [0.0; 5];
         for b in &eyes.balls {
             let front = [b.centre[0], b.centre[1], b.centre[2] + b.radius];
             let c = face.project(front, pose);
@@ -949,6 +963,7 @@ mod tests {
                     hi[1] - lo[1] + 1.0,
                     (z - a + 1) as f32,
                     2.0 * r_px,
+                    (lo[0] + hi[0]) / 2.0,
                 ];
             }
         }
@@ -962,7 +977,7 @@ mod tests {
         let mut face = FaceRenderer::new(&head, size, Background::Color([0, 0, 0, 255])).unwrap();
         let pose = HeadPose::default();
         let open = face.render(&Weights::default(), &pose).unwrap().to_vec();
-        let (white, dark, [pw, ph, iw, expected]) = eye_pixels(&face, &open, &pose);
+        let (white, dark, [pw, ph, iw, expected, centre]) = eye_pixels(&face, &open, &pose);
         eprintln!(
             "eyes open: {white} sclera and {dark} iris pixels; left pupil {pw} x {ph} px, \
              iris {iw} px wide (a circle of the eyeball's iris: {expected:.1} px)"
@@ -989,6 +1004,40 @@ mod tests {
         assert!(
             white + dark < 10,
             "the eyeballs show through the closed lids: {white} + {dark}"
+        );
+        // A saccade of 6 degrees to the subject's left moves the pupil by r sin 6 (image
+        // right); with the head turned 4 degrees the pupil stays in front of the eyeball's
+        // centre (the eye turned back to hold the camera).
+        let side = Gaze {
+            yaw_rad: 6f64.to_radians(),
+            pitch_rad: 0.0,
+        };
+        let img = face
+            .render_with_gaze(&Weights::default(), &pose, &side)
+            .unwrap()
+            .to_vec();
+        let moved = eye_pixels(&face, &img, &pose).2[4] - centre;
+        let b = &head.eyes.as_ref().unwrap().balls[0];
+        let px_per_unit = size.height as f32 / face.extent;
+        let want = b.radius * 6f32.to_radians().sin() * px_per_unit;
+        eprintln!("pupil moved {moved:.1} px for a 6 degree saccade ({want:.1} expected)");
+        assert!(
+            (moved - want).abs() < 1.5,
+            "pupil moved {moved} px, {want} expected"
+        );
+        let turned = HeadPose {
+            yaw_rad: 4f64.to_radians(),
+            ..HeadPose::default()
+        };
+        let img = face.render(&Weights::default(), &turned).unwrap().to_vec();
+        let pupil = eye_pixels(&face, &img, &turned).2[4];
+        let ahead = face.project(b.centre, &turned)[0];
+        eprintln!(
+            "head turned 4 degrees: pupil at {pupil:.1} px, the eyeball's centre at {ahead:.1} px"
+        );
+        assert!(
+            (pupil - ahead).abs() < 1.5,
+            "the eyes do not hold the camera: pupil {pupil}, eyeball centre {ahead}"
         );
     }
 }
