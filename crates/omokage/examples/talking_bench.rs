@@ -3,7 +3,7 @@
 //! generic head speaking a fixed syllable sequence (no voice needed).
 //!
 //! ```sh
-//! cargo run --release -p omokage --example talking_bench -- [--size WxH] [--frames N] [--no-occlusion]
+//! cargo run --release -p omokage --example talking_bench -- [--size WxH] [--frames N] [--no-occlusion] [--plain-light]
 //! ```
 
 use std::time::Instant;
@@ -16,6 +16,7 @@ fn main() {
     let mut size = FrameSize::square(640);
     let mut frames = 250usize;
     let mut occlusion = true;
+    let mut plain = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -28,6 +29,7 @@ fn main() {
                 _ => return usage(),
             },
             "--no-occlusion" => occlusion = false,
+            "--plain-light" => plain = true,
             _ => return usage(),
         }
     }
@@ -71,6 +73,9 @@ fn main() {
         }
     };
     face.set_occlusion(occlusion);
+    if plain {
+        face.set_light(omokage_render::Light::default());
+    }
     let started = Instant::now();
     for k in 0..frames {
         let f = plan.frame(k as f64 / 25.0 % 10.0);
@@ -81,15 +86,16 @@ fn main() {
     }
     let per = started.elapsed().as_secs_f64() / frames as f64;
     println!(
-        "{size}: load (with bake) {:.0} ms, bake {:.0} ms, frame {:.2} ms ({frames} frames, occlusion {})",
+        "{size}: load (with bake) {:.0} ms, bake {:.0} ms, frame {:.2} ms ({frames} frames, occlusion {}, {} light)",
         load_s * 1e3,
         bake_s * 1e3,
         per * 1e3,
-        if occlusion { "on" } else { "off" }
+        if occlusion { "on" } else { "off" },
+        if plain { "key + ambient" } else { "studio" }
     );
 }
 
 fn usage() {
-    eprintln!("usage: talking_bench [--size WxH] [--frames N] [--no-occlusion]");
+    eprintln!("usage: talking_bench [--size WxH] [--frames N] [--no-occlusion] [--plain-light]");
     std::process::exit(2);
 }

@@ -1,5 +1,5 @@
 //! The talking head's eyes: each of the mesh's coarse eyeballs (8 segments round, so an
-//! iris painted on it came out as a diamond) is replaced by a fine sphere of the same
+//! iris painted on it came out as a diamond) is replaced by a finer spherical cap of the same
 //! centre and radius, with its pole toward the front and its own texture: a round iris of
 //! the colour the head's texture has there (the photo's iris for a person; a matched brown
 //! when that colour is not an iris's), a pupil, a limbal ring and a catchlight where the key
@@ -10,10 +10,13 @@ use omokage_generic_model::Material;
 use omokage_person::{HeadMesh, Texture};
 use omokage_render::RenderError;
 
-/// Rings from the front pole to the back one.
-const RINGS: usize = 24;
+/// Rings from the front pole to the cap's edge.
+const RINGS: usize = 16;
 /// Segments round the pole.
-const SEGMENTS: usize = 48;
+const SEGMENTS: usize = 32;
+/// How far the eyeball reaches back from its front pole, degrees: the rest is inside the
+/// head, never seen (the lids' opening is well inside 70 degrees), so it is not drawn.
+const CAP_DEG: f32 = 100.0;
 /// Eye texture size (columns: angle round the pole; rows: angle from the front pole).
 const TEX_W: usize = 256;
 const TEX_H: usize = 128;
@@ -129,7 +132,7 @@ pub fn replace_eyes(mesh: &mut HeadMesh, texture: &Texture) -> Result<Option<Eye
         let first = mesh.positions.len() as u32;
         let mut rest = Vec::with_capacity((RINGS + 1) * (SEGMENTS + 1));
         for r in 0..=RINGS {
-            let theta = std::f32::consts::PI * r as f32 / RINGS as f32;
+            let theta = CAP_DEG.to_radians() * r as f32 / RINGS as f32;
             for s in 0..=SEGMENTS {
                 let phi = std::f32::consts::TAU * s as f32 / SEGMENTS as f32;
                 let d = [
@@ -144,7 +147,7 @@ pub fn replace_eyes(mesh: &mut HeadMesh, texture: &Texture) -> Result<Option<Eye
                     centre[2] + radius * d[2],
                 ]);
                 mesh.uvs
-                    .push([s as f32 / SEGMENTS as f32, r as f32 / RINGS as f32]);
+                    .push([s as f32 / SEGMENTS as f32, theta / std::f32::consts::PI]);
             }
         }
         let at = |r: usize, s: usize| first + (r * (SEGMENTS + 1) + s) as u32;
@@ -157,10 +160,8 @@ pub fn replace_eyes(mesh: &mut HeadMesh, texture: &Texture) -> Result<Option<Eye
                     mesh.triangles.push([a, b, d]);
                     mesh.materials.push(eye_id);
                 }
-                if r + 1 < RINGS {
-                    mesh.triangles.push([d, b, c]);
-                    mesh.materials.push(eye_id);
-                }
+                mesh.triangles.push([d, b, c]);
+                mesh.materials.push(eye_id);
             }
         }
         balls.push(Eyeball {

@@ -39,8 +39,8 @@ pub const MAX_FPS: u32 = 60;
 /// measured in decoded MP4s (tests/video.rs), the mouth is half open about 30 ms before the
 /// sound starts with no extra lead, and 70 ms before with the plan's own default of 40 ms,
 /// beyond the one-frame sync budget at 25 fps; aligned recordings add ~10 ms of their own.
-/// So videos take 15 ms back by default: the mouth still leads (half open ~15-25 ms before the
-/// sound), centred in the budget.
+/// So videos take 15 ms back by default: the mouth still leads (its inside half shown ~25 ms
+/// before the sound on average, 12-33 ms per sentence), inside the budget.
 pub const DEFAULT_LEAD_MS: f64 = -15.0;
 /// Default background (sRGB).
 pub const DEFAULT_BACKGROUND: [u8; 4] = [206, 208, 214, 255];
@@ -178,6 +178,51 @@ pub struct Head {
     pub ambient: AmbientOcclusion,
     /// The fine eyeballs that replaced the mesh's own (`None` when it has none).
     pub eyes: Option<Eyes>,
+    /// Per-vertex highlight factor ([`highlights`]).
+    pub specular: Vec<f32>,
+}
+
+/// Highlight factor of the skin (the lips get up to [`LIP_SHINE`]).
+pub const SKIN_SHINE: f32 = 0.35;
+/// Highlight factor of the lips, the teeth and the tongue (wet).
+pub const LIP_SHINE: f32 = 1.0;
+
+/// Per-vertex highlight factors of a head: [`SKIN_SHINE`] on the skin, rising to
+/// [`LIP_SHINE`] on the lips (told by their colour in the texture: redder than skin, a
+/// green-to-red ratio under 0.74 against skin's 0.8 or so), [`LIP_SHINE`] on the teeth
+/// and tongue, none on the eyes (their catchlight is painted; a broad highlight would
+/// glaze them).
+pub fn highlights(mesh: &HeadMesh, texture: &Texture) -> Vec<f32> {
+    use omokage_generic_model::Material;
+    let (w, h) = (texture.width() as usize, texture.height() as usize);
+    let rgba = texture.rgba();
+    let mut out: Vec<f32> = mesh
+        .uvs
+        .iter()
+        .map(|uv| {
+            let x = ((uv[0].clamp(0.0, 1.0) * w as f32) as usize).min(w - 1);
+            let y = ((uv[1].clamp(0.0, 1.0) * h as f32) as usize).min(h - 1);
+            let p = &rgba[(y * w + x) * 4..];
+            let ratio = p[1] as f32 / (p[0] as f32).max(1.0);
+            let lip = ((0.8 - ratio) / 0.08).clamp(0.0, 1.0);
+            SKIN_SHINE + (LIP_SHINE - SKIN_SHINE) * lip
+        })
+        .collect();
+    for (t, m) in mesh.triangles.iter().zip(&mesh.materials) {
+        let f = if *m == Material::Eyes.index() {
+            0.0
+        } else if *m == Material::Teeth.index() || *m == Material::Tongue.index() {
+            LIP_SHINE
+        } else {
+            continue;
+        };
+        for &v in t {
+            if let Some(s) = out.get_mut(v as usize) {
+                *s = f;
+            }
+        }
+    }
+    out
 }
 
 /// The teeth's vertices of a head mesh (triangles of the generic model's teeth material).
@@ -248,6 +293,7 @@ impl AmbientOcclusion {
                 triangles: &mesh.triangles,
                 material: None,
                 occlusion: None,
+                specular: None,
             };
             Ok(Occlusion::default().bake(&m)?)
         };
@@ -337,6 +383,7 @@ impl Head {
         let eyes = replace_eyes(&mut mesh, &texture)?;
         let teeth = teeth_vertices(&mesh);
         let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
+        let specular = highlights(&mesh, &texture);
         Ok(Head {
             name: "generic".into(),
             mesh,
@@ -345,6 +392,7 @@ impl Head {
             teeth,
             ambient,
             eyes,
+            specular,
         })
     }
 
@@ -376,6 +424,7 @@ impl Head {
         let eyes = replace_eyes(&mut mesh, &person.texture)?;
         let teeth = teeth_vertices(&mesh);
         let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
+        let specular = highlights(&mesh, &person.texture);
         Ok(Head {
             name: person.info.name.clone(),
             mesh,
@@ -384,6 +433,7 @@ impl Head {
             teeth,
             ambient,
             eyes,
+            specular,
         })
     }
 }
@@ -457,7 +507,7 @@ impl<'a> FaceRenderer<'a> {
             head,
             renderer: Renderer::new(size.width, size.height)?,
             camera,
-            light: Light::default(),
+            light: Light::studio(),
             background: background.fitted(size.width, size.height)?,
             shapes,
             blink: head.mesh.shape("blink"),
@@ -598,6 +648,7 @@ impl<'a> FaceRenderer<'a> {
             triangles: &self.head.mesh.triangles,
             material: Some(&self.materials),
             occlusion: self.occlusion.as_deref(),
+            specular: Some(&self.head.specular),
         };
         self.renderer.clear(&self.background);
         self.renderer.draw_with(
@@ -612,6 +663,11 @@ impl<'a> FaceRenderer<'a> {
             self.renderer.smooth_outline(&mesh, &self.background);
         }
         Ok(self.renderer.image())
+    }
+
+    /// The lights (default [`Light::studio`]).
+    pub fn set_light(&mut self, light: Light) {
+        self.light = light;
     }
 
     /// Whether the head is shaded with its ambient occlusion (the default).

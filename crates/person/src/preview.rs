@@ -96,6 +96,7 @@ pub fn render_positions(
         triangles: &person.mesh.triangles,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let mut r = Renderer::new(w, h)?;
     r.clear(&Background::Color(BACKGROUND));

@@ -64,6 +64,7 @@ pub fn photograph(
         triangles: &model.triangles,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let mut r = Renderer::new(size, size)?;
     r.clear(&Background::Color(PHOTO_BACKGROUND));

@@ -57,6 +57,7 @@ pub fn draw_template(
         triangles: &model.triangles,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let f = framing(&model.positions);
     let mut r = Renderer::new(head_px, head_px)?;

@@ -425,6 +425,7 @@ pub fn project_texture(
         triangles: &model.triangles,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let light = Light::default();
     let mut cams = vec![PhotoCam::new(View::Front, &front, &mesh, &light)?];

@@ -188,6 +188,7 @@ fn projection_matches_the_rasterizer_to_hundredths_of_a_pixel() {
             triangles: &triangles,
             material: None,
             occlusion: None,
+            specular: None,
         };
         r.clear(&Background::Color([0, 0, 0, 255]));
         let white = Texture::solid([255, 255, 255, 255]);

@@ -90,6 +90,7 @@ fn main() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let tex = checker(512, 16);
     let fov = 30f32.to_radians();

@@ -12,7 +12,7 @@
 //! let positions = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]];
 //! let uvs = [[0.0, 1.0], [1.0, 1.0], [0.5, 0.0]];
 //! let triangles = [[0, 1, 2]];
-//! let mesh = Mesh { positions: &positions, normals: None, uvs: &uvs, triangles: &triangles, material: None, occlusion: None };
+//! let mesh = Mesh { positions: &positions, normals: None, uvs: &uvs, triangles: &triangles, material: None, occlusion: None, specular: None };
 //! let texture = Texture::solid([200, 120, 90, 255]);
 //! let camera = Camera::perspective([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8);
 //! let mut renderer = Renderer::new(64, 64).unwrap();

@@ -325,6 +325,7 @@ mod tests {
             triangles: tri,
             material: None,
             occlusion: None,
+            specular: None,
         };
         Occlusion::default().bake(&mesh).unwrap()
     }
@@ -388,6 +389,7 @@ mod tests {
             triangles: &tri,
             material: None,
             occlusion: None,
+            specular: None,
         };
         let few = Occlusion {
             directions: 2,

@@ -15,8 +15,8 @@ const HALF: i64 = SUBPIXEL / 2;
 const GUARD: f32 = 4.0;
 /// Bit for "this vertex has a non-finite clip-space position".
 const NONFINITE: u8 = 0x80;
-/// Number of interpolated attributes besides depth: u, v, nx, ny, nz, occlusion.
-const NA: usize = 6;
+/// Number of interpolated attributes besides depth: u, v, nx, ny, nz, occlusion, specular.
+const NA: usize = 7;
 
 /// Per-call drawing options.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -110,9 +110,7 @@ struct Ctx<'a> {
     height: i64,
     color: &'a mut [u8],
     depth: &'a mut [f32],
-    light: [f32; 3],
-    diffuse: [f32; 3],
-    ambient: [f32; 3],
+    lights: Lights,
     enc: &'a [u8; ENCODE_SIZE],
     cull: bool,
     mirrored: bool,
@@ -255,7 +253,8 @@ impl Renderer {
         options: &DrawOptions,
     ) -> Result<DrawStats, RenderError> {
         validate(mesh, textures)?;
-        let light_dir = light.unit_direction()?;
+        let [key, fill, rim] = light.unit_directions()?;
+        let half = normalize3(crate::transform::add3(key, camera.toward_eye())).unwrap_or(key);
         let vp = camera.view_projection(self.width as f32 / self.height as f32)?;
         let mvp = mul(vp, transform);
         let (cof, det) = cofactor3(&transform);
@@ -280,9 +279,10 @@ impl Renderer {
             let nw = normalize3(nw).unwrap_or([0.0; 3]);
             let uv = mesh.uvs[i];
             let occ = mesh.occlusion.map_or(1.0, |o| o[i].clamp(0.0, 1.0));
+            let spec = mesh.specular.map_or(1.0, |s| s[i].max(0.0));
             let clip = ClipVert {
                 c,
-                a: [uv[0], uv[1], nw[0], nw[1], nw[2], occ],
+                a: [uv[0], uv[1], nw[0], nw[1], nw[2], occ, spec],
             };
             let out = outcode(&c);
             let screen = if out == 0 {
@@ -300,9 +300,17 @@ impl Renderer {
             height: self.height as i64,
             color: &mut self.color,
             depth: &mut self.depth,
-            light: light_dir,
-            diffuse: light.diffuse,
-            ambient: light.ambient,
+            lights: Lights {
+                key,
+                fill,
+                rim,
+                half,
+                diffuse: light.diffuse,
+                fill_colour: light.fill,
+                rim_colour: light.rim,
+                ambient: light.ambient,
+                specular: light.specular,
+            },
             enc,
             cull: options.cull_back_faces,
             mirrored: det < 0.0,
@@ -430,6 +438,7 @@ pub(crate) fn validate_geometry(mesh: &Mesh) -> Result<(), RenderError> {
         ("uvs", Some(mesh.uvs.len())),
         ("normals", mesh.normals.map(|v| v.len())),
         ("occlusion", mesh.occlusion.map(|v| v.len())),
+        ("specular", mesh.specular.map(|v| v.len())),
     ];
     for (attribute, len) in lengths {
         if let Some(actual) = len
@@ -606,10 +615,10 @@ fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
         std::mem::swap(&mut b, &mut c);
         area = -area;
     }
-    let l = if front {
-        ctx.light
+    let lights = if front {
+        ctx.lights
     } else {
-        [-ctx.light[0], -ctx.light[1], -ctx.light[2]]
+        ctx.lights.flipped()
     };
 
     // Pixel bounding box: pixel i is a candidate if its centre i*S + S/2 lies in [min, max].
@@ -664,9 +673,7 @@ fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
 
     let wid = ctx.width as usize;
     let shading = Shading {
-        l,
-        diffuse: ctx.diffuse,
-        ambient: ctx.ambient,
+        lights,
         enc: ctx.enc,
     };
     let batch = &mut *ctx.batch;
@@ -786,6 +793,8 @@ struct Batch {
     fx: [f32; CHUNK],
     z: [f32; CHUNK],
     uv: [[f32; 2]; CHUNK],
+    /// w (1 / the interpolated 1 / w) per pixel.
+    w: [f32; CHUNK],
     tex: [[f32; 4]; CHUNK],
 }
 
@@ -803,15 +812,43 @@ impl Batch {
             fx: [0.0; CHUNK],
             z: [0.0; CHUNK],
             uv: [[0.0; 2]; CHUNK],
+            w: [0.0; CHUNK],
             tex: [[0.0; 4]; CHUNK],
         })
     }
 }
 
-struct Shading<'a> {
-    l: [f32; 3],
+/// A draw call's lights, directions unit length in world space.
+#[derive(Clone, Copy)]
+struct Lights {
+    key: [f32; 3],
+    fill: [f32; 3],
+    rim: [f32; 3],
+    /// Half-way between the key and the direction toward the camera.
+    half: [f32; 3],
     diffuse: [f32; 3],
+    fill_colour: [f32; 3],
+    rim_colour: [f32; 3],
     ambient: [f32; 3],
+    specular: f32,
+}
+
+impl Lights {
+    /// The same lights for a back face drawn with its normal flipped.
+    fn flipped(self) -> Lights {
+        let neg = |v: [f32; 3]| [-v[0], -v[1], -v[2]];
+        Lights {
+            key: neg(self.key),
+            fill: neg(self.fill),
+            rim: neg(self.rim),
+            half: neg(self.half),
+            ..self
+        }
+    }
+}
+
+struct Shading<'a> {
+    lights: Lights,
     enc: &'a [u8; ENCODE_SIZE],
 }
 
@@ -832,14 +869,19 @@ fn shade(
     for k in 0..n {
         let f = b.fx[k];
         let w = 1.0 / (row[1] + ddx[1] * f);
+        b.w[k] = w;
         b.uv[k] = [(row[2] + ddx[2] * f) * w, (row[3] + ddx[3] * f) * w];
     }
     for k in 0..n {
         b.tex[k] = sampler.sample(b.uv[k][0], b.uv[k][1]);
     }
-    let [dr, dg, db] = sh.diffuse;
-    let [ar, ag, ab] = sh.ambient;
-    let l = sh.l;
+    let li = &sh.lights;
+    let [dr, dg, db] = li.diffuse;
+    let [fr, fg, fb] = li.fill_colour;
+    let [rr, rg, rb] = li.rim_colour;
+    let [ar, ag, ab] = li.ambient;
+    let (l, lf, lr, h) = (li.key, li.fill, li.rim, li.half);
+    let ks = li.specular;
     let mut written = 0;
     for k in 0..n {
         let t = b.tex[k];
@@ -852,17 +894,30 @@ fn shade(
         let ny = row[5] + ddx[5] * f;
         let nz = row[6] + ddx[6] * f;
         let n2 = nx * nx + ny * ny + nz * nz;
-        let ndl = fmax(
-            (nx * l[0] + ny * l[1] + nz * l[2]) * (1.0 / (n2 + 1e-30).sqrt()),
-            0.0,
-        );
-        // Occlusion / w over 1 / w: the interpolated openness.
-        let occ = (row[7] + ddx[7] * f) / (row[1] + ddx[1] * f);
+        let inv = 1.0 / (n2 + 1e-30).sqrt();
+        let dot = |d: [f32; 3]| fmax((nx * d[0] + ny * d[1] + nz * d[2]) * inv, 0.0);
+        let (ndl, ndf, ndr, ndh) = (dot(l), dot(lf), dot(lr), dot(h));
+        let s2 = ndh * ndh;
+        let s4 = s2 * s2;
+        let s8 = s4 * s4;
+        // Occlusion and specular / w, times w: the interpolated values.
+        let w = b.w[k];
+        let occ = (row[7] + ddx[7] * f) * w;
+        let spec = ks * (row[8] + ddx[8] * f) * w * s8 * s8;
         let idx = b.idx[k];
         let p = &mut color[idx * 4..idx * 4 + 4];
-        p[0] = encode(sh.enc, t[0] * occ * (ar + dr * ndl));
-        p[1] = encode(sh.enc, t[1] * occ * (ag + dg * ndl));
-        p[2] = encode(sh.enc, t[2] * occ * (ab + db * ndl));
+        p[0] = encode(
+            sh.enc,
+            occ * (t[0] * (ar + dr * ndl + fr * ndf + rr * ndr) + spec),
+        );
+        p[1] = encode(
+            sh.enc,
+            occ * (t[1] * (ag + dg * ndl + fg * ndf + rg * ndr) + spec),
+        );
+        p[2] = encode(
+            sh.enc,
+            occ * (t[2] * (ab + db * ndl + fb * ndf + rb * ndr) + spec),
+        );
         p[3] = 255;
         depth[idx] = b.z[k];
         written += 1;

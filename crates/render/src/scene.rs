@@ -23,6 +23,9 @@ pub struct Mesh<'a> {
     /// Per-vertex openness to ambient light in `[0, 1]` (1 = open; see
     /// [`Occlusion`](crate::Occlusion)), multiplying the lit colour. `None`: 1 everywhere.
     pub occlusion: Option<&'a [f32]>,
+    /// Per-vertex highlight factor (scales [`Light::specular`]; lips shinier than skin).
+    /// `None`: 1 everywhere.
+    pub specular: Option<&'a [f32]>,
 }
 
 /// How the camera projects.
@@ -79,6 +82,11 @@ impl Camera {
             projection: Projection::Orthographic { height },
             near: 0.0,
         }
+    }
+
+    /// Unit direction from the target toward the eye (for highlights); `+z` if they meet.
+    pub(crate) fn toward_eye(&self) -> [f32; 3] {
+        normalize3(sub3(self.eye, self.target)).unwrap_or([0.0, 0.0, 1.0])
     }
 
     /// The world -> clip matrix for an image of aspect `width / height`.
@@ -140,41 +148,103 @@ impl Camera {
     }
 }
 
-/// One directional light plus ambient light, Lambert shading:
-/// `colour = texture * (ambient + diffuse * max(0, n . l))`, in linear light.
+/// The lights: a key light, ambient light, and optionally a fill light, a rim light and
+/// the key's highlight. In linear light, per pixel with the unit normal `n`:
+///
+/// `colour = occ * (texture * (ambient + diffuse max(0, n.l) + fill max(0, n.f) + rim max(0, n.r))
+///           + specular * s * max(0, n.h)^16)`
+///
+/// with `l`, `f`, `r` the unit directions toward the key, fill and rim lights, `h` the unit
+/// half-way vector between `l` and the direction toward the camera (its view direction, also
+/// for a perspective camera), `occ` and `s` the mesh's per-vertex occlusion and specular
+/// factors (1 when it has none). [`Light::new`] gives the key and ambient alone (Lambert).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Light {
-    /// Direction from the surface *toward* the light, world space; any non-zero length.
+    /// Direction from the surface *toward* the key light, world space; any non-zero length.
     pub direction: [f32; 3],
-    /// Linear RGB intensity of the directional light (1 = full).
+    /// Linear RGB intensity of the key light (1 = full).
     pub diffuse: [f32; 3],
     /// Linear RGB intensity of the ambient light.
     pub ambient: [f32; 3],
+    /// Direction toward the fill light (used when `fill` is not zero).
+    pub fill_direction: [f32; 3],
+    /// Linear RGB intensity of the fill light: a second, weaker light from the other side
+    /// that softens the key's shadows.
+    pub fill: [f32; 3],
+    /// Direction toward the rim light (used when `rim` is not zero), usually from behind.
+    pub rim_direction: [f32; 3],
+    /// Linear RGB intensity of the rim light, which brightens the edges turned from the
+    /// camera and sets the head off the background.
+    pub rim: [f32; 3],
+    /// Strength of the key light's white highlight (Blinn-Phong, exponent 16); 0 for none.
+    pub specular: f32,
 }
 
 impl Light {
-    /// A white light toward `direction` with scalar intensities.
+    /// A white key light toward `direction` with scalar intensities, and ambient light; no
+    /// fill, rim or highlight.
     pub fn new(direction: [f32; 3], diffuse: f32, ambient: f32) -> Self {
         Light {
             direction,
             diffuse: [diffuse; 3],
             ambient: [ambient; 3],
+            fill_direction: [1.0, 0.0, 0.0],
+            fill: [0.0; 3],
+            rim_direction: [0.0, 0.0, -1.0],
+            rim: [0.0; 3],
+            specular: 0.0,
         }
     }
 
-    /// Unit direction, checked.
-    pub(crate) fn unit_direction(&self) -> Result<[f32; 3], RenderError> {
+    /// A soft portrait set for faces seen from the front (+z toward the camera, y up): the
+    /// key of [`Light::default`] a little weaker, a fill from the other side and below at a
+    /// third of it, a rim from behind above the subject's right, and a mild highlight.
+    pub fn studio() -> Self {
+        Light {
+            direction: [-0.4, 0.5, 1.0],
+            diffuse: [0.68, 0.67, 0.65],
+            ambient: [0.24, 0.245, 0.255],
+            fill_direction: [0.8, -0.1, 0.7],
+            fill: [0.2, 0.21, 0.23],
+            rim_direction: [-0.7, 0.5, -0.6],
+            rim: [0.35, 0.35, 0.34],
+            specular: 0.22,
+        }
+    }
+
+    /// Unit directions (key, fill, rim), checked.
+    pub(crate) fn unit_directions(&self) -> Result<[[f32; 3]; 3], RenderError> {
         if !self
             .diffuse
             .iter()
             .chain(self.ambient.iter())
+            .chain(self.fill.iter())
+            .chain(self.rim.iter())
+            .chain(std::iter::once(&self.specular))
             .all(|c| c.is_finite())
         {
             return Err(RenderError::InvalidLight("intensities must be finite"));
         }
-        normalize3(self.direction).ok_or(RenderError::InvalidLight(
-            "direction must be finite and non-zero",
-        ))
+        let bad = RenderError::InvalidLight("direction must be finite and non-zero");
+        let key = normalize3(self.direction).ok_or(bad)?;
+        let other = |d: [f32; 3], on: &[f32; 3], what| -> Result<[f32; 3], RenderError> {
+            if on.iter().all(|&c| c == 0.0) {
+                Ok([0.0; 3])
+            } else {
+                normalize3(d).ok_or(RenderError::InvalidLight(what))
+            }
+        };
+        let fill = other(
+            self.fill_direction,
+            &self.fill,
+            "fill direction must be finite and non-zero",
+        )?;
+        let rim = other(
+            self.rim_direction,
+            &self.rim,
+            "rim direction must be finite and non-zero",
+        )?;
+        Ok([key, fill, rim])
     }
 }
 

@@ -86,6 +86,10 @@ pub(crate) fn apply4(m: &Mat4, p: [f32; 3]) -> [f32; 4] {
     r
 }
 
+pub(crate) fn add3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
 pub(crate) fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }

@@ -115,6 +115,7 @@ fn orthographic_quad_maps_texels_to_exact_pixels() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let mut r = Renderer::new(w, h).unwrap();
     r.clear(&Background::Color(BG));
@@ -165,6 +166,7 @@ fn perspective_correct_checker_edges() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let tex = checker(7 * 16, 7, [0, 0, 0, 255], [255, 255, 255, 255]);
     let fov = 60f32.to_radians();
@@ -252,6 +254,7 @@ fn nearer_triangle_occludes_farther_in_either_order() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let near: &'static [[f32; 3]] = Box::leak(near.into_boxed_slice());
     let far: &'static [[f32; 3]] = Box::leak(far.into_boxed_slice());
@@ -302,6 +305,7 @@ fn triangle_crossing_the_near_plane_covers_the_lower_half() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let camera = Camera::perspective(
         [0.0, 0.0, 0.0],
@@ -364,6 +368,7 @@ fn lambert_follows_the_cosine() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let light = Light::new([0.0, 0.0, 1.0], 1.0, 0.0);
     let mut r = Renderer::new(w, h).unwrap();
@@ -430,6 +435,7 @@ fn coverage_counts(w: u32, h: u32, pts: &[[f32; 2]], tris: &[[u32; 3]]) -> Vec<u
             triangles: &one,
             material: None,
             occlusion: None,
+            specular: None,
         };
         r.draw_with(
             &mesh,
@@ -535,6 +541,7 @@ fn sphere_covers_its_analytic_silhouette_and_writes_a_png() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let size = 256u32;
     let fov = 30f32.to_radians();
@@ -585,6 +592,7 @@ fn back_faces_are_culled_and_mirrors_keep_front_faces() {
             triangles: tris,
             material: None,
             occlusion: None,
+            specular: None,
         };
         let mut r = Renderer::new(w, h).unwrap();
         r.draw_with(&mesh, &[&tex], &pixel_camera(w, h), &unlit(), model, opts)
@@ -660,6 +668,7 @@ fn bad_meshes_cameras_and_lights_are_errors_and_draw_nothing() {
         triangles: tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let e = r.draw(&mesh(&[[0, 1, 2], [0, 3, 1]]), &tex, &cam, &light, id);
     assert!(matches!(
@@ -699,6 +708,7 @@ fn bad_meshes_cameras_and_lights_are_errors_and_draw_nothing() {
     let bad_material = Mesh {
         material: Some(&mat),
         occlusion: None,
+        specular: None,
         ..mesh(&[[0, 1, 2]])
     };
     assert!(matches!(
@@ -775,6 +785,7 @@ fn non_finite_and_degenerate_input_does_not_panic() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let cam = Camera::perspective([0.3, 0.2, 2.0], [0.3, 0.2, 0.0], [0.0, 1.0, 0.0], 1.0);
     for wrap in [Wrap::Clamp, Wrap::Repeat] {
@@ -808,6 +819,7 @@ fn non_finite_and_degenerate_input_does_not_panic() {
         triangles: &tris[..1],
         material: None,
         occlusion: None,
+        specular: None,
     };
     let mut r = Renderer::new(20, 10).unwrap();
     let s = r
@@ -834,6 +846,7 @@ fn renderer_reuses_its_buffers_and_backgrounds_fill() {
         triangles: &tris,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let cam = Camera::perspective([0.0, 0.0, 4.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8);
     // Background image of another size: stretched; corners keep the corner colours.
@@ -884,6 +897,7 @@ fn materials_select_textures() {
         triangles: &tris,
         material: Some(&mat),
         occlusion: None,
+        specular: None,
     };
     let (a, b) = (
         Texture::solid([255, 0, 0, 255]),
@@ -939,6 +953,7 @@ fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
         triangles: &triangles,
         material: None,
         occlusion: None,
+        specular: None,
     };
     let inside = |x: f32, y: f32| {
         let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
@@ -1036,6 +1051,7 @@ fn occlusion_darkens_in_linear_light_interpolated_across_a_quad() {
         triangles: &tris,
         material: None,
         occlusion: Some(&occ),
+        specular: None,
     };
     let tex = Texture::solid([200, 200, 200, 255]);
     let mut r = Renderer::new(w, h).unwrap();
@@ -1062,6 +1078,7 @@ fn occlusion_darkens_in_linear_light_interpolated_across_a_quad() {
     let short = [1.0f32; 3];
     let bad = Mesh {
         occlusion: Some(&short),
+        specular: None,
         ..mesh
     };
     assert!(
@@ -1074,4 +1091,85 @@ fn occlusion_darkens_in_linear_light_interpolated_across_a_quad() {
         )
         .is_err()
     );
+}
+
+/// The fill and rim lights add their Lambert terms, and the highlight adds white light
+/// scaled by the mesh's per-vertex specular factor: on a quad facing the camera with every
+/// light straight ahead, each pixel is `texture (ambient + key + fill + rim) + k s`.
+#[test]
+fn fill_rim_and_highlight_add_up_in_linear_light() {
+    let (w, h) = (32u32, 16u32);
+    let pos = [
+        at(w, h, 0.0, 16.0, 0.0),
+        at(w, h, 32.0, 16.0, 0.0),
+        at(w, h, 32.0, 0.0, 0.0),
+        at(w, h, 0.0, 0.0, 0.0),
+    ];
+    let uvs = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+    let tris = [[0, 1, 2], [0, 2, 3]];
+    let spec = [0.5f32; 4];
+    let mesh = Mesh {
+        positions: &pos,
+        normals: None,
+        uvs: &uvs,
+        triangles: &tris,
+        material: None,
+        occlusion: None,
+        specular: Some(&spec),
+    };
+    let tex = Texture::solid([120, 90, 60, 255]);
+    let light = Light {
+        fill: [0.1; 3],
+        fill_direction: [0.0, 0.0, 2.0],
+        rim: [0.05; 3],
+        rim_direction: [0.0, 0.0, 1.0],
+        specular: 0.2,
+        ..Light::new([0.0, 0.0, 1.0], 0.4, 0.2)
+    };
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&Background::Color(BG));
+    r.draw(
+        &mesh,
+        &tex,
+        &pixel_camera(w, h),
+        &light,
+        transform::identity(),
+    )
+    .unwrap();
+    let got = pixel(&r, 16, 8);
+    for (k, c) in [120u8, 90, 60].into_iter().enumerate() {
+        let want = linear_to_srgb8(srgb8_to_linear(c) * (0.2 + 0.4 + 0.1 + 0.05) + 0.2 * 0.5);
+        assert!(
+            got[k].abs_diff(want) <= 1,
+            "channel {k}: {}, expected {want}",
+            got[k]
+        );
+    }
+    // Fill and rim from behind add nothing; the key 60 degrees off the normal gives half its
+    // light, and the half vector, 30 degrees off, cos^16 30 = 0.1 of the peak highlight.
+    let light = Light {
+        fill_direction: [0.0, 0.0, -1.0],
+        rim_direction: [0.0, 0.0, -1.0],
+        direction: [0.0, 3f32.sqrt(), 1.0],
+        ..light
+    };
+    r.clear(&Background::Color(BG));
+    r.draw(
+        &mesh,
+        &tex,
+        &pixel_camera(w, h),
+        &light,
+        transform::identity(),
+    )
+    .unwrap();
+    let got = pixel(&r, 16, 8);
+    let half = 30f32.to_radians().cos().powi(16) * 0.2 * 0.5;
+    for (k, c) in [120u8, 90, 60].into_iter().enumerate() {
+        let want = linear_to_srgb8(srgb8_to_linear(c) * (0.2 + 0.4 * 0.5) + half);
+        assert!(
+            got[k].abs_diff(want) <= 1,
+            "channel {k}: {}, expected {want}",
+            got[k]
+        );
+    }
 }

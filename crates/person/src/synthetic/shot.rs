@@ -984,9 +984,9 @@ pub fn photograph_shot(
     let toward: [f64; 3] =
         std::array::from_fn(|k| right[k] * lc[0] + up[k] * lc[1] - fwd[k] * lc[2]);
     let light = Light {
-        direction: toward.map(|v| v as f32),
         diffuse: shot.light.key_colour.map(|c| c * shot.light.key),
         ambient: shot.light.ambient_colour.map(|c| c * shot.light.ambient),
+        ..Light::new(toward.map(|v| v as f32), 0.0, 0.0)
     };
 
     // background, with the room light's cast
@@ -1027,6 +1027,7 @@ pub fn photograph_shot(
         triangles: &model.triangles,
         material: None,
         occlusion: None,
+        specular: None,
     };
     r.draw(&head, &toned, &camera, &light, head_transform)?;
     let head_depth = r.depth().to_vec();
@@ -1093,6 +1094,7 @@ pub fn photograph_shot(
             triangles: &bm.triangles,
             material: Some(&bm.material),
             occlusion: None,
+            specular: None,
         };
         r.draw_with(
             &mesh,
