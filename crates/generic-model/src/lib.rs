@@ -16,12 +16,14 @@
 //! - Texture coordinates: u to the right, v downward, `(0, 0)` is the top-left corner of the
 //!   texture image (the glTF convention).
 
+mod bust;
 mod silhouette;
 mod variants;
 
 use std::collections::HashSet;
 use std::ops::Range;
 
+pub use bust::{BUST_BIN, GenericBust};
 pub use silhouette::SideSilhouette;
 pub use variants::{Variant, mean_distance_after_similarity};
 

@@ -5,6 +5,7 @@
 //! `omokage-synth` (HTS durations and vocoding), `omokage-data` (fetching the data).
 
 pub mod analysis;
+pub mod bust;
 pub mod engine;
 pub mod eyes;
 pub mod output;

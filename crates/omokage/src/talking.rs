@@ -23,6 +23,7 @@ use omokage_video::{
     ApngWriter, AudioConfig, GifWriter, Mp4Writer, PngSequenceWriter, VideoConfig, VideoError,
 };
 
+use crate::bust::{BUST_MATERIAL, Bust, attach_bust};
 use crate::engine::{Speech, SpeechPlan};
 use crate::eyes::{Eyes, gaze_rotation, replace_eyes};
 
@@ -180,17 +181,21 @@ pub struct Head {
     pub eyes: Option<Eyes>,
     /// Per-vertex highlight factor ([`highlights`]).
     pub specular: Vec<f32>,
+    /// The shoulders, for [`Framing::Bust`].
+    pub bust: Option<Bust>,
 }
 
 /// Highlight factor of the skin (the lips get up to [`LIP_SHINE`]).
 pub const SKIN_SHINE: f32 = 0.35;
+/// Highlight factor of the bust (cloth, mostly).
+pub const CLOTH_SHINE: f32 = 0.12;
 /// Highlight factor of the lips, the teeth and the tongue (wet).
 pub const LIP_SHINE: f32 = 1.0;
 
 /// Per-vertex highlight factors of a head: [`SKIN_SHINE`] on the skin, rising to
 /// [`LIP_SHINE`] on the lips (told by their colour in the texture: redder than skin, a
 /// green-to-red ratio under 0.74 against skin's 0.8 or so), [`LIP_SHINE`] on the teeth
-/// and tongue, none on the eyes (their catchlight is painted; a broad highlight would
+/// and tongue, [`CLOTH_SHINE`] on the bust, none on the eyes (their catchlight is painted; a broad highlight would
 /// glaze them).
 pub fn highlights(mesh: &HeadMesh, texture: &Texture) -> Vec<f32> {
     use omokage_generic_model::Material;
@@ -211,6 +216,8 @@ pub fn highlights(mesh: &HeadMesh, texture: &Texture) -> Vec<f32> {
     for (t, m) in mesh.triangles.iter().zip(&mesh.materials) {
         let f = if *m == Material::Eyes.index() {
             0.0
+        } else if *m == BUST_MATERIAL {
+            CLOTH_SHINE
         } else if *m == Material::Teeth.index() || *m == Material::Tongue.index() {
             LIP_SHINE
         } else {
@@ -358,6 +365,11 @@ fn lip_vertices(model: &GenericModel) -> Result<LipVertices, String> {
 impl Head {
     /// The generic head (no `--person`).
     pub fn generic() -> Result<Head, TalkError> {
+        Head::generic_framed(Framing::Head)
+    }
+
+    /// The generic head, with its bust for [`Framing::Bust`].
+    pub fn generic_framed(framing: Framing) -> Result<Head, TalkError> {
         let model = GenericModel::load().map_err(|e| TalkError::Generic(e.to_string()))?;
         let lips = lip_vertices(&model).map_err(TalkError::Generic)?;
         let texture = Texture::new(
@@ -366,7 +378,7 @@ impl Head {
             model.texture.rgba.clone(),
         )?;
         let materials = model.triangle_materials.iter().map(|m| m.index()).collect();
-        let mut mesh = HeadMesh {
+        let mesh = HeadMesh {
             positions: model.positions.clone(),
             uvs: model.uvs.clone(),
             triangles: model.triangles.clone(),
@@ -380,24 +392,16 @@ impl Head {
                 })
                 .collect(),
         };
-        let eyes = replace_eyes(&mut mesh, &texture)?;
-        let teeth = teeth_vertices(&mesh);
-        let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
-        let specular = highlights(&mesh, &texture);
-        Ok(Head {
-            name: "generic".into(),
-            mesh,
-            texture,
-            lips,
-            teeth,
-            ambient,
-            eyes,
-            specular,
-        })
+        Head::assemble("generic".into(), mesh, texture, lips, &model, framing)
     }
 
     /// A person directory written by `omokage face fit`.
     pub fn load(dir: &Path) -> Result<Head, TalkError> {
+        Head::load_framed(dir, Framing::Head)
+    }
+
+    /// A person directory, with the bust for [`Framing::Bust`].
+    pub fn load_framed(dir: &Path, framing: Framing) -> Result<Head, TalkError> {
         if !dir.is_dir() {
             return Err(TalkError::BadPerson {
                 dir: dir.to_path_buf(),
@@ -410,31 +414,79 @@ impl Head {
         })?;
         let model = GenericModel::load().map_err(|e| TalkError::Generic(e.to_string()))?;
         let lips = lip_vertices(&model).map_err(TalkError::Generic)?;
-        let n = person.mesh.positions.len() as u32;
-        if [lips.upper, lips.lower, lips.left, lips.right]
-            .iter()
-            .any(|&v| v >= n)
-        {
+        let n = person.mesh.positions.len();
+        if n != model.positions.len() {
             return Err(TalkError::BadPerson {
                 dir: dir.to_path_buf(),
-                message: format!("the mesh has {n} vertices, not the generic head's topology"),
+                message: format!(
+                    "the mesh has {n} vertices, not the generic head's {}",
+                    model.positions.len()
+                ),
             });
         }
-        let mut mesh = person.mesh;
-        let eyes = replace_eyes(&mut mesh, &person.texture)?;
+        Head::assemble(
+            person.info.name.clone(),
+            person.mesh,
+            person.texture,
+            lips,
+            &model,
+            framing,
+        )
+    }
+
+    /// The fine eyes, the bust if asked for, then what is baked from the whole mesh.
+    fn assemble(
+        name: String,
+        mut mesh: HeadMesh,
+        texture: Texture,
+        lips: LipVertices,
+        model: &GenericModel,
+        framing: Framing,
+    ) -> Result<Head, TalkError> {
+        let eyes = replace_eyes(&mut mesh, &texture)?;
+        let bust = match framing {
+            Framing::Head => None,
+            Framing::Bust => Some(
+                attach_bust(&mut mesh, &texture, model)
+                    .map_err(|e| TalkError::Generic(e.to_string()))?,
+            ),
+        };
         let teeth = teeth_vertices(&mesh);
         let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
-        let specular = highlights(&mesh, &person.texture);
+        let specular = highlights(&mesh, &texture);
         Ok(Head {
-            name: person.info.name.clone(),
+            name,
             mesh,
-            texture: person.texture,
+            texture,
             lips,
             teeth,
             ambient,
             eyes,
             specular,
+            bust,
         })
+    }
+}
+
+/// How much of the person a video shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Framing {
+    /// The head and neck, filling the frame.
+    #[default]
+    Head,
+    /// Head, neck and shoulders in plain clothing (a presenter's shot).
+    Bust,
+}
+
+impl std::str::FromStr for Framing {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "head" => Ok(Framing::Head),
+            "bust" => Ok(Framing::Bust),
+            _ => Err(format!("unknown framing {s:?}: use head or bust")),
+        }
     }
 }
 
@@ -482,6 +534,10 @@ pub struct FaceRenderer<'a> {
     materials: Vec<u16>,
 }
 
+/// With [`Framing::Bust`], how far the frame reaches below the neck cut, metres (over
+/// the shoulders and the top of the chest).
+pub const BUST_BELOW_NECK_M: f32 = 0.13;
+
 /// In a frame taller than wide, the head's centre is this far down, a fraction of the
 /// frame's height (above the middle, where a person's head is in a portrait).
 pub const PORTRAIT_HEAD_CENTRE: f32 = 0.4;
@@ -490,13 +546,33 @@ impl<'a> FaceRenderer<'a> {
     /// A renderer of `size` with a front orthographic camera framing the head.
     pub fn new(head: &'a Head, size: FrameSize, background: Background) -> Result<Self, TalkError> {
         validate(size, MIN_FPS)?;
-        let mut f = omokage_person::preview::framing(&head.mesh.positions);
-        let mut lo = f32::INFINITY;
-        for p in &head.mesh.positions {
-            lo = lo.min(p[1]);
-        }
+        // The head's own vertices (not the bust's) set the pivot and the head framing.
+        let head_vertices = head
+            .bust
+            .as_ref()
+            .map_or(head.mesh.positions.len(), |b| b.first_vertex as usize);
+        let own = &head.mesh.positions[..head_vertices];
+        let mut f = omokage_person::preview::framing(own);
+        let lo = own.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+        let top = own.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max);
         let head_centre = f.centre;
-        if size.height > size.width {
+        if let Some(bust) = &head.bust {
+            // From just above the head down over the shoulders, stopping short of the
+            // bust's lower edge.
+            let bust_low = head.mesh.positions[head_vertices..]
+                .iter()
+                .map(|p| p[1])
+                .fold(f32::INFINITY, f32::min);
+            let cut = bust
+                .seam
+                .iter()
+                .map(|&(_, h)| head.mesh.positions[h as usize][1])
+                .fold(f32::NEG_INFINITY, f32::max);
+            let bottom = (cut - BUST_BELOW_NECK_M).max(bust_low + 0.02);
+            let top = top + 0.03 * (top - bottom);
+            f.extent = top - bottom;
+            f.centre[1] = 0.5 * (top + bottom);
+        } else if size.height > size.width {
             // the head across the width, its centre above the middle
             f.extent *= size.height as f32 / size.width as f32;
             f.centre[1] -= (0.5 - PORTRAIT_HEAD_CENTRE) * f.extent;
@@ -529,9 +605,13 @@ impl<'a> FaceRenderer<'a> {
                 .materials
                 .iter()
                 .map(|&m| {
-                    u16::from(
-                        head.eyes.is_some() && m == omokage_generic_model::Material::Eyes.index(),
-                    )
+                    if head.eyes.is_some() && m == omokage_generic_model::Material::Eyes.index() {
+                        1
+                    } else if m == BUST_MATERIAL {
+                        1 + u16::from(head.eyes.is_some())
+                    } else {
+                        0
+                    }
                 })
                 .collect(),
         })
@@ -619,7 +699,25 @@ impl<'a> FaceRenderer<'a> {
         if let Some(eyes) = &self.head.eyes {
             eyes.pose(&gaze, &mut self.positions);
         }
-        let transform = self.transform(pose);
+        let mut transform = self.transform(pose);
+        if let Some(bust) = &self.head.bust {
+            // The head turns on the neck (each vertex by its weight), the bust stays.
+            for (p, &w) in self.positions.iter_mut().zip(&bust.pose_weights) {
+                if w > 0.0 {
+                    let q: [f32; 3] = std::array::from_fn(|r| {
+                        transform[r][0] * p[0]
+                            + transform[r][1] * p[1]
+                            + transform[r][2] * p[2]
+                            + transform[r][3]
+                    });
+                    *p = std::array::from_fn(|k| p[k] + w * (q[k] - p[k]));
+                }
+            }
+            for &(b, h) in &bust.seam {
+                self.positions[b as usize] = self.positions[h as usize];
+            }
+            transform = omokage_render::transform::identity();
+        }
         if let Some(occ) = &mut self.occlusion {
             let l = self.head.lips;
             let (a, b) = (
@@ -640,6 +738,18 @@ impl<'a> FaceRenderer<'a> {
         if let Some(eyes) = &self.head.eyes {
             eyes.normals(&gaze, &mut self.normals);
             textures.push(&eyes.texture);
+        }
+        if let Some(bust) = &self.head.bust {
+            // One smooth surface across the seam: both copies get the sum of their normals.
+            for &(b, h) in &bust.seam {
+                let (nb, nh) = (self.normals[b as usize], self.normals[h as usize]);
+                let s = [nb[0] + nh[0], nb[1] + nh[1], nb[2] + nh[2]];
+                let l = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt().max(1e-9);
+                let n = [s[0] / l, s[1] / l, s[2] / l];
+                self.normals[b as usize] = n;
+                self.normals[h as usize] = n;
+            }
+            textures.push(&bust.texture);
         }
         let mesh = Mesh {
             positions: &self.positions,
@@ -1095,5 +1205,68 @@ mod tests {
             (pupil - ahead).abs() < 1.5,
             "the eyes do not hold the camera: pupil {pupil}, eyeball centre {ahead}"
         );
+    }
+
+    #[test]
+    fn the_bust_is_welded_to_the_neck_and_stays_closed_as_the_head_turns() {
+        let head = Head::generic_framed(Framing::Bust).unwrap();
+        let bust = head.bust.as_ref().unwrap();
+        let size = FrameSize::square(480);
+        let green = [0u8, 255, 0, 255];
+        let mut face = FaceRenderer::new(&head, size, Background::Color(green)).unwrap();
+        let w = size.width as usize;
+        for (yaw, pitch) in [(0.0f64, 0.0f64), (3.0, 2.0), (-3.0, -2.0)] {
+            let pose = HeadPose {
+                yaw_rad: yaw.to_radians(),
+                pitch_rad: pitch.to_radians(),
+                roll_rad: 0.01,
+            };
+            let img = face.render(&Weights::default(), &pose).unwrap().to_vec();
+            // The neck's seam as drawn: the bust's copies of the seam vertices, projected
+            // (the bust does not turn: identity).
+            let seam_px: Vec<[f32; 2]> = bust
+                .seam
+                .iter()
+                .map(|&(b, _)| face.project(face.positions[b as usize], &HeadPose::default()))
+                .collect();
+            // the middle 80 % of the neck's width (its sides are its outline), from the
+            // seam's lowest point (front and back; at the sides the cut runs up the neck)
+            let fold = |k: usize, max: bool| {
+                seam_px.iter().map(|p| p[k]).fold(
+                    if max {
+                        f32::NEG_INFINITY
+                    } else {
+                        f32::INFINITY
+                    },
+                    |a, b| if max { a.max(b) } else { a.min(b) },
+                )
+            };
+            let (lo, hi) = (fold(0, false), fold(0, true));
+            let (x0, x1) = (
+                (lo + 0.1 * (hi - lo)) as usize,
+                (hi - 0.1 * (hi - lo)) as usize,
+            );
+            let y0 = fold(1, true) as usize - 4;
+            let y1 = y0 + 14;
+            let mut holes = 0;
+            for y in y0..y1.min(size.height as usize) {
+                for x in x0..x1 {
+                    if img[(y * w + x) * 4..(y * w + x) * 4 + 3] == green[..3] {
+                        holes += 1;
+                    }
+                }
+            }
+            assert_eq!(
+                holes, 0,
+                "background shows through at the neck (yaw {yaw}, pitch {pitch})"
+            );
+            // The head is all in the frame and the shoulders reach both sides.
+            let row = |y: usize| (0..w).filter(|&x| img[(y * w + x) * 4 + 1] != 255).count();
+            assert_eq!(row(2), 0, "the head touches the top");
+            assert!(
+                row(size.height as usize - 2) > w * 9 / 10,
+                "the shoulders do not fill the bottom"
+            );
+        }
     }
 }

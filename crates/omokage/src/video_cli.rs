@@ -22,10 +22,16 @@ pub struct VideoArgs {
     #[arg(long, value_name = "DIR")]
     pub person: Option<PathBuf>,
     /// Video size in pixels: one number for a square (`640`), or WIDTHxHEIGHT (`1920x1080`,
-    /// `1080x1920` for vertical video); each side even, 16 to 2048. The head fills the
-    /// height, or in a vertical frame the width, above the middle.
+    /// `1080x1920` for vertical video); each side even, 16 to 2048. With `--framing bust`
+    /// head and shoulders fill the height; with `head` the head fills the height, or in a
+    /// vertical frame the width, above the middle.
     #[arg(long, value_name = "N|WxH", default_value = "640")]
     pub size: String,
+    /// How much of the person the video shows: `head` (head and neck, filling the frame) or
+    /// `bust` (head, neck and shoulders in plain clothing: the photo's colour below the chin
+    /// when the photo shows clothing there).
+    #[arg(long, value_name = "head|bust", default_value = "bust")]
+    pub framing: String,
     /// Video frames per second (1 to 60).
     #[arg(long, default_value_t = 25)]
     pub fps: u32,
@@ -139,9 +145,13 @@ pub fn plan_outputs(
             .collect();
         Background::Image(Texture::new(photo.width, photo.height, rgba)?)
     };
+    let framing: talking::Framing = args
+        .framing
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--framing: {e}"))?;
     let head = match &args.person {
-        Some(dir) => Head::load(dir)?,
-        None => Head::generic()?,
+        Some(dir) => Head::load_framed(dir, framing)?,
+        None => Head::generic_framed(framing)?,
     };
     let options = VideoOptions {
         size,

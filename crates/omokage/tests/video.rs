@@ -195,7 +195,16 @@ fn mp4_audio_and_mouth_are_in_sync_over_six_sentences() {
     let o = common::bin()
         .args(["say", text, "-o"])
         .arg(&out)
-        .args(["--size", "320", "--fps", "25", "-q", "--timings"])
+        .args([
+            "--size",
+            "320",
+            "--fps",
+            "25",
+            "-q",
+            "--framing",
+            "head",
+            "--timings",
+        ])
         .arg(&lab)
         .output()
         .unwrap();
@@ -451,7 +460,7 @@ fn head_box(png: &Path) -> ([usize; 4], [usize; 2]) {
 #[test]
 fn any_frame_size_wide_and_vertical() {
     let dir = tempdir("sizes");
-    let say = |size: &str, out: &Path, frames: &Path| {
+    let say_framed = |size: &str, out: &Path, frames: &Path, framing: &str| {
         let o = common::bin()
             .args([
                 "say",
@@ -461,6 +470,8 @@ fn any_frame_size_wide_and_vertical() {
                 "5",
                 "--background",
                 "#000000",
+                "--framing",
+                framing,
             ])
             .args(["--size", size, "-o"])
             .arg(out)
@@ -474,6 +485,7 @@ fn any_frame_size_wide_and_vertical() {
             String::from_utf8_lossy(&o.stderr)
         );
     };
+    let say = |size: &str, out: &Path, frames: &Path| say_framed(size, out, frames, "head");
     let first = |frames: &Path| {
         let mut names: Vec<_> = std::fs::read_dir(frames)
             .unwrap()
@@ -531,6 +543,23 @@ fn any_frame_size_wide_and_vertical() {
             .unwrap();
         assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), "320,180");
     }
+    // the bust (the default): head and shoulders, centred, clear of the top, the
+    // shoulders running out of the frame at the bottom in every shape of frame
+    for (name, size, [fw, fh]) in [
+        ("bust_sq", "160", [160usize, 160usize]),
+        ("bust_wide", "320x180", [320, 180]),
+        ("bust_tall", "180x320", [180, 320]),
+    ] {
+        let frames = dir.join(name);
+        say_framed(size, &dir.join(format!("{name}.gif")), &frames, "bust");
+        let (b, got) = head_box(&first(&frames));
+        assert_eq!(got, [fw, fh]);
+        assert!(b[1] > 0 && b[3] == fh, "{name}: figure box {b:?}");
+        assert!(
+            (centre_x(b) - fw as f64 / 2.0).abs() < 4.0,
+            "{name}: figure box {b:?}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -573,7 +602,7 @@ fn a_transparent_background_in_an_animated_png_and_png_frames() {
     let clear = alpha.iter().filter(|&&a| a == 0).count() as f64 / alpha.len() as f64;
     let opaque = alpha.iter().filter(|&&a| a == 255).count() as f64 / alpha.len() as f64;
     let partial = 1.0 - clear - opaque;
-    assert!(alpha[0] == 0 && alpha[alpha.len() - 1] == 0, "corners");
+    assert!(alpha[0] == 0 && alpha[95] == 0, "top corners");
     assert!(
         clear > 0.3 && opaque > 0.2 && (0.005..0.05).contains(&partial),
         "{clear} clear, {opaque} opaque, {partial} partly"
@@ -878,7 +907,7 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     let o = common::bin()
         .args(["-q", "lipsync"])
         .arg(&rec)
-        .args(["--text", text, "--size", "320", "-o"])
+        .args(["--text", text, "--size", "320", "--framing", "head", "-o"])
         .arg(&out)
         .output()
         .unwrap();
@@ -902,7 +931,7 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     let o = common::bin()
         .args(["-q", "lipsync"])
         .arg(&rec)
-        .args(["--text", text, "--size", "320", "--lab"])
+        .args(["--text", text, "--size", "320", "--framing", "head", "--lab"])
         .arg(&lab)
         .arg("-o")
         .arg(&out_lab)
