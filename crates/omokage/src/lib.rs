@@ -8,6 +8,7 @@ pub mod analysis;
 pub mod bust;
 pub mod engine;
 pub mod eyes;
+pub mod lips;
 pub mod output;
 pub mod progress;
 pub mod prosody;

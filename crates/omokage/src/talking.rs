@@ -424,10 +424,14 @@ impl Head {
                 ),
             });
         }
+        // The photo's teeth (a smile) off the lips.
+        let mut texture = person.texture;
+        let region = crate::lips::lip_region(&model, texture.width(), texture.height());
+        crate::lips::clean_painted_teeth(&mut texture, &region)?;
         Head::assemble(
             person.info.name.clone(),
             person.mesh,
-            person.texture,
+            texture,
             lips,
             &model,
             framing,
@@ -514,6 +518,8 @@ pub struct FaceRenderer<'a> {
     head: &'a Head,
     renderer: Renderer,
     camera: Camera,
+    /// The camera's turn round the head, radians ([`FaceRenderer::set_view_yaw`]).
+    view_yaw: f32,
     light: Light,
     background: Background,
     shapes: [Option<&'a Shape>; SHAPE_COUNT],
@@ -583,6 +589,7 @@ impl<'a> FaceRenderer<'a> {
             head,
             renderer: Renderer::new(size.width, size.height)?,
             camera,
+            view_yaw: 0.0,
             light: Light::studio(),
             background: background.fitted(size.width, size.height)?,
             shapes,
@@ -665,10 +672,26 @@ impl<'a> FaceRenderer<'a> {
         });
         let (w, h) = (self.size.width as f32, self.size.height as f32);
         let s = h / self.extent;
-        [
-            (q[0] - self.centre[0]) * s + w / 2.0,
-            (self.centre[1] - q[1]) * s + h / 2.0,
-        ]
+        // the camera's right: x turned by the view's yaw about the framing centre
+        let (sy, cy) = self.view_yaw.sin_cos();
+        let x = (q[0] - self.centre[0]) * cy - (q[2] - self.centre[2]) * sy;
+        [x * s + w / 2.0, (self.centre[1] - q[1]) * s + h / 2.0]
+    }
+
+    /// Looks at the head from `yaw` radians round to the subject's left (0: straight in
+    /// front; 0.6 or so: a three-quarter view), the same framing; the eyes keep holding
+    /// the viewer.
+    pub fn set_view_yaw(&mut self, yaw: f32) {
+        self.view_yaw = yaw;
+        let c = self.centre;
+        let f = omokage_person::preview::Framing {
+            centre: c,
+            extent: self.extent,
+        };
+        let mut camera =
+            omokage_person::preview::view_camera(omokage_generic_model::View::Front, &f);
+        camera.eye = [c[0] + 10.0 * yaw.sin(), c[1], c[2] + 10.0 * yaw.cos()];
+        self.camera = camera;
     }
 
     /// Pixel positions of the lip vertices `[upper, lower, left, right]` of the last morph.
@@ -693,7 +716,7 @@ impl<'a> FaceRenderer<'a> {
         self.morph(w);
         // The eyes hold the camera (turned against the head's turn), plus the saccade.
         let gaze = gaze_rotation(
-            (gaze.yaw_rad - pose.yaw_rad) as f32,
+            (gaze.yaw_rad - pose.yaw_rad) as f32 + self.view_yaw,
             (gaze.pitch_rad - pose.pitch_rad) as f32,
         );
         if let Some(eyes) = &self.head.eyes {

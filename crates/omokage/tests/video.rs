@@ -931,7 +931,15 @@ fn lipsync_of_a_16_khz_recording_is_in_sync() {
     let o = common::bin()
         .args(["-q", "lipsync"])
         .arg(&rec)
-        .args(["--text", text, "--size", "320", "--framing", "head", "--lab"])
+        .args([
+            "--text",
+            text,
+            "--size",
+            "320",
+            "--framing",
+            "head",
+            "--lab",
+        ])
         .arg(&lab)
         .arg("-o")
         .arg(&out_lab)
