@@ -213,6 +213,10 @@ struct ExportArgs {
     /// Output .glb file.
     #[arg(short, long, value_name = "GLB")]
     output: PathBuf,
+    /// `bust`: the head and, as a second primitive with its own material, the shoulders in
+    /// plain clothing (as the videos show them); `head`: the head alone.
+    #[arg(long, value_name = "head|bust", default_value = "bust")]
+    framing: String,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -667,15 +671,60 @@ fn render(a: RenderArgs, say: &dyn Fn(&str)) -> Result<()> {
 
 fn export(a: ExportArgs, say: &dyn Fn(&str)) -> Result<()> {
     omokage_person::files::check_distinct(&refs(&person_files(&a.person)), &[a.output.as_path()])?;
+    let framing: omokage::talking::Framing = a
+        .framing
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--framing: {e}"))?;
     let person = load_person(&a.person)?;
-    glb::export_glb(&person, &a.output)
+    let model = load_model()?;
+    let mut mesh = person.mesh.clone();
+    let mut texture = person.texture.clone();
+    // The photo's painted teeth off the lips, as in the videos.
+    let region = omokage::lips::lip_region(&model, texture.width(), texture.height());
+    omokage::lips::clean_painted_teeth(&mut texture, &region)?;
+    let bust = match framing {
+        omokage::talking::Framing::Head => None,
+        omokage::talking::Framing::Bust => Some(
+            omokage::bust::attach_bust(&mut mesh, &texture, &model)
+                .with_context(|| format!("cannot dress {}", a.person.display()))?,
+        ),
+    };
+    let (bust_tris, head_tris): (Vec<_>, Vec<_>) = mesh
+        .triangles
+        .iter()
+        .zip(&mesh.materials)
+        .partition(|(_, m)| **m == omokage::bust::BUST_MATERIAL);
+    let head_tris: Vec<[u32; 3]> = head_tris.into_iter().map(|(t, _)| *t).collect();
+    let bust_tris: Vec<[u32; 3]> = bust_tris.into_iter().map(|(t, _)| *t).collect();
+    // the bust's triangles are told apart by their part; as a mesh they are skin
+    for m in mesh.materials.iter_mut() {
+        if *m == omokage::bust::BUST_MATERIAL {
+            *m = omokage_generic_model::Material::Skin.index();
+        }
+    }
+    let mut parts = vec![glb::GlbPart {
+        name: "head",
+        texture: &texture,
+        triangles: &head_tris,
+    }];
+    if let Some(b) = &bust {
+        parts.push(glb::GlbPart {
+            name: "bust",
+            texture: &b.texture,
+            triangles: &bust_tris,
+        });
+    }
+    let bytes = glb::head_glb_bytes_parts(&person.info.name, &mesh, &parts)
         .with_context(|| format!("could not export {}", a.output.display()))?;
+    omokage_person::files::write_bytes(&a.output, &bytes)
+        .with_context(|| format!("could not write {}", a.output.display()))?;
     say(&format!(
-        "wrote {} ({} vertices, {} triangles, {} morph targets)",
+        "wrote {} ({} vertices, {} triangles{}, {} morph targets)",
         a.output.display(),
-        person.mesh.positions.len(),
-        person.mesh.triangles.len(),
-        person.mesh.shapes.len()
+        mesh.positions.len(),
+        mesh.triangles.len(),
+        if bust.is_some() { " with the bust" } else { "" },
+        mesh.shapes.len()
     ));
     Ok(())
 }

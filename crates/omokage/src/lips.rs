@@ -203,7 +203,10 @@ mod tests {
         for &i in &painted {
             // filled from the lips (or skin) round it: coloured, not grey-white
             let c = &out[i * 4..i * 4 + 3];
-            let (mx, mn) = (*c.iter().max().unwrap() as f32, *c.iter().min().unwrap() as f32);
+            let (mx, mn) = (
+                *c.iter().max().unwrap() as f32,
+                *c.iter().min().unwrap() as f32,
+            );
             assert!((mx - mn) / mx > 0.15, "texel {i} still {c:?}");
         }
         assert_eq!(&out[skin * 4..skin * 4 + 3], &[235, 232, 225]);

@@ -385,6 +385,13 @@ fn glb_export_has_morph_targets_and_passes_the_khronos_validator() {
         .as_array()
         .unwrap();
     assert_eq!(targets.len(), names.len());
+    // the bust (the default) is a second primitive with its own material and texture,
+    // sharing the head's vertices and morph targets
+    let prims = doc["meshes"][0]["primitives"].as_array().unwrap();
+    assert_eq!(prims.len(), 2, "{prims:?}");
+    assert_eq!(doc["materials"][1]["name"], "bust");
+    assert_eq!(prims[1]["targets"].as_array().unwrap().len(), names.len());
+    assert_eq!(doc["images"].as_array().unwrap().len(), 2);
     // the "a" target opens the jaw: its POSITION accessor reaches at least 1 cm down
     let ia = names.iter().position(|&n| n == "a").unwrap();
     let acc = &doc["accessors"][targets[ia]["POSITION"].as_u64().unwrap() as usize];

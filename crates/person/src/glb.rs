@@ -80,8 +80,48 @@ pub fn head_glb_bytes(
     mesh: &HeadMesh,
     texture: &Texture,
 ) -> Result<Vec<u8>, PersonError> {
+    head_glb_bytes_parts(
+        name,
+        mesh,
+        &[GlbPart {
+            name: "head",
+            texture,
+            triangles: &mesh.triangles,
+        }],
+    )
+}
+
+/// One primitive of a `.glb`: some of the mesh's triangles with their own texture.
+#[derive(Debug, Clone, Copy)]
+pub struct GlbPart<'a> {
+    /// The material's name.
+    pub name: &'a str,
+    /// Its base-colour texture (the mesh's uvs index it for these triangles).
+    pub texture: &'a Texture,
+    /// Its triangles (indices into the mesh's vertices).
+    pub triangles: &'a [[u32; 3]],
+}
+
+/// The `.glb` bytes of a head mesh drawn as several primitives (for example the head and
+/// its bust), each with its own material and texture. The primitives share the vertices,
+/// their normals, uvs and morph targets.
+pub fn head_glb_bytes_parts(
+    name: &str,
+    mesh: &HeadMesh,
+    parts: &[GlbPart],
+) -> Result<Vec<u8>, PersonError> {
     mesh.validate()
         .map_err(|m| PersonError::Invalid(format!("mesh: {m}")))?;
+    let n_vertices = mesh.positions.len() as u32;
+    if parts.is_empty()
+        || parts
+            .iter()
+            .any(|p| p.triangles.iter().flatten().any(|&i| i >= n_vertices))
+    {
+        return Err(PersonError::Invalid(
+            "glTF parts: none, or a triangle outside the mesh".into(),
+        ));
+    }
     let n = mesh.positions.len();
     let mut b = Builder {
         bin: Vec::new(),
@@ -92,19 +132,22 @@ pub fn head_glb_bytes(
     let normals = vertex_normals(&mesh.positions, &mesh.triangles);
     let nrm = b.floats(&normals, false);
     let uv = b.floats(&mesh.uvs, false);
-    let mut idx = Vec::with_capacity(mesh.triangles.len() * 12);
-    for t in &mesh.triangles {
-        for &i in t {
-            idx.extend_from_slice(&i.to_le_bytes());
+    let mut indices = Vec::with_capacity(parts.len());
+    for part in parts {
+        let mut idx = Vec::with_capacity(part.triangles.len() * 12);
+        for t in part.triangles {
+            for &i in t {
+                idx.extend_from_slice(&i.to_le_bytes());
+            }
         }
+        let iv = b.view(&idx, Some(ELEMENT_ARRAY_BUFFER));
+        b.accessors
+            .push(json!({"bufferView": iv, "componentType": UNSIGNED_INT,
+            "count": part.triangles.len() * 3, "type": "SCALAR",
+            "min": [part.triangles.iter().flatten().min().copied().unwrap_or(0)],
+            "max": [part.triangles.iter().flatten().max().copied().unwrap_or(0)]}));
+        indices.push(b.accessors.len() - 1);
     }
-    let iv = b.view(&idx, Some(ELEMENT_ARRAY_BUFFER));
-    b.accessors
-        .push(json!({"bufferView": iv, "componentType": UNSIGNED_INT,
-        "count": mesh.triangles.len() * 3, "type": "SCALAR",
-        "min": [mesh.triangles.iter().flatten().min().copied().unwrap_or(0)],
-        "max": [mesh.triangles.iter().flatten().max().copied().unwrap_or(0)]}));
-    let ind = b.accessors.len() - 1;
     let mut targets = Vec::new();
     for s in &mesh.shapes {
         let mut dense = vec![[0.0f32; 3]; n];
@@ -114,32 +157,49 @@ pub fn head_glb_bytes(
         let a = b.floats(&dense, true);
         targets.push(json!({"POSITION": a}));
     }
-    let png = omokage_render::encode_png(texture.width(), texture.height(), texture.rgba())?;
-    let img = b.view(&png, None);
+    let mut images = Vec::new();
+    let mut materials = Vec::new();
+    let mut textures = Vec::new();
+    for (k, part) in parts.iter().enumerate() {
+        let t = part.texture;
+        let png = omokage_render::encode_png(t.width(), t.height(), t.rgba())?;
+        let img = b.view(&png, None);
+        images.push(json!({"bufferView": img, "mimeType": "image/png"}));
+        textures.push(json!({"sampler": 0, "source": k}));
+        materials.push(json!({"name": part.name,
+            "pbrMetallicRoughness": {"baseColorTexture": {"index": k},
+                "metallicFactor": 0.0, "roughnessFactor": 0.75}}));
+    }
     let names: Vec<&str> = mesh.shapes.iter().map(|s| s.name.as_str()).collect();
-    let mut primitive = json!({
-        "attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv},
-        "indices": ind, "material": 0, "mode": 4
-    });
-    let mut gmesh = json!({"name": name, "primitives": []});
+    let primitives: Vec<Value> = indices
+        .iter()
+        .enumerate()
+        .map(|(k, &ind)| {
+            let mut primitive = json!({
+                "attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv},
+                "indices": ind, "material": k, "mode": 4
+            });
+            if !targets.is_empty() {
+                primitive["targets"] = Value::Array(targets.clone());
+            }
+            primitive
+        })
+        .collect();
+    let mut gmesh = json!({"name": name, "primitives": primitives});
     if !targets.is_empty() {
-        primitive["targets"] = Value::Array(targets);
         gmesh["weights"] = json!(vec![0.0; names.len()]);
         gmesh["extras"] = json!({"targetNames": names});
     }
-    gmesh["primitives"] = json!([primitive]);
     let doc = json!({
         "asset": {"version": "2.0", "generator": "omokage-person"},
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [{"mesh": 0, "name": name}],
         "meshes": [gmesh],
-        "materials": [{"name": "head",
-            "pbrMetallicRoughness": {"baseColorTexture": {"index": 0},
-                "metallicFactor": 0.0, "roughnessFactor": 0.75}}],
-        "textures": [{"sampler": 0, "source": 0}],
+        "materials": materials,
+        "textures": textures,
         "samplers": [{"magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071}],
-        "images": [{"bufferView": img, "mimeType": "image/png"}],
+        "images": images,
         "accessors": b.accessors,
         "bufferViews": b.views,
         "buffers": [{"byteLength": b.bin.len()}],
