@@ -374,10 +374,10 @@ impl Studio {
     }
 
     /// The head of `name`: the generic one, or a person directory of the studio's.
-    fn head(&self, name: &str) -> Result<talking::Head, ApiError> {
+    fn head(&self, name: &str, framing: talking::Framing) -> Result<talking::Head, ApiError> {
         safe_name(name)?;
         if name == "generic" {
-            return talking::Head::generic().map_err(internal);
+            return talking::Head::generic_framed(framing).map_err(internal);
         }
         let dir = self.data.join("people").join(name);
         if !dir.join("person.toml").is_file() {
@@ -386,7 +386,7 @@ impl Studio {
                 format!("no person {name:?} in {}", dir.display()),
             ));
         }
-        talking::Head::load(&dir).map_err(internal)
+        talking::Head::load_framed(&dir, framing).map_err(internal)
     }
 
     /// The style file of a studio style name, if there is one.
@@ -712,8 +712,43 @@ async fn head_glb(
     UrlPath(name): UrlPath<String>,
 ) -> Result<Response, ApiError> {
     let bytes = blocking(move || {
-        let head = studio.head(&name)?;
-        omokage_person::glb::head_glb_bytes(&head.name, &head.mesh, &head.texture).map_err(internal)
+        // The head as fitted (its own eyes, one texture): what the page's renderer draws,
+        // not the video renderer's assembled head (finer eyes with their own texture).
+        safe_name(&name)?;
+        if name == "generic" {
+            let model = omokage_generic_model::GenericModel::load().map_err(internal)?;
+            let texture = omokage_person::Texture::new(
+                model.texture.width,
+                model.texture.height,
+                model.texture.rgba.clone(),
+            )
+            .map_err(internal)?;
+            let mesh = omokage_person::HeadMesh {
+                positions: model.positions.clone(),
+                uvs: model.uvs.clone(),
+                triangles: model.triangles.clone(),
+                materials: model.triangle_materials.iter().map(|m| m.index()).collect(),
+                shapes: model
+                    .mouth_shapes
+                    .iter()
+                    .map(|s| omokage_person::Shape {
+                        name: s.name.clone(),
+                        deltas: s.deltas.clone(),
+                    })
+                    .collect(),
+            };
+            return omokage_person::glb::head_glb_bytes("generic", &mesh, &texture)
+                .map_err(internal);
+        }
+        let dir = studio.data.join("people").join(&name);
+        if !dir.join("person.toml").is_file() {
+            return Err(ApiError(
+                StatusCode::NOT_FOUND,
+                format!("no person {name:?} in {}", dir.display()),
+            ));
+        }
+        let person = omokage_person::Person::load(&dir).map_err(internal)?;
+        omokage_person::glb::glb_bytes(&person).map_err(internal)
     })
     .await?;
     Ok(([(header::CONTENT_TYPE, "model/gltf-binary")], bytes).into_response())
@@ -771,7 +806,7 @@ async fn export(
                 .map(String::into_bytes)
                 .map_err(internal),
             _ => {
-                let head = studio.head(&req.person)?;
+                let head = studio.head(&req.person, talking::Framing::Bust)?;
                 let size = talking::FrameSize::square(req.size);
                 talking::validate(size, 25).map_err(|e| bad(e.to_string()))?;
                 let path = std::env::temp_dir().join(format!(
