@@ -3,12 +3,13 @@
 //! generic head speaking a fixed syllable sequence (no voice needed).
 //!
 //! ```sh
-//! cargo run --release -p omokage --example talking_bench -- [--size WxH] [--frames N] [--no-occlusion] [--plain-light]
+//! cargo run --release -p omokage --example talking_bench -- [--size WxH] [--frames N]
+//!     [--no-occlusion] [--plain-light] [--bust] [--no-outline]
 //! ```
 
 use std::time::Instant;
 
-use omokage::talking::{AmbientOcclusion, FaceRenderer, FrameSize, Head};
+use omokage::talking::{AmbientOcclusion, FaceRenderer, FrameSize, Framing, Head};
 use omokage_display_plan::{DisplayPlan, PhonemeTiming, PlanConfig};
 use omokage_render::Background;
 
@@ -17,6 +18,8 @@ fn main() {
     let mut frames = 250usize;
     let mut occlusion = true;
     let mut plain = false;
+    let mut bust = false;
+    let mut outline = true;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -30,11 +33,14 @@ fn main() {
             },
             "--no-occlusion" => occlusion = false,
             "--plain-light" => plain = true,
+            "--bust" => bust = true,
+            "--no-outline" => outline = false,
             _ => return usage(),
         }
     }
     let started = Instant::now();
-    let head = match Head::generic() {
+    let framing = if bust { Framing::Bust } else { Framing::Head };
+    let head = match Head::generic_framed(framing) {
         Ok(h) => h,
         Err(e) => {
             eprintln!("talking_bench: {e}");
@@ -73,6 +79,7 @@ fn main() {
         }
     };
     face.set_occlusion(occlusion);
+    face.set_smooth_outline(outline);
     if plain {
         face.set_light(omokage_render::Light::default());
     }
@@ -86,16 +93,19 @@ fn main() {
     }
     let per = started.elapsed().as_secs_f64() / frames as f64;
     println!(
-        "{size}: load (with bake) {:.0} ms, bake {:.0} ms, frame {:.2} ms ({frames} frames, occlusion {}, {} light)",
+        "{size} {framing:?}: load (with bake) {:.0} ms, bake {:.0} ms, frame {:.2} ms ({frames} frames, occlusion {}, {} light, outline {})",
         load_s * 1e3,
         bake_s * 1e3,
         per * 1e3,
         if occlusion { "on" } else { "off" },
-        if plain { "key + ambient" } else { "studio" }
+        if plain { "key + ambient" } else { "studio" },
+        if outline { "smoothed" } else { "aliased" }
     );
 }
 
 fn usage() {
-    eprintln!("usage: talking_bench [--size WxH] [--frames N] [--no-occlusion] [--plain-light]");
+    eprintln!(
+        "usage: talking_bench [--size WxH] [--frames N] [--no-occlusion] [--plain-light] [--bust] [--no-outline]"
+    );
     std::process::exit(2);
 }

@@ -848,6 +848,9 @@ pub struct VideoOptions {
     pub background: Background,
     /// The display plan's settings (lead, blinks, head motion).
     pub plan: PlanConfig,
+    /// The camera's turn round the head, radians (0: from the front; positive: from the
+    /// subject's left; [`FaceRenderer::set_view_yaw`]).
+    pub view_yaw: f32,
 }
 
 impl Default for VideoOptions {
@@ -860,6 +863,7 @@ impl Default for VideoOptions {
                 anticipation_s: DEFAULT_LEAD_MS / 1000.0,
                 ..PlanConfig::default()
             },
+            view_yaw: 0.0,
         }
     }
 }
@@ -958,7 +962,9 @@ pub fn render_video(
         .min(n.max(1));
     let mut faces = Vec::with_capacity(threads);
     for _ in 0..threads {
-        faces.push(FaceRenderer::new(head, size, options.background.clone())?);
+        let mut face = FaceRenderer::new(head, size, options.background.clone())?;
+        face.set_view_yaw(options.view_yaw);
+        faces.push(face);
     }
     let mut encode_s = 0.0;
     let render_s = std::thread::scope(|scope| -> Result<f64, TalkError> {
@@ -1291,5 +1297,35 @@ mod tests {
                 "the shoulders do not fill the bottom"
             );
         }
+    }
+
+    #[test]
+    fn a_turned_camera_sees_the_nose_move_across_and_keeps_it_drawn() {
+        let head = Head::generic().unwrap();
+        let model = GenericModel::load().unwrap();
+        let nose = model.positions[model.feature_point("nose_tip").unwrap().vertex as usize];
+        let size = FrameSize::square(320);
+        let mut face = FaceRenderer::new(&head, size, Background::Color([0, 255, 0, 255])).unwrap();
+        let pose = HeadPose::default();
+        let front = face.project(nose, &pose);
+        face.set_view_yaw(35f32.to_radians());
+        let img = face.render(&Weights::default(), &pose).unwrap().to_vec();
+        let turned = face.project(nose, &pose);
+        // seen from the subject's left the nose, in front of the centre, moves to the
+        // image's left by its depth times sin 35 (and its x times 1 - cos 35)
+        let s = size.height as f32 / face.extent;
+        let c = face.centre;
+        let want = ((nose[0] - c[0]) * 35f32.to_radians().cos()
+            - (nose[2] - c[2]) * 35f32.to_radians().sin())
+            * s
+            + size.width as f32 / 2.0;
+        assert!((turned[0] - want).abs() < 0.01, "{turned:?} vs {want}");
+        assert!(turned[0] < front[0] - 10.0, "nose {front:?} -> {turned:?}");
+        let (x, y) = (turned[0] as usize, turned[1] as usize);
+        let p = &img[(y * 320 + x) * 4..];
+        assert!(
+            !(p[0] == 0 && p[1] == 255),
+            "no head at the nose tip {turned:?}"
+        );
     }
 }

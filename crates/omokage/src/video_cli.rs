@@ -32,6 +32,15 @@ pub struct VideoArgs {
     /// when the photo shows clothing there).
     #[arg(long, value_name = "head|bust", default_value = "bust")]
     pub framing: String,
+    /// Turn the camera round the head, degrees (-60 to 60; positive: from the subject's
+    /// left, as a three-quarter view at 30-40). The eyes still look into the camera.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub turn: f32,
     /// Video frames per second (1 to 60).
     #[arg(long, default_value_t = 25)]
     pub fps: u32,
@@ -145,6 +154,12 @@ pub fn plan_outputs(
             .collect();
         Background::Image(Texture::new(photo.width, photo.height, rgba)?)
     };
+    if !(args.turn.is_finite() && (-60.0..=60.0).contains(&args.turn)) {
+        bail!(
+            "--turn {}: the camera's turn must be -60 to 60 degrees",
+            args.turn
+        );
+    }
     let framing: talking::Framing = args
         .framing
         .parse()
@@ -161,6 +176,7 @@ pub fn plan_outputs(
             anticipation_s: args.lead_ms / 1000.0,
             ..Default::default()
         },
+        view_yaw: args.turn.to_radians(),
     };
     Ok((
         wav,

@@ -401,6 +401,11 @@ fn bad_video_input_gives_clear_errors_and_no_output() {
         &nowhere,
     );
     assert_fails(
+        &["say", "あ", "-o", o, "--turn", "90"],
+        "the camera's turn must be -60 to 60 degrees",
+        &out,
+    );
+    assert_fails(
         &["say", "あ", "-o", o, "--audio", "mp3"],
         "unknown audio codec",
         &out,
