@@ -536,7 +536,8 @@ pub struct FaceRenderer<'a> {
     occlusion: Option<Vec<f32>>,
     /// This frame's shading normals ([`shading_normals`]).
     normals: Vec<[f32; 3]>,
-    /// Per triangle: 0 = the head's texture, 1 = the eyes'.
+    /// Per triangle, the texture it is drawn with: 0 the head's, then the eyes' and the
+    /// bust's (when the head has them, in that order).
     materials: Vec<u16>,
 }
 
@@ -549,7 +550,8 @@ pub const BUST_BELOW_NECK_M: f32 = 0.13;
 pub const PORTRAIT_HEAD_CENTRE: f32 = 0.4;
 
 impl<'a> FaceRenderer<'a> {
-    /// A renderer of `size` with a front orthographic camera framing the head.
+    /// A renderer of `size` with a front orthographic camera framing the head (with a bust:
+    /// head and shoulders, the shoulders running out at the bottom).
     pub fn new(head: &'a Head, size: FrameSize, background: Background) -> Result<Self, TalkError> {
         validate(size, MIN_FPS)?;
         // The head's own vertices (not the bust's) set the pivot and the head framing.
