@@ -91,6 +91,7 @@ pub fn attach_bust(
     mesh: &mut HeadMesh,
     head_texture: &Texture,
     generic: &GenericModel,
+    chest: Option<[u8; 3]>,
 ) -> Result<Bust, BustError> {
     let bust = GenericBust::load()?;
     let seam = bust.seam(generic);
@@ -184,15 +185,22 @@ pub fn attach_bust(
         let l = lum(c).max(1e-4);
         [c[0] / l, c[2] / l]
     };
-    let (cn, cs) = (chroma(neck_c), chroma(skin_c));
-    let differs = (lum(neck_c) / lum(skin_c).max(1e-4) - 1.0).abs() > 0.45
-        || (cn[0] - cs[0]).abs() > 0.25
-        || (cn[1] - cs[1]).abs() > 0.25;
-    let cloth_from_photo = differs && !neck.is_empty() && !cheeks.is_empty();
-    let cloth_lin = if cloth_from_photo {
-        neck_c
-    } else {
-        DEFAULT_CLOTH.map(srgb8_to_linear)
+    let not_skin = |c: [f32; 3]| {
+        let (cc, cs) = (chroma(c), chroma(skin_c));
+        !cheeks.is_empty()
+            && ((lum(c) / lum(skin_c).max(1e-4) - 1.0).abs() > 0.45
+                || (cc[0] - cs[0]).abs() > 0.25
+                || (cc[1] - cs[1]).abs() > 0.25)
+    };
+    // The neck's bottom in the texture is clothing (a high collar): all the bust is cloth.
+    let collar = !neck.is_empty() && not_skin(neck_c);
+    let chest_lin = chest
+        .map(|c| c.map(srgb8_to_linear))
+        .filter(|&c| not_skin(c));
+    let (cloth_lin, cloth_from_photo) = match (chest_lin, collar) {
+        (Some(c), _) => (c, true),
+        (None, true) => (neck_c, true),
+        (None, false) => (DEFAULT_CLOTH.map(srgb8_to_linear), false),
     };
     let skin_lin = if neck.is_empty() { skin_c } else { neck_c };
     // The neck cut's height at the front, where the neckline dips from.
@@ -208,7 +216,7 @@ pub fn attach_bust(
             let u = (x / NECKLINE_HALF_WIDTH_M).abs();
             let line = cut_y - NECKLINE_DEPTH_M * (1.0 - u * u).max(0.0) - 0.004;
             // skin above the neckline (soft over 3 mm), cloth below
-            let s = if cloth_from_photo {
+            let s = if collar {
                 0.0
             } else {
                 ((y - line) / 0.003 + 0.5).clamp(0.0, 1.0)
@@ -270,7 +278,7 @@ mod tests {
     fn the_clothing_colour_is_the_photos_below_the_chin_when_it_shows_clothing() {
         let g = GenericModel::load().unwrap();
         let (mut mesh, texture) = generic_mesh(&g);
-        let plain = attach_bust(&mut mesh, &texture, &g).unwrap();
+        let plain = attach_bust(&mut mesh, &texture, &g, None).unwrap();
         assert!(!plain.cloth_from_photo);
         assert_eq!(plain.cloth, DEFAULT_CLOTH);
         let n = g.positions.len();
@@ -301,7 +309,7 @@ mod tests {
             }
         }
         let red = Texture::new(w as u32, h as u32, rgba).unwrap();
-        let dressed = attach_bust(&mut mesh, &red, &g).unwrap();
+        let dressed = attach_bust(&mut mesh, &red, &g, None).unwrap();
         assert!(dressed.cloth_from_photo);
         let [r, gr, b] = dressed.cloth;
         assert!(r > 180 && gr < 60 && b < 60, "cloth {:?}", dressed.cloth);
@@ -317,7 +325,7 @@ mod tests {
             mesh.positions[h as usize][2] += 0.01;
         }
         let first = mesh.positions.len();
-        let b = attach_bust(&mut mesh, &texture, &g).unwrap();
+        let b = attach_bust(&mut mesh, &texture, &g, None).unwrap();
         let seam: Vec<[f32; 3]> = b
             .seam
             .iter()

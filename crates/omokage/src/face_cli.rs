@@ -685,7 +685,7 @@ fn export(a: ExportArgs, say: &dyn Fn(&str)) -> Result<()> {
     let bust = match framing {
         omokage::talking::Framing::Head => None,
         omokage::talking::Framing::Bust => Some(
-            omokage::bust::attach_bust(&mut mesh, &texture, &model)
+            omokage::bust::attach_bust(&mut mesh, &texture, &model, person.info.chest_colour)
                 .with_context(|| format!("cannot dress {}", a.person.display()))?,
         ),
     };

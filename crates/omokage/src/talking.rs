@@ -392,7 +392,7 @@ impl Head {
                 })
                 .collect(),
         };
-        Head::assemble("generic".into(), mesh, texture, lips, &model, framing)
+        Head::assemble("generic".into(), mesh, texture, lips, &model, framing, None)
     }
 
     /// A person directory written by `omokage face fit`.
@@ -435,6 +435,7 @@ impl Head {
             lips,
             &model,
             framing,
+            person.info.chest_colour,
         )
     }
 
@@ -446,12 +447,13 @@ impl Head {
         lips: LipVertices,
         model: &GenericModel,
         framing: Framing,
+        chest: Option<[u8; 3]>,
     ) -> Result<Head, TalkError> {
         let eyes = replace_eyes(&mut mesh, &texture)?;
         let bust = match framing {
             Framing::Head => None,
             Framing::Bust => Some(
-                attach_bust(&mut mesh, &texture, model)
+                attach_bust(&mut mesh, &texture, model, chest)
                     .map_err(|e| TalkError::Generic(e.to_string()))?,
             ),
         };

@@ -82,6 +82,11 @@ pub struct PersonInfo {
     pub front: SourceView,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side: Option<SourceView>,
+    /// The front photo's colour (sRGB) at the chest below the chin
+    /// ([`crate::clothing::chest_colour`]), when the photo reaches that far down: the
+    /// talking head's clothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chest_colour: Option<[u8; 3]>,
 }
 
 /// Fit options and results.

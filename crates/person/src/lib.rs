@@ -18,6 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod check;
+pub mod clothing;
 pub mod dir;
 mod font;
 pub mod glb;
@@ -354,6 +355,7 @@ pub fn build_person_from<'a>(
         },
         front: source(front, &head.front),
         side: side.zip(head.side.as_ref()).map(|(s, f)| source(s, f)),
+        chest_colour: clothing::chest_colour(model, &head.positions, front.photo, &head.front),
     };
     Ok(Person {
         info,

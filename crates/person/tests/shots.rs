@@ -583,3 +583,46 @@ fn invalid_shots_are_refused() {
         .is_err()
     );
 }
+
+/// The fit reads the clothing's colour off the front photo below the chin: in shots of
+/// people in tops of many colours, the colour found is the top's as the photo shows it
+/// (lit by the shot's light).
+#[test]
+fn the_clothing_colour_is_read_below_the_chin() {
+    let model = GenericModel::load().unwrap();
+    let tex = generic_texture(&model);
+    let mut checked = 0;
+    for seed in 1..=8u64 {
+        let shot = small(CameraShot::random(seed, ShotView::Front), 512);
+        let Some(body) = shot.body else {
+            continue;
+        };
+        let (photo, points, _) = photograph_shot(&model, &model.positions, &tex, &shot).unwrap();
+        let head = fit(&model, &points, None, &FitOptions::default()).unwrap();
+        let found =
+            omokage_person::clothing::chest_colour(&model, &head.positions, &photo, &head.front);
+        let Some(c) = found else {
+            eprintln!("seed {seed}: the photo does not reach the chest");
+            continue;
+        };
+        let d = |a: [u8; 3], b: [u8; 3]| {
+            (0..3)
+                .map(|k| (a[k] as i32 - b[k] as i32).abs())
+                .max()
+                .unwrap_or(0)
+        };
+        eprintln!(
+            "seed {seed}: clothing {:?}, found {c:?} ({} apart)",
+            body.clothing,
+            d(c, body.clothing)
+        );
+        // lit and shaded, the top's colour moves by a few tens at most
+        assert!(
+            d(c, body.clothing) <= 40,
+            "seed {seed}: clothing {:?}, found {c:?}",
+            body.clothing
+        );
+        checked += 1;
+    }
+    assert!(checked >= 6, "only {checked} shots reach the chest");
+}
