@@ -67,11 +67,9 @@ fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
+/// The texel under `uv`, linear light.
 fn texel(t: &Texture, uv: [f32; 2]) -> [f32; 3] {
-    let (w, h) = (t.width() as usize, t.height() as usize);
-    let x = ((uv[0].clamp(0.0, 1.0) * w as f32) as usize).min(w - 1);
-    let y = ((uv[1].clamp(0.0, 1.0) * h as f32) as usize).min(h - 1);
-    let p = &t.rgba()[(y * w + x) * 4..];
+    let p = t.nearest(uv[0], uv[1]);
     [p[0], p[1], p[2]].map(srgb8_to_linear)
 }
 
@@ -263,15 +261,10 @@ mod tests {
     use super::*;
 
     fn generic_mesh(g: &GenericModel) -> (HeadMesh, Texture) {
-        let mesh = HeadMesh {
-            positions: g.positions.clone(),
-            uvs: g.uvs.clone(),
-            triangles: g.triangles.clone(),
-            materials: g.triangle_materials.iter().map(|m| m.index()).collect(),
-            shapes: Vec::new(),
-        };
-        let t = Texture::new(g.texture.width, g.texture.height, g.texture.rgba.clone()).unwrap();
-        (mesh, t)
+        (
+            HeadMesh::generic(g),
+            omokage_person::generic_texture(g).unwrap(),
+        )
     }
 
     #[test]

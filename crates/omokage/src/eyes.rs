@@ -111,7 +111,7 @@ pub fn replace_eyes(mesh: &mut HeadMesh, texture: &Texture) -> Result<Option<Eye
             if cos > (16f32).to_radians().cos()
                 && let Some(uv) = mesh.uvs.get(v as usize)
             {
-                let c = texel(texture, *uv);
+                let c = texture.nearest(uv[0], uv[1]);
                 for k in 0..3 {
                     sum[k] += omokage_render::srgb8_to_linear(c[k]) as f64;
                 }
@@ -180,15 +180,6 @@ pub fn replace_eyes(mesh: &mut HeadMesh, texture: &Texture) -> Result<Option<Eye
 
 fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
-/// The texel under `uv` (nearest; `(0, 0)` top-left).
-fn texel(t: &Texture, uv: [f32; 2]) -> [u8; 3] {
-    let (w, h) = (t.width() as usize, t.height() as usize);
-    let x = ((uv[0].clamp(0.0, 1.0) * w as f32) as usize).min(w - 1);
-    let y = ((uv[1].clamp(0.0, 1.0) * h as f32) as usize).min(h - 1);
-    let p = &t.rgba()[(y * w + x) * 4..];
-    [p[0], p[1], p[2]]
 }
 
 /// The iris colour from the texture's samples (linear light, one per eye): their mean when
@@ -335,19 +326,8 @@ mod tests {
     #[test]
     fn the_generic_eyes_are_replaced_by_round_ones_of_the_same_size() {
         let model = omokage_generic_model::GenericModel::load().unwrap();
-        let texture = Texture::new(
-            model.texture.width,
-            model.texture.height,
-            model.texture.rgba.clone(),
-        )
-        .unwrap();
-        let mut mesh = HeadMesh {
-            positions: model.positions.clone(),
-            uvs: model.uvs.clone(),
-            triangles: model.triangles.clone(),
-            materials: model.triangle_materials.iter().map(|m| m.index()).collect(),
-            shapes: Vec::new(),
-        };
+        let texture = omokage_person::generic_texture(&model).unwrap();
+        let mut mesh = HeadMesh::generic(&model);
         let before = mesh.positions.len();
         let eyes = replace_eyes(&mut mesh, &texture).unwrap().unwrap();
         assert_eq!(eyes.balls.len(), 2);

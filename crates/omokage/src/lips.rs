@@ -132,44 +132,11 @@ pub fn clean_painted_teeth(texture: &mut Texture, region: &[bool]) -> Result<usi
     // Fill them from their neighbours, ring by ring inward (the lips' own colours there,
     // pale or dark), so no flat patch shows.
     let mut rgba = px.to_vec();
-    let mut hole = vec![false; w * h];
+    let mut done = vec![true; w * h];
     for &i in &teeth {
-        hole[i] = true;
+        done[i] = false;
     }
-    let mut left: Vec<usize> = teeth.clone();
-    while !left.is_empty() {
-        let mut filled = Vec::new();
-        for &i in &left {
-            let (x, y) = (i % w, i / w);
-            let mut acc = [0u32; 3];
-            let mut n = 0;
-            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
-                    continue;
-                }
-                let j = yy as usize * w + xx as usize;
-                if !hole[j] {
-                    for k in 0..3 {
-                        acc[k] += rgba[j * 4 + k] as u32;
-                    }
-                    n += 1;
-                }
-            }
-            if n > 0 {
-                filled.push((i, acc.map(|a| (a / n) as u8)));
-            }
-        }
-        if filled.is_empty() {
-            break; // an enclosed hole with nothing to fill from (cannot happen in a region
-            // with any non-tooth texel beside it)
-        }
-        for (i, c) in &filled {
-            rgba[i * 4..i * 4 + 3].copy_from_slice(c);
-            hole[*i] = false;
-        }
-        left.retain(|&i| hole[i]);
-    }
+    omokage_person::texture::fill_from_neighbours(&mut rgba, w, h, &mut done, usize::MAX);
     *texture = Texture::new(w as u32, h as u32, rgba)?;
     Ok(teeth.len())
 }

@@ -717,26 +717,8 @@ async fn head_glb(
         safe_name(&name)?;
         if name == "generic" {
             let model = omokage_generic_model::GenericModel::load().map_err(internal)?;
-            let texture = omokage_person::Texture::new(
-                model.texture.width,
-                model.texture.height,
-                model.texture.rgba.clone(),
-            )
-            .map_err(internal)?;
-            let mesh = omokage_person::HeadMesh {
-                positions: model.positions.clone(),
-                uvs: model.uvs.clone(),
-                triangles: model.triangles.clone(),
-                materials: model.triangle_materials.iter().map(|m| m.index()).collect(),
-                shapes: model
-                    .mouth_shapes
-                    .iter()
-                    .map(|s| omokage_person::Shape {
-                        name: s.name.clone(),
-                        deltas: s.deltas.clone(),
-                    })
-                    .collect(),
-            };
+            let texture = omokage_person::generic_texture(&model).map_err(internal)?;
+            let mesh = omokage_person::HeadMesh::generic(&model);
             return omokage_person::glb::head_glb_bytes("generic", &mesh, &texture)
                 .map_err(internal);
         }

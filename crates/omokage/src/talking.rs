@@ -199,15 +199,11 @@ pub const LIP_SHINE: f32 = 1.0;
 /// glaze them).
 pub fn highlights(mesh: &HeadMesh, texture: &Texture) -> Vec<f32> {
     use omokage_generic_model::Material;
-    let (w, h) = (texture.width() as usize, texture.height() as usize);
-    let rgba = texture.rgba();
     let mut out: Vec<f32> = mesh
         .uvs
         .iter()
         .map(|uv| {
-            let x = ((uv[0].clamp(0.0, 1.0) * w as f32) as usize).min(w - 1);
-            let y = ((uv[1].clamp(0.0, 1.0) * h as f32) as usize).min(h - 1);
-            let p = &rgba[(y * w + x) * 4..];
+            let p = texture.nearest(uv[0], uv[1]);
             let ratio = p[1] as f32 / (p[0] as f32).max(1.0);
             let lip = ((0.8 - ratio) / 0.08).clamp(0.0, 1.0);
             SKIN_SHINE + (LIP_SHINE - SKIN_SHINE) * lip
@@ -372,26 +368,9 @@ impl Head {
     pub fn generic_framed(framing: Framing) -> Result<Head, TalkError> {
         let model = GenericModel::load().map_err(|e| TalkError::Generic(e.to_string()))?;
         let lips = lip_vertices(&model).map_err(TalkError::Generic)?;
-        let texture = Texture::new(
-            model.texture.width,
-            model.texture.height,
-            model.texture.rgba.clone(),
-        )?;
-        let materials = model.triangle_materials.iter().map(|m| m.index()).collect();
-        let mesh = HeadMesh {
-            positions: model.positions.clone(),
-            uvs: model.uvs.clone(),
-            triangles: model.triangles.clone(),
-            materials,
-            shapes: model
-                .mouth_shapes
-                .iter()
-                .map(|s| Shape {
-                    name: s.name.clone(),
-                    deltas: s.deltas.clone(),
-                })
-                .collect(),
-        };
+        let texture = omokage_person::generic_texture(&model)
+            .map_err(|e| TalkError::Generic(e.to_string()))?;
+        let mesh = HeadMesh::generic(&model);
         Head::assemble("generic".into(), mesh, texture, lips, &model, framing, None)
     }
 

@@ -53,6 +53,25 @@ pub struct HeadMesh {
 }
 
 impl HeadMesh {
+    /// The generic head as a head mesh: its positions, uvs, triangles, materials and mouth
+    /// shapes.
+    pub fn generic(model: &omokage_generic_model::GenericModel) -> HeadMesh {
+        HeadMesh {
+            positions: model.positions.clone(),
+            uvs: model.uvs.clone(),
+            triangles: model.triangles.clone(),
+            materials: model.triangle_materials.iter().map(|m| m.index()).collect(),
+            shapes: model
+                .mouth_shapes
+                .iter()
+                .map(|s| Shape {
+                    name: s.name.clone(),
+                    deltas: s.deltas.clone(),
+                })
+                .collect(),
+        }
+    }
+
     /// The shape called `name`.
     pub fn shape(&self, name: &str) -> Option<&Shape> {
         self.shapes.iter().find(|s| s.name == name)

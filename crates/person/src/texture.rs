@@ -605,7 +605,7 @@ pub fn project_texture(
         }
         out[i * 4 + 3] = 255;
     }
-    dilate(&mut out, &mut done, n, 2);
+    fill_from_neighbours(&mut out, n, n, &mut done, 2);
     Ok(ProjectedTexture {
         texture: Texture::new(size, size, out)?,
         photo_coverage: from_photo as f64 / skin.max(1) as f64,
@@ -617,41 +617,57 @@ pub fn project_texture(
     })
 }
 
-/// Grows the covered texels into their uncovered 4-neighbours `passes` times, so bilinear
-/// filtering at UV seams does not mix in unrelated colours.
-fn dilate(rgba: &mut [u8], done: &mut [bool], n: usize, passes: usize) {
-    for _ in 0..passes {
+/// Grows the done texels of an RGBA image (`width x height`) into their not-done
+/// 4-neighbours, each taking the mean colour of its done neighbours, for up to `passes`
+/// passes (`usize::MAX`: until nothing more can be reached); alpha is left as it is. The
+/// texture's UV-seam gutters are grown this way (so bilinear filtering at seams does not
+/// mix in unrelated colours), and the talking head fills a smile's painted teeth off the
+/// lips with it. Slices of the wrong length are left alone.
+pub fn fill_from_neighbours(
+    rgba: &mut [u8],
+    width: usize,
+    height: usize,
+    done: &mut [bool],
+    passes: usize,
+) {
+    let n = width * height;
+    if rgba.len() != n * 4 || done.len() != n {
+        return;
+    }
+    let mut left: Vec<usize> = (0..n).filter(|&i| !done[i]).collect();
+    let mut pass = 0;
+    while pass < passes && !left.is_empty() {
         let mut updates = Vec::new();
-        for y in 0..n {
-            for x in 0..n {
-                let i = y * n + x;
-                if done[i] {
+        for &i in &left {
+            let (x, y) = (i % width, i / width);
+            let mut s = [0u32; 3];
+            let mut c = 0;
+            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                if xx < 0 || yy < 0 || xx >= width as i64 || yy >= height as i64 {
                     continue;
                 }
-                let mut s = [0u32; 3];
-                let mut c = 0;
-                for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                    if xx < 0 || yy < 0 || xx >= n as i64 || yy >= n as i64 {
-                        continue;
+                let j = yy as usize * width + xx as usize;
+                if done[j] {
+                    for k in 0..3 {
+                        s[k] += rgba[j * 4 + k] as u32;
                     }
-                    let j = yy as usize * n + xx as usize;
-                    if done[j] {
-                        for k in 0..3 {
-                            s[k] += rgba[j * 4 + k] as u32;
-                        }
-                        c += 1;
-                    }
-                }
-                if c > 0 {
-                    updates.push((i, s.map(|v| (v / c) as u8)));
+                    c += 1;
                 }
             }
+            if c > 0 {
+                updates.push((i, s.map(|v| (v / c) as u8)));
+            }
+        }
+        if updates.is_empty() {
+            break;
         }
         for (i, col) in updates {
             rgba[i * 4..i * 4 + 3].copy_from_slice(&col);
             done[i] = true;
         }
+        left.retain(|&i| !done[i]);
+        pass += 1;
     }
 }
 

@@ -92,6 +92,21 @@ impl Texture {
         self.wrap
     }
 
+    /// The sRGB RGBA texel under texture coordinates `(u, v)` (nearest, no filtering;
+    /// coordinates outside `[0, 1]` are clamped to the edge).
+    pub fn nearest(&self, u: f32, v: f32) -> [u8; 4] {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let x = ((u.clamp(0.0, 1.0) * w as f32) as usize).min(w - 1);
+        let y = ((v.clamp(0.0, 1.0) * h as f32) as usize).min(h - 1);
+        let i = (y * w + x) * 4;
+        [
+            self.rgba[i],
+            self.rgba[i + 1],
+            self.rgba[i + 2],
+            self.rgba[i + 3],
+        ]
+    }
+
     /// The pixels, giving the texture up.
     pub fn into_rgba(self) -> Vec<u8> {
         self.rgba

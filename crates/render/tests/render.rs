@@ -1029,20 +1029,32 @@ fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
     }
 }
 
+/// A quad covering the whole `w x h` frame of [`pixel_camera`], facing it: positions
+/// (bottom-left, bottom-right, top-right, top-left), uvs, triangles.
+type Quad = ([[f32; 3]; 4], [[f32; 2]; 4], [[u32; 3]; 2]);
+
+/// The [`Quad`] filling a `w x h` frame.
+fn frame_quad(w: u32, h: u32) -> Quad {
+    let (fw, fh) = (w as f32, h as f32);
+    (
+        [
+            at(w, h, 0.0, fh, 0.0),
+            at(w, h, fw, fh, 0.0),
+            at(w, h, fw, 0.0, 0.0),
+            at(w, h, 0.0, 0.0, 0.0),
+        ],
+        [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]],
+        [[0, 1, 2], [0, 2, 3]],
+    )
+}
+
 /// Per-vertex occlusion multiplies the lit colour in linear light and is interpolated
 /// across the triangle: 0.25 on the left edge, 1 on the right, so the middle column gets
 /// the linear colour times 0.625.
 #[test]
 fn occlusion_darkens_in_linear_light_interpolated_across_a_quad() {
     let (w, h) = (64u32, 16u32);
-    let pos = [
-        at(w, h, 0.0, 16.0, 0.0),
-        at(w, h, 64.0, 16.0, 0.0),
-        at(w, h, 64.0, 0.0, 0.0),
-        at(w, h, 0.0, 0.0, 0.0),
-    ];
-    let uvs = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
-    let tris = [[0, 1, 2], [0, 2, 3]];
+    let (pos, uvs, tris) = frame_quad(w, h);
     let occ = [0.25, 1.0, 1.0, 0.25];
     let mesh = Mesh {
         positions: &pos,
@@ -1099,14 +1111,7 @@ fn occlusion_darkens_in_linear_light_interpolated_across_a_quad() {
 #[test]
 fn fill_rim_and_highlight_add_up_in_linear_light() {
     let (w, h) = (32u32, 16u32);
-    let pos = [
-        at(w, h, 0.0, 16.0, 0.0),
-        at(w, h, 32.0, 16.0, 0.0),
-        at(w, h, 32.0, 0.0, 0.0),
-        at(w, h, 0.0, 0.0, 0.0),
-    ];
-    let uvs = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
-    let tris = [[0, 1, 2], [0, 2, 3]];
+    let (pos, uvs, tris) = frame_quad(w, h);
     let spec = [0.5f32; 4];
     let mesh = Mesh {
         positions: &pos,
