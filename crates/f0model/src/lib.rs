@@ -181,6 +181,46 @@ pub enum F0Error {
         /// Knot value, in log-Hz.
         value: f64,
     },
+    /// Per-mora gains or weights do not come one per mora.
+    #[error("{got} per-mora gains for {expected} moras")]
+    GainCount {
+        /// Number of moras.
+        expected: usize,
+        /// Number of gains given.
+        got: usize,
+    },
+    /// A coefficient of a style's accent-phrase rules is not finite or too large.
+    #[error(
+        "phrase rule `{table}.{feature}` = {value} is out of range: allowed -{limit} to {limit}"
+    )]
+    PhraseRule {
+        /// `"rise_gain"`, `"fall_gain"` or `"level"`.
+        table: &'static str,
+        /// The feature's name.
+        feature: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The largest magnitude allowed.
+        limit: f64,
+    },
+    /// An accent phrase of a sentence shape names moras the linguistic input does not have.
+    #[error("accent phrase covers moras {start}..{end}, but the sentence has {moras}")]
+    PhraseMoras {
+        /// First mora index.
+        start: usize,
+        /// One past the last mora index.
+        end: usize,
+        /// Moras of the linguistic input.
+        moras: usize,
+    },
+    /// A per-mora gain is NaN, infinite or (for a gain, not a weight) negative.
+    #[error("gain of mora {index} = {value} is invalid: must be finite and not negative")]
+    BadGain {
+        /// Index of the mora.
+        index: usize,
+        /// The offending value (dimensionless).
+        value: f64,
+    },
 }
 
 /// Result type of this crate.
@@ -259,13 +299,24 @@ impl LinguisticInput {
         Ok(())
     }
 
-    /// Force intervals `[start - lead, end - lead)` (seconds) of the moras with `tone`,
-    /// skipping empty moras. Sorted and non-overlapping if `self` is valid.
-    fn intervals(&self, tone: Tone, lead_s: f64) -> Vec<(f64, f64)> {
+    /// Force intervals `[start - lead, end - lead)` (seconds) of the moras with `tone`, each
+    /// with its amplitude: `amp` times the mora's weight (1 without weights), skipping empty
+    /// moras. Sorted and non-overlapping if `self` is valid.
+    fn intervals(
+        &self,
+        tone: Tone,
+        lead_s: f64,
+        amp: f64,
+        weights: Option<&[f64]>,
+    ) -> Vec<(f64, f64, f64)> {
         self.moras
             .iter()
-            .filter(|m| m.tone == tone && m.end_s > m.start_s)
-            .map(|m| (m.start_s - lead_s, m.end_s - lead_s))
+            .enumerate()
+            .filter(|(_, m)| m.tone == tone && m.end_s > m.start_s)
+            .map(|(i, m)| {
+                let w = weights.map_or(1.0, |w| w[i]);
+                (m.start_s - lead_s, m.end_s - lead_s, amp * w)
+            })
             .collect()
     }
 }
@@ -618,24 +669,54 @@ pub fn generate(
     nonling: &NonLinguisticInput,
     n_frames: usize,
 ) -> Result<Contour> {
+    generate_inner(params, ling, None, nonling, n_frames)
+}
+
+/// [`generate`] with a force gain per mora: mora `i` drives its channel with
+/// `gains[i] * A_H` (High) or `gains[i] * A_L` (Low) instead of the speaker's constant
+/// amplitude (a style's accent-phrase rules set these, see [`style::PhraseRules`]). `gains`
+/// has one finite, non-negative value per mora (dimensionless); all 1 is [`generate`].
+pub fn generate_with_gains(
+    params: &SpeakerParams,
+    ling: &LinguisticInput,
+    gains: &[f64],
+    nonling: &NonLinguisticInput,
+    n_frames: usize,
+) -> Result<Contour> {
+    check_gains(ling, gains)?;
+    generate_inner(params, ling, Some(gains), nonling, n_frames)
+}
+
+fn check_gains(ling: &LinguisticInput, gains: &[f64]) -> Result<()> {
+    if gains.len() != ling.moras.len() {
+        return Err(F0Error::GainCount {
+            expected: ling.moras.len(),
+            got: gains.len(),
+        });
+    }
+    if let Some((index, &value)) = gains
+        .iter()
+        .enumerate()
+        .find(|(_, g)| !(g.is_finite() && **g >= 0.0))
+    {
+        return Err(F0Error::BadGain { index, value });
+    }
+    Ok(())
+}
+
+fn generate_inner(
+    params: &SpeakerParams,
+    ling: &LinguisticInput,
+    gains: Option<&[f64]>,
+    nonling: &NonLinguisticInput,
+    n_frames: usize,
+) -> Result<Contour> {
     check_inputs(params, ling, nonling, n_frames)?;
     let n = &nonling.values;
-    let high = ling.intervals(Tone::High, params.lead_s);
-    let low = ling.intervals(Tone::Low, params.lead_s);
-    let (x1, tau1) = integrate(
-        params.rise_rate,
-        &high,
-        params.rise_force,
-        |k| n[k].max(0.0),
-        n_frames,
-    );
-    let (x2, tau2) = integrate(
-        params.fall_rate,
-        &low,
-        params.fall_force,
-        |k| (-n[k]).max(0.0),
-        n_frames,
-    );
+    let high = ling.intervals(Tone::High, params.lead_s, params.rise_force, gains);
+    let low = ling.intervals(Tone::Low, params.lead_s, params.fall_force, gains);
+    let (x1, tau1) = integrate(params.rise_rate, &high, |k| n[k].max(0.0), n_frames);
+    let (x2, tau2) = integrate(params.fall_rate, &low, |k| (-n[k]).max(0.0), n_frames);
     let ln_fb = params.ln_base_f0();
     let ln_f0 = x1.iter().zip(&x2).map(|(a, b)| ln_fb + a - b).collect();
     Ok(Contour {
@@ -645,6 +726,43 @@ pub fn generate(
         x1,
         x2,
     })
+}
+
+/// Response (log-Hz per log-Hz of force) of the channel of `tone` (the rise channel for
+/// High, the fall channel for Low) to a force of `weights[i]` on each mora `i` of that tone
+/// (moras of the other tone ignored), shifted by the lead; only `rise_rate`, `fall_rate` and
+/// `lead_s` of `params` matter. With all weights 1 this is [`Basis::high`] or [`Basis::low`].
+/// `weights` has one finite value per mora. For fitting per-mora force gains by least
+/// squares.
+pub fn mora_response(
+    params: &SpeakerParams,
+    ling: &LinguisticInput,
+    tone: Tone,
+    weights: &[f64],
+    n_frames: usize,
+) -> Result<Vec<f64>> {
+    params.validate()?;
+    ling.validate()?;
+    if weights.len() != ling.moras.len() {
+        return Err(F0Error::GainCount {
+            expected: ling.moras.len(),
+            got: weights.len(),
+        });
+    }
+    if let Some((index, &value)) = weights.iter().enumerate().find(|(_, g)| !g.is_finite()) {
+        return Err(F0Error::BadGain { index, value });
+    }
+    let (w, intervals) = match tone {
+        Tone::High => (
+            params.rise_rate,
+            ling.intervals(tone, params.lead_s, 1.0, Some(weights)),
+        ),
+        Tone::Low => (
+            params.fall_rate,
+            ling.intervals(tone, params.lead_s, 1.0, Some(weights)),
+        ),
+    };
+    Ok(integrate(w, &intervals, |_| 0.0, n_frames).0)
 }
 
 /// Per-frame unit responses for least-squares fitting of the amplitudes.
@@ -705,28 +823,13 @@ pub fn basis(
 ) -> Result<Basis> {
     check_inputs(params, ling, nonling, n_frames)?;
     let n = &nonling.values;
-    let no_intervals: &[(f64, f64)] = &[];
-    let high = ling.intervals(Tone::High, params.lead_s);
-    let low = ling.intervals(Tone::Low, params.lead_s);
+    let high = ling.intervals(Tone::High, params.lead_s, 1.0, None);
+    let low = ling.intervals(Tone::Low, params.lead_s, 1.0, None);
     Ok(Basis {
-        high: integrate(params.rise_rate, &high, 1.0, |_| 0.0, n_frames).0,
-        low: integrate(params.fall_rate, &low, 1.0, |_| 0.0, n_frames).0,
-        n_rise: integrate(
-            params.rise_rate,
-            no_intervals,
-            0.0,
-            |k| n[k].max(0.0),
-            n_frames,
-        )
-        .0,
-        n_fall: integrate(
-            params.fall_rate,
-            no_intervals,
-            0.0,
-            |k| (-n[k]).max(0.0),
-            n_frames,
-        )
-        .0,
+        high: integrate(params.rise_rate, &high, |_| 0.0, n_frames).0,
+        low: integrate(params.fall_rate, &low, |_| 0.0, n_frames).0,
+        n_rise: integrate(params.rise_rate, &[], |k| n[k].max(0.0), n_frames).0,
+        n_fall: integrate(params.fall_rate, &[], |k| (-n[k]).max(0.0), n_frames).0,
     })
 }
 
@@ -739,7 +842,7 @@ pub fn basis(
 pub fn frame_response(w: f64, force: &[f64]) -> Result<Vec<f64>> {
     check_positive("w", w)?;
     check_finite_forces(force)?;
-    Ok(integrate(w, &[], 0.0, |k| force[k], force.len()).0)
+    Ok(integrate(w, &[], |k| force[k], force.len()).0)
 }
 
 fn check_inputs(
@@ -784,34 +887,34 @@ impl Channel {
     }
 }
 
-/// Walks sorted, non-overlapping force intervals `[a, b)` in time order.
+/// Walks sorted, non-overlapping force intervals `[a, b)` with their amplitudes in time order.
 struct IntervalCursor<'a> {
-    intervals: &'a [(f64, f64)],
+    intervals: &'a [(f64, f64, f64)],
     i: usize,
 }
 
 impl IntervalCursor<'_> {
-    /// Whether the force is on at `t` (right-continuous), and the next time `> t` at which that
-    /// may change (infinity if never). `t` must not decrease between calls.
-    fn state_at(&mut self, t: f64) -> (bool, f64) {
+    /// The linguistic force at `t` (right-continuous; 0 outside every interval), and the next
+    /// time `> t` at which that may change (infinity if never). `t` must not decrease between
+    /// calls.
+    fn state_at(&mut self, t: f64) -> (f64, f64) {
         while self.i < self.intervals.len() && self.intervals[self.i].1 <= t {
             self.i += 1;
         }
         match self.intervals.get(self.i) {
-            Some(&(a, b)) if a <= t => (true, b),
-            Some(&(a, _)) => (false, a),
-            None => (false, f64::INFINITY),
+            Some(&(a, b, amp)) if a <= t => (amp, b),
+            Some(&(a, _, _)) => (0.0, a),
+            None => (0.0, f64::INFINITY),
         }
     }
 }
 
-/// Integrates one channel: linguistic force `amp` on `intervals` (seconds, sorted,
-/// non-overlapping) plus the per-frame force `frame_force(k)` held over frame `k`.
-/// Returns the displacement and the total force at each frame instant.
+/// Integrates one channel: the linguistic force of each interval `(a, b, amp)` (seconds,
+/// sorted, non-overlapping; log-Hz) plus the per-frame force `frame_force(k)` held over
+/// frame `k`. Returns the displacement and the total force at each frame instant.
 fn integrate(
     w: f64,
-    intervals: &[(f64, f64)],
-    amp: f64,
+    intervals: &[(f64, f64, f64)],
     frame_force: impl Fn(usize) -> f64,
     n_frames: usize,
 ) -> (Vec<f64>, Vec<f64>) {
@@ -823,35 +926,27 @@ fn integrate(
         return (x, tau);
     }
     // Pre-roll: forces that start before t = 0 (mora at the very start plus the lead).
-    let mut t = intervals.first().map_or(0.0, |&(a, _)| a.min(0.0));
-    run_to(&mut ch, &mut cursor, &mut t, 0.0, amp, 0.0);
+    let mut t = intervals.first().map_or(0.0, |&(a, _, _)| a.min(0.0));
+    run_to(&mut ch, &mut cursor, &mut t, 0.0, 0.0);
     for k in 0..n_frames {
         let f = frame_force(k);
-        let (on, _) = cursor.state_at(t);
+        let (amp, _) = cursor.state_at(t);
         x.push(ch.x);
-        tau.push(if on { amp } else { 0.0 } + f);
+        tau.push(amp + f);
         if k + 1 < n_frames {
-            run_to(&mut ch, &mut cursor, &mut t, frame_time_s(k + 1), amp, f);
+            run_to(&mut ch, &mut cursor, &mut t, frame_time_s(k + 1), f);
         }
     }
     (x, tau)
 }
 
-/// Exactly advances `ch` from `*t` to `t_end` (seconds): linguistic force `amp` where `cursor`
-/// says it is on, plus the constant `extra`; the step is split at every interval boundary.
-fn run_to(
-    ch: &mut Channel,
-    cursor: &mut IntervalCursor,
-    t: &mut f64,
-    t_end: f64,
-    amp: f64,
-    extra: f64,
-) {
+/// Exactly advances `ch` from `*t` to `t_end` (seconds): the linguistic force `cursor` gives,
+/// plus the constant `extra`; the step is split at every interval boundary.
+fn run_to(ch: &mut Channel, cursor: &mut IntervalCursor, t: &mut f64, t_end: f64, extra: f64) {
     while *t < t_end {
-        let (on, change) = cursor.state_at(*t);
+        let (amp, change) = cursor.state_at(*t);
         let next = change.min(t_end);
-        let u = if on { amp } else { 0.0 } + extra;
-        ch.advance(u, next - *t);
+        ch.advance(amp + extra, next - *t);
         *t = next;
     }
 }

@@ -33,9 +33,14 @@
 //! duration. Sentences of ordinary length (each breath group and each run of breath groups
 //! shorter than [`MAX_DOWNTREND_S`]) are not affected.
 
+use std::ops::Range;
+
 use serde::{Deserialize, Serialize};
 
-use crate::{Bound, NonLinguisticInput, Result, SpeakerParams, frame_time_s};
+use crate::{
+    Bound, Contour, F0Error, LinguisticInput, NonLinguisticInput, Result, SpeakerParams,
+    frame_time_s,
+};
 
 /// Longest time, in seconds, over which the downtrend (declination and the steps of later
 /// breath groups) accumulates before it restarts (see the module docs).
@@ -109,11 +114,27 @@ pub struct BreathGroupShape {
     pub accent_phrases: Vec<Span>,
 }
 
+/// One accent phrase as the phrase rules ([`PhraseRules`]) see it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AccentPhraseShape {
+    /// Its moras: indices into the sentence's [`LinguisticInput::moras`].
+    pub moras: Range<usize>,
+    /// Accent type: 0 = flat (heiban), n = the pitch falls after the n-th mora.
+    pub accent: usize,
+    /// Index of its breath group in [`SentenceShape::breath_groups`].
+    pub breath_group: usize,
+    /// True when its last word is a particle (助詞).
+    pub ends_with_particle: bool,
+}
+
 /// What a style needs to know of a sentence: where its parts are in time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SentenceShape {
     /// Breath groups in order.
     pub breath_groups: Vec<BreathGroupShape>,
+    /// The accent phrases of all breath groups in order, with what the phrase rules read of
+    /// them; may be empty (then the phrase rules change nothing).
+    pub phrases: Vec<AccentPhraseShape>,
     /// True when the sentence is a question (ends with a question mark).
     pub question: bool,
     /// The last mora of the sentence.
@@ -313,14 +334,311 @@ pub struct Style {
     pub speaker: SpeakerParams,
     /// The non-linguistic rules.
     pub nonlinguistic: NonLinguisticParams,
+    /// The accent-phrase rules (all zero, the default, changes nothing; a style file without
+    /// a `[phrases]` section has them so).
+    #[serde(skip_serializing_if = "PhraseRules::is_neutral")]
+    pub phrases: PhraseRules,
 }
 
 impl Style {
-    /// Checks both parts.
+    /// Checks every part.
     pub fn validate(&self) -> Result<()> {
         self.speaker.validate()?;
-        self.nonlinguistic.validate()
+        self.nonlinguistic.validate()?;
+        self.phrases.validate()
     }
+
+    /// The F0 contour this style gives a sentence of the given linguistic input and shape
+    /// (`shape.n_frames` frames), and the non-linguistic input it used (log-Hz per frame:
+    /// the rules' curve plus the phrase levels).
+    pub fn contour(
+        &self,
+        linguistic: &LinguisticInput,
+        shape: &SentenceShape,
+    ) -> Result<(Contour, NonLinguisticInput)> {
+        self.validate()?;
+        let mut n = self.nonlinguistic.curve(shape)?;
+        self.phrases.add_levels(linguistic, shape, &mut n.values)?;
+        let gains = self.phrases.gains(linguistic, shape)?;
+        let contour =
+            crate::generate_with_gains(&self.speaker, linguistic, &gains, &n, shape.n_frames)?;
+        Ok((contour, n))
+    }
+}
+
+/// Number of accent-phrase features ([`PHRASE_FEATURES`]).
+pub const N_PHRASE_FEATURES: usize = 11;
+
+/// The features of an accent phrase the phrase rules weigh, in the order of
+/// [`PhraseCoefficients::to_array`]. All are 0 or 1 except `length` and `later_in_group`:
+///
+/// - `sentence_initial`: the first phrase of the sentence;
+/// - `after_pause`: the first phrase of a later breath group (after a pause);
+/// - `after_accented`: the phrase before it, in the same breath group, has an accent nucleus
+///   (downstep);
+/// - `accented`: it has an accent nucleus (type > 0);
+/// - `head_high`: accent type 1 (the first mora is the only high one);
+/// - `length`: `(moras - 4) / 4`, clamped to -0.75..1.5;
+/// - `later_in_group`: its index in its breath group over 4, at most 1;
+/// - `before_pause`: the last phrase of a breath group that is not the sentence's last;
+/// - `sentence_final`: the last phrase of a statement;
+/// - `question_final`: the last phrase of a question;
+/// - `particle_final`: its last word is a particle (助詞).
+pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
+    "sentence_initial",
+    "after_pause",
+    "after_accented",
+    "accented",
+    "head_high",
+    "length",
+    "later_in_group",
+    "before_pause",
+    "sentence_final",
+    "question_final",
+    "particle_final",
+];
+
+/// The feature vectors of a sentence's accent phrases (see [`PHRASE_FEATURES`]), one per
+/// entry of [`SentenceShape::phrases`].
+pub fn phrase_features(shape: &SentenceShape) -> Vec<[f64; N_PHRASE_FEATURES]> {
+    let phrases = &shape.phrases;
+    let last_bg = phrases.last().map_or(0, |p| p.breath_group);
+    let flag = |b: bool| if b { 1.0 } else { 0.0 };
+    let mut index_in_group = 0usize;
+    phrases
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let prev = j.checked_sub(1).map(|i| &phrases[i]);
+            let next = phrases.get(j + 1);
+            let group_start = prev.is_none_or(|q| q.breath_group != p.breath_group);
+            if group_start {
+                index_in_group = 0;
+            } else {
+                index_in_group += 1;
+            }
+            let group_end = next.is_none_or(|q| q.breath_group != p.breath_group);
+            let last = next.is_none();
+            let moras = p.moras.len() as f64;
+            [
+                flag(j == 0),
+                flag(j > 0 && group_start),
+                flag(!group_start && prev.is_some_and(|q| q.accent > 0)),
+                flag(p.accent > 0),
+                flag(p.accent == 1),
+                ((moras - 4.0) / 4.0).clamp(-0.75, 1.5),
+                (index_in_group as f64 / 4.0).min(1.0),
+                flag(group_end && p.breath_group != last_bg),
+                flag(last && !shape.question),
+                flag(last && shape.question),
+                flag(p.ends_with_particle),
+            ]
+        })
+        .collect()
+}
+
+/// One coefficient per accent-phrase feature (see [`PHRASE_FEATURES`] for what each is). The
+/// effect of a phrase is the sum of the coefficients of its features, each times the
+/// feature's value.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PhraseCoefficients {
+    pub sentence_initial: f64,
+    pub after_pause: f64,
+    pub after_accented: f64,
+    pub accented: f64,
+    pub head_high: f64,
+    pub length: f64,
+    pub later_in_group: f64,
+    pub before_pause: f64,
+    pub sentence_final: f64,
+    pub question_final: f64,
+    pub particle_final: f64,
+}
+
+impl PhraseCoefficients {
+    /// The coefficients in the order of [`PHRASE_FEATURES`].
+    pub fn to_array(&self) -> [f64; N_PHRASE_FEATURES] {
+        [
+            self.sentence_initial,
+            self.after_pause,
+            self.after_accented,
+            self.accented,
+            self.head_high,
+            self.length,
+            self.later_in_group,
+            self.before_pause,
+            self.sentence_final,
+            self.question_final,
+            self.particle_final,
+        ]
+    }
+
+    /// The coefficients from an array in the order of [`PHRASE_FEATURES`].
+    pub fn from_array(v: [f64; N_PHRASE_FEATURES]) -> Self {
+        Self {
+            sentence_initial: v[0],
+            after_pause: v[1],
+            after_accented: v[2],
+            accented: v[3],
+            head_high: v[4],
+            length: v[5],
+            later_in_group: v[6],
+            before_pause: v[7],
+            sentence_final: v[8],
+            question_final: v[9],
+            particle_final: v[10],
+        }
+    }
+
+    /// The weighted sum for one phrase's features.
+    pub fn apply(&self, features: &[f64; N_PHRASE_FEATURES]) -> f64 {
+        self.to_array()
+            .iter()
+            .zip(features)
+            .map(|(c, f)| c * f)
+            .sum()
+    }
+
+    fn check(&self, table: &'static str, limit: f64) -> Result<()> {
+        for (name, value) in PHRASE_FEATURES.iter().zip(self.to_array()) {
+            if !(value.is_finite() && value.abs() <= limit) {
+                return Err(F0Error::PhraseRule {
+                    table,
+                    feature: name,
+                    value,
+                    limit,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Largest magnitude of a gain coefficient of [`PhraseRules`] (dimensionless).
+pub const PHRASE_GAIN_LIMIT: f64 = 3.0;
+/// Largest magnitude of a level coefficient of [`PhraseRules`], log-Hz.
+pub const PHRASE_LEVEL_LIMIT: f64 = 1.5;
+/// The range a mora's force gain is clamped to (dimensionless).
+pub const MORA_GAIN_RANGE: (f64, f64) = (0.0, 4.0);
+
+/// The accent-phrase rules of a style: how a phrase's features (see [`PHRASE_FEATURES`])
+/// change its rise and fall forces and its level. The style TOML's `[phrases]` section:
+///
+/// ```toml
+/// [phrases.rise_gain]   # relative change of A_H on the phrase's High moras
+/// after_accented = -0.2 # downstep: 20 % less rise after an accented phrase
+/// [phrases.fall_gain]   # relative change of A_L on its Low moras
+/// sentence_final = 0.3
+/// [phrases.level]       # log-Hz added to n(t) over the phrase
+/// sentence_initial = 0.05
+/// ```
+///
+/// A High mora of a phrase with features `f` is driven with `A_H * (1 + rise_gain . f)`, a Low
+/// one with `A_L * (1 + fall_gain . f)` (each factor clamped to [`MORA_GAIN_RANGE`]), and
+/// `n(t)` gains `level . f` from the phrase's first mora's start to its last mora's end.
+/// Features not named are 0; all zero (the default) is the plain model.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhraseRules {
+    /// Relative change of the rise force `A_H` on the phrase's High moras (dimensionless,
+    /// each coefficient within +-[`PHRASE_GAIN_LIMIT`]).
+    pub rise_gain: PhraseCoefficients,
+    /// Relative change of the fall force `A_L` on the phrase's Low moras (dimensionless,
+    /// within +-[`PHRASE_GAIN_LIMIT`]).
+    pub fall_gain: PhraseCoefficients,
+    /// Added to `n(t)` over the phrase, log-Hz (within +-[`PHRASE_LEVEL_LIMIT`]).
+    pub level: PhraseCoefficients,
+}
+
+impl PhraseRules {
+    /// True when every coefficient is 0 (the rules change nothing).
+    pub fn is_neutral(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Checks every coefficient against its limit; the error names the table and feature.
+    pub fn validate(&self) -> Result<()> {
+        self.rise_gain.check("rise_gain", PHRASE_GAIN_LIMIT)?;
+        self.fall_gain.check("fall_gain", PHRASE_GAIN_LIMIT)?;
+        self.level.check("level", PHRASE_LEVEL_LIMIT)
+    }
+
+    /// The force gain of every mora of `linguistic` (dimensionless, clamped to
+    /// [`MORA_GAIN_RANGE`]); 1 for moras outside every phrase of `shape`.
+    pub fn gains(&self, linguistic: &LinguisticInput, shape: &SentenceShape) -> Result<Vec<f64>> {
+        let mut gains = vec![1.0; linguistic.moras.len()];
+        if self.rise_gain == PhraseCoefficients::default()
+            && self.fall_gain == PhraseCoefficients::default()
+        {
+            return Ok(gains);
+        }
+        for (p, f) in shape.phrases.iter().zip(phrase_features(shape)) {
+            let rise = 1.0 + self.rise_gain.apply(&f);
+            let fall = 1.0 + self.fall_gain.apply(&f);
+            let moras = check_range(&p.moras, linguistic.moras.len())?;
+            for i in moras {
+                let g = match linguistic.moras[i].tone {
+                    crate::Tone::High => rise,
+                    crate::Tone::Low => fall,
+                };
+                gains[i] = g.clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1);
+            }
+        }
+        Ok(gains)
+    }
+
+    /// Adds the phrase levels to `n` (log-Hz per frame, `shape.n_frames` values).
+    pub fn add_levels(
+        &self,
+        linguistic: &LinguisticInput,
+        shape: &SentenceShape,
+        n: &mut [f64],
+    ) -> Result<()> {
+        if self.level == PhraseCoefficients::default() {
+            return Ok(());
+        }
+        for (p, f) in shape.phrases.iter().zip(phrase_features(shape)) {
+            let v = self.level.apply(&f);
+            add_over_phrase(linguistic, p, v, n)?;
+        }
+        Ok(())
+    }
+}
+
+/// Adds `v` (log-Hz) to `n` on the frames from the phrase's first mora's start to its last
+/// mora's end.
+pub fn add_over_phrase(
+    linguistic: &LinguisticInput,
+    phrase: &AccentPhraseShape,
+    v: f64,
+    n: &mut [f64],
+) -> Result<()> {
+    let moras = check_range(&phrase.moras, linguistic.moras.len())?;
+    if moras.is_empty() || v == 0.0 {
+        return Ok(());
+    }
+    let a = linguistic.moras[moras.start].start_s;
+    let b = linguistic.moras[moras.end - 1].end_s;
+    for (k, x) in n.iter_mut().enumerate() {
+        let t = frame_time_s(k);
+        if t >= a && t < b {
+            *x += v;
+        }
+    }
+    Ok(())
+}
+
+fn check_range(r: &Range<usize>, n_moras: usize) -> Result<Range<usize>> {
+    if r.start > r.end || r.end > n_moras {
+        return Err(F0Error::PhraseMoras {
+            start: r.start,
+            end: r.end,
+            moras: n_moras,
+        });
+    }
+    Ok(r.clone())
 }
 
 #[cfg(test)]
@@ -344,6 +662,7 @@ mod tests {
                     accent_phrases: vec![ap(1.2, 2.0)],
                 },
             ],
+            phrases: Vec::new(),
             question,
             final_mora: Some(ap(1.85, 2.0)),
             n_frames: 440,
@@ -456,6 +775,7 @@ mod tests {
                 },
                 accent_phrases: spans,
             }],
+            phrases: Vec::new(),
             question: false,
             final_mora: None,
             n_frames: ((end + 0.2) / crate::FRAME_S) as usize,
@@ -514,6 +834,7 @@ mod tests {
         let shape = SentenceShape {
             n_frames: (50.1 / crate::FRAME_S) as usize,
             breath_groups: bgs,
+            phrases: Vec::new(),
             question: false,
             final_mora: None,
         };

@@ -218,17 +218,21 @@ pub fn analyze(
     )?
     .remove(0);
     let utt = &prepared.utterance;
-    let (report, speaker, nonlinguistic) = if args.no_fit {
-        let curve = style.nonlinguistic.curve(&utt.shape)?;
-        (evaluate_style(&style, utt), style.speaker, curve)
+    let (report, speaker, contour) = if args.no_fit {
+        let (contour, _) = style.contour(&utt.linguistic, &utt.shape)?;
+        (evaluate_style(&style, utt), style.speaker, contour)
     } else {
         let opts = omokage::analysis::fit_options(&style);
         let fit = omokage_style_fit::fit_utterance(utt, &opts)
             .with_context(|| format!("cannot fit {}", args.recording.display()))?;
-        (fit.report, fit.speaker, fit.nonlinguistic)
+        let contour = omokage_f0model::generate(
+            &fit.speaker,
+            &utt.linguistic,
+            &fit.nonlinguistic,
+            utt.n_frames,
+        )?;
+        (fit.report, fit.speaker, contour)
     };
-    let contour =
-        omokage_f0model::generate(&speaker, &utt.linguistic, &nonlinguistic, utt.n_frames)?;
     if let Some(path) = &args.plot {
         let svg = plot_svg(&utt.linguistic, &utt.observed_f0_hz, &contour);
         write_atomic(path, |w| Ok(w.write_all(svg.as_bytes())?))?;
@@ -388,7 +392,40 @@ impl Learned {
     pub(crate) fn cv_pct(&self) -> Option<f64> {
         (self.folds > 0).then(|| mean_pct(self.sentences.iter().filter_map(|s| s.cv.as_ref())))
     }
+
+    /// A warning when more recordings would help: too few sentences for the accent-phrase
+    /// rules or for a steady style, or a held-out figure far above the fit's (the style
+    /// follows its recordings more closely than it can generalise).
+    pub(crate) fn advice(&self) -> Option<String> {
+        let n = self.sentences.len();
+        if n < RECOMMENDED_SENTENCES {
+            return Some(format!(
+                "only {n} sentence(s): with {RECOMMENDED_SENTENCES} or more (`omokage learn \
+                 --script` prints a reading list) the style predicts new sentences better{}",
+                if n < omokage_style_fit::MIN_PHRASE_UTTERANCES {
+                    format!(
+                        "; the accent-phrase rules need at least {} and were not learned",
+                        omokage_style_fit::MIN_PHRASE_UTTERANCES
+                    )
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        let cv = self.cv_pct()?;
+        let fit = self.fit_pct();
+        (cv > 1.5 * fit + 2.0).then(|| {
+            format!(
+                "new sentences are predicted to {cv:.1} % against {fit:.1} % on the \
+                 recordings: more recordings (of varied sentences) would make the style \
+                 steadier"
+            )
+        })
+    }
 }
+
+/// Sentences below which `learn` says more recordings would help.
+pub(crate) const RECOMMENDED_SENTENCES: usize = 10;
 
 /// Mean of the reports' mean absolute relative deviations, %; 0 for none.
 pub(crate) fn mean_pct<'a>(reports: impl Iterator<Item = &'a FitReport>) -> f64 {
@@ -634,36 +671,46 @@ pub fn learn(
             }
         },
     )?;
+    // Held-out figures first: how the style predicts sentences it has not seen is what a
+    // user gets on new text; the fit to the recordings themselves is always better.
     println!(
-        "{:<16} {:>9} {:>9} {:>9}  reliable",
-        "recording", "fit %", "CV %", "cents"
+        "{:<16} {:>11} {:>11} {:>9}  reliable",
+        "recording", "held-out %", "held-out ct", "fit %"
     );
     for s in &learned.sentences {
-        let cv_pct = s.cv.as_ref().map_or_else(
-            || "-".to_string(),
-            |c| format!("{:.2}", c.mean_abs_rel_dev_pct),
+        let (cv_pct, cv_ct) = s.cv.as_ref().map_or_else(
+            || ("-".to_string(), "-".to_string()),
+            |c| {
+                (
+                    format!("{:.2}", c.mean_abs_rel_dev_pct),
+                    format!("{:.1}", c.rmse_cents),
+                )
+            },
         );
         println!(
-            "{:<16} {:>9.2} {:>9} {:>9.1}  {}",
+            "{:<16} {:>11} {:>11} {:>9.2}  {}",
             s.name,
-            s.fit.mean_abs_rel_dev_pct,
             cv_pct,
-            s.fit.rmse_cents,
+            cv_ct,
+            s.fit.mean_abs_rel_dev_pct,
             if s.fit.reliable { "yes" } else { "no" }
         );
     }
     match learned.cv_pct() {
         None => println!(
-            "mean absolute relative deviation: fit {:.2} %, cross-validated: - \
-             (cross-validation needs at least 2 sentences)",
+            "held-out (new sentences): - (cross-validation needs at least 2 sentences); \
+             on the recordings themselves {:.2} %",
             learned.fit_pct()
         ),
         Some(cv) => println!(
-            "mean absolute relative deviation: fit {:.2} %, cross-validated ({} folds) \
-             {cv:.2} %",
-            learned.fit_pct(),
-            learned.folds
+            "held-out (new sentences, {}-fold cross-validation): {cv:.2} % mean absolute \
+             relative deviation; on the recordings themselves {:.2} %",
+            learned.folds,
+            learned.fit_pct()
         ),
+    }
+    if let Some(advice) = learned.advice() {
+        eprintln!("omokage: warning: {advice}");
     }
     if !learned.skipped.is_empty() {
         println!(

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use omokage_accent::{FrontEnd, Sentence, SentenceKind, Text, Tone as AccentTone};
-use omokage_f0model::style::{BreathGroupShape, SentenceShape, Span, Style};
+use omokage_f0model::style::{AccentPhraseShape, BreathGroupShape, SentenceShape, Span, Style};
 use omokage_f0model::{LinguisticInput, Mora as ToneMora, Tone as F0Tone};
 use omokage_synth::{Plan, Voice};
 
@@ -398,8 +398,24 @@ pub(crate) fn sentence_inputs(
             })
         })
         .collect();
+    let phrases = sentence
+        .accent_phrases
+        .iter()
+        .filter(|ap| !ap.moras.is_empty())
+        .map(|ap| AccentPhraseShape {
+            moras: ap.moras.clone(),
+            accent: ap.accent,
+            breath_group: ap.breath_group,
+            ends_with_particle: ap
+                .words
+                .clone()
+                .rfind(|&w| !sentence.words[w].moras.is_empty())
+                .is_some_and(|w| sentence.words[w].part_of_speech == "助詞"),
+        })
+        .collect();
     let shape = SentenceShape {
         breath_groups,
+        phrases,
         question: sentence.kind == SentenceKind::Question,
         final_mora: span_of(&(sentence.moras.len() - 1..sentence.moras.len())),
         n_frames: timing.frames,
@@ -426,9 +442,7 @@ fn sentence_ln_f0(
     shift: f64,
 ) -> Result<Vec<f64>, EngineError> {
     let (linguistic, shape) = sentence_inputs(sentence, timing)?;
-    let nonlinguistic = style.nonlinguistic.curve(&shape)?;
-    let contour =
-        omokage_f0model::generate(&style.speaker, &linguistic, &nonlinguistic, timing.frames)?;
+    let (contour, nonlinguistic) = style.contour(&linguistic, &shape)?;
     debug_assert_eq!(contour.ln_f0.len(), plan.frames());
     contour.check_range(
         &style.speaker,

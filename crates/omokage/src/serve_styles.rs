@@ -16,11 +16,12 @@
 //!   name. Learns the style as `omokage learn` does (recordings that do not align to their
 //!   transcript are skipped; 5-fold cross-validation, at most one fold per sentence) and
 //!   writes `DATA/styles/NAME.toml` atomically; answers `{name, voice, sentences, fit_pct,
-//!   cv_pct, folds, seconds, skipped: [{recording, name, problems}], per_recording: [{name,
+//!   cv_pct, folds, advice, seconds, skipped: [{recording, name, problems}], per_recording: [{name,
 //!   sentences, skipped, problems, fit_pct, cv_pct, rmse_cents, reliable}], per_sentence:
 //!   [{name, recording, fit_pct, cv_pct, rmse_cents, reliable}]}` with the percentages the
 //!   mean absolute relative deviation of F0 (eq. 1 unsigned; `cv_pct` null without
-//!   cross-validation, i.e. for one sentence), `recording` a 0-based index into
+//!   cross-validation, i.e. for one sentence), `advice` null or a sentence saying when more
+//!   recordings would help (as `learn` warns), `recording` a 0-based index into
 //!   `recordings` and `seconds` the time the learning took.
 //!
 //!   Refused, leaving no file behind: 400 for a name that is not a safe name or is a
@@ -499,6 +500,7 @@ fn report(name: &str, voice: &str, checked: &[Checked], l: &Learned, seconds: f6
         "fit_pct": finite(l.fit_pct()),
         "cv_pct": l.cv_pct().and_then(finite),
         "folds": l.folds,
+        "advice": l.advice(),
         "seconds": seconds,
         "skipped": skipped,
         "per_recording": per_recording,

@@ -34,6 +34,7 @@ pub fn default_style(voice: &str) -> Style {
         description: "Neutral Tokyo reading style, set for the voice's own pitch range.".into(),
         speaker,
         nonlinguistic: NonLinguisticParams::default(),
+        phrases: Default::default(),
     }
 }
 
@@ -93,6 +94,7 @@ pub fn osaka_style(voice: &str) -> Style {
             question_rise: 0.65,
             question_rise_s: 0.07,
         },
+        phrases: Default::default(),
     }
 }
 

@@ -6,8 +6,10 @@
 // context's rate (MediaRecorder would give WebM, which the server does not read). WAV + .txt
 // files can be added too, paired by file stem (`03.wav` with `03.txt`). "Learn the style"
 // sends them all to POST /api/styles/NAME, which learns the style with `omokage learn`'s
-// code and saves it in the studio's folder; the page shows how well it fits (fit % and
-// cross-validated %: mean absolute relative deviation of F0) and announces the new style
+// code and saves it in the studio's folder; the page shows how well it predicts new
+// sentences (cross-validated %, first) and fits its recordings (fit %), both as the mean
+// absolute relative deviation of F0, with the server's advice when more recordings would
+// help, and announces the new style
 // with the `omokage:styles` event, on which the speak page lists and chooses it.
 //
 // `window.omokageStyles` exposes the page for tests and the curious:
@@ -362,14 +364,15 @@ const pct = (x) => (x === null || x === undefined ? '-' : `${x.toFixed(2)} %`);
 function showResult(res) {
   const lines = [
     `"${res.name}": learned from ${res.sentences} sentence${res.sentences === 1 ? '' : 's'} in ${res.seconds.toFixed(1)} s`,
-    `fit ${pct(res.fit_pct)}, cross-validated ${res.cv_pct === null ? '- (needs 2 sentences or more)' : `(${res.folds} folds) ${pct(res.cv_pct)}`}`
+    `new sentences (held out, cross-validated${res.cv_pct === null ? '' : `, ${res.folds} folds`}) ${res.cv_pct === null ? '- (needs 2 sentences or more)' : pct(res.cv_pct)}, the recordings themselves ${pct(res.fit_pct)}`
     + ' (mean absolute deviation of the pitch)',
   ];
   for (const r of res.per_recording) {
     lines.push(r.skipped
       ? `  ${r.name}: skipped, it does not follow its transcript (${r.problems.join('; ')})`
-      : `  ${r.name}: fit ${pct(r.fit_pct)}, CV ${pct(r.cv_pct)}${r.sentences > 1 ? ` (${r.sentences} sentences)` : ''}`);
+      : `  ${r.name}: held out ${pct(r.cv_pct)}, fit ${pct(r.fit_pct)}${r.sentences > 1 ? ` (${r.sentences} sentences)` : ''}`);
   }
+  if (res.advice) lines.push(`Note: ${res.advice}`);
   ui.result.textContent = lines.join('\n');
 }
 
@@ -403,7 +406,7 @@ async function learn(name, recordings, replace = false, voice = ui.voice.value |
     clearInterval(tick);
     state.last = data;
     showResult(data);
-    status(`learned "${data.name}": fit ${pct(data.fit_pct)}, cross-validated ${pct(data.cv_pct)}; it is in the Style list`);
+    status(`learned "${data.name}": new sentences ${pct(data.cv_pct)} (cross-validated), the recordings ${pct(data.fit_pct)}; it is in the Style list`);
     window.dispatchEvent(new CustomEvent('omokage:styles', { detail: { name: data.name } }));
     return data;
   } catch (e) {

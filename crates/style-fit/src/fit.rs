@@ -1,20 +1,29 @@
 //! The fits: inner linear solve (sign pattern + IRLS), outer search, and the public entry
 //! points.
 
-use omokage_f0model::style::{NonLinguisticParams, SentenceShape, Style};
-use omokage_f0model::{FRAME_S, NonLinguisticInput, SpeakerParams, basis, frame_time_s, generate};
+use omokage_f0model::style::{
+    N_PHRASE_FEATURES, NonLinguisticParams, PHRASE_GAIN_LIMIT, PHRASE_LEVEL_LIMIT,
+    PhraseCoefficients, PhraseRules, SentenceShape, Style, add_over_phrase, phrase_features,
+};
+use omokage_f0model::{
+    FRAME_S, NonLinguisticInput, SpeakerParams, Tone, basis, frame_time_s, generate, mora_response,
+};
 
 use crate::filter::{Zoh, component_response_range, n_response};
 use crate::linalg::solve_bounded;
 use crate::metrics::{fit_report, input_problems, is_voiced};
 use crate::search::nelder_mead;
-use crate::{FitError, FitOptions, FitReport, ParamRanges, Reliability, Utterance};
+use crate::{
+    FitError, FitOptions, FitReport, MIN_PHRASE_UTTERANCES, PHRASE_SHRINKAGE_GRID, ParamRanges,
+    PhraseFit, Reliability, Utterance,
+};
 use crate::{UtteranceFit, style_from};
 
 /// Index of `ln Fb`, `A_H`, `A_L` in the linear unknowns; the curve's parameters follow.
 const N_SPEAKER: usize = 3;
 
 /// An utterance's compared frames.
+#[derive(Clone)]
 struct Rows<'a> {
     utt: &'a Utterance,
     /// Frame indices of the voiced vowel frames.
@@ -50,15 +59,31 @@ impl Comp {
 }
 
 /// The linear part of a problem: per-utterance components of `n` (one per curve parameter,
-/// the same count for every utterance), bounds of all unknowns, the quadratic penalty
+/// the same count for every utterance), optional per-mora phrase features (then the phrase
+/// gains' columns follow `ln Fb`, `A_H`, `A_L`), bounds of all unknowns, the quadratic penalty
 /// `theta' P theta - 2 q' theta` (P row-major), and an optional equality `c . theta = 0`.
 struct Linear {
     comps: Vec<Vec<Comp>>,
+    /// Per utterance, per mora: the features of the mora's accent phrase (zeros outside any
+    /// phrase). `None`: no gain columns.
+    gains: Option<Vec<Vec<[f64; N_PHRASE_FEATURES]>>>,
     lower: Vec<f64>,
     upper: Vec<f64>,
     pen: Vec<f64>,
     q: Vec<f64>,
     equality: Option<Vec<f64>>,
+}
+
+impl Linear {
+    /// Number of dense (non-curve) unknowns: `ln Fb`, `A_H`, `A_L` and the gain columns.
+    fn n_dense(&self) -> usize {
+        N_SPEAKER
+            + if self.gains.is_some() {
+                2 * N_PHRASE_FEATURES
+            } else {
+                0
+            }
+    }
 }
 
 /// The nonlinear constants of one candidate.
@@ -101,7 +126,8 @@ fn solve_linear(
     floor: f64,
 ) -> Result<(Vec<f64>, f64), FitError> {
     let p = lin.lower.len();
-    let n_curve = p - N_SPEAKER;
+    let nd = lin.n_dense();
+    let n_curve = p - nd;
     let rise = Zoh::new(nl.w1);
     let fall = Zoh::new(nl.w2);
     let probe = SpeakerParams {
@@ -110,14 +136,27 @@ fn solve_linear(
         lead_s: nl.lead,
         ..SpeakerParams::default()
     };
-    // High / Low unit responses at the rows.
-    let mut hl = Vec::with_capacity(data.len());
-    for d in data {
+    // Dense columns at the rows: 1, the High and (negated) Low unit responses, and with
+    // phrase features each feature's High and Low responses.
+    let mut dense: Vec<Vec<Vec<f64>>> = Vec::with_capacity(data.len());
+    for (u, d) in data.iter().enumerate() {
         let n = d.utt.n_frames;
-        let b = basis(&probe, &d.utt.linguistic, &NonLinguisticInput::zeros(n), n)?;
-        let h: Vec<f64> = d.rows.iter().map(|&k| b.high[k]).collect();
-        let l: Vec<f64> = d.rows.iter().map(|&k| b.low[k]).collect();
-        hl.push((h, l));
+        let ling = &d.utt.linguistic;
+        let b = basis(&probe, ling, &NonLinguisticInput::zeros(n), n)?;
+        let at =
+            |v: &[f64], sign: f64| -> Vec<f64> { d.rows.iter().map(|&k| sign * v[k]).collect() };
+        let mut cols = vec![vec![1.0; d.rows.len()], at(&b.high, 1.0), at(&b.low, -1.0)];
+        if let Some(g) = &lin.gains {
+            let feats = &g[u];
+            for (tone, sign) in [(Tone::High, 1.0), (Tone::Low, -1.0)] {
+                for f in 0..N_PHRASE_FEATURES {
+                    let weights: Vec<f64> = feats.iter().map(|x| x[f]).collect();
+                    let r = mora_response(&probe, ling, tone, &weights, n)?;
+                    cols.push(at(&r, sign));
+                }
+            }
+        }
+        dense.push(cols);
     }
     let max_frames = data.iter().map(|d| d.utt.n_frames).max().unwrap_or(0);
     let mut n_buf = vec![0.0; max_frames];
@@ -129,6 +168,7 @@ fn solve_linear(
     let mut resid = vec![0.0; total_rows];
     let mut cols: Vec<Column> = (0..n_curve).map(|_| Column::default()).collect();
     let mut w = Vec::with_capacity(total_rows);
+    let mut a = vec![0.0; nd];
 
     let mut theta = theta_start.to_vec();
     let mut best: Option<(Vec<f64>, f64)> = None;
@@ -138,11 +178,14 @@ fn solve_linear(
         let mut r_i = 0;
         for (u, d) in data.iter().enumerate() {
             let n = d.utt.n_frames;
-            curve_into(&lin.comps[u], &theta[N_SPEAKER..], &mut n_buf[..n]);
+            curve_into(&lin.comps[u], &theta[nd..], &mut n_buf[..n]);
             n_response(&rise, &fall, &n_buf[..n], &mut out[..n], &mut tmp[..n]);
-            let (h, l) = &hl[u];
+            let dc = &dense[u];
             for (i, &k) in d.rows.iter().enumerate() {
-                let model = theta[0] + theta[1] * h[i] - theta[2] * l[i] + out[k];
+                let mut model = out[k];
+                for (c, t) in dc.iter().zip(&theta[..nd]) {
+                    model += t * c[i];
+                }
                 let r = model - d.y[i];
                 resid[r_i] = r;
                 r_i += 1;
@@ -164,7 +207,7 @@ fn solve_linear(
         for (u, d) in data.iter().enumerate() {
             let n = d.utt.n_frames;
             let rows = d.rows.len();
-            curve_into(&lin.comps[u], &theta[N_SPEAKER..], &mut n_buf[..n]);
+            curve_into(&lin.comps[u], &theta[nd..], &mut n_buf[..n]);
             for k in 0..n {
                 side[k] = n_buf[k] >= 0.0;
             }
@@ -194,35 +237,41 @@ fn solve_linear(
             }));
             r_i += rows;
             sum_w += w.iter().sum::<f64>();
-            let (h, l) = &hl[u];
+            let dc = &dense[u];
             let y = &d.y;
-            // Speaker block (dense columns 1, h, -l).
+            // Dense block.
             for i in 0..rows {
-                let a = [1.0, h[i], -l[i]];
-                for r in 0..N_SPEAKER {
+                for (ar, c) in a.iter_mut().zip(dc) {
+                    *ar = c[i];
+                }
+                for r in 0..nd {
                     let war = w[i] * a[r];
+                    if war == 0.0 {
+                        continue;
+                    }
                     rhs[r] += war * y[i];
-                    for c in r..N_SPEAKER {
+                    for c in r..nd {
                         m[r * p + c] += war * a[c];
                     }
                 }
             }
-            // Curve columns: against the speaker columns, y, and each other where they
+            // Curve columns: against the dense columns, y, and each other where they
             // overlap.
             for (j, cj) in cols.iter().enumerate() {
-                let pj = N_SPEAKER + j;
-                let (mut s1, mut sh, mut sl, mut sy) = (0.0, 0.0, 0.0, 0.0);
+                let pj = nd + j;
+                let mut sy = 0.0;
                 for (o, &v) in cj.values.iter().enumerate() {
-                    let i = cj.start + o;
-                    let wv = w[i] * v;
-                    s1 += wv;
-                    sh += wv * h[i];
-                    sl -= wv * l[i];
-                    sy += wv * y[i];
+                    sy += w[cj.start + o] * v * y[cj.start + o];
                 }
-                m[pj] += s1;
-                m[p + pj] += sh;
-                m[2 * p + pj] += sl;
+                for (r, c) in dc.iter().enumerate() {
+                    let acc: f64 = cj
+                        .values
+                        .iter()
+                        .enumerate()
+                        .map(|(o, &v)| w[cj.start + o] * v * c[cj.start + o])
+                        .sum();
+                    m[r * p + pj] += acc;
+                }
                 rhs[pj] += sy;
                 let j_end = cj.start + cj.values.len();
                 for (k, ck) in cols.iter().enumerate().skip(j) {
@@ -237,7 +286,7 @@ fn solve_linear(
                         .zip(&ck.values[lo - ck.start..hi - ck.start])
                         .map(|((wi, a), b)| wi * a * b)
                         .sum();
-                    m[pj * p + N_SPEAKER + k] += acc;
+                    m[pj * p + nd + k] += acc;
                 }
             }
         }
@@ -460,6 +509,7 @@ pub fn fit_utterance(utt: &Utterance, opts: &FitOptions) -> Result<UtteranceFit,
     upper.extend(std::iter::repeat_n(r.curve.1, n_knots));
     let lin = Linear {
         comps: vec![hats.into_iter().map(Comp::new).collect()],
+        gains: None,
         lower,
         upper,
         pen,
@@ -653,6 +703,7 @@ pub fn fit_style(
                 .into_iter()
                 .map(|c| c.into_iter().map(Comp::new).collect())
                 .collect(),
+            gains: None,
             equality: None,
             lower: lower.clone(),
             upper: upper.clone(),
@@ -725,22 +776,238 @@ pub fn fit_style(
         2 * opts.irls_passes,
         opts.irls_floor,
     )?;
-    let style = style_from(
+    let mut style = style_from(
         nl.speaker(&theta),
         rules_from(&theta[N_SPEAKER..], qrs),
         "fitted",
-        format!(
-            "fitted by omokage-style-fit to {} of {} utterances ({} voiced vowel frames)",
-            chosen.len(),
-            utts.len(),
-            data.iter().map(|d| d.rows.len()).sum::<usize>()
-        ),
+        String::new(),
+    );
+    let shrinkage = match opts.phrase_rules {
+        PhraseFit::Off => None,
+        PhraseFit::Shrinkage(v) => Some(v),
+        PhraseFit::Auto => choose_shrinkage(&data, &style, nl, opts)?,
+    };
+    if let Some(shrinkage) = shrinkage {
+        style = fit_phrases(&data, &style, nl, Some(shrinkage), opts)?.0;
+    }
+    style.description = format!(
+        "fitted by omokage-style-fit to {} of {} utterances ({} voiced vowel frames){}",
+        chosen.len(),
+        utts.len(),
+        data.iter().map(|d| d.rows.len()).sum::<usize>(),
+        match shrinkage {
+            Some(v) => format!(", accent-phrase rules with shrinkage {v}"),
+            None => String::new(),
+        }
     );
     let reports = utts
         .iter()
         .map(|u| evaluate_style_with(&style, u, rel))
         .collect();
     Ok((style, reports))
+}
+
+/// Per mora of `u`: the features of its accent phrase (zeros outside every phrase).
+fn mora_features(u: &Utterance) -> Vec<[f64; N_PHRASE_FEATURES]> {
+    let mut out = vec![[0.0; N_PHRASE_FEATURES]; u.linguistic.moras.len()];
+    for (p, f) in u.shape.phrases.iter().zip(phrase_features(&u.shape)) {
+        for i in p.moras.clone() {
+            if let Some(o) = out.get_mut(i) {
+                *o = f;
+            }
+        }
+    }
+    out
+}
+
+/// The curve of each phrase-level coefficient alone (value 1, the others 0).
+fn level_components(u: &Utterance) -> Result<Vec<Vec<f64>>, FitError> {
+    let features = phrase_features(&u.shape);
+    let mut out = vec![vec![0.0; u.n_frames]; N_PHRASE_FEATURES];
+    for (p, f) in u.shape.phrases.iter().zip(&features) {
+        for (k, comp) in out.iter_mut().enumerate() {
+            add_over_phrase(&u.linguistic, p, f[k], comp)?;
+        }
+    }
+    Ok(out)
+}
+
+/// Offsets of the phrase-rule unknowns: `[ln Fb, A_H, A_L | rise gains | fall gains | plain
+/// rules | levels]`.
+const GAIN_H: usize = N_SPEAKER;
+const GAIN_L: usize = GAIN_H + N_PHRASE_FEATURES;
+const PLAIN: usize = GAIN_L + N_PHRASE_FEATURES;
+const LEVEL: usize = PLAIN + RULES;
+
+/// Refits the amplitudes and rules of `base` at its rates and lead (`nl`): with
+/// `shrinkage`, jointly with the phrase rules (ridge `shrinkage / utterances` toward 0);
+/// without, the plain rules alone. Returns the style and its objective on `data`.
+fn fit_phrases(
+    data: &[Rows],
+    base: &Style,
+    nl: Nonlin,
+    shrinkage: Option<f64>,
+    opts: &FitOptions,
+) -> Result<(Style, f64), FitError> {
+    let r = &opts.ranges;
+    let qrs = base.nonlinguistic.question_rise_s;
+    let with = shrinkage.is_some();
+    let mut comps = Vec::with_capacity(data.len());
+    for d in data {
+        let mut c = rule_components(&d.utt.shape, qrs)?;
+        if with {
+            c.extend(level_components(d.utt)?);
+        }
+        comps.push(c.into_iter().map(Comp::new).collect());
+    }
+    let gains = with.then(|| data.iter().map(|d| mora_features(d.utt)).collect());
+    let (slo, shi) = speaker_bounds(r);
+    let mut lower = slo.to_vec();
+    let mut upper = shi.to_vec();
+    let mut theta0 = speaker_prior(&base.speaker, r).to_vec();
+    if with {
+        let force = r.rise_force.1.max(r.fall_force.1);
+        lower.extend(std::iter::repeat_n(-force, 2 * N_PHRASE_FEATURES));
+        upper.extend(std::iter::repeat_n(force, 2 * N_PHRASE_FEATURES));
+        theta0.extend(std::iter::repeat_n(0.0, 2 * N_PHRASE_FEATURES));
+    }
+    let rule_ranges = [
+        r.phrase_start,
+        r.declination_per_s,
+        r.later_phrase_step,
+        r.accent_phrase_reset,
+        r.final_lowering,
+        r.question_rise,
+    ];
+    for (j, (v, range)) in rule_values(&base.nonlinguistic)
+        .iter()
+        .zip(rule_ranges)
+        .enumerate()
+    {
+        let held = j == 0 && !opts.fit_phrase_start;
+        let prior = rule_values(&opts.prior.nonlinguistic)[j];
+        lower.push(if held { prior } else { range.0 });
+        upper.push(if held { prior } else { range.1 });
+        theta0.push(if held { prior } else { *v });
+    }
+    if with {
+        lower.extend(std::iter::repeat_n(-PHRASE_LEVEL_LIMIT, N_PHRASE_FEATURES));
+        upper.extend(std::iter::repeat_n(PHRASE_LEVEL_LIMIT, N_PHRASE_FEATURES));
+        theta0.extend(std::iter::repeat_n(0.0, N_PHRASE_FEATURES));
+    }
+    let p = theta0.len();
+    let mut pen = vec![0.0; p * p];
+    let mut q = vec![0.0; p];
+    let prior_speaker = speaker_prior(&opts.prior.speaker, r);
+    let prior_rules = rule_values(&opts.prior.nonlinguistic);
+    let shrink = shrinkage.unwrap_or(0.0) / data.len().max(1) as f64;
+    for i in 0..p {
+        let phrase = with && ((GAIN_H..PLAIN).contains(&i) || i >= LEVEL);
+        pen[i * p + i] = opts.ridge + if phrase { shrink } else { 0.0 };
+        q[i] = opts.ridge
+            * if i < N_SPEAKER {
+                prior_speaker[i]
+            } else if phrase {
+                0.0
+            } else {
+                prior_rules[i - if with { PLAIN } else { N_SPEAKER }]
+            };
+    }
+    let lin = Linear {
+        comps,
+        gains,
+        lower,
+        upper,
+        pen,
+        q,
+        equality: None,
+    };
+    let (theta, obj) = solve_linear(
+        data,
+        &lin,
+        nl,
+        &theta0,
+        2 * opts.irls_passes,
+        opts.irls_floor,
+    )?;
+    let speaker = nl.speaker(&theta);
+    let plain = if with { PLAIN } else { N_SPEAKER };
+    let mut style = style_from(
+        speaker,
+        rules_from(&theta[plain..plain + RULES], qrs),
+        &base.name,
+        base.description.clone(),
+    );
+    if with {
+        let relative = |b: &[f64], force: f64| -> [f64; N_PHRASE_FEATURES] {
+            std::array::from_fn(|k| {
+                if force > 1e-3 {
+                    (b[k] / force).clamp(-PHRASE_GAIN_LIMIT, PHRASE_GAIN_LIMIT)
+                } else {
+                    0.0
+                }
+            })
+        };
+        style.phrases = PhraseRules {
+            rise_gain: PhraseCoefficients::from_array(relative(
+                &theta[GAIN_H..GAIN_L],
+                speaker.rise_force,
+            )),
+            fall_gain: PhraseCoefficients::from_array(relative(
+                &theta[GAIN_L..PLAIN],
+                speaker.fall_force,
+            )),
+            level: PhraseCoefficients::from_array(std::array::from_fn(|k| theta[LEVEL + k])),
+        };
+    }
+    Ok((style, obj))
+}
+
+/// [`PhraseFit::Auto`]: the shrinkage of [`PHRASE_SHRINKAGE_GRID`] (or `None`, no phrase
+/// rules) whose held-out figure is best in a cross-validation of [`fit_phrases`] over the
+/// utterances at the rates and lead of `base` (`nl`); `None` with fewer than
+/// [`MIN_PHRASE_UTTERANCES`] utterances.
+fn choose_shrinkage(
+    data: &[Rows],
+    base: &Style,
+    nl: Nonlin,
+    opts: &FitOptions,
+) -> Result<Option<f64>, FitError> {
+    if data.len() < MIN_PHRASE_UTTERANCES {
+        return Ok(None);
+    }
+    let k = data.len().min(5);
+    let candidates: Vec<Option<f64>> = std::iter::once(None)
+        .chain(PHRASE_SHRINKAGE_GRID.iter().map(|&v| Some(v)))
+        .collect();
+    let mut scores = vec![0.0; candidates.len()];
+    for fold in 0..k {
+        let train: Vec<Rows> = data
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % k != fold)
+            .map(|(_, d)| d.clone())
+            .collect();
+        let test: Vec<&Rows> = data
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % k == fold)
+            .map(|(_, d)| d)
+            .collect();
+        for (c, score) in candidates.iter().zip(scores.iter_mut()) {
+            let (style, _) = fit_phrases(&train, base, nl, *c, opts)?;
+            for d in &test {
+                let report = evaluate_style_with(&style, d.utt, &opts.reliability);
+                *score += report.mean_abs_rel_dev_pct * d.rows.len() as f64;
+            }
+        }
+    }
+    let best = scores
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i);
+    Ok(candidates[best])
 }
 
 /// How well `style` predicts the utterance's F0 without fitting anything (the `--no-fit` case):
@@ -756,8 +1023,7 @@ pub fn evaluate_style_with(style: &Style, utt: &Utterance, rel: &Reliability) ->
     let run = || -> Result<FitReport, FitError> {
         utt.validate()?;
         style.validate()?;
-        let n = style.nonlinguistic.curve(&utt.shape)?;
-        let contour = generate(&style.speaker, &utt.linguistic, &n, utt.n_frames)?;
+        let (contour, _) = style.contour(&utt.linguistic, &utt.shape)?;
         Ok(fit_report(
             &contour.ln_f0,
             &utt.observed_f0_hz,

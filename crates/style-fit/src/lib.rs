@@ -262,7 +262,33 @@ pub struct FitOptions {
     pub max_utterance_s: f64,
     /// Limits behind the `reliable` flag of the reports.
     pub reliability: Reliability,
+    /// Whether and how [`fit_style`] fits the accent-phrase rules
+    /// ([`omokage_f0model::style::PhraseRules`]). Default [`PhraseFit::Auto`].
+    pub phrase_rules: PhraseFit,
 }
+
+/// How [`fit_style`] fits a style's accent-phrase rules. They are fitted after the speaker's
+/// rates and lead (searched with the plain rules), jointly with the amplitudes and the plain
+/// rules, with a ridge pulling every phrase coefficient toward 0 (the plain model) of weight
+/// `shrinkage / utterances`: the more recordings, the freer the coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PhraseFit {
+    /// No phrase rules (the plain style of earlier versions).
+    Off,
+    /// Phrase rules with this shrinkage (dimensionless, > 0; per utterance of the
+    /// normalised least-squares objective).
+    Shrinkage(f64),
+    /// The shrinkage (or none of the phrase rules) chosen by cross-validation over the
+    /// utterances among [`PHRASE_SHRINKAGE_GRID`]; fewer than [`MIN_PHRASE_UTTERANCES`]
+    /// usable utterances: off.
+    Auto,
+}
+
+/// The shrinkages [`PhraseFit::Auto`] chooses from.
+pub const PHRASE_SHRINKAGE_GRID: [f64; 4] = [0.003, 0.01, 0.03, 0.1];
+
+/// Fewest usable utterances with which [`PhraseFit::Auto`] fits phrase rules at all.
+pub const MIN_PHRASE_UTTERANCES: usize = 4;
 
 impl Default for FitOptions {
     fn default() -> Self {
@@ -278,6 +304,7 @@ impl Default for FitOptions {
             max_candidates: 120,
             max_utterance_s: 60.0,
             reliability: Reliability::default(),
+            phrase_rules: PhraseFit::Auto,
         }
     }
 }
@@ -347,6 +374,15 @@ impl FitOptions {
                 });
             }
         }
+        if let PhraseFit::Shrinkage(v) = self.phrase_rules
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(FitError::InvalidOption {
+                field: "phrase_rules",
+                value: v,
+                requirement: "a finite shrinkage above 0",
+            });
+        }
         if self.irls_passes == 0 {
             return Err(FitError::InvalidOption {
                 field: "irls_passes",
@@ -387,5 +423,6 @@ pub(crate) fn style_from(
         description,
         speaker,
         nonlinguistic,
+        phrases: Default::default(),
     }
 }

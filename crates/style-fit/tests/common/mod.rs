@@ -1,8 +1,10 @@
 //! Synthetic utterances for the tests: plausible Tokyo-like moras, shapes, voicing and F0.
 #![allow(dead_code)]
 
-use omokage_f0model::style::{BreathGroupShape, NonLinguisticParams, SentenceShape, Span, Style};
-use omokage_f0model::{FRAME_S, LinguisticInput, Mora, SpeakerParams, Tone, generate};
+use omokage_f0model::style::{
+    AccentPhraseShape, BreathGroupShape, NonLinguisticParams, SentenceShape, Span, Style,
+};
+use omokage_f0model::{FRAME_S, LinguisticInput, Mora, SpeakerParams, Tone};
 use omokage_style_fit::{Utterance, voiced_vowel_mask};
 
 /// Deterministic generator (64-bit LCG, top bits).
@@ -51,6 +53,7 @@ pub fn sentence(rng: &mut Lcg, n_bg: usize, question: bool) -> Sentence {
     let mut segments = Vec::new();
     let mut unvoiced_spans = Vec::new();
     let mut bgs = Vec::new();
+    let mut phrases = Vec::new();
     for bg in 0..n_bg {
         if bg > 0 {
             t += 0.25 + 0.15 * rng.uniform();
@@ -89,6 +92,12 @@ pub fn sentence(rng: &mut Lcg, n_bg: usize, question: bool) -> Sentence {
                 t = b;
             }
             aps.push(span(ap_start, t));
+            phrases.push(AccentPhraseShape {
+                moras: moras.len() - n_mora..moras.len(),
+                accent,
+                breath_group: bg,
+                ends_with_particle: n_mora.is_multiple_of(2),
+            });
         }
         bgs.push(BreathGroupShape {
             span: span(bg_start, t),
@@ -109,6 +118,7 @@ pub fn sentence(rng: &mut Lcg, n_bg: usize, question: bool) -> Sentence {
         linguistic: LinguisticInput::new(moras).unwrap(),
         shape: SentenceShape {
             breath_groups: bgs,
+            phrases,
             question,
             final_mora,
             n_frames,
@@ -143,10 +153,7 @@ pub fn observe(s: &Sentence, ln_f0: &[f64], jitter: f64, rng: &mut Lcg) -> Utter
 
 /// The model's log-F0 for a sentence under a style.
 pub fn style_ln_f0(style: &Style, s: &Sentence) -> Vec<f64> {
-    let n = style.nonlinguistic.curve(&s.shape).unwrap();
-    generate(&style.speaker, &s.linguistic, &n, s.n_frames)
-        .unwrap()
-        .ln_f0
+    style.contour(&s.linguistic, &s.shape).unwrap().0.ln_f0
 }
 
 /// The test speaker "S": lower and slower-rising than the default, a stronger downtrend and a
@@ -172,6 +179,7 @@ pub fn style_s() -> Style {
             question_rise: 0.70,
             question_rise_s: 0.12,
         },
+        phrases: Default::default(),
     }
 }
 

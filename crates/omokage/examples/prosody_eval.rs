@@ -1,0 +1,145 @@
+//! Held-out prediction of speakers' pitch by learned styles: the figures of the speaking-style
+//! fidelity work.
+//!
+//! `cargo run --release -p omokage --example prosody_eval -- DIR [SPEAKER...]`
+//!
+//! `DIR` holds one folder per speaker of `NN.wav` + `NN.txt` (as `tools/prosody-speakers/`
+//! makes them). For every speaker the recordings are analysed once (F0, alignment against
+//! our synthesis), then styles are learned on the first 3, 5, 10 and 20 of sentences 01-20,
+//! with the plain rules and with the accent-phrase rules, and each predicts sentences 21-30
+//! on their own (aligned) timing. Printed per speaker and training size: mean absolute
+//! relative deviation (%) and RMSE (cents) over the held-out voiced vowel frames, and the
+//! seconds the 20-sentence fit took.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use omokage::analysis::fit_options;
+use omokage::{Engine, styles};
+use omokage_accent::FrontEnd;
+use omokage_data::{Cache, StderrProgress, Voice as VoiceId};
+use omokage_style_fit::{FitReport, PhraseFit, Utterance, evaluate_style, fit_style};
+
+const TRAIN_SIZES: [usize; 4] = [3, 5, 10, 20];
+const TEST: std::ops::Range<usize> = 21..31;
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let dir = PathBuf::from(
+        args.first()
+            .context("usage: prosody_eval DIR [SPEAKER...]")?,
+    );
+    let mut speakers: Vec<String> = args[1..].to_vec();
+    if speakers.is_empty() {
+        for e in
+            std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?
+        {
+            let e = e?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type()?.is_dir() && !name.starts_with('.') {
+                speakers.push(name);
+            }
+        }
+        speakers.sort();
+    }
+    let cache = Cache::new(None)?;
+    let progress = StderrProgress::new();
+    let front = FrontEnd::load(&cache.dictionary(&progress)?)?;
+    let voice = omokage_synth::Voice::load(&cache.voice(VoiceId::Mei, &progress)?)?;
+    let engine = Engine::from_parts(front, voice);
+    let prior = styles::resolve(None, "mei")?;
+    println!(
+        "{:<24} {:>3} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "speaker", "n", "old %", "new %", "old ct", "new ct", "fit s"
+    );
+    for speaker in &speakers {
+        let folder = dir.join(speaker);
+        let started = Instant::now();
+        let mut utts: Vec<Option<Utterance>> = Vec::new();
+        let mut speech_s = 0.0;
+        for i in 1..TEST.end {
+            let u = prepare(&engine, &folder, i, &prior)?;
+            if let Some(u) = &u {
+                speech_s += u.duration_s();
+            }
+            utts.push(u);
+        }
+        let analyse_s = started.elapsed().as_secs_f64();
+        let train_all: Vec<Utterance> = utts[..20].iter().flatten().cloned().collect();
+        let test: Vec<Utterance> = utts[TEST.start - 1..TEST.end - 1]
+            .iter()
+            .flatten()
+            .cloned()
+            .collect();
+        for n in TRAIN_SIZES {
+            let train = &train_all[..n.min(train_all.len())];
+            let mut row = Vec::new();
+            let mut fit_s = 0.0;
+            for mode in [PhraseFit::Off, PhraseFit::Auto] {
+                let mut opts = fit_options(&prior);
+                opts.phrase_rules = mode;
+                let t = Instant::now();
+                let (style, _) = fit_style(train, &opts)?;
+                fit_s = t.elapsed().as_secs_f64();
+                let reports: Vec<FitReport> =
+                    test.iter().map(|u| evaluate_style(&style, u)).collect();
+                row.push(pooled(&reports));
+                if n == 20 && std::env::var_os("SHOW_STYLE").is_some() {
+                    eprintln!("{speaker} {mode:?}:\n{}", toml::to_string(&style)?);
+                }
+            }
+            println!(
+                "{:<24} {n:>3} {:>8.2} {:>8.2} {:>8.1} {:>8.1} {fit_s:>8.2}",
+                speaker, row[0].0, row[1].0, row[0].1, row[1].1
+            );
+        }
+        eprintln!(
+            "{speaker}: analysed {} recordings ({speech_s:.1} s) in {analyse_s:.1} s",
+            utts.iter().flatten().count()
+        );
+    }
+    Ok(())
+}
+
+/// Mean absolute relative deviation (%) and RMSE (cents) pooled over the reports' voiced
+/// vowel frames.
+fn pooled(reports: &[FitReport]) -> (f64, f64) {
+    let (mut dev, mut sq, mut n) = (0.0, 0.0, 0.0);
+    for r in reports {
+        let k = r.n_voiced_vowel_frames as f64;
+        if k == 0.0 || !r.mean_abs_rel_dev_pct.is_finite() {
+            continue;
+        }
+        dev += r.mean_abs_rel_dev_pct * k;
+        sq += r.rmse_cents.powi(2) * k;
+        n += k;
+    }
+    (dev / n, (sq / n).sqrt())
+}
+
+fn prepare(
+    engine: &Engine,
+    folder: &Path,
+    i: usize,
+    prior: &omokage_f0model::style::Style,
+) -> Result<Option<Utterance>> {
+    let wav = folder.join(format!("{i:02}.wav"));
+    let txt = folder.join(format!("{i:02}.txt"));
+    if !wav.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&txt).with_context(|| format!("cannot read {}", txt.display()))?;
+    let audio =
+        omokage_pitch::read_wav(&wav).with_context(|| format!("cannot read {}", wav.display()))?;
+    let p = engine
+        .prepare_recording(
+            &audio,
+            text.trim(),
+            omokage::analysis::TimingSource::Align,
+            prior,
+        )
+        .with_context(|| format!("cannot analyse {}", wav.display()))?;
+    Ok(Some(p.utterance))
+}
