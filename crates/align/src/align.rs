@@ -100,6 +100,13 @@ pub struct AlignConfig {
     /// Length of the windows of [`AlignReport::worst_window_free_ratio`], seconds of
     /// recording. Default 0.6.
     pub free_window_s: f64,
+    /// Quiet padding [`align_audio`] puts before and after the recording, seconds (0 =
+    /// none). The reference is our synthesis, which starts and ends in silence; a recording
+    /// cut tight to the speech has none, and the path then pays for matching the
+    /// reference's silence to speech (on 19 neural-voice recordings that start within
+    /// 50 ms of their first sound, 18 failed the free-match checks without padding and none
+    /// with it). Times in the result are on the recording as given. Default 0.25.
+    pub edge_pad_s: f64,
     /// Least reference length of one chunk of [`align_long`](crate::align_long), seconds.
     /// Default 15 (a window of two chunks, about 30 s of reference against up to 75 s of
     /// recording, stays well inside [`max_cells`](Self::max_cells)).
@@ -130,6 +137,7 @@ impl Default for AlignConfig {
             free_loud_db: 12.0,
             free_reach_s: 5.0,
             free_window_s: 0.6,
+            edge_pad_s: 0.25,
             chunk_s: 15.0,
         }
     }
@@ -210,7 +218,8 @@ pub struct Alignment {
     /// within `[0, recording duration]`; one per input boundary.
     pub boundaries_s: Vec<f64>,
     /// Warping path as (recording frame, reference frame) pairs, from (0, 0) to the last
-    /// frames of both.
+    /// frames of both (with [`AlignConfig::edge_pad_s`], the part over the recording's own
+    /// frames: it may then start after reference frame 0 and end before its last).
     pub path: Vec<(usize, usize)>,
     /// Mean local distance of the path points at each recording frame.
     pub frame_cost: Vec<f64>,
@@ -246,6 +255,21 @@ pub fn align_audio(
             config.warps
         )));
     }
+    if !(config.edge_pad_s.is_finite() && (0.0..=5.0).contains(&config.edge_pad_s)) {
+        return Err(AlignError::Config(format!(
+            "edge_pad_s must be 0 to 5 s, not {}",
+            config.edge_pad_s
+        )));
+    }
+    let given = recording;
+    let pad = (config.edge_pad_s * f64::from(recording_rate_hz)).round() as usize;
+    let padded;
+    let recording = if pad > 0 && !given.is_empty() {
+        padded = pad_quietly(given, pad);
+        &padded[..]
+    } else {
+        given
+    };
     // Size check before the (costly) features: frames from the durations.
     let hop = mfcc_config.hop_s.max(1e-4);
     let frames = |len: usize, rate: u32| {
@@ -305,7 +329,69 @@ pub fn align_audio(
     if config.check_order {
         check_order(&rec, &reference, &mut a, config);
     }
+    if recording.len() != given.len() {
+        let pad_s = pad as f64 / f64::from(recording_rate_hz);
+        let duration_s = given.len() as f64 / f64::from(recording_rate_hz);
+        unpad(
+            &mut a,
+            pad_s,
+            (pad_s / hop).round() as usize,
+            frames(given.len(), recording_rate_hz),
+            duration_s,
+        );
+    }
     Ok(a)
+}
+
+/// `samples` with `pad` samples of faint noise (80 dB below its peak, a fixed sequence)
+/// before and after it: silence that the features can take a logarithm of.
+fn pad_quietly(samples: &[f64], pad: usize) -> Vec<f64> {
+    let peak = samples.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let level = 1e-4 * if peak > 0.0 { peak } else { 1.0 };
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut noise = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        level * (((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+    };
+    let mut out = Vec::with_capacity(samples.len() + 2 * pad);
+    out.extend((0..pad).map(|_| noise()));
+    out.extend_from_slice(samples);
+    out.extend((0..pad).map(|_| noise()));
+    out
+}
+
+/// Takes an alignment of a padded recording back to the recording as given: `pad_s`
+/// seconds (`pad_frames` frames) were added before it; it has `frames` frames and lasts
+/// `duration_s`.
+fn unpad(a: &mut Alignment, pad_s: f64, pad_frames: usize, frames: usize, duration_s: f64) {
+    for b in &mut a.boundaries_s {
+        *b = (*b - pad_s).clamp(0.0, duration_s);
+    }
+    let last = frames.saturating_sub(1);
+    let mut path: Vec<(usize, usize)> = a
+        .path
+        .iter()
+        .filter(|(i, _)| *i >= pad_frames && *i - pad_frames <= last)
+        .map(|&(i, j)| (i - pad_frames, j))
+        .collect();
+    path.dedup();
+    a.path = path;
+    let end = (pad_frames + frames).min(a.frame_cost.len());
+    a.frame_cost = a
+        .frame_cost
+        .get(pad_frames.min(end)..end)
+        .unwrap_or(&[])
+        .to_vec();
+    for t in [
+        &mut a.report.worst_window_s,
+        &mut a.report.worst_free_window_s,
+    ] {
+        if t.is_finite() {
+            *t = (*t - pad_s).clamp(0.0, duration_s);
+        }
+    }
 }
 
 /// The highest frequency [`align_audio`] analyses, as a fraction of the lower of the two

@@ -199,8 +199,11 @@ pub fn align_long<E: std::fmt::Display>(
             );
             let end = end.min(recording.len());
             let rec = &recording[anchor..end];
+            // The window ends inside speech: no padding after it (the chunk's reference
+            // ends in its pause, which must land on the recording's).
             let find = AlignConfig {
                 check_order: false,
+                edge_pad_s: 0.0,
                 ..config.clone()
             };
             let a = align_audio(

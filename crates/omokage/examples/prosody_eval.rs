@@ -88,6 +88,11 @@ fn main() -> Result<()> {
                 if n == 20 && std::env::var_os("SHOW_STYLE").is_some() {
                     eprintln!("{speaker} {mode:?}:\n{}", toml::to_string(&style)?);
                 }
+                if n == 20 && std::env::var_os("DIAGNOSE").is_some() {
+                    for (u, r) in test.iter().zip(&reports) {
+                        diagnose(&style, u, r)?;
+                    }
+                }
             }
             println!(
                 "{:<24} {n:>3} {:>8.2} {:>8.2} {:>8.1} {:>8.1} {fit_s:>8.2}",
@@ -99,6 +104,34 @@ fn main() -> Result<()> {
             utts.iter().flatten().count()
         );
     }
+    Ok(())
+}
+
+/// Prints one held-out sentence's error and what is left of it once its mean offset is
+/// taken out (how much of the error is the sentence's register).
+fn diagnose(style: &omokage_f0model::style::Style, u: &Utterance, r: &FitReport) -> Result<()> {
+    let (contour, _) = style.contour(&u.linguistic, &u.shape)?;
+    let d: Vec<f64> = (0..u.n_frames)
+        .filter(|&k| u.voiced_vowel[k] && u.observed_f0_hz[k] > 0.0)
+        .map(|k| contour.ln_f0[k] - u.observed_f0_hz[k].ln())
+        .collect();
+    let mean = d.iter().sum::<f64>() / d.len().max(1) as f64;
+    let rest = d
+        .iter()
+        .map(|x| ((x - mean).exp() - 1.0).abs())
+        .sum::<f64>()
+        / d.len().max(1) as f64;
+    let cents = 1200.0 / std::f64::consts::LN_2;
+    eprintln!(
+        "  {:>6.2} %  offset {:>+7.1} ct  without offset {:>6.2} %  ({} frames, {:.1} s, {} phrases{})",
+        r.mean_abs_rel_dev_pct,
+        mean * cents,
+        100.0 * rest,
+        d.len(),
+        u.duration_s(),
+        u.shape.phrases.len(),
+        if u.shape.question { ", question" } else { "" }
+    );
     Ok(())
 }
 
