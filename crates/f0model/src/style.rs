@@ -366,24 +366,33 @@ impl Style {
     }
 }
 
-/// Number of accent-phrase features ([`PHRASE_FEATURES`]).
-pub const N_PHRASE_FEATURES: usize = 11;
+/// Number of features the phrase rules weigh ([`PHRASE_FEATURES`]).
+pub const N_PHRASE_FEATURES: usize = 17;
 
-/// The features of an accent phrase the phrase rules weigh, in the order of
-/// [`PhraseCoefficients::to_array`]. All are 0 or 1 except `length` and `later_in_group`:
+/// The features of a mora the phrase rules weigh, in the order of
+/// [`PhraseCoefficients::to_array`]: eleven of its accent phrase (the same for every mora of
+/// the phrase), then six of the mora's place in it. All are 0 or 1 except `length`,
+/// `later_in_group` and `high_run`:
 ///
-/// - `sentence_initial`: the first phrase of the sentence;
+/// - `sentence_initial`: the phrase is the sentence's first;
 /// - `after_pause`: the first phrase of a later breath group (after a pause);
 /// - `after_accented`: the phrase before it, in the same breath group, has an accent nucleus
 ///   (downstep);
-/// - `accented`: it has an accent nucleus (type > 0);
+/// - `accented`: the phrase has an accent nucleus (type > 0);
 /// - `head_high`: accent type 1 (the first mora is the only high one);
-/// - `length`: `(moras - 4) / 4`, clamped to -0.75..1.5;
-/// - `later_in_group`: its index in its breath group over 4, at most 1;
+/// - `length`: `(moras - 4) / 4` of the phrase, clamped to -0.75..1.5;
+/// - `later_in_group`: the phrase's index in its breath group over 4, at most 1;
 /// - `before_pause`: the last phrase of a breath group that is not the sentence's last;
 /// - `sentence_final`: the last phrase of a statement;
 /// - `question_final`: the last phrase of a question;
-/// - `particle_final`: its last word is a particle (助詞).
+/// - `particle_final`: the phrase's last word is a particle (助詞);
+/// - `nucleus`: the mora is the accent nucleus (the last high mora before the fall);
+/// - `after_nucleus`: the first mora after the nucleus (where the pitch falls);
+/// - `first_high`: the phrase's first high mora;
+/// - `high_run`: a high mora's place among the phrase's high moras over 4 (0 for the first),
+///   at most 1: how far into a plateau it is;
+/// - `initial_low`: the phrase's first mora, low;
+/// - `final_mora`: the phrase's last mora.
 pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
     "sentence_initial",
     "after_pause",
@@ -396,50 +405,77 @@ pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
     "sentence_final",
     "question_final",
     "particle_final",
+    "nucleus",
+    "after_nucleus",
+    "first_high",
+    "high_run",
+    "initial_low",
+    "final_mora",
 ];
 
-/// The feature vectors of a sentence's accent phrases (see [`PHRASE_FEATURES`]), one per
-/// entry of [`SentenceShape::phrases`].
-pub fn phrase_features(shape: &SentenceShape) -> Vec<[f64; N_PHRASE_FEATURES]> {
+/// The feature vector (see [`PHRASE_FEATURES`]) of every mora of `linguistic`; zeros for a
+/// mora outside every phrase of `shape`.
+pub fn mora_features(
+    linguistic: &LinguisticInput,
+    shape: &SentenceShape,
+) -> Result<Vec<[f64; N_PHRASE_FEATURES]>> {
+    let n_moras = linguistic.moras.len();
+    let mut out = vec![[0.0; N_PHRASE_FEATURES]; n_moras];
     let phrases = &shape.phrases;
     let last_bg = phrases.last().map_or(0, |p| p.breath_group);
     let flag = |b: bool| if b { 1.0 } else { 0.0 };
     let mut index_in_group = 0usize;
-    phrases
-        .iter()
-        .enumerate()
-        .map(|(j, p)| {
-            let prev = j.checked_sub(1).map(|i| &phrases[i]);
-            let next = phrases.get(j + 1);
-            let group_start = prev.is_none_or(|q| q.breath_group != p.breath_group);
-            if group_start {
-                index_in_group = 0;
+    for (j, p) in phrases.iter().enumerate() {
+        let moras = check_range(&p.moras, n_moras)?;
+        let prev = j.checked_sub(1).map(|i| &phrases[i]);
+        let next = phrases.get(j + 1);
+        let group_start = prev.is_none_or(|q| q.breath_group != p.breath_group);
+        if group_start {
+            index_in_group = 0;
+        } else {
+            index_in_group += 1;
+        }
+        let group_end = next.is_none_or(|q| q.breath_group != p.breath_group);
+        let last = next.is_none();
+        let phrase = [
+            flag(j == 0),
+            flag(j > 0 && group_start),
+            flag(!group_start && prev.is_some_and(|q| q.accent > 0)),
+            flag(p.accent > 0),
+            flag(p.accent == 1),
+            ((moras.len() as f64 - 4.0) / 4.0).clamp(-0.75, 1.5),
+            (index_in_group as f64 / 4.0).min(1.0),
+            flag(group_end && p.breath_group != last_bg),
+            flag(last && !shape.question),
+            flag(last && shape.question),
+            flag(p.ends_with_particle),
+        ];
+        let nucleus = (p.accent > 0).then(|| moras.start + p.accent - 1);
+        let mut highs = 0usize;
+        for i in moras.clone() {
+            let high = linguistic.moras[i].tone == crate::Tone::High;
+            let f = &mut out[i];
+            f[..phrase.len()].copy_from_slice(&phrase);
+            f[11] = flag(nucleus == Some(i));
+            f[12] = flag(nucleus.is_some_and(|n| i == n + 1));
+            f[13] = flag(high && highs == 0);
+            f[14] = if high {
+                (highs as f64 / 4.0).min(1.0)
             } else {
-                index_in_group += 1;
+                0.0
+            };
+            f[15] = flag(i == moras.start && !high);
+            f[16] = flag(i + 1 == moras.end);
+            if high {
+                highs += 1;
             }
-            let group_end = next.is_none_or(|q| q.breath_group != p.breath_group);
-            let last = next.is_none();
-            let moras = p.moras.len() as f64;
-            [
-                flag(j == 0),
-                flag(j > 0 && group_start),
-                flag(!group_start && prev.is_some_and(|q| q.accent > 0)),
-                flag(p.accent > 0),
-                flag(p.accent == 1),
-                ((moras - 4.0) / 4.0).clamp(-0.75, 1.5),
-                (index_in_group as f64 / 4.0).min(1.0),
-                flag(group_end && p.breath_group != last_bg),
-                flag(last && !shape.question),
-                flag(last && shape.question),
-                flag(p.ends_with_particle),
-            ]
-        })
-        .collect()
+        }
+    }
+    Ok(out)
 }
 
-/// One coefficient per accent-phrase feature (see [`PHRASE_FEATURES`] for what each is). The
-/// effect of a phrase is the sum of the coefficients of its features, each times the
-/// feature's value.
+/// One coefficient per feature (see [`PHRASE_FEATURES`] for what each is). The effect on a
+/// mora is the sum of the coefficients of its features, each times the feature's value.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 #[allow(missing_docs)]
@@ -455,6 +491,12 @@ pub struct PhraseCoefficients {
     pub sentence_final: f64,
     pub question_final: f64,
     pub particle_final: f64,
+    pub nucleus: f64,
+    pub after_nucleus: f64,
+    pub first_high: f64,
+    pub high_run: f64,
+    pub initial_low: f64,
+    pub final_mora: f64,
 }
 
 impl PhraseCoefficients {
@@ -472,6 +514,12 @@ impl PhraseCoefficients {
             self.sentence_final,
             self.question_final,
             self.particle_final,
+            self.nucleus,
+            self.after_nucleus,
+            self.first_high,
+            self.high_run,
+            self.initial_low,
+            self.final_mora,
         ]
     }
 
@@ -489,10 +537,16 @@ impl PhraseCoefficients {
             sentence_final: v[8],
             question_final: v[9],
             particle_final: v[10],
+            nucleus: v[11],
+            after_nucleus: v[12],
+            first_high: v[13],
+            high_run: v[14],
+            initial_low: v[15],
+            final_mora: v[16],
         }
     }
 
-    /// The weighted sum for one phrase's features.
+    /// The weighted sum for one mora's features.
     pub fn apply(&self, features: &[f64; N_PHRASE_FEATURES]) -> f64 {
         self.to_array()
             .iter()
@@ -523,8 +577,8 @@ pub const PHRASE_LEVEL_LIMIT: f64 = 1.5;
 /// The range a mora's force gain is clamped to (dimensionless).
 pub const MORA_GAIN_RANGE: (f64, f64) = (0.0, 4.0);
 
-/// The accent-phrase rules of a style: how a phrase's features (see [`PHRASE_FEATURES`])
-/// change its rise and fall forces and its level. The style TOML's `[phrases]` section:
+/// The accent-phrase rules of a style: how the features of a mora's accent phrase and of its
+/// place in it (see [`PHRASE_FEATURES`]) change its rise and fall forces and its level. The style TOML's `[phrases]` section:
 ///
 /// ```toml
 /// [phrases.rise_gain]   # relative change of A_H on the phrase's High moras
@@ -535,10 +589,10 @@ pub const MORA_GAIN_RANGE: (f64, f64) = (0.0, 4.0);
 /// sentence_initial = 0.05
 /// ```
 ///
-/// A High mora of a phrase with features `f` is driven with `A_H * (1 + rise_gain . f)`, a Low
-/// one with `A_L * (1 + fall_gain . f)` (each factor clamped to [`MORA_GAIN_RANGE`]), and
-/// `n(t)` gains `level . f` from the phrase's first mora's start to its last mora's end.
-/// Features not named are 0; all zero (the default) is the plain model.
+/// A High mora with features `f` (its phrase's and its own, see [`mora_features`]) is driven
+/// with `A_H * (1 + rise_gain . f)`, a Low one with `A_L * (1 + fall_gain . f)` (each factor
+/// clamped to [`MORA_GAIN_RANGE`]), and `n(t)` gains `level . f` over the mora. Features not
+/// named are 0; all zero (the default) is the plain model.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhraseRules {
@@ -568,28 +622,22 @@ impl PhraseRules {
     /// The force gain of every mora of `linguistic` (dimensionless, clamped to
     /// [`MORA_GAIN_RANGE`]); 1 for moras outside every phrase of `shape`.
     pub fn gains(&self, linguistic: &LinguisticInput, shape: &SentenceShape) -> Result<Vec<f64>> {
-        let mut gains = vec![1.0; linguistic.moras.len()];
-        if self.rise_gain == PhraseCoefficients::default()
-            && self.fall_gain == PhraseCoefficients::default()
-        {
-            return Ok(gains);
-        }
-        for (p, f) in shape.phrases.iter().zip(phrase_features(shape)) {
-            let rise = 1.0 + self.rise_gain.apply(&f);
-            let fall = 1.0 + self.fall_gain.apply(&f);
-            let moras = check_range(&p.moras, linguistic.moras.len())?;
-            for i in moras {
-                let g = match linguistic.moras[i].tone {
-                    crate::Tone::High => rise,
-                    crate::Tone::Low => fall,
+        let features = mora_features(linguistic, shape)?;
+        Ok(linguistic
+            .moras
+            .iter()
+            .zip(&features)
+            .map(|(m, f)| {
+                let c = match m.tone {
+                    crate::Tone::High => &self.rise_gain,
+                    crate::Tone::Low => &self.fall_gain,
                 };
-                gains[i] = g.clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1);
-            }
-        }
-        Ok(gains)
+                (1.0 + c.apply(f)).clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1)
+            })
+            .collect())
     }
 
-    /// Adds the phrase levels to `n` (log-Hz per frame, `shape.n_frames` values).
+    /// Adds the levels to `n` (log-Hz per frame): each mora's over its interval.
     pub fn add_levels(
         &self,
         linguistic: &LinguisticInput,
@@ -599,35 +647,29 @@ impl PhraseRules {
         if self.level == PhraseCoefficients::default() {
             return Ok(());
         }
-        for (p, f) in shape.phrases.iter().zip(phrase_features(shape)) {
-            let v = self.level.apply(&f);
-            add_over_phrase(linguistic, p, v, n)?;
+        let features = mora_features(linguistic, shape)?;
+        for (m, f) in linguistic.moras.iter().zip(&features) {
+            add_over(m.start_s, m.end_s, self.level.apply(f), n);
         }
         Ok(())
     }
 }
 
-/// Adds `v` (log-Hz) to `n` on the frames from the phrase's first mora's start to its last
-/// mora's end.
-pub fn add_over_phrase(
-    linguistic: &LinguisticInput,
-    phrase: &AccentPhraseShape,
-    v: f64,
-    n: &mut [f64],
-) -> Result<()> {
-    let moras = check_range(&phrase.moras, linguistic.moras.len())?;
-    if moras.is_empty() || v == 0.0 {
-        return Ok(());
+/// Adds `v` (log-Hz) to `n` on the frames whose instants lie in `[a, b)` seconds.
+pub fn add_over(a: f64, b: f64, v: f64, n: &mut [f64]) {
+    if v == 0.0 || b <= a {
+        return;
     }
-    let a = linguistic.moras[moras.start].start_s;
-    let b = linguistic.moras[moras.end - 1].end_s;
-    for (k, x) in n.iter_mut().enumerate() {
+    let first = (a / crate::FRAME_S).ceil().max(0.0) as usize;
+    for (k, x) in n.iter_mut().enumerate().skip(first) {
         let t = frame_time_s(k);
-        if t >= a && t < b {
+        if t >= b {
+            break;
+        }
+        if t >= a {
             *x += v;
         }
     }
-    Ok(())
 }
 
 fn check_range(r: &Range<usize>, n_moras: usize) -> Result<Range<usize>> {

@@ -50,8 +50,8 @@ fn main() -> Result<()> {
     let engine = Engine::from_parts(front, voice);
     let prior = styles::resolve(None, "mei")?;
     println!(
-        "{:<24} {:>3} {:>8} {:>8} {:>8} {:>8} {:>8}",
-        "speaker", "n", "old %", "new %", "old ct", "new ct", "fit s"
+        "{:<24} {:>3} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "speaker", "n", "old %", "new %", "old ct", "new ct", "fit s", "own %", "shrink"
     );
     for speaker in &speakers {
         let folder = dir.join(speaker);
@@ -76,12 +76,21 @@ fn main() -> Result<()> {
             let train = &train_all[..n.min(train_all.len())];
             let mut row = Vec::new();
             let mut fit_s = 0.0;
+            let mut own = 0.0;
+            let mut chosen = String::new();
             for mode in [PhraseFit::Off, PhraseFit::Auto] {
                 let mut opts = fit_options(&prior);
                 opts.phrase_rules = mode;
                 let t = Instant::now();
-                let (style, _) = fit_style(train, &opts)?;
+                let (style, fitted) = fit_style(train, &opts)?;
                 fit_s = t.elapsed().as_secs_f64();
+                own = pooled(&fitted).0;
+                chosen = style
+                    .description
+                    .split("shrinkage ")
+                    .nth(1)
+                    .unwrap_or("off")
+                    .to_string();
                 let reports: Vec<FitReport> =
                     test.iter().map(|u| evaluate_style(&style, u)).collect();
                 row.push(pooled(&reports));
@@ -95,7 +104,7 @@ fn main() -> Result<()> {
                 }
             }
             println!(
-                "{:<24} {n:>3} {:>8.2} {:>8.2} {:>8.1} {:>8.1} {fit_s:>8.2}",
+                "{:<24} {n:>3} {:>8.2} {:>8.2} {:>8.1} {:>8.1} {fit_s:>8.2} {own:>8.2} {chosen:>8}",
                 speaker, row[0].0, row[1].0, row[0].1, row[1].1
             );
         }

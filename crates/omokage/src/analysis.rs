@@ -368,24 +368,33 @@ fn times_from_lab(
 }
 
 /// The F0 track with octave jumps and other tracking glitches set unvoiced: a frame more than
-/// 500 cents (a fourth plus) away from the median of the voiced frames within ±25 ms of it.
-/// Such jumps (halving, doubling) are tracker errors, and one of them weighs as much in the
-/// mean relative deviation as dozens of good frames.
+/// 500 cents (a fourth plus) away from the median of the voiced frames within ±25 ms of it;
+/// then, of what is left, a frame more than 700 cents away from the median within ±200 ms
+/// (a doubling or halving that lasts longer than the short window, as vocoded and creaky
+/// speech give: 30 frames an octave up in a neural voice's question). Such jumps are
+/// tracker errors, and one of them weighs as much in the mean relative deviation as dozens
+/// of good frames.
 fn without_jumps(f0_hz: &[f64]) -> Vec<f64> {
-    const RADIUS: usize = 5;
+    let short = median_gate(f0_hz, 5, 500.0);
+    median_gate(&short, 40, 700.0)
+}
+
+/// `f0_hz` with every voiced frame more than `cents` from the median of the voiced frames
+/// within `radius` frames of it set unvoiced (0).
+fn median_gate(f0_hz: &[f64], radius: usize, cents: f64) -> Vec<f64> {
     let mut out = f0_hz.to_vec();
-    let mut window = Vec::with_capacity(2 * RADIUS + 1);
+    let mut window = Vec::with_capacity(2 * radius + 1);
     for (k, v) in out.iter_mut().enumerate() {
         if *v <= 0.0 {
             continue;
         }
         window.clear();
-        let lo = k.saturating_sub(RADIUS);
-        let hi = (k + RADIUS + 1).min(f0_hz.len());
+        let lo = k.saturating_sub(radius);
+        let hi = (k + radius + 1).min(f0_hz.len());
         window.extend(f0_hz[lo..hi].iter().copied().filter(|&f| f > 0.0));
         window.sort_by(f64::total_cmp);
         let median = window[window.len() / 2];
-        if (1200.0 * (*v / median).log2()).abs() > 500.0 {
+        if (1200.0 * (*v / median).log2()).abs() > cents {
             *v = 0.0;
         }
     }

@@ -1,7 +1,8 @@
 //! Analysis-by-synthesis on speech from an independent engine: Debian's `open_jtalk` with
 //! its own F0 (both voices), timed by its own label output. Closed fit <= 4 % mean absolute
 //! relative deviation on voiced vowel frames; a style learned from 10 utterances of a
-//! speaker predicts 10 held-out ones better than the default style by >= 25 %.
+//! speaker predicts 10 held-out ones better than the default style by >= 25 %, and the
+//! accent-phrase rules never predict worse than the plain rules.
 //!
 //! Needs `open_jtalk` and its dictionary (`.ci/run` installs Debian's `open-jtalk` and
 //! `open-jtalk-mecab-naist-jdic`); set OMOKAGE_SKIP_OPEN_JTALK=1 to skip where it cannot be.
@@ -15,7 +16,9 @@ use omokage::analysis::TimingSource;
 use omokage::styles::default_style;
 use omokage_align::LabEntry;
 use omokage_data::Voice as VoiceId;
-use omokage_style_fit::{FitOptions, Utterance, evaluate_style, fit_style, fit_utterance};
+use omokage_style_fit::{
+    FitOptions, PhraseFit, Utterance, evaluate_style, fit_style, fit_utterance,
+};
 
 const DIC: &str = "/var/lib/mecab/dic/open-jtalk/naist-jdic";
 
@@ -167,6 +170,7 @@ fn a_learned_style_transfers_to_new_sentences() {
         (VoiceId::Nitech, &["-fm", "-2", "-jf", "0.6"], "nitech-flat"),
     ];
     let mut failures = Vec::new();
+    let mut worse = Vec::new();
     for (voice, extra, tag) in speakers {
         let utts = utterances(voice, extra, tag);
         let (train, test) = utts.split_at(10);
@@ -175,6 +179,11 @@ fn a_learned_style_transfers_to_new_sentences() {
             ..FitOptions::default()
         };
         let (learned, _) = fit_style(train, &opts).unwrap();
+        let plain_opts = FitOptions {
+            phrase_rules: PhraseFit::Off,
+            ..opts.clone()
+        };
+        let (plain, _) = fit_style(train, &plain_opts).unwrap();
         let default = default_style(voice.name());
         let learned_dev = mean_dev(
             &test
@@ -188,9 +197,22 @@ fn a_learned_style_transfers_to_new_sentences() {
                 .map(|u| evaluate_style(&default, u))
                 .collect::<Vec<_>>(),
         );
-        eprintln!(
-            "{tag}: held-out mean abs rel deviation: learned {learned_dev:.2} %, default {default_dev:.2} %"
+        let plain_dev = mean_dev(
+            &test
+                .iter()
+                .map(|u| evaluate_style(&plain, u))
+                .collect::<Vec<_>>(),
         );
+        eprintln!(
+            "{tag}: held-out mean abs rel deviation: learned {learned_dev:.2} % (plain rules \
+             {plain_dev:.2} %), default {default_dev:.2} %"
+        );
+        // The accent-phrase rules never cost more than a tenth of a point on a speaker.
+        if learned_dev > plain_dev + 0.1 {
+            worse.push(format!(
+                "{tag}: with phrase rules {learned_dev:.2} % vs plain rules {plain_dev:.2} %"
+            ));
+        }
         if learned_dev > 0.75 * default_dev {
             failures.push(format!(
                 "{tag}: learned {learned_dev:.2} % vs default {default_dev:.2} %"
@@ -201,4 +223,5 @@ fn a_learned_style_transfers_to_new_sentences() {
         failures.len() <= 1,
         "fewer than two speakers improved by 25 %: {failures:?}"
     );
+    assert!(worse.is_empty(), "{worse:?}");
 }

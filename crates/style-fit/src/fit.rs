@@ -3,7 +3,7 @@
 
 use omokage_f0model::style::{
     N_PHRASE_FEATURES, NonLinguisticParams, PHRASE_GAIN_LIMIT, PHRASE_LEVEL_LIMIT,
-    PhraseCoefficients, PhraseRules, SentenceShape, Style, add_over_phrase, phrase_features,
+    PhraseCoefficients, PhraseRules, SentenceShape, Style, add_over, mora_features,
 };
 use omokage_f0model::{
     FRAME_S, NonLinguisticInput, SpeakerParams, Tone, basis, frame_time_s, generate, mora_response,
@@ -807,29 +807,16 @@ pub fn fit_style(
     Ok((style, reports))
 }
 
-/// Per mora of `u`: the features of its accent phrase (zeros outside every phrase).
-fn mora_features(u: &Utterance) -> Vec<[f64; N_PHRASE_FEATURES]> {
-    let mut out = vec![[0.0; N_PHRASE_FEATURES]; u.linguistic.moras.len()];
-    for (p, f) in u.shape.phrases.iter().zip(phrase_features(&u.shape)) {
-        for i in p.moras.clone() {
-            if let Some(o) = out.get_mut(i) {
-                *o = f;
-            }
+/// The curve of each level coefficient alone (value 1, the others 0): each mora's feature
+/// over its interval.
+fn level_components(u: &Utterance, features: &[[f64; N_PHRASE_FEATURES]]) -> Vec<Vec<f64>> {
+    let mut out = vec![vec![0.0; u.n_frames]; N_PHRASE_FEATURES];
+    for (m, f) in u.linguistic.moras.iter().zip(features) {
+        for (k, comp) in out.iter_mut().enumerate() {
+            add_over(m.start_s, m.end_s, f[k], comp);
         }
     }
     out
-}
-
-/// The curve of each phrase-level coefficient alone (value 1, the others 0).
-fn level_components(u: &Utterance) -> Result<Vec<Vec<f64>>, FitError> {
-    let features = phrase_features(&u.shape);
-    let mut out = vec![vec![0.0; u.n_frames]; N_PHRASE_FEATURES];
-    for (p, f) in u.shape.phrases.iter().zip(&features) {
-        for (k, comp) in out.iter_mut().enumerate() {
-            add_over_phrase(&u.linguistic, p, f[k], comp)?;
-        }
-    }
-    Ok(out)
 }
 
 /// Offsets of the phrase-rule unknowns: `[ln Fb, A_H, A_L | rise gains | fall gains | plain
@@ -853,14 +840,17 @@ fn fit_phrases(
     let qrs = base.nonlinguistic.question_rise_s;
     let with = shrinkage.is_some();
     let mut comps = Vec::with_capacity(data.len());
+    let mut gains = Vec::with_capacity(data.len());
     for d in data {
         let mut c = rule_components(&d.utt.shape, qrs)?;
         if with {
-            c.extend(level_components(d.utt)?);
+            let f = mora_features(&d.utt.linguistic, &d.utt.shape)?;
+            c.extend(level_components(d.utt, &f));
+            gains.push(f);
         }
         comps.push(c.into_iter().map(Comp::new).collect());
     }
-    let gains = with.then(|| data.iter().map(|d| mora_features(d.utt)).collect());
+    let gains = with.then_some(gains);
     let (slo, shi) = speaker_bounds(r);
     let mut lower = slo.to_vec();
     let mut upper = shi.to_vec();
