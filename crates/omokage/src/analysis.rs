@@ -647,6 +647,26 @@ impl Engine {
         self.prepare_one(audio, analysed, timing, style)
     }
 
+    /// The transcript timed in the recording and the recording's F0 (Harvest, 5 ms), the
+    /// F0 extracted on a second thread while the alignment runs (they are independent, and
+    /// each takes about as long as the other on a sentence).
+    fn timed_with_f0(
+        &self,
+        audio: &Audio,
+        analysed: &Text,
+        timing: TimingSource<'_>,
+        style: &Style,
+    ) -> Result<(RecordingTiming, F0Track), EngineError> {
+        std::thread::scope(|scope| {
+            let f0 = scope.spawn(|| extract_f0(audio, &PitchConfig::default()));
+            let timed = self.time_text(audio, analysed, timing, style);
+            let f0 = f0
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            Ok((timed?, f0?))
+        })
+    }
+
     /// [`Engine::prepare_recording`] of an analysed transcript of one sentence.
     fn prepare_one(
         &self,
@@ -655,13 +675,12 @@ impl Engine {
         timing: TimingSource<'_>,
         style: &Style,
     ) -> Result<PreparedRecording, EngineError> {
-        let timed = self.time_text(audio, &analysed, timing, style)?;
+        let (timed, f0) = self.timed_with_f0(audio, &analysed, timing, style)?;
         let sentence = analysed
             .sentences
             .into_iter()
             .next()
             .ok_or_else(|| EngineError::Option("the transcript has no sentence".to_string()))?;
-        let f0 = extract_f0(audio, &PitchConfig::default())?;
         let times = timed
             .phonemes
             .iter()
@@ -686,8 +705,7 @@ impl Engine {
         if analysed.sentences.len() == 1 {
             return Ok(vec![self.prepare_one(audio, analysed, timing, style)?]);
         }
-        let timed = self.time_text(audio, &analysed, timing, style)?;
-        let f0 = extract_f0(audio, &PitchConfig::default())?;
+        let (timed, f0) = self.timed_with_f0(audio, &analysed, timing, style)?;
         let mut out = Vec::with_capacity(analysed.sentences.len());
         let mut next = 0;
         for sentence in analysed.sentences {
