@@ -127,6 +127,19 @@ pub struct AccentPhraseShape {
     pub ends_with_particle: bool,
 }
 
+/// The sounds of one mora, as the phrase rules see them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MoraSound {
+    /// Its vowel is close (i, u): such vowels are said higher.
+    pub close_vowel: bool,
+    /// It starts with a voiceless consonant (k, s, t, h, p, ...): F0 starts high after one.
+    pub voiceless_onset: bool,
+    /// It starts with a voiced consonant (g, z, d, b, m, n, r, w, y, ...): F0 dips into one.
+    pub voiced_onset: bool,
+    /// It is the moraic nasal (N) or the first half of a geminate (cl).
+    pub special: bool,
+}
+
 /// What a style needs to know of a sentence: where its parts are in time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SentenceShape {
@@ -135,6 +148,9 @@ pub struct SentenceShape {
     /// The accent phrases of all breath groups in order, with what the phrase rules read of
     /// them; may be empty (then the phrase rules change nothing).
     pub phrases: Vec<AccentPhraseShape>,
+    /// The sounds of every mora of the sentence's linguistic input, in order; may be empty
+    /// (then the sound features are 0).
+    pub mora_sounds: Vec<MoraSound>,
     /// True when the sentence is a question (ends with a question mark).
     pub question: bool,
     /// The last mora of the sentence.
@@ -367,12 +383,12 @@ impl Style {
 }
 
 /// Number of features the phrase rules weigh ([`PHRASE_FEATURES`]).
-pub const N_PHRASE_FEATURES: usize = 17;
+pub const N_PHRASE_FEATURES: usize = 21;
 
 /// The features of a mora the phrase rules weigh, in the order of
 /// [`PhraseCoefficients::to_array`]: eleven of its accent phrase (the same for every mora of
-/// the phrase), then six of the mora's place in it. All are 0 or 1 except `length`,
-/// `later_in_group` and `high_run`:
+/// the phrase), six of the mora's place in it and four of its sounds ([`MoraSound`]). All
+/// are 0 or 1 except `length`, `later_in_group` and `high_run`:
 ///
 /// - `sentence_initial`: the phrase is the sentence's first;
 /// - `after_pause`: the first phrase of a later breath group (after a pause);
@@ -392,7 +408,9 @@ pub const N_PHRASE_FEATURES: usize = 17;
 /// - `high_run`: a high mora's place among the phrase's high moras over 4 (0 for the first),
 ///   at most 1: how far into a plateau it is;
 /// - `initial_low`: the phrase's first mora, low;
-/// - `final_mora`: the phrase's last mora.
+/// - `final_mora`: the phrase's last mora;
+/// - `close_vowel`, `voiceless_onset`, `voiced_onset`, `special_mora`: the mora's
+///   [`MoraSound`].
 pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
     "sentence_initial",
     "after_pause",
@@ -411,6 +429,10 @@ pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
     "high_run",
     "initial_low",
     "final_mora",
+    "close_vowel",
+    "voiceless_onset",
+    "voiced_onset",
+    "special_mora",
 ];
 
 /// The feature vector (see [`PHRASE_FEATURES`]) of every mora of `linguistic`; zeros for a
@@ -466,6 +488,12 @@ pub fn mora_features(
             };
             f[15] = flag(i == moras.start && !high);
             f[16] = flag(i + 1 == moras.end);
+            if let Some(sound) = shape.mora_sounds.get(i) {
+                f[17] = flag(sound.close_vowel);
+                f[18] = flag(sound.voiceless_onset);
+                f[19] = flag(sound.voiced_onset);
+                f[20] = flag(sound.special);
+            }
             if high {
                 highs += 1;
             }
@@ -497,6 +525,10 @@ pub struct PhraseCoefficients {
     pub high_run: f64,
     pub initial_low: f64,
     pub final_mora: f64,
+    pub close_vowel: f64,
+    pub voiceless_onset: f64,
+    pub voiced_onset: f64,
+    pub special_mora: f64,
 }
 
 impl PhraseCoefficients {
@@ -520,6 +552,10 @@ impl PhraseCoefficients {
             self.high_run,
             self.initial_low,
             self.final_mora,
+            self.close_vowel,
+            self.voiceless_onset,
+            self.voiced_onset,
+            self.special_mora,
         ]
     }
 
@@ -543,6 +579,10 @@ impl PhraseCoefficients {
             high_run: v[14],
             initial_low: v[15],
             final_mora: v[16],
+            close_vowel: v[17],
+            voiceless_onset: v[18],
+            voiced_onset: v[19],
+            special_mora: v[20],
         }
     }
 
@@ -705,6 +745,7 @@ mod tests {
                 },
             ],
             phrases: Vec::new(),
+            mora_sounds: Vec::new(),
             question,
             final_mora: Some(ap(1.85, 2.0)),
             n_frames: 440,
@@ -818,6 +859,7 @@ mod tests {
                 accent_phrases: spans,
             }],
             phrases: Vec::new(),
+            mora_sounds: Vec::new(),
             question: false,
             final_mora: None,
             n_frames: ((end + 0.2) / crate::FRAME_S) as usize,
@@ -877,6 +919,7 @@ mod tests {
             n_frames: (50.1 / crate::FRAME_S) as usize,
             breath_groups: bgs,
             phrases: Vec::new(),
+            mora_sounds: Vec::new(),
             question: false,
             final_mora: None,
         };
@@ -904,5 +947,220 @@ mod tests {
         let t = 1.9;
         let expect = p.phrase_start - p.later_phrase_step - p.declination_per_s * (t - 1.2);
         assert!((at(&n, t) - expect).abs() < 1e-9);
+    }
+
+    /// Two breath groups: 「あかい (flat, 3 moras) かさを (accent 1, 3 moras)」, pause,
+    /// 「かう (accent 0, 2 moras)」. Moras 0.1 s each from 0.1 s; the pause 0.2 s.
+    fn phrased(question: bool) -> (LinguisticInput, SentenceShape) {
+        use crate::{Mora, Tone::*};
+        let tones = [Low, High, High, High, Low, Low, Low, High];
+        let mut moras = Vec::new();
+        let mut t = 0.1;
+        for (i, tone) in tones.into_iter().enumerate() {
+            if i == 6 {
+                t += 0.2;
+            }
+            moras.push(Mora {
+                start_s: t,
+                end_s: t + 0.1,
+                tone,
+            });
+            t += 0.1;
+        }
+        let span = |a: usize, b: usize| Span {
+            start_s: moras[a].start_s,
+            end_s: moras[b - 1].end_s,
+        };
+        let shape = SentenceShape {
+            breath_groups: vec![
+                BreathGroupShape {
+                    span: span(0, 6),
+                    accent_phrases: vec![span(0, 3), span(3, 6)],
+                },
+                BreathGroupShape {
+                    span: span(6, 8),
+                    accent_phrases: vec![span(6, 8)],
+                },
+            ],
+            phrases: vec![
+                AccentPhraseShape {
+                    moras: 0..3,
+                    accent: 0,
+                    breath_group: 0,
+                    ends_with_particle: false,
+                },
+                AccentPhraseShape {
+                    moras: 3..6,
+                    accent: 1,
+                    breath_group: 0,
+                    ends_with_particle: true,
+                },
+                AccentPhraseShape {
+                    moras: 6..8,
+                    accent: 0,
+                    breath_group: 1,
+                    ends_with_particle: false,
+                },
+            ],
+            mora_sounds: vec![
+                MoraSound::default(),
+                MoraSound {
+                    voiceless_onset: true,
+                    ..Default::default()
+                },
+                MoraSound {
+                    close_vowel: true,
+                    voiced_onset: true,
+                    ..Default::default()
+                },
+                MoraSound::default(),
+                MoraSound::default(),
+                MoraSound::default(),
+                MoraSound::default(),
+                MoraSound {
+                    special: true,
+                    ..Default::default()
+                },
+            ],
+            question,
+            final_mora: Some(span(7, 8)),
+            n_frames: 260,
+        };
+        (LinguisticInput::new(moras).unwrap(), shape)
+    }
+
+    fn feature(name: &str) -> usize {
+        PHRASE_FEATURES.iter().position(|f| *f == name).unwrap()
+    }
+
+    #[test]
+    fn mora_features_read_the_phrases_and_the_moras() {
+        let (ling, shape) = phrased(false);
+        let f = mora_features(&ling, &shape).unwrap();
+        let on = |name: &str| -> Vec<usize> {
+            (0..f.len())
+                .filter(|&i| f[i][feature(name)] != 0.0)
+                .collect()
+        };
+        assert_eq!(on("sentence_initial"), vec![0, 1, 2]);
+        assert_eq!(on("after_pause"), vec![6, 7]);
+        assert_eq!(on("after_accented"), Vec::<usize>::new());
+        assert_eq!(on("accented"), vec![3, 4, 5]);
+        assert_eq!(on("head_high"), vec![3, 4, 5]);
+        assert_eq!(on("before_pause"), vec![3, 4, 5]);
+        assert_eq!(on("sentence_final"), vec![6, 7]);
+        assert_eq!(on("question_final"), Vec::<usize>::new());
+        assert_eq!(on("particle_final"), vec![3, 4, 5]);
+        assert_eq!(on("nucleus"), vec![3]);
+        assert_eq!(on("after_nucleus"), vec![4]);
+        assert_eq!(on("first_high"), vec![1, 3, 7]);
+        assert_eq!(on("high_run"), vec![2]);
+        assert!((f[2][feature("high_run")] - 0.25).abs() < 1e-12);
+        assert_eq!(on("initial_low"), vec![0, 6]);
+        assert_eq!(on("final_mora"), vec![2, 5, 7]);
+        assert_eq!(on("later_in_group"), vec![3, 4, 5]);
+        assert!((f[0][feature("length")] + 0.25).abs() < 1e-12);
+        assert_eq!(on("close_vowel"), vec![2]);
+        assert_eq!(on("voiceless_onset"), vec![1]);
+        assert_eq!(on("voiced_onset"), vec![2]);
+        assert_eq!(on("special_mora"), vec![7]);
+        let (ling, q) = phrased(true);
+        let f = mora_features(&ling, &q).unwrap();
+        assert_eq!(f[7][feature("question_final")], 1.0);
+        assert_eq!(f[7][feature("sentence_final")], 0.0);
+    }
+
+    #[test]
+    fn phrase_rules_set_the_forces_and_levels_of_their_moras() {
+        let (ling, shape) = phrased(false);
+        let rules = PhraseRules {
+            rise_gain: PhraseCoefficients {
+                nucleus: 0.5,
+                ..Default::default()
+            },
+            fall_gain: PhraseCoefficients {
+                after_pause: -0.4,
+                ..Default::default()
+            },
+            level: PhraseCoefficients {
+                sentence_initial: 0.1,
+                ..Default::default()
+            },
+        };
+        rules.validate().unwrap();
+        let g = rules.gains(&ling, &shape).unwrap();
+        assert_eq!(g, vec![1.0, 1.0, 1.0, 1.5, 1.0, 1.0, 0.6, 1.0]);
+        let mut n = vec![0.0; shape.n_frames];
+        rules.add_levels(&ling, &shape, &mut n).unwrap();
+        // Frames at 0.1 s..0.4 s (the first phrase) are raised by 0.1, none else.
+        for (k, v) in n.iter().enumerate() {
+            let t = frame_time_s(k);
+            let want = if (0.1 - 1e-9..0.4 - 1e-9).contains(&t) {
+                0.1
+            } else {
+                0.0
+            };
+            assert!((v - want).abs() < 1e-12, "frame {k}: {v}");
+        }
+        // A style with the rules: its contour is the model's with those gains and levels.
+        let style = Style {
+            phrases: rules,
+            ..Style::default()
+        };
+        let (contour, used) = style.contour(&ling, &shape).unwrap();
+        let plain = style.nonlinguistic.curve(&shape).unwrap();
+        for k in 0..n.len() {
+            assert!((used.values[k] - plain.values[k] - n[k]).abs() < 1e-12);
+        }
+        let want =
+            crate::generate_with_gains(&style.speaker, &ling, &g, &used, shape.n_frames).unwrap();
+        assert_eq!(contour, want);
+        // Neutral rules: exactly the plain model.
+        let neutral = Style::default();
+        let (c, _) = neutral.contour(&ling, &shape).unwrap();
+        let n0 = neutral.nonlinguistic.curve(&shape).unwrap();
+        assert_eq!(
+            c,
+            crate::generate(&neutral.speaker, &ling, &n0, shape.n_frames).unwrap()
+        );
+    }
+
+    #[test]
+    fn phrase_rules_are_checked() {
+        let too_big = PhraseRules {
+            level: PhraseCoefficients {
+                nucleus: 2.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let e = too_big.validate().unwrap_err().to_string();
+        assert!(e.contains("level.nucleus") && e.contains("1.5"), "{e}");
+        let nan = PhraseRules {
+            rise_gain: PhraseCoefficients {
+                length: f64::NAN,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert!(nan.validate().is_err());
+        // A phrase that names moras the sentence does not have is an error, not a panic.
+        let (ling, mut shape) = phrased(false);
+        shape.phrases[2].moras = 6..9;
+        assert!(matches!(
+            mora_features(&ling, &shape),
+            Err(F0Error::PhraseMoras { end: 9, .. })
+        ));
+        // Gains below zero are clamped to it.
+        let (ling, shape) = phrased(false);
+        let rules = PhraseRules {
+            fall_gain: PhraseCoefficients {
+                sentence_final: -3.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let g = rules.gains(&ling, &shape).unwrap();
+        assert_eq!(g[6], 0.0);
     }
 }

@@ -637,3 +637,40 @@ fn a_contour_out_of_range_names_the_frame_and_its_parts() {
     c.check_range(&d, &z, 0.0, PLAUSIBLE_F0_HZ, |_| true)
         .unwrap();
 }
+
+#[test]
+fn per_mora_gains_scale_each_moras_force_exactly() {
+    let ling = sample_moras();
+    let p = params(0.03);
+    let n = NonLinguisticInput::zeros(200);
+    let count = ling.moras.len();
+    // All gains 1: the plain model, to the bit.
+    let ones = vec![1.0; count];
+    assert_eq!(
+        generate_with_gains(&p, &ling, &ones, &n, 200).unwrap(),
+        generate(&p, &ling, &n, 200).unwrap()
+    );
+    // Gains g: the response is linear in each mora's force, so it equals the weighted
+    // responses of mora_response.
+    let gains: Vec<f64> = (0..count).map(|i| 0.5 + 0.3 * i as f64).collect();
+    let c = generate_with_gains(&p, &ling, &gains, &n, 200).unwrap();
+    let high = mora_response(&p, &ling, Tone::High, &gains, 200).unwrap();
+    let low = mora_response(&p, &ling, Tone::Low, &gains, 200).unwrap();
+    for k in 0..200 {
+        let want = p.ln_base_f0() + p.rise_force * high[k] - p.fall_force * low[k];
+        assert!((c.ln_f0[k] - want).abs() < 1e-12, "frame {k}");
+    }
+    // Wrong count, negative or NaN gains: errors naming the problem.
+    assert!(matches!(
+        generate_with_gains(&p, &ling, &ones[1..], &n, 200),
+        Err(F0Error::GainCount { .. })
+    ));
+    let mut bad = ones.clone();
+    bad[2] = -0.1;
+    assert!(matches!(
+        generate_with_gains(&p, &ling, &bad, &n, 200),
+        Err(F0Error::BadGain { index: 2, .. })
+    ));
+    bad[2] = f64::NAN;
+    assert!(mora_response(&p, &ling, Tone::High, &bad, 200).is_err());
+}

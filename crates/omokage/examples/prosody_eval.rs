@@ -46,9 +46,13 @@ fn main() -> Result<()> {
     let cache = Cache::new(None)?;
     let progress = StderrProgress::new();
     let front = FrontEnd::load(&cache.dictionary(&progress)?)?;
-    let voice = omokage_synth::Voice::load(&cache.voice(VoiceId::Mei, &progress)?)?;
+    let reference = std::env::var("REFERENCE").unwrap_or_else(|_| "mei".into());
+    let voice_id: VoiceId = reference
+        .parse()
+        .map_err(|_| anyhow::anyhow!("unknown voice {reference}"))?;
+    let voice = omokage_synth::Voice::load(&cache.voice(voice_id, &progress)?)?;
     let engine = Engine::from_parts(front, voice);
-    let prior = styles::resolve(None, "mei")?;
+    let prior = styles::resolve(None, &reference)?;
     println!(
         "{:<24} {:>3} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "speaker", "n", "old %", "new %", "old ct", "new ct", "fit s", "own %", "shrink"
@@ -81,6 +85,11 @@ fn main() -> Result<()> {
             for mode in [PhraseFit::Off, PhraseFit::Auto] {
                 let mut opts = fit_options(&prior);
                 opts.phrase_rules = mode;
+                if let Ok(v) = std::env::var("MAX_RATE") {
+                    let v: f64 = v.parse()?;
+                    opts.ranges.rise_rate.1 = v;
+                    opts.ranges.fall_rate.1 = v;
+                }
                 let t = Instant::now();
                 let (style, fitted) = fit_style(train, &opts)?;
                 fit_s = t.elapsed().as_secs_f64();

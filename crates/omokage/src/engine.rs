@@ -3,7 +3,9 @@
 use std::path::Path;
 
 use omokage_accent::{FrontEnd, Sentence, SentenceKind, Text, Tone as AccentTone};
-use omokage_f0model::style::{AccentPhraseShape, BreathGroupShape, SentenceShape, Span, Style};
+use omokage_f0model::style::{
+    AccentPhraseShape, BreathGroupShape, MoraSound, SentenceShape, Span, Style,
+};
 use omokage_f0model::{LinguisticInput, Mora as ToneMora, Tone as F0Tone};
 use omokage_synth::{Plan, Voice};
 
@@ -413,14 +415,39 @@ pub(crate) fn sentence_inputs(
                 .is_some_and(|w| sentence.words[w].part_of_speech == "助詞"),
         })
         .collect();
+    let mora_sounds = sentence
+        .moras
+        .iter()
+        .map(|m| mora_sound(&sentence.phonemes[m.phonemes.clone()]))
+        .collect();
     let shape = SentenceShape {
         breath_groups,
         phrases,
+        mora_sounds,
         question: sentence.kind == SentenceKind::Question,
         final_mora: span_of(&(sentence.moras.len() - 1..sentence.moras.len())),
         n_frames: timing.frames,
     };
     Ok((linguistic, shape))
+}
+
+/// The sounds of a mora from its phonemes (HTS symbols; devoiced vowels in capitals).
+fn mora_sound(phonemes: &[omokage_accent::Phoneme]) -> MoraSound {
+    const VOICELESS: &[&str] = &[
+        "k", "ky", "kw", "s", "sh", "t", "ts", "ty", "ch", "h", "hy", "f", "p", "py",
+    ];
+    const VOICED: &[&str] = &[
+        "g", "gy", "gw", "z", "j", "d", "dy", "b", "by", "v", "m", "my", "n", "ny", "r", "ry", "w",
+        "y",
+    ];
+    let first = phonemes.first().map_or("", |p| p.symbol.as_str());
+    let last = phonemes.last().map_or("", |p| p.symbol.as_str());
+    MoraSound {
+        close_vowel: matches!(last, "i" | "u" | "I" | "U"),
+        voiceless_onset: phonemes.len() > 1 && VOICELESS.contains(&first),
+        voiced_onset: phonemes.len() > 1 && VOICED.contains(&first),
+        special: matches!(last, "N" | "cl"),
+    }
 }
 
 /// At most 40 characters of `text` (an ellipsis marks a cut), for messages.

@@ -119,6 +119,7 @@ pub fn sentence(rng: &mut Lcg, n_bg: usize, question: bool) -> Sentence {
         shape: SentenceShape {
             breath_groups: bgs,
             phrases,
+            mora_sounds: Vec::new(),
             question,
             final_mora,
             n_frames,
