@@ -1109,8 +1109,8 @@ mod tests {
         };
         let (contour, used) = style.contour(&ling, &shape).unwrap();
         let plain = style.nonlinguistic.curve(&shape).unwrap();
-        for k in 0..n.len() {
-            assert!((used.values[k] - plain.values[k] - n[k]).abs() < 1e-12);
+        for ((u, p), x) in used.values.iter().zip(&plain.values).zip(&n) {
+            assert!((u - p - x).abs() < 1e-12);
         }
         let want =
             crate::generate_with_gains(&style.speaker, &ling, &g, &used, shape.n_frames).unwrap();
