@@ -13,6 +13,10 @@
 //! tau2(t) = A_L * [t + delta in a Low mora]  + max(-n(t), 0)
 //! ```
 //!
+//! A style's accent-phrase rules may scale each mora's force by a gain of its own
+//! ([`generate_with_gains`]: `A_H` and `A_L` times the mora's gain); [`generate`] is all
+//! gains 1.
+//!
 //! All logarithms are natural logarithms ("log-Hz"). `x1`, `x2`, `tau1`, `tau2`, `A_H`, `A_L`
 //! and `n` are in log-Hz; `w1`, `w2` in 1/s; times and `delta` in seconds. Both channels are
 //! critically damped, so the response to a unit step of force starting at `t = 0` is

@@ -8,7 +8,8 @@
 //!   lead) and a free, smooth non-linguistic curve `n(t)` (piecewise linear, knots every
 //!   [`FitOptions::knot_spacing_s`]).
 //! - [`fit_style`]: SEVERAL utterances of one speaker; one [`Style`] (speaker constants plus
-//!   the structural rules of [`NonLinguisticParams`]) shared by all, so it applies to new text.
+//!   the structural rules of [`NonLinguisticParams`], and by default the accent-phrase rules
+//!   of [`omokage_f0model::style::PhraseRules`]) shared by all, so it applies to new text.
 //!   [`evaluate_style`] predicts without fitting; [`cross_validate`] measures transfer.
 //!
 //! # Method
@@ -30,6 +31,16 @@
 //! [`omokage_f0model::generate`] and the report is computed from that contour. Everything is
 //! deterministic; a singular system gets a diagonal safeguard (and a tiny ridge toward the
 //! prior is always present), so nothing is NaN.
+//!
+//! The accent-phrase rules are fitted last, at the rates and lead the plain rules found: a
+//! rise (fall) gain coefficient times `A_H` (`A_L`) is one more linear unknown whose column
+//! is the channel's response to the feature's value on each High (Low) mora
+//! ([`omokage_f0model::mora_response`]), a level coefficient one more component of `n`.
+//! They are solved with the amplitudes and plain rules by the same IRLS, every phrase
+//! coefficient under a ridge toward 0 of weight `shrinkage / utterances`; with
+//! [`PhraseFit::Auto`] the shrinkage (or none of the rules) is the one of
+//! [`PHRASE_SHRINKAGE_GRID`] that predicts held-out utterances best in a cross-validation
+//! at the same rates.
 //!
 //! # Identifiability
 //!
