@@ -1050,16 +1050,41 @@ pub fn cross_validate_with(utts: &[Utterance], folds: usize, opts: &FitOptions) 
     }
     let k = folds.clamp(2, utts.len());
     let mut reports: Vec<Option<FitReport>> = vec![None; utts.len()];
-    for fold in 0..k {
+    // The folds are independent: fitted on up to as many threads as there are cores.
+    let fold_fit = |fold: usize| {
         let train: Vec<Utterance> = utts
             .iter()
             .enumerate()
             .filter(|(i, _)| i % k != fold)
             .map(|(_, u)| u.clone())
             .collect();
-        let fitted = fit_style(&train, opts);
+        fit_style(&train, opts)
+    };
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, k);
+    let fitted: Vec<Result<(Style, Vec<FitReport>), FitError>> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|t| {
+                let fold_fit = &fold_fit;
+                scope.spawn(move || {
+                    (t..k)
+                        .step_by(threads)
+                        .map(|fold| (fold, fold_fit(fold)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        let mut all: Vec<_> = workers
+            .into_iter()
+            .flat_map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect();
+        all.sort_by_key(|(fold, _)| *fold);
+        all.into_iter().map(|(_, r)| r).collect()
+    });
+    for (fold, fitted) in fitted.iter().enumerate() {
         for (i, u) in utts.iter().enumerate().filter(|(i, _)| i % k == fold) {
-            reports[i] = Some(match &fitted {
+            reports[i] = Some(match fitted {
                 Ok((style, _)) => evaluate_style_with(style, u, &opts.reliability),
                 Err(e) => FitReport::invalid(u.n_frames, format!("fold {fold}: {e}")),
             });
