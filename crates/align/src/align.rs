@@ -103,9 +103,10 @@ pub struct AlignConfig {
     /// Quiet padding [`align_audio`] puts before and after the recording, seconds (0 =
     /// none). The reference is our synthesis, which starts and ends in silence; a recording
     /// cut tight to the speech has none, and the path then pays for matching the
-    /// reference's silence to speech (on 19 neural-voice recordings that start within
-    /// 50 ms of their first sound, 18 failed the free-match checks without padding and none
-    /// with it). Times in the result are on the recording as given. Default 0.25.
+    /// reference's silence to speech (of 19 neural-voice recordings that start within
+    /// 50 ms of their first sound, 18 failed the free-match checks without padding and 2
+    /// with it; our own speech cut tight fails without it). Times in the result are on the
+    /// recording as given. Default 0.25.
     pub edge_pad_s: f64,
     /// Least reference length of one chunk of [`align_long`](crate::align_long), seconds.
     /// Default 15 (a window of two chunks, about 30 s of reference against up to 75 s of

@@ -360,3 +360,84 @@ fn mismatched_text_silence_and_noise_are_unreliable() {
         "{err}"
     );
 }
+
+/// A recording cut tight to its speech (no silence before the first sound or after the
+/// last, as a trimmed recording or a neural voice gives): with the default edge padding it
+/// aligns as well as with its silences and passes every check.
+#[test]
+fn a_recording_cut_tight_to_its_speech_aligns() {
+    let mut errors = Vec::new();
+    let mut reliable = true;
+    let mut reliable_unpadded = true;
+    for text in SENTENCES {
+        let reference = say(mei(), "mei", text, 1.0, 0.0);
+        let rec = say(nitech(), "nitech", text, 1.1, 0.0);
+        let phonemes = &rec.plan.phonemes;
+        // Cut off the leading and trailing silence (the first and last phoneme, `sil`).
+        let (first, last) = (&phonemes[0], &phonemes[phonemes.len() - 1]);
+        assert!(first.symbol == "sil" && last.symbol == "sil");
+        let rate = f64::from(rec.plan.sample_rate_hz);
+        let (a, b) = (
+            (first.end_s * rate) as usize,
+            (last.start_s * rate) as usize,
+        );
+        let cut = &samples(&rec)[a..b];
+        let offset = a as f64 / rate;
+        // The reference's boundaries between the two silences; the truth on the cut.
+        let ref_b: Vec<f64> = reference.plan.phonemes[1..reference.plan.phonemes.len() - 1]
+            .iter()
+            .map(|p| p.start_s)
+            .collect();
+        let truth: Vec<f64> = phonemes[1..phonemes.len() - 1]
+            .iter()
+            .map(|p| p.start_s - offset)
+            .collect();
+        let (m, c) = (MfccConfig::default(), AlignConfig::default());
+        let got = align_audio(
+            cut,
+            rec.plan.sample_rate_hz,
+            &samples(&reference),
+            48_000,
+            &ref_b,
+            &m,
+            &c,
+        )
+        .expect("align");
+        reliable &= got.report.reliable;
+        errors.extend(
+            got.boundaries_s
+                .iter()
+                .zip(&truth)
+                .map(|(e, t)| (e - t).abs() * 1000.0),
+        );
+        let unpadded = AlignConfig {
+            edge_pad_s: 0.0,
+            ..AlignConfig::default()
+        };
+        let plain = align_audio(
+            cut,
+            rec.plan.sample_rate_hz,
+            &samples(&reference),
+            48_000,
+            &ref_b,
+            &m,
+            &unpadded,
+        )
+        .expect("align");
+        reliable_unpadded &= plain.report.reliable;
+        assert!(
+            got.boundaries_s
+                .iter()
+                .all(|&t| (0.0..=cut.len() as f64 / rate).contains(&t))
+        );
+    }
+    errors.sort_by(f64::total_cmp);
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    eprintln!(
+        "cut tight, nitech at 1.1 against mei: mean {mean:.1} ms, p90 {:.1} ms; reliable \
+         {reliable} (without padding {reliable_unpadded})",
+        percentile(&errors, 0.9)
+    );
+    assert!(reliable, "a tight recording was judged unreliable");
+    assert!(mean < 15.0, "mean boundary error {mean:.1} ms");
+}
