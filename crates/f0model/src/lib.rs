@@ -52,6 +52,60 @@
 //! analysis-by-synthesis fitter can solve the amplitudes by least squares, and
 //! [`frame_response`] gives a channel's response to any per-frame force (e.g. one basis function
 //! of a parametrised `n`).
+//!
+//! # Example
+//!
+//! The F0 of a flat accent phrase, 「さくらが」 (L H H H), 0.15 s a mora, under a style whose
+//! accent-phrase rules raise the phrase's first High mora by 20 %:
+//!
+//! ```
+//! use omokage_f0model::style::{
+//!     AccentPhraseShape, BreathGroupShape, PhraseCoefficients, PhraseRules, SentenceShape,
+//!     Span, Style,
+//! };
+//! use omokage_f0model::{LinguisticInput, Mora, Tone};
+//!
+//! let tones = [Tone::Low, Tone::High, Tone::High, Tone::High];
+//! let moras: Vec<Mora> = tones
+//!     .iter()
+//!     .enumerate()
+//!     .map(|(i, &tone)| Mora {
+//!         start_s: 0.1 + 0.15 * i as f64,
+//!         end_s: 0.1 + 0.15 * (i + 1) as f64,
+//!         tone,
+//!     })
+//!     .collect();
+//! let span = Span { start_s: 0.1, end_s: 0.7 };
+//! let shape = SentenceShape {
+//!     breath_groups: vec![BreathGroupShape { span, accent_phrases: vec![span] }],
+//!     phrases: vec![AccentPhraseShape {
+//!         moras: 0..4,
+//!         accent: 0,
+//!         breath_group: 0,
+//!         ends_with_particle: true,
+//!     }],
+//!     mora_sounds: Vec::new(),
+//!     question: false,
+//!     final_mora: Some(Span { start_s: 0.55, end_s: 0.7 }),
+//!     n_frames: 180, // 0.9 s of 5 ms frames
+//! };
+//! let ling = LinguisticInput::new(moras)?;
+//! let plain = Style::default();
+//! let lively = Style {
+//!     phrases: PhraseRules {
+//!         rise_gain: PhraseCoefficients { first_high: 0.2, ..Default::default() },
+//!         ..Default::default()
+//!     },
+//!     ..Style::default()
+//! };
+//! let (a, _) = plain.contour(&ling, &shape)?;
+//! let (b, _) = lively.contour(&ling, &shape)?;
+//! // Frame 70 (0.35 s) is in the first High mora: higher with the rule.
+//! assert!(b.f0_hz(70) > a.f0_hz(70));
+//! // Before the first mora's force starts (0.1 s minus the lead) both agree.
+//! assert!((b.f0_hz(10) - a.f0_hz(10)).abs() < 1e-9);
+//! # Ok::<(), omokage_f0model::F0Error>(())
+//! ```
 
 use serde::{Deserialize, Serialize};
 

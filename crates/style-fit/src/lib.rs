@@ -42,6 +42,55 @@
 //! [`PHRASE_SHRINKAGE_GRID`] that predicts held-out utterances best in a cross-validation
 //! at the same rates.
 //!
+//! # Example
+//!
+//! One utterance of F0 made by the model itself (4 moras L H H L of 0.15 s, every mora's
+//! second half its vowel), fitted back:
+//!
+//! ```
+//! use omokage_f0model::style::SentenceShape;
+//! use omokage_f0model::{
+//!     LinguisticInput, Mora, NonLinguisticInput, SpeakerParams, Tone, generate,
+//! };
+//! use omokage_style_fit::{FitOptions, Utterance, fit_utterance, voiced_vowel_mask};
+//!
+//! let tones = [Tone::Low, Tone::High, Tone::High, Tone::Low];
+//! let moras: Vec<Mora> = tones
+//!     .iter()
+//!     .enumerate()
+//!     .map(|(i, &tone)| Mora {
+//!         start_s: 0.1 + 0.15 * i as f64,
+//!         end_s: 0.1 + 0.15 * (i + 1) as f64,
+//!         tone,
+//!     })
+//!     .collect();
+//! let vowels: Vec<(f64, f64, bool)> =
+//!     moras.iter().map(|m| (m.start_s + 0.05, m.end_s, true)).collect();
+//! let n_frames = 160;
+//! let linguistic = LinguisticInput::new(moras)?;
+//! let truth = SpeakerParams { base_f0_hz: 160.0, ..SpeakerParams::default() };
+//! let f0 = generate(&truth, &linguistic, &NonLinguisticInput::zeros(n_frames), n_frames)?
+//!     .f0_hz_all();
+//! let utterance = Utterance {
+//!     linguistic,
+//!     shape: SentenceShape {
+//!         breath_groups: Vec::new(),
+//!         phrases: Vec::new(),
+//!         mora_sounds: Vec::new(),
+//!         question: false,
+//!         final_mora: None,
+//!         n_frames,
+//!     },
+//!     n_frames,
+//!     voiced_vowel: voiced_vowel_mask(&vowels, &f0),
+//!     observed_f0_hz: f0,
+//!     model_voiced: None,
+//! };
+//! let fit = fit_utterance(&utterance, &FitOptions::default())?;
+//! assert!(fit.report.mean_abs_rel_dev_pct < 1.0, "{:?}", fit.report);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! # Identifiability
 //!
 //! - A constant part of `n` acts like a change of `ln Fb` (once the channel has settled, which it
