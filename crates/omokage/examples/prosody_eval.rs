@@ -8,8 +8,14 @@
 //! our synthesis), then styles are learned on the first 3, 5, 10 and 20 of sentences 01-20,
 //! with the plain rules and with the accent-phrase rules, and each predicts sentences 21-30
 //! on their own (aligned) timing. Printed per speaker and training size: mean absolute
-//! relative deviation (%) and RMSE (cents) over the held-out voiced vowel frames, and the
-//! seconds the 20-sentence fit took.
+//! relative deviation (%) and RMSE (cents) over the held-out voiced vowel frames, the seconds
+//! the fit took, the new style's figure on its own training sentences and the shrinkage
+//! its cross-validation chose.
+//!
+//! For experiments: `REFERENCE=nitech` aligns against the male voice (default mei),
+//! `MAX_RATE=R` raises the rates' upper bound to R /s, `SHOW_STYLE=1` prints the styles
+//! learned from 20 sentences, `DIAGNOSE=1` each held-out sentence's error with and without
+//! its mean offset.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
