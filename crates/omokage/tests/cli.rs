@@ -297,6 +297,14 @@ fn analyze_prints_named_figures_and_learn_prints_a_script() {
     for name in ["two#1", "two#2", "one"] {
         assert!(table.contains(name), "{name} missing from\n{table}");
     }
+    // Held-out figures first, and the advice to record more: 3 sentences is too few for
+    // the accent-phrase rules.
+    assert!(table.contains("held-out %"), "{table}");
+    let advice = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        advice.contains("only 3 sentence(s)") && advice.contains("accent-phrase rules"),
+        "{advice}"
+    );
     assert!(
         std::fs::read_to_string(&style)
             .unwrap()
