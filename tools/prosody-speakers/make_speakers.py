@@ -2,7 +2,8 @@
 """Build a corpus of Japanese test speakers whose prosody does not come from omokage's voices.
 
 The corpus is for measuring how well a learned pitch style predicts pitch on new sentences:
-learn a style from sentences 01-20 of a speaker, then predict 21-40. Both halves have a
+learn a style from sentences 01-20 of a speaker, then predict 21-30 (as the prosody_eval
+example does; 31-40 are kept in reserve). Both halves have a
 similar mix of statements, questions, sentence-final ね/よ, commas and numbers.
 
 Usage:
