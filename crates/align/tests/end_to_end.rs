@@ -392,17 +392,20 @@ fn a_recording_cut_tight_to_its_speech_aligns() {
             .iter()
             .map(|p| p.start_s - offset)
             .collect();
-        let (m, c) = (MfccConfig::default(), AlignConfig::default());
-        let got = align_audio(
-            cut,
-            rec.plan.sample_rate_hz,
-            &samples(&reference),
-            48_000,
-            &ref_b,
-            &m,
-            &c,
-        )
-        .expect("align");
+        let reference_samples = samples(&reference);
+        let run = |config: &AlignConfig| {
+            align_audio(
+                cut,
+                rec.plan.sample_rate_hz,
+                &reference_samples,
+                48_000,
+                &ref_b,
+                &MfccConfig::default(),
+                config,
+            )
+            .expect("align")
+        };
+        let got = run(&AlignConfig::default());
         reliable &= got.report.reliable;
         errors.extend(
             got.boundaries_s
@@ -410,20 +413,10 @@ fn a_recording_cut_tight_to_its_speech_aligns() {
                 .zip(&truth)
                 .map(|(e, t)| (e - t).abs() * 1000.0),
         );
-        let unpadded = AlignConfig {
+        let plain = run(&AlignConfig {
             edge_pad_s: 0.0,
             ..AlignConfig::default()
-        };
-        let plain = align_audio(
-            cut,
-            rec.plan.sample_rate_hz,
-            &samples(&reference),
-            48_000,
-            &ref_b,
-            &m,
-            &unpadded,
-        )
-        .expect("align");
+        });
         reliable_unpadded &= plain.report.reliable;
         assert!(
             got.boundaries_s

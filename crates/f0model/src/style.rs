@@ -374,8 +374,14 @@ impl Style {
     ) -> Result<(Contour, NonLinguisticInput)> {
         self.validate()?;
         let mut n = self.nonlinguistic.curve(shape)?;
-        self.phrases.add_levels(linguistic, shape, &mut n.values)?;
-        let gains = self.phrases.gains(linguistic, shape)?;
+        if self.phrases.is_neutral() {
+            let contour = crate::generate(&self.speaker, linguistic, &n, shape.n_frames)?;
+            return Ok((contour, n));
+        }
+        let features = mora_features(linguistic, shape)?;
+        self.phrases
+            .add_levels_of(linguistic, &features, &mut n.values);
+        let gains = self.phrases.gains_of(linguistic, &features);
         let contour =
             crate::generate_with_gains(&self.speaker, linguistic, &gains, &n, shape.n_frames)?;
         Ok((contour, n))
@@ -662,11 +668,19 @@ impl PhraseRules {
     /// The force gain of every mora of `linguistic` (dimensionless, clamped to
     /// [`MORA_GAIN_RANGE`]); 1 for moras outside every phrase of `shape`.
     pub fn gains(&self, linguistic: &LinguisticInput, shape: &SentenceShape) -> Result<Vec<f64>> {
-        let features = mora_features(linguistic, shape)?;
-        Ok(linguistic
+        Ok(self.gains_of(linguistic, &mora_features(linguistic, shape)?))
+    }
+
+    /// [`PhraseRules::gains`] from the moras' features (one per mora).
+    fn gains_of(
+        &self,
+        linguistic: &LinguisticInput,
+        features: &[[f64; N_PHRASE_FEATURES]],
+    ) -> Vec<f64> {
+        linguistic
             .moras
             .iter()
-            .zip(&features)
+            .zip(features)
             .map(|(m, f)| {
                 let c = match m.tone {
                     crate::Tone::High => &self.rise_gain,
@@ -674,7 +688,7 @@ impl PhraseRules {
                 };
                 (1.0 + c.apply(f)).clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1)
             })
-            .collect())
+            .collect()
     }
 
     /// Adds the levels to `n` (log-Hz per frame): each mora's over its interval.
@@ -687,11 +701,20 @@ impl PhraseRules {
         if self.level == PhraseCoefficients::default() {
             return Ok(());
         }
-        let features = mora_features(linguistic, shape)?;
-        for (m, f) in linguistic.moras.iter().zip(&features) {
+        self.add_levels_of(linguistic, &mora_features(linguistic, shape)?, n);
+        Ok(())
+    }
+
+    /// [`PhraseRules::add_levels`] from the moras' features (one per mora).
+    fn add_levels_of(
+        &self,
+        linguistic: &LinguisticInput,
+        features: &[[f64; N_PHRASE_FEATURES]],
+        n: &mut [f64],
+    ) {
+        for (m, f) in linguistic.moras.iter().zip(features) {
             add_over(m.start_s, m.end_s, self.level.apply(f), n);
         }
-        Ok(())
     }
 }
 

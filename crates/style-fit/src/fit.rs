@@ -595,6 +595,40 @@ pub fn fit_utterance(utt: &Utterance, opts: &FitOptions) -> Result<UtteranceFit,
 /// Order of the rule parameters among the linear unknowns (after `ln Fb`, `A_H`, `A_L`).
 const RULES: usize = 6;
 
+/// Appends the bounds and starting values of the plain rule parameters (in the order of
+/// [`rule_values`]): each within its range of `opts.ranges`, starting at `start`'s value
+/// (clamped into it), except `phrase_start`, held at the prior's value unless
+/// [`FitOptions::fit_phrase_start`].
+fn push_rule_bounds(
+    start: &NonLinguisticParams,
+    opts: &FitOptions,
+    lower: &mut Vec<f64>,
+    upper: &mut Vec<f64>,
+    theta0: &mut Vec<f64>,
+) {
+    let r = &opts.ranges;
+    let ranges = [
+        r.phrase_start,
+        r.declination_per_s,
+        r.later_phrase_step,
+        r.accent_phrase_reset,
+        r.final_lowering,
+        r.question_rise,
+    ];
+    let prior = rule_values(&opts.prior.nonlinguistic);
+    for (j, (v, range)) in rule_values(start).into_iter().zip(ranges).enumerate() {
+        if j == 0 && !opts.fit_phrase_start {
+            lower.push(prior[0]);
+            upper.push(prior[0]);
+            theta0.push(prior[0]);
+        } else {
+            lower.push(range.0);
+            upper.push(range.1);
+            theta0.push(v.clamp(range.0, range.1));
+        }
+    }
+}
+
 fn rule_values(p: &NonLinguisticParams) -> [f64; RULES] {
     [
         p.phrase_start,
@@ -661,32 +695,16 @@ pub fn fit_style(
 
     let p = N_SPEAKER + RULES;
     let (slo, shi) = speaker_bounds(r);
-    let rule_ranges = [
-        r.phrase_start,
-        r.declination_per_s,
-        r.later_phrase_step,
-        r.accent_phrase_reset,
-        r.final_lowering,
-        r.question_rise,
-    ];
     let mut lower = slo.to_vec();
     let mut upper = shi.to_vec();
     let mut theta0 = speaker_prior(&prior.speaker, r).to_vec();
-    for (j, (v, range)) in rule_values(&prior.nonlinguistic)
-        .iter()
-        .zip(rule_ranges)
-        .enumerate()
-    {
-        if j == 0 && !opts.fit_phrase_start {
-            lower.push(*v);
-            upper.push(*v);
-            theta0.push(*v);
-        } else {
-            lower.push(range.0);
-            upper.push(range.1);
-            theta0.push(v.clamp(range.0, range.1));
-        }
-    }
+    push_rule_bounds(
+        &prior.nonlinguistic,
+        opts,
+        &mut lower,
+        &mut upper,
+        &mut theta0,
+    );
     let mut pen = vec![0.0; p * p];
     let mut q = vec![0.0; p];
     for i in 0..p {
@@ -861,25 +879,13 @@ fn fit_phrases(
         upper.extend(std::iter::repeat_n(force, 2 * N_PHRASE_FEATURES));
         theta0.extend(std::iter::repeat_n(0.0, 2 * N_PHRASE_FEATURES));
     }
-    let rule_ranges = [
-        r.phrase_start,
-        r.declination_per_s,
-        r.later_phrase_step,
-        r.accent_phrase_reset,
-        r.final_lowering,
-        r.question_rise,
-    ];
-    for (j, (v, range)) in rule_values(&base.nonlinguistic)
-        .iter()
-        .zip(rule_ranges)
-        .enumerate()
-    {
-        let held = j == 0 && !opts.fit_phrase_start;
-        let prior = rule_values(&opts.prior.nonlinguistic)[j];
-        lower.push(if held { prior } else { range.0 });
-        upper.push(if held { prior } else { range.1 });
-        theta0.push(if held { prior } else { *v });
-    }
+    push_rule_bounds(
+        &base.nonlinguistic,
+        opts,
+        &mut lower,
+        &mut upper,
+        &mut theta0,
+    );
     if with {
         lower.extend(std::iter::repeat_n(-PHRASE_LEVEL_LIMIT, N_PHRASE_FEATURES));
         upper.extend(std::iter::repeat_n(PHRASE_LEVEL_LIMIT, N_PHRASE_FEATURES));

@@ -7,7 +7,7 @@ mod common;
 
 use common::{corpus, style_s};
 use omokage_f0model::style::{PhraseCoefficients, PhraseRules, Style};
-use omokage_style_fit::{FitOptions, FitReport, PhraseFit, evaluate_style, fit_style};
+use omokage_style_fit::{FitOptions, FitReport, PhraseFit, Utterance, evaluate_style, fit_style};
 
 fn phrasal() -> Style {
     Style {
@@ -31,9 +31,23 @@ fn phrasal() -> Style {
     }
 }
 
-fn held_out(style: &Style, test: &[omokage_style_fit::Utterance]) -> f64 {
+fn held_out(style: &Style, test: &[Utterance]) -> f64 {
     let r: Vec<FitReport> = test.iter().map(|u| evaluate_style(style, u)).collect();
     r.iter().map(|r| r.mean_abs_rel_dev_pct).sum::<f64>() / r.len() as f64
+}
+
+/// Styles learned from `train` with the plain rules and with the phrase rules, and their
+/// held-out figures on `test` (%).
+fn plain_and_rich(train: &[Utterance], test: &[Utterance]) -> (Style, Style, f64, f64) {
+    let plain_opts = FitOptions {
+        phrase_rules: PhraseFit::Off,
+        ..FitOptions::default()
+    };
+    let (plain, _) = fit_style(train, &plain_opts).unwrap();
+    let (rich, _) = fit_style(train, &FitOptions::default()).unwrap();
+    let (p, r) = (held_out(&plain, test), held_out(&rich, test));
+    eprintln!("held out: plain rules {p:.2} %, phrase rules {r:.2} %");
+    (plain, rich, p, r)
 }
 
 #[test]
@@ -41,14 +55,7 @@ fn phrase_rules_are_learned_and_predict_new_sentences() {
     let truth = phrasal();
     let train = corpus(&truth, 16, 11, 0.01);
     let test = corpus(&truth, 12, 12, 0.01);
-    let plain_opts = FitOptions {
-        phrase_rules: PhraseFit::Off,
-        ..FitOptions::default()
-    };
-    let (plain, _) = fit_style(&train, &plain_opts).unwrap();
-    let (rich, _) = fit_style(&train, &FitOptions::default()).unwrap();
-    let (p, r) = (held_out(&plain, &test), held_out(&rich, &test));
-    eprintln!("held out: plain rules {p:.2} %, phrase rules {r:.2} %");
+    let (plain, rich, p, r) = plain_and_rich(&train, &test);
     eprintln!("{:?}", rich.phrases);
     assert!(plain.phrases.is_neutral());
     // The noise floor of 1 % jitter is 0.8 %.
@@ -65,14 +72,7 @@ fn without_phrase_effects_the_rules_stay_small_and_do_no_harm() {
     let truth = style_s();
     let train = corpus(&truth, 12, 21, 0.01);
     let test = corpus(&truth, 8, 22, 0.01);
-    let plain_opts = FitOptions {
-        phrase_rules: PhraseFit::Off,
-        ..FitOptions::default()
-    };
-    let (plain, _) = fit_style(&train, &plain_opts).unwrap();
-    let (rich, _) = fit_style(&train, &FitOptions::default()).unwrap();
-    let (p, r) = (held_out(&plain, &test), held_out(&rich, &test));
-    eprintln!("held out: plain rules {p:.2} %, phrase rules {r:.2} %");
+    let (_, rich, p, r) = plain_and_rich(&train, &test);
     assert!(r < p + 0.1, "plain {p:.2} %, phrase rules {r:.2} %");
     for c in [rich.phrases.rise_gain, rich.phrases.fall_gain] {
         for v in c.to_array() {
