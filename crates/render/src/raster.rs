@@ -343,7 +343,14 @@ impl Renderer {
 /// The triangle loop: clipping, then rasterization. Compiled twice (below) so that CPUs
 /// with AVX2 and FMA get code that uses them.
 #[inline(always)]
-fn triangles(ctx: &mut Ctx, mesh: &Mesh, verts: &[VertBox], samplers: &[Sampler], w: f32, h: f32) {
+fn triangles<const SIMD: bool>(
+    ctx: &mut Ctx,
+    mesh: &Mesh,
+    verts: &[VertBox],
+    samplers: &[Sampler],
+    w: f32,
+    h: f32,
+) {
     for (t, tri) in mesh.triangles.iter().enumerate() {
         let m = mesh.material.map_or(0, |m| m[t] as usize);
         let sampler = &samplers[m];
@@ -358,7 +365,7 @@ fn triangles(ctx: &mut Ctx, mesh: &Mesh, verts: &[VertBox], samplers: &[Sampler]
             continue;
         }
         if any == 0 {
-            raster_triangle(ctx, [v[0].screen, v[1].screen, v[2].screen], sampler);
+            raster_triangle::<SIMD>(ctx, [v[0].screen, v[1].screen, v[2].screen], sampler);
             continue;
         }
         if v[0].out & v[1].out & v[2].out != 0 {
@@ -378,7 +385,7 @@ fn triangles(ctx: &mut Ctx, mesh: &Mesh, verts: &[VertBox], samplers: &[Sampler]
         for k in 1..count - 1 {
             let s1 = project(&poly[k], w, h);
             let s2 = project(&poly[k + 1], w, h);
-            raster_triangle(ctx, [s0, s1, s2], sampler);
+            raster_triangle::<SIMD>(ctx, [s0, s1, s2], sampler);
         }
     }
 }
@@ -391,7 +398,7 @@ fn triangles_generic(
     w: f32,
     h: f32,
 ) {
-    triangles(ctx, mesh, verts, samplers, w, h);
+    triangles::<false>(ctx, mesh, verts, samplers, w, h);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -404,7 +411,7 @@ fn triangles_avx2(
     w: f32,
     h: f32,
 ) {
-    triangles(ctx, mesh, verts, samplers, w, h);
+    triangles::<true>(ctx, mesh, verts, samplers, w, h);
 }
 
 fn validate(mesh: &Mesh, textures: &[&Texture]) -> Result<(), RenderError> {
@@ -599,7 +606,7 @@ fn edge(a: &ScreenVert, b: &ScreenVert, px: i64, py: i64) -> (i64, i64, i64) {
 }
 
 #[inline(always)]
-fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
+fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
     let [a, mut b, mut c] = s;
     let mut area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
     if area == 0 {
@@ -676,7 +683,9 @@ fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
         lights,
         enc: ctx.enc,
     };
+    let planes = Planes { org, ddx, ddy };
     let batch = &mut *ctx.batch;
+    batch.n = 0;
     let mut pixels = 0usize;
     let cols = x1 - x0 + 1;
     let steps = [sx0, sx1, sx2];
@@ -691,27 +700,27 @@ fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
         };
         hint = k0;
         let fy = (j - y0) as f32;
-        let mut row = [0.0f32; NA + 2];
-        for k in 0..NA + 2 {
-            row[k] = org[k] + ddy[k] * fy;
-        }
+        let row_z = org[0] + ddy[0] * fy;
+        let row_iw = org[1] + ddy[1] * fy;
         let base = j as usize * wid + x0 as usize;
-        batch.n = 0;
-        // Pass 1: the covered pixels of the row that are nearer than what is there.
+        // The covered pixels of the row that are nearer than what is there join the
+        // triangle's batch (its pixels never overlap, so depth is written when shaded).
         let mut k = k0;
         while k < cols && (e0 | e1 | e2) >= 0 {
             let fx = k as f32;
             let idx = base + k as usize;
-            let z = row[0] + ddx[0] * fx;
-            let iw = row[1] + ddx[1] * fx;
+            let z = row_z + ddx[0] * fx;
+            let iw = row_iw + ddx[1] * fx;
             if z < ctx.depth[idx] && iw > 0.0 {
                 let n = batch.n;
                 batch.idx[n] = idx;
                 batch.fx[n] = fx;
+                batch.fy[n] = fy;
                 batch.z[n] = z;
                 batch.n = n + 1;
                 if n + 1 == CHUNK {
-                    pixels += shade(batch, &row, &ddx, sampler, &shading, ctx.color, ctx.depth);
+                    pixels +=
+                        shade::<SIMD>(batch, &planes, sampler, &shading, ctx.color, ctx.depth);
                     batch.n = 0;
                 }
             }
@@ -720,9 +729,9 @@ fn raster_triangle(ctx: &mut Ctx, s: [ScreenVert; 3], sampler: &Sampler) {
             e2 += sx2;
             k += 1;
         }
-        if batch.n > 0 {
-            pixels += shade(batch, &row, &ddx, sampler, &shading, ctx.color, ctx.depth);
-        }
+    }
+    if batch.n > 0 {
+        pixels += shade::<SIMD>(batch, &planes, sampler, &shading, ctx.color, ctx.depth);
     }
     ctx.stats.pixels += pixels;
 }
@@ -784,13 +793,17 @@ fn find_span_start(e: [i64; 3], s: [i64; 3], cols: i64, hint: i64) -> Option<(i6
 
 /// Pixels per shading batch.
 const CHUNK: usize = 64;
+// The AVX2 shader reads the batch eight pixels at a time.
+const _: () = assert!(CHUNK % 8 == 0);
 
-/// Pixels of one row waiting to be shaded; kept by the renderer so nothing is allocated
+/// Pixels of one triangle waiting to be shaded; kept by the renderer so nothing is allocated
 /// or zeroed per row or frame.
 struct Batch {
     n: usize,
     idx: [usize; CHUNK],
+    /// Pixel offsets from the triangle's first pixel centre (columns, rows).
     fx: [f32; CHUNK],
+    fy: [f32; CHUNK],
     z: [f32; CHUNK],
     uv: [[f32; 2]; CHUNK],
     /// w (1 / the interpolated 1 / w) per pixel.
@@ -810,6 +823,7 @@ impl Batch {
             n: 0,
             idx: [0; CHUNK],
             fx: [0.0; CHUNK],
+            fy: [0.0; CHUNK],
             z: [0.0; CHUNK],
             uv: [[0.0; 2]; CHUNK],
             w: [0.0; CHUNK],
@@ -852,14 +866,51 @@ struct Shading<'a> {
     enc: &'a [u8; ENCODE_SIZE],
 }
 
-/// Shades a batch in passes whose iterations are independent (texture coordinates, texture
-/// samples, lighting and output), so the CPU overlaps neighbouring pixels. Returns the
-/// number of pixels written.
+/// A triangle's attribute planes over the screen: the value at its first pixel centre and
+/// the steps per pixel in x and in y. Index 0 = depth, 1 = 1/w, 2.. = attributes / w.
+struct Planes {
+    org: [f32; NA + 2],
+    ddx: [f32; NA + 2],
+    ddy: [f32; NA + 2],
+}
+
+impl Planes {
+    /// Attribute `k` at pixel offset `(fx, fy)`: the row's value, then the step along it
+    /// (the order both shaders keep, so that they agree to the bit).
+    #[inline(always)]
+    fn at(&self, k: usize, fx: f32, fy: f32) -> f32 {
+        (self.org[k] + self.ddy[k] * fy) + self.ddx[k] * fx
+    }
+}
+
+/// Shades the batch's pixels and writes those whose texture is opaque enough; returns how
+/// many were written. With `SIMD` (only instantiated where AVX2 and FMA were detected)
+/// eight pixels at a time, with the same arithmetic in the same order as the scalar
+/// shader, so both write the same bytes.
 #[inline(always)]
-fn shade(
+fn shade<const SIMD: bool>(
     b: &mut Batch,
-    row: &[f32; NA + 2],
-    ddx: &[f32; NA + 2],
+    planes: &Planes,
+    sampler: &Sampler,
+    sh: &Shading,
+    color: &mut [u8],
+    depth: &mut [f32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        // SAFETY: `SIMD` is true only inside `triangles_avx2`, called after the CPU was
+        // found to have AVX2 and FMA.
+        return unsafe { simd::shade(b, planes, sampler, sh, color, depth) };
+    }
+    shade_scalar(b, planes, sampler, sh, color, depth)
+}
+
+/// The scalar shader: passes whose iterations are independent (texture coordinates,
+/// texture samples, lighting and output), so the CPU overlaps neighbouring pixels.
+#[inline(always)]
+fn shade_scalar(
+    b: &mut Batch,
+    planes: &Planes,
     sampler: &Sampler,
     sh: &Shading,
     color: &mut [u8],
@@ -867,10 +918,10 @@ fn shade(
 ) -> usize {
     let n = b.n.min(CHUNK);
     for k in 0..n {
-        let f = b.fx[k];
-        let w = 1.0 / (row[1] + ddx[1] * f);
+        let (fx, fy) = (b.fx[k], b.fy[k]);
+        let w = 1.0 / planes.at(1, fx, fy);
         b.w[k] = w;
-        b.uv[k] = [(row[2] + ddx[2] * f) * w, (row[3] + ddx[3] * f) * w];
+        b.uv[k] = [planes.at(2, fx, fy) * w, planes.at(3, fx, fy) * w];
     }
     for k in 0..n {
         b.tex[k] = sampler.sample(b.uv[k][0], b.uv[k][1]);
@@ -888,11 +939,11 @@ fn shade(
         if t[3] < 0.5 {
             continue;
         }
-        let f = b.fx[k];
+        let (fx, fy) = (b.fx[k], b.fy[k]);
         // The interpolated normal / w: only its direction matters.
-        let nx = row[4] + ddx[4] * f;
-        let ny = row[5] + ddx[5] * f;
-        let nz = row[6] + ddx[6] * f;
+        let nx = planes.at(4, fx, fy);
+        let ny = planes.at(5, fx, fy);
+        let nz = planes.at(6, fx, fy);
         let n2 = nx * nx + ny * ny + nz * nz;
         let inv = 1.0 / (n2 + 1e-30).sqrt();
         let dot = |d: [f32; 3]| fmax((nx * d[0] + ny * d[1] + nz * d[2]) * inv, 0.0);
@@ -902,8 +953,8 @@ fn shade(
         let s8 = s4 * s4;
         // Occlusion and specular / w, times w: the interpolated values.
         let w = b.w[k];
-        let occ = (row[7] + ddx[7] * f) * w;
-        let spec = ks * (row[8] + ddx[8] * f) * w * s8 * s8;
+        let occ = planes.at(7, fx, fy) * w;
+        let spec = ks * planes.at(8, fx, fy) * w * s8 * s8;
         let idx = b.idx[k];
         let p = &mut color[idx * 4..idx * 4 + 4];
         p[0] = encode(
@@ -923,6 +974,124 @@ fn shade(
         written += 1;
     }
     written
+}
+
+/// The shader eight pixels at a time (AVX2). Every step is the scalar shader's operation
+/// on eight lanes, unfused and in the same order: the two write the same bytes (tested).
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use std::arch::x86_64::*;
+
+    use super::{Batch, CHUNK, Planes, Shading};
+    use crate::texture::{ENCODE_SIZE, Sampler, round_small_avx2};
+
+    /// See [`super::shade`]. Safety: the CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn shade(
+        b: &mut Batch,
+        planes: &Planes,
+        sampler: &Sampler,
+        sh: &Shading,
+        color: &mut [u8],
+        depth: &mut [f32],
+    ) -> usize {
+        let n = b.n.min(CHUNK);
+        let li = &sh.lights;
+        let splat = _mm256_set1_ps;
+        let zero = _mm256_setzero_ps();
+        let one = splat(1.0);
+        let top = splat((ENCODE_SIZE - 1) as f32);
+        let mask = _mm256_set1_epi32((ENCODE_SIZE - 1) as i32);
+        let dir = |d: [f32; 3]| [splat(d[0]), splat(d[1]), splat(d[2])];
+        let (l, lf, lr, h) = (dir(li.key), dir(li.fill), dir(li.rim), dir(li.half));
+        let (kd, kf, kr, ka) = (
+            dir(li.diffuse),
+            dir(li.fill_colour),
+            dir(li.rim_colour),
+            dir(li.ambient),
+        );
+        let ks = splat(li.specular);
+        let mut written = 0;
+        let mut g = 0;
+        while g < n {
+            // Lanes past `n` hold stale offsets: shaded (every index stays in range) and
+            // never written.
+            // SAFETY: g + 8 <= CHUNK (CHUNK is a multiple of 8).
+            let fx = unsafe { _mm256_loadu_ps(b.fx.as_ptr().add(g)) };
+            let fy = unsafe { _mm256_loadu_ps(b.fy.as_ptr().add(g)) };
+            let at = |k: usize| {
+                _mm256_add_ps(
+                    _mm256_add_ps(
+                        splat(planes.org[k]),
+                        _mm256_mul_ps(splat(planes.ddy[k]), fy),
+                    ),
+                    _mm256_mul_ps(splat(planes.ddx[k]), fx),
+                )
+            };
+            let w = _mm256_div_ps(one, at(1));
+            let u = _mm256_mul_ps(at(2), w);
+            let v = _mm256_mul_ps(at(3), w);
+            // SAFETY: the CPU has AVX2 (this function's contract).
+            let t = unsafe { sampler.sample_avx2(u, v) };
+            let (nx, ny, nz) = (at(4), at(5), at(6));
+            let n2 = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(nx, nx), _mm256_mul_ps(ny, ny)),
+                _mm256_mul_ps(nz, nz),
+            );
+            let inv = _mm256_div_ps(one, _mm256_sqrt_ps(_mm256_add_ps(n2, splat(1e-30))));
+            let dot = |d: &[__m256; 3]| {
+                let s = _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(nx, d[0]), _mm256_mul_ps(ny, d[1])),
+                    _mm256_mul_ps(nz, d[2]),
+                );
+                // max(a, b) is `a > b ? a : b`, as the scalar `fmax`
+                _mm256_max_ps(_mm256_mul_ps(s, inv), zero)
+            };
+            let (ndl, ndf, ndr, ndh) = (dot(&l), dot(&lf), dot(&lr), dot(&h));
+            let s2 = _mm256_mul_ps(ndh, ndh);
+            let s4 = _mm256_mul_ps(s2, s2);
+            let s8 = _mm256_mul_ps(s4, s4);
+            let occ = _mm256_mul_ps(at(7), w);
+            let spec = _mm256_mul_ps(
+                _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(ks, at(8)), w), s8),
+                s8,
+            );
+            let mut codes = [[0i32; 8]; 3];
+            for c in 0..3 {
+                let light = _mm256_add_ps(
+                    _mm256_add_ps(
+                        _mm256_add_ps(ka[c], _mm256_mul_ps(kd[c], ndl)),
+                        _mm256_mul_ps(kf[c], ndf),
+                    ),
+                    _mm256_mul_ps(kr[c], ndr),
+                );
+                let lin = _mm256_mul_ps(occ, _mm256_add_ps(_mm256_mul_ps(t[c], light), spec));
+                // encode: min(max(l, 0), 1), scaled, rounded, masked
+                let lin = _mm256_mul_ps(_mm256_min_ps(_mm256_max_ps(lin, zero), one), top);
+                let code = _mm256_and_si256(round_small_avx2(lin), mask);
+                // SAFETY: an 8-lane store into an 8-element array.
+                unsafe { _mm256_storeu_si256(codes[c].as_mut_ptr().cast(), code) };
+            }
+            // drawn unless alpha < 0.5 (a NaN alpha is drawn, as in the scalar shader)
+            let drawn = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NLT_UQ>(t[3], splat(0.5)));
+            let lanes = (n - g).min(8);
+            for k in 0..lanes {
+                if drawn & (1 << k) == 0 {
+                    continue;
+                }
+                let idx = b.idx[g + k];
+                let p = &mut color[idx * 4..idx * 4 + 4];
+                p[0] = sh.enc[codes[0][k] as usize];
+                p[1] = sh.enc[codes[1][k] as usize];
+                p[2] = sh.enc[codes[2][k] as usize];
+                p[3] = 255;
+                depth[idx] = b.z[g + k];
+                written += 1;
+            }
+            g += 8;
+        }
+        written
+    }
 }
 
 impl Background {

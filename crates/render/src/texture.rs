@@ -319,6 +319,133 @@ impl<'a> Sampler<'a> {
     }
 }
 
+/// [`round_small`] on eight lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub(crate) fn round_small_avx2(t: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    _mm256_sub_epi32(
+        _mm256_castps_si256(_mm256_add_ps(t, _mm256_set1_ps(MAGIC))),
+        _mm256_set1_epi32(MAGIC.to_bits() as i32),
+    )
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Sampler<'_> {
+    /// [`Sampler::axis`] on eight lanes: both texel indices and the second one's weight.
+    #[target_feature(enable = "avx2,fma")]
+    fn axis_avx2(
+        &self,
+        c: std::arch::x86_64::__m256,
+        size: i32,
+        sizef: f32,
+    ) -> (
+        std::arch::x86_64::__m256i,
+        std::arch::x86_64::__m256i,
+        std::arch::x86_64::__m256,
+    ) {
+        use std::arch::x86_64::*;
+        let splat = _mm256_set1_ps;
+        // min(a, b) / max(a, b) are `a < b ? a : b` / `a > b ? a : b`, as fmin / fmax
+        let c = _mm256_min_ps(_mm256_max_ps(c, splat(-UV_LIMIT)), splat(UV_LIMIT));
+        let last = _mm256_set1_epi32(size - 1);
+        let (a, b, q) = if self.repeat {
+            // c - floor(c); c is bounded, so floor_i's own bounds change nothing
+            let r = round_small_avx2(c);
+            let rf = _mm256_cvtepi32_ps(r);
+            let below = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(c, rf));
+            let floor = _mm256_add_epi32(r, below);
+            let c = _mm256_sub_ps(c, _mm256_cvtepi32_ps(floor));
+            let scaled = _mm256_mul_ps(
+                _mm256_add_ps(_mm256_mul_ps(c, splat(sizef)), splat(0.5)),
+                splat(256.0),
+            );
+            let q = _mm256_sub_epi32(round_small_avx2(scaled), _mm256_set1_epi32(256));
+            let i = _mm256_srai_epi32::<8>(q);
+            let negative = _mm256_cmpgt_epi32(_mm256_setzero_si256(), i);
+            let a = _mm256_blendv_epi8(_mm256_min_epi32(i, last), last, negative);
+            let i1 = _mm256_add_epi32(i, _mm256_set1_epi32(1));
+            let wraps = _mm256_cmpgt_epi32(i1, last);
+            let b = _mm256_andnot_si256(wraps, _mm256_max_epi32(i1, _mm256_setzero_si256()));
+            (a, b, q)
+        } else {
+            let t = _mm256_min_ps(
+                _mm256_max_ps(
+                    _mm256_sub_ps(_mm256_mul_ps(c, splat(sizef)), splat(0.5)),
+                    splat(0.0),
+                ),
+                splat(sizef - 1.0),
+            );
+            let q = round_small_avx2(_mm256_mul_ps(t, splat(256.0)));
+            let i = _mm256_srai_epi32::<8>(q);
+            let b = _mm256_min_epi32(_mm256_add_epi32(i, _mm256_set1_epi32(1)), last);
+            (i, b, q)
+        };
+        let frac = _mm256_mul_ps(
+            _mm256_cvtepi32_ps(_mm256_and_si256(q, _mm256_set1_epi32(255))),
+            splat(1.0 / 256.0),
+        );
+        (a, b, frac)
+    }
+
+    /// [`Sampler::sample`] on eight lanes: linear-light R, G, B and alpha.
+    ///
+    /// Safety: the CPU must have AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn sample_avx2(
+        &self,
+        u: std::arch::x86_64::__m256,
+        v: std::arch::x86_64::__m256,
+    ) -> [std::arch::x86_64::__m256; 4] {
+        use std::arch::x86_64::*;
+        let (x0, x1, fx) = self.axis_avx2(u, self.w, self.wf);
+        let (y0, y1, fy) = self.axis_avx2(v, self.h, self.hf);
+        let width = _mm256_set1_epi32(self.w);
+        let row0 = _mm256_mullo_epi32(y0, width);
+        let row1 = _mm256_mullo_epi32(y1, width);
+        // Gathers are slow on some CPUs: each pixel's four texels are loaded whole (a
+        // texel is 16 bytes) and blended with its own weights, then the eight results
+        // are transposed into one vector per channel.
+        let mut taps = [[0i32; 8]; 4];
+        let mut weights = [[0f32; 8]; 2];
+        // SAFETY: 8-lane stores into 8-element arrays.
+        unsafe {
+            _mm256_storeu_si256(taps[0].as_mut_ptr().cast(), _mm256_add_epi32(row0, x0));
+            _mm256_storeu_si256(taps[1].as_mut_ptr().cast(), _mm256_add_epi32(row0, x1));
+            _mm256_storeu_si256(taps[2].as_mut_ptr().cast(), _mm256_add_epi32(row1, x0));
+            _mm256_storeu_si256(taps[3].as_mut_ptr().cast(), _mm256_add_epi32(row1, x1));
+            _mm256_storeu_ps(weights[0].as_mut_ptr(), fx);
+            _mm256_storeu_ps(weights[1].as_mut_ptr(), fy);
+        }
+        let texel = |i: i32| {
+            // SAFETY: the axes clamp or wrap every index into the texture, so `i` is a
+            // texel of `px` (its 4 floats are read).
+            unsafe { _mm_loadu_ps(self.px.as_ptr().add(i as usize).cast()) }
+        };
+        let blend = |k: usize| {
+            let (t00, t10) = (texel(taps[0][k]), texel(taps[1][k]));
+            let (t01, t11) = (texel(taps[2][k]), texel(taps[3][k]));
+            let (fx, fy) = (_mm_set1_ps(weights[0][k]), _mm_set1_ps(weights[1][k]));
+            let top = _mm_add_ps(t00, _mm_mul_ps(_mm_sub_ps(t10, t00), fx));
+            let bottom = _mm_add_ps(t01, _mm_mul_ps(_mm_sub_ps(t11, t01), fx));
+            _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), fy))
+        };
+        let pixel = |k: usize| _mm256_set_m128(blend(k + 4), blend(k));
+        let (a, b, c, d) = (pixel(0), pixel(1), pixel(2), pixel(3));
+        // [r g b a] of pixels (0 | 4), (1 | 5), (2 | 6), (3 | 7) -> r, g, b, a of 0..8
+        let rg01 = _mm256_unpacklo_ps(a, b);
+        let ba01 = _mm256_unpackhi_ps(a, b);
+        let rg23 = _mm256_unpacklo_ps(c, d);
+        let ba23 = _mm256_unpackhi_ps(c, d);
+        [
+            _mm256_shuffle_ps::<0x44>(rg01, rg23),
+            _mm256_shuffle_ps::<0xEE>(rg01, rg23),
+            _mm256_shuffle_ps::<0x44>(ba01, ba23),
+            _mm256_shuffle_ps::<0xEE>(ba01, ba23),
+        ]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
