@@ -794,7 +794,7 @@ fn find_span_start(e: [i64; 3], s: [i64; 3], cols: i64, hint: i64) -> Option<(i6
 /// Pixels per shading batch.
 const CHUNK: usize = 64;
 // The AVX2 shader reads the batch eight pixels at a time.
-const _: () = assert!(CHUNK % 8 == 0);
+const _: () = assert!(CHUNK.is_multiple_of(8));
 
 /// Pixels of one triangle waiting to be shaded; kept by the renderer so nothing is allocated
 /// or zeroed per row or frame.
