@@ -252,6 +252,21 @@ impl Renderer {
         transform: Mat4,
         options: &DrawOptions,
     ) -> Result<DrawStats, RenderError> {
+        self.draw_on(mesh, textures, camera, light, transform, options, true)
+    }
+
+    /// [`Renderer::draw_with`], with the AVX2 code only when `simd` (and the CPU has it).
+    #[allow(clippy::too_many_arguments)]
+    fn draw_on(
+        &mut self,
+        mesh: &Mesh,
+        textures: &[&Texture],
+        camera: &Camera,
+        light: &Light,
+        transform: Mat4,
+        options: &DrawOptions,
+        simd: bool,
+    ) -> Result<DrawStats, RenderError> {
         validate(mesh, textures)?;
         let [key, fill, rim] = light.unit_directions()?;
         let half = normalize3(crate::transform::add3(key, camera.toward_eye())).unwrap_or(key);
@@ -325,9 +340,7 @@ impl Renderer {
         let verts = &self.verts;
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if simd && has_avx2() {
                 // SAFETY: the CPU supports AVX2 and FMA, checked just above.
                 unsafe { triangles_avx2(&mut ctx, mesh, verts, &samplers, w, h) };
             } else {
@@ -335,9 +348,18 @@ impl Renderer {
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        triangles_generic(&mut ctx, mesh, verts, &samplers, w, h);
+        {
+            let _ = simd;
+            triangles_generic(&mut ctx, mesh, verts, &samplers, w, h);
+        }
         Ok(ctx.stats)
     }
+}
+
+/// Whether this CPU runs the AVX2 + FMA build of the triangle loop.
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// The triangle loop: clipping, then rasterization. Compiled twice (below) so that CPUs
@@ -1143,6 +1165,134 @@ fn stretch(t: &Texture, w: u32, h: u32, out: &mut [u8]) {
         for i in 0..w as usize {
             let o = (j * w as usize + i) * 4;
             out[o..o + 4].copy_from_slice(&stretched_pixel(t, w, h, i, j));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Wrap;
+
+    /// A small deterministic generator (xorshift) for the scenes below.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// A crumpled sphere under perspective, textured with noise (alpha on both sides of
+    /// the test's 0.5, uvs beyond 0..1) and lit by the studio lights: the AVX2 shader
+    /// writes exactly the scalar shader's bytes and depths, for both wrap modes, culled
+    /// and two-sided, and at a size whose rows do not fill the batch evenly.
+    #[test]
+    fn the_avx2_shader_writes_the_scalar_shaders_bytes() {
+        #[cfg(target_arch = "x86_64")]
+        if !has_avx2() {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "CI runs on CPUs with AVX2 and FMA; this one has not"
+            );
+            return;
+        }
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let (stacks, slices) = (24u32, 40u32);
+        let mut positions = Vec::new();
+        let mut uvs = Vec::new();
+        for s in 0..=stacks {
+            let theta = std::f32::consts::PI * s as f32 / stacks as f32;
+            for k in 0..=slices {
+                let phi = std::f32::consts::TAU * k as f32 / slices as f32;
+                let r = 1.0 + 0.08 * (rng.next() - 0.5);
+                positions.push([
+                    r * theta.sin() * phi.sin(),
+                    r * theta.cos(),
+                    r * theta.sin() * phi.cos(),
+                ]);
+                uvs.push([
+                    3.0 * k as f32 / slices as f32 - 1.0,
+                    2.2 * s as f32 / stacks as f32 - 0.6,
+                ]);
+            }
+        }
+        let id = |s: u32, k: u32| s * (slices + 1) + k;
+        let mut triangles = Vec::new();
+        for s in 0..stacks {
+            for k in 0..slices {
+                triangles.push([id(s, k), id(s + 1, k), id(s, k + 1)]);
+                triangles.push([id(s, k + 1), id(s + 1, k), id(s + 1, k + 1)]);
+            }
+        }
+        let occlusion: Vec<f32> = (0..positions.len())
+            .map(|_| 0.3 + 0.7 * rng.next())
+            .collect();
+        let specular: Vec<f32> = (0..positions.len()).map(|_| rng.next()).collect();
+        let (tw, th) = (37u32, 23u32);
+        let rgba: Vec<u8> = (0..tw * th * 4)
+            .map(|_| (rng.next() * 256.0) as u8)
+            .collect();
+        let mesh = Mesh {
+            positions: &positions,
+            normals: None,
+            uvs: &uvs,
+            triangles: &triangles,
+            material: None,
+            occlusion: Some(&occlusion),
+            specular: Some(&specular),
+        };
+        let camera = Camera::perspective([0.5, 0.3, 2.5], [0.0; 3], [0.0, 1.0, 0.0], 0.9);
+        let turn = crate::transform::rotate_y(0.3);
+        for wrap in [Wrap::Clamp, Wrap::Repeat] {
+            let texture = Texture::new(tw, th, rgba.clone()).unwrap().with_wrap(wrap);
+            for cull in [true, false] {
+                let options = DrawOptions {
+                    cull_back_faces: cull,
+                };
+                let frames = [true, false].map(|simd| {
+                    let mut r = Renderer::new(203, 157).unwrap();
+                    r.clear(&Background::Color([9, 8, 7, 255]));
+                    let stats = r
+                        .draw_on(
+                            &mesh,
+                            &[&texture],
+                            &camera,
+                            &Light::studio(),
+                            turn,
+                            &options,
+                            simd,
+                        )
+                        .unwrap();
+                    assert!(
+                        stats.pixels > 4000,
+                        "{wrap:?}: only {} pixels",
+                        stats.pixels
+                    );
+                    r
+                });
+                let scalar = frames[1].image().to_vec();
+                let simd = frames[0].image();
+                let differ = simd.iter().zip(&scalar).filter(|(a, b)| a != b).count();
+                assert_eq!(differ, 0, "{wrap:?}, cull {cull}: {differ} bytes differ");
+                let depth_differ = frames[0]
+                    .depth()
+                    .iter()
+                    .zip(frames[1].depth())
+                    .filter(|(a, b)| a.to_bits() != b.to_bits())
+                    .count();
+                assert_eq!(depth_differ, 0, "{wrap:?}, cull {cull}: depths differ");
+                // some texels are cut out by their alpha: the background shows through
+                let bg = frames[1]
+                    .image()
+                    .chunks_exact(4)
+                    .filter(|p| p[..3] == [9, 8, 7])
+                    .count();
+                assert!(bg > 0);
+            }
         }
     }
 }
