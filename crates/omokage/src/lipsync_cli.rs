@@ -91,7 +91,7 @@ pub fn run(
 ) -> Result<()> {
     let started = Instant::now();
     let (_, job) = video_cli::plan_outputs(args.output.as_deref(), &args.video, false)?;
-    let Some(job) = job else {
+    let Some(mut job) = job else {
         bail!("give a video to write: -o out.mp4, -o out.gif or --frames DIR");
     };
     let inputs = existing([
@@ -154,7 +154,7 @@ pub fn run(
         },
     };
     drop(audio.samples);
-    let summary = video_cli::render(&speech, &job, quiet)?;
+    let summary = video_cli::render(&speech, &mut job, quiet)?;
     if !quiet {
         eprintln!(
             "lip-synced {} ({:.2} s{summary}, {:.2} s, of which timing {aligned_s:.2} s)",

@@ -307,7 +307,7 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     .collect();
     check_distinct(&inputs, &outputs)?;
     let text = read_input_or_edited(&args.input, edits.as_ref())?;
-    let (wav, video) = video_cli::plan_outputs(args.output.as_deref(), &args.video, true)?;
+    let (wav, mut video) = video_cli::plan_outputs(args.output.as_deref(), &args.video, true)?;
     for path in [args.timings.as_ref(), args.f0.as_ref()]
         .into_iter()
         .flatten()
@@ -320,22 +320,38 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
         pitch_shift_semitones: args.pitch_shift,
     };
     options.validate()?;
-    let front = load_front_end(cache, progress)?;
-    let voice_path = cache.voice(voice_id, progress)?;
-    let voice = Voice::load(&voice_path)?;
-    let engine = Engine::from_parts(front, voice);
+    // The head's occlusion bakes on the other core while this one loads the dictionary
+    // and the voice and speaks (both single-threaded).
+    let (spoken, baked) = std::thread::scope(|scope| {
+        let baking = video.as_mut().map(|job| scope.spawn(|| job.bake()));
+        let spoken = (|| -> Result<(omokage::Speech, usize)> {
+            let front = load_front_end(cache, progress)?;
+            let voice_path = cache.voice(voice_id, progress)?;
+            let voice = Voice::load(&voice_path)?;
+            let engine = Engine::from_parts(front, voice);
 
-    let mut analysed: Text = engine.front_end().analyze(&text)?;
-    if let Some(edits) = &edits {
-        apply_edits(edits, &mut analysed, quiet)?;
-    }
-    let plan = engine.plan_text(&analysed, &options)?;
-    let total = analysed.sentences.len();
-    let mut line = ProgressLine::new("speaking: sentence", quiet || total < 2);
-    let speech = engine.speak_with_progress(plan, &mut |done, total| {
-        line.update(done as u64, total as u64, "");
-    })?;
-    line.finish();
+            let mut analysed: Text = engine.front_end().analyze(&text)?;
+            if let Some(edits) = &edits {
+                apply_edits(edits, &mut analysed, quiet)?;
+            }
+            let plan = engine.plan_text(&analysed, &options)?;
+            let total = analysed.sentences.len();
+            let mut line = ProgressLine::new("speaking: sentence", quiet || total < 2);
+            let speech = engine.speak_with_progress(plan, &mut |done, total| {
+                line.update(done as u64, total as u64, "");
+            })?;
+            line.finish();
+            Ok((speech, total))
+        })();
+        let baked = match baking.map(|b| b.join()) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(anyhow::anyhow!("the occlusion bake stopped unexpectedly")),
+            None => Ok(()),
+        };
+        (spoken, baked)
+    });
+    let (speech, total) = spoken?;
+    baked?;
     // Everything is written before anything appears: the WAV, its timings and its F0 are
     // committed together, after the video (which commits itself) succeeded.
     let mut pending = Vec::new();
@@ -348,7 +364,7 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     if let Some(path) = &args.f0 {
         pending.push(write_f0(path, &speech.plan)?);
     }
-    let rendered = match &video {
+    let rendered = match &mut video {
         Some(job) => video_cli::render(&speech, job, quiet)?,
         None => String::new(),
     };

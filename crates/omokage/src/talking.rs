@@ -366,6 +366,14 @@ impl Head {
 
     /// The generic head, with its bust for [`Framing::Bust`].
     pub fn generic_framed(framing: Framing) -> Result<Head, TalkError> {
+        let mut head = Head::generic_unbaked(framing)?;
+        head.bake_occlusion()?;
+        Ok(head)
+    }
+
+    /// [`Head::generic_framed`] without the ambient occlusion (see
+    /// [`Head::bake_occlusion`]).
+    pub fn generic_unbaked(framing: Framing) -> Result<Head, TalkError> {
         let model = GenericModel::load().map_err(|e| TalkError::Generic(e.to_string()))?;
         let lips = lip_vertices(&model).map_err(TalkError::Generic)?;
         let texture = omokage_person::generic_texture(&model)
@@ -381,6 +389,15 @@ impl Head {
 
     /// A person directory, with the bust for [`Framing::Bust`].
     pub fn load_framed(dir: &Path, framing: Framing) -> Result<Head, TalkError> {
+        let mut head = Head::load_unbaked(dir, framing)?;
+        head.bake_occlusion()?;
+        Ok(head)
+    }
+
+    /// [`Head::load_framed`] without the ambient occlusion: everything that can fail on
+    /// the person's files is checked, and [`Head::bake_occlusion`] adds the rest (about a
+    /// tenth of a second on two cores), for a caller with other work to do meanwhile.
+    pub fn load_unbaked(dir: &Path, framing: Framing) -> Result<Head, TalkError> {
         if !dir.is_dir() {
             return Err(TalkError::BadPerson {
                 dir: dir.to_path_buf(),
@@ -437,7 +454,6 @@ impl Head {
             ),
         };
         let teeth = teeth_vertices(&mesh);
-        let ambient = AmbientOcclusion::bake(&mesh, lips, &teeth)?;
         let specular = highlights(&mesh, &texture);
         Ok(Head {
             name,
@@ -445,11 +461,26 @@ impl Head {
             texture,
             lips,
             teeth,
-            ambient,
+            ambient: AmbientOcclusion::default(),
             eyes,
             specular,
             bust,
         })
+    }
+
+    /// Whether the ambient occlusion is baked (a head from [`Head::load_unbaked`] or
+    /// [`Head::generic_unbaked`] has none until [`Head::bake_occlusion`]; a video of it is
+    /// shaded without).
+    pub fn is_baked(&self) -> bool {
+        !self.ambient.closed.is_empty()
+    }
+
+    /// Bakes the ambient occlusion, mouth closed and open, unless it is baked already.
+    pub fn bake_occlusion(&mut self) -> Result<(), TalkError> {
+        if !self.is_baked() {
+            self.ambient = AmbientOcclusion::bake(&self.mesh, self.lips, &self.teeth)?;
+        }
+        Ok(())
     }
 }
 

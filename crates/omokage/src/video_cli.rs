@@ -76,7 +76,8 @@ pub struct VideoJob {
 }
 
 /// Sorts `-o` into a WAV path (when `allow_wav`) or a video output, adds `--frames`, and
-/// checks every video setting and output path, loading the head. `Ok((wav, None))` when no
+/// checks every video setting and output path, loading the head (not yet baked:
+/// [`VideoJob::bake`]). `Ok((wav, None))` when no
 /// video is asked for.
 pub fn plan_outputs(
     output: Option<&Path>,
@@ -165,8 +166,8 @@ pub fn plan_outputs(
         .parse()
         .map_err(|e: String| anyhow::anyhow!("--framing: {e}"))?;
     let head = match &args.person {
-        Some(dir) => Head::load_framed(dir, framing)?,
-        None => Head::generic_framed(framing)?,
+        Some(dir) => Head::load_unbaked(dir, framing)?,
+        None => Head::generic_unbaked(framing)?,
     };
     let options = VideoOptions {
         size,
@@ -189,8 +190,20 @@ pub fn plan_outputs(
     ))
 }
 
+impl VideoJob {
+    /// Bakes the head's ambient occlusion (the one slow step of loading it, left out of
+    /// [`plan_outputs`] so that it can run while the speech is synthesized). [`render`]
+    /// bakes first if this was not called.
+    pub fn bake(&mut self) -> Result<()> {
+        self.head
+            .bake_occlusion()
+            .context("cannot bake the head's ambient occlusion")
+    }
+}
+
 /// Renders every output of `job`; returns a summary for the final message.
-pub fn render(speech: &Speech, job: &VideoJob, quiet: bool) -> Result<String> {
+pub fn render(speech: &Speech, job: &mut VideoJob, quiet: bool) -> Result<String> {
+    job.bake()?;
     if let Some(path) = &job.display_plan {
         let plan = talking::display_plan(&speech.plan, &job.options.plan)?;
         let tsv = path
