@@ -4,7 +4,7 @@
 //!
 //! ```sh
 //! cargo run --release -p omokage --example talking_bench -- [--size WxH] [--frames N]
-//!     [--no-occlusion] [--plain-light] [--bust] [--no-outline]
+//!     [--no-occlusion] [--plain-light] [--bust] [--no-outline] [--no-interior]
 //! ```
 
 use std::time::Instant;
@@ -20,6 +20,7 @@ fn main() {
     let mut plain = false;
     let mut bust = false;
     let mut outline = true;
+    let mut interior = true;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -35,6 +36,7 @@ fn main() {
             "--plain-light" => plain = true,
             "--bust" => bust = true,
             "--no-outline" => outline = false,
+            "--no-interior" => interior = false,
             _ => return usage(),
         }
     }
@@ -80,6 +82,7 @@ fn main() {
     };
     face.set_occlusion(occlusion);
     face.set_smooth_outline(outline);
+    face.set_smooth_interior(interior);
     if plain {
         face.set_light(omokage_render::Light::default());
     }
@@ -93,19 +96,20 @@ fn main() {
     }
     let per = started.elapsed().as_secs_f64() / frames as f64;
     println!(
-        "{size} {framing:?}: load (with bake) {:.0} ms, bake {:.0} ms, frame {:.2} ms ({frames} frames, occlusion {}, {} light, outline {})",
+        "{size} {framing:?}: load (with bake) {:.0} ms, bake {:.0} ms, frame {:.2} ms ({frames} frames, occlusion {}, {} light, outline {}, inner edges {})",
         load_s * 1e3,
         bake_s * 1e3,
         per * 1e3,
         if occlusion { "on" } else { "off" },
         if plain { "key + ambient" } else { "studio" },
-        if outline { "smoothed" } else { "aliased" }
+        if outline { "smoothed" } else { "aliased" },
+        if interior { "smoothed" } else { "aliased" }
     );
 }
 
 fn usage() {
     eprintln!(
-        "usage: talking_bench [--size WxH] [--frames N] [--no-occlusion] [--plain-light] [--bust] [--no-outline]"
+        "usage: talking_bench [--size WxH] [--frames N] [--no-occlusion] [--plain-light] [--bust] [--no-outline] [--no-interior]"
     );
     std::process::exit(2);
 }

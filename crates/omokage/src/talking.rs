@@ -544,6 +544,7 @@ pub struct FaceRenderer<'a> {
     extent: f32,
     size: FrameSize,
     smooth_outline: bool,
+    smooth_interior: bool,
     /// This frame's ambient occlusion per vertex (`None`: off).
     occlusion: Option<Vec<f32>>,
     /// This frame's shading normals ([`shading_normals`]).
@@ -619,6 +620,7 @@ impl<'a> FaceRenderer<'a> {
             extent: f.extent,
             size,
             smooth_outline: true,
+            smooth_interior: true,
             occlusion: (!head.ambient.closed.is_empty()).then(Vec::new),
             normals: Vec::new(),
             materials: head
@@ -806,6 +808,9 @@ impl<'a> FaceRenderer<'a> {
             transform,
             &omokage_render::DrawOptions::default(),
         )?;
+        if self.smooth_interior {
+            self.renderer.smooth_interior_edges(&mesh);
+        }
         if self.smooth_outline {
             self.renderer.smooth_outline(&mesh, &self.background);
         }
@@ -826,6 +831,18 @@ impl<'a> FaceRenderer<'a> {
     /// [`omokage_render::Renderer::smooth_outline`]).
     pub fn set_smooth_outline(&mut self, on: bool) {
         self.smooth_outline = on;
+    }
+
+    /// Whether the edges inside the head (eyelids, lips, a turned nose) are anti-aliased
+    /// (the default; see [`omokage_render::Renderer::smooth_interior_edges`]).
+    pub fn set_smooth_interior(&mut self, on: bool) {
+        self.smooth_interior = on;
+    }
+
+    /// The last frame's depth buffer, one value per pixel (`+inf` where the background
+    /// shows; see [`omokage_render::Renderer::depth`]).
+    pub fn depth(&self) -> &[f32] {
+        self.renderer.depth()
     }
 }
 

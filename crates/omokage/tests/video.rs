@@ -725,6 +725,102 @@ fn the_outline_is_anti_aliased_toward_a_4x4_supersampled_frame() {
     }
 }
 
+#[test]
+fn interior_edges_are_anti_aliased_toward_a_4x4_supersampled_frame() {
+    // As the outline test, for the edges inside the head: the band is the pixels whose
+    // 4 x 4 samples in the reference are all head but lie on two surfaces (a depth step
+    // of over 1.5 % of the head's depth range: eyelids over the eyes, lips over the teeth,
+    // the nose over the far cheek). The head speaks "a" (teeth showing), upright and
+    // turned; the outline is smoothed in all three frames.
+    let head = Head::generic().unwrap();
+    let bg = omokage_render::Background::Color(talking::DEFAULT_BACKGROUND);
+    let (n, k) = (200usize, 4usize);
+    let mut small =
+        FaceRenderer::new(&head, talking::FrameSize::square(n as u32), bg.clone()).unwrap();
+    let mut big = FaceRenderer::new(
+        &head,
+        talking::FrameSize::square((n * k) as u32),
+        bg.clone(),
+    )
+    .unwrap();
+    big.set_smooth_interior(false);
+    let weights = omokage_display_plan::Weights {
+        rest: 0.3,
+        a: 0.7,
+        ..Default::default()
+    };
+    for (what, yaw, roll) in [("upright", 0.0, 0.0), ("turned", 0.45, 0.1)] {
+        let pose = omokage_display_plan::HeadPose {
+            yaw_rad: yaw,
+            pitch_rad: 0.05,
+            roll_rad: roll,
+        };
+        let reference_big = big.render(&weights, &pose).unwrap().to_vec();
+        let depth = big.depth().to_vec();
+        let (lo, hi) = depth
+            .iter()
+            .filter(|d| d.is_finite())
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &d| {
+                (l.min(d), h.max(d))
+            });
+        let step = 0.015 * (hi - lo);
+        let mut reference = vec![0u8; n * n * 4];
+        let mut band = Vec::new();
+        for y in 0..n {
+            for x in 0..n {
+                let (mut sum, mut all_head) = ([0u32; 4], true);
+                let (mut near, mut far) = (f32::INFINITY, f32::NEG_INFINITY);
+                for dy in 0..k {
+                    for dx in 0..k {
+                        let q = (y * k + dy) * n * k + x * k + dx;
+                        for c in 0..4 {
+                            sum[c] += reference_big[q * 4 + c] as u32;
+                        }
+                        let d = depth[q];
+                        all_head &= d.is_finite();
+                        near = near.min(d);
+                        far = far.max(d);
+                    }
+                }
+                for c in 0..4 {
+                    reference[(y * n + x) * 4 + c] = ((sum[c] + 8) / 16) as u8;
+                }
+                if all_head && far - near > step {
+                    band.push(y * n + x);
+                }
+            }
+        }
+        assert!(
+            band.len() > 150,
+            "{what}: interior band of {} pixels",
+            band.len()
+        );
+        let all: Vec<usize> = (0..n * n).collect();
+        small.set_smooth_interior(false);
+        let frame = small.render(&weights, &pose).unwrap();
+        let (plain, plain_all) = (
+            psnr(frame, &reference, &band),
+            psnr(frame, &reference, &all),
+        );
+        small.set_smooth_interior(true);
+        let frame = small.render(&weights, &pose).unwrap();
+        let (smooth, smooth_all) = (
+            psnr(frame, &reference, &band),
+            psnr(frame, &reference, &all),
+        );
+        println!(
+            "{what}: interior band {} px, PSNR {plain:.1} dB without, {smooth:.1} dB with \
+             (whole frame {plain_all:.2} / {smooth_all:.2} dB)",
+            band.len()
+        );
+        assert!(smooth_all >= plain_all, "{what}: the whole frame got worse");
+        assert!(
+            smooth > plain + 1.0,
+            "{what}: {plain:.1} dB without, {smooth:.1} dB with"
+        );
+    }
+}
+
 /// Serves `page` at `/` and `video` at `/v.mp4` (with byte ranges) until the process ends.
 /// Serves the page and the video (with byte ranges) on loopback; a request for
 /// `/report?...` stores its query in the returned slot (how the page reports back).

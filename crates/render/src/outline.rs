@@ -209,3 +209,226 @@ pub(crate) fn smooth_outline(
         scratch[k] = f32::INFINITY;
     }
 }
+
+/// An edge of the drawing's inside: one side is the occluding surface, the other what it
+/// hides the rest of (an eyelid over the eye, the upper lip over the teeth, the nose over
+/// the far cheek in a turned view).
+struct Contour {
+    a: [f32; 3],
+    b: [f32; 3],
+    /// +1 or -1: the sign of `cross(b - a, p - a)` for points `p` on the occluding side.
+    side: f32,
+}
+
+impl Contour {
+    /// Distance (pixels) of pixel centre `p` from the edge, the point's parameter along it
+    /// and whether `p` is on the occluding side.
+    fn locate(&self, p: [f32; 2]) -> (f32, f32, bool) {
+        let d = [self.b[0] - self.a[0], self.b[1] - self.a[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        let t = if len2 > 0.0 {
+            (((p[0] - self.a[0]) * d[0] + (p[1] - self.a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (ex, ey) = (p[0] - self.a[0] - t * d[0], p[1] - self.a[1] - t * d[1]);
+        let cross = d[0] * (p[1] - self.a[1]) - d[1] * (p[0] - self.a[0]);
+        ((ex * ex + ey * ey).sqrt(), t, cross * self.side > 0.0)
+    }
+
+    /// The edge's depth (the depth buffer's units) at parameter `t`.
+    fn depth(&self, t: f32) -> f32 {
+        self.a[2] + t * (self.b[2] - self.a[2])
+    }
+}
+
+/// Anti-aliases the edges inside the drawing, as [`smooth_outline`] does the outline: the
+/// mesh edges with one front-facing triangle (a contour, or the border of an open part such
+/// as an eyelid) that have the drawing all round them. A pixel of the occluding side whose
+/// centre is `d` pixels from the edge keeps `0.5 + d` of its colour and takes the rest from
+/// its neighbours across the edge; a pixel across the edge takes `0.5 - d` of the
+/// occluder's colour (both within [`REACH_PX`]). Only where the edge is what the pixel
+/// shows: the occluding pixel's depth must be the edge's (within a hundredth of the drawn
+/// depth range), and nothing nearer than the edge may be across it. `screen` holds pixel
+/// positions and depth per vertex (`None`: clipped). `scratch` and `owner` (the nearest
+/// contour of a pixel) are reused between calls.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn smooth_contours(
+    color: &mut [u8],
+    depth: &[f32],
+    width: usize,
+    height: usize,
+    screen: &[Option<[f32; 3]>],
+    triangles: &[[u32; 3]],
+    mirrored: bool,
+    scratch: &mut Vec<f32>,
+    owner: &mut Vec<u32>,
+    edges: &mut Edges,
+) {
+    edges.update(triangles);
+    let at = |i: u32| screen.get(i as usize).copied().flatten();
+    let front: Vec<bool> = triangles
+        .iter()
+        .map(|t| {
+            let (Some(a), Some(b), Some(c)) = (at(t[0]), at(t[1]), at(t[2])) else {
+                return false;
+            };
+            let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            area != 0.0 && ((area < 0.0) != mirrored)
+        })
+        .collect();
+    let faces = |t: u32| t != u32::MAX && front[t as usize];
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for z in screen.iter().flatten().map(|p| p[2]) {
+        lo = lo.min(z);
+        hi = hi.max(z);
+    }
+    if hi <= lo {
+        return;
+    }
+    let tolerance = 0.01 * (hi - lo);
+    let mut contours = Vec::new();
+    for &(i, j, s, t) in &edges.edges {
+        if faces(s) == faces(t) {
+            continue;
+        }
+        let f = if faces(s) { s } else { t };
+        let tri = triangles[f as usize];
+        let Some(k) = tri.iter().copied().find(|&v| v != i && v != j) else {
+            continue;
+        };
+        let (Some(a), Some(b), Some(c)) = (at(i), at(j), at(k)) else {
+            continue;
+        };
+        let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        if cross == 0.0 {
+            continue;
+        }
+        let x0 = (a[0].min(b[0]) - 1.0).floor().max(0.0) as usize;
+        let y0 = (a[1].min(b[1]) - 1.0).floor().max(0.0) as usize;
+        let x1 = ((a[0].max(b[0]) + 1.0).ceil().max(0.0) as usize).min(width);
+        let y1 = ((a[1].max(b[1]) + 1.0).ceil().max(0.0) as usize).min(height);
+        if x0 >= x1 || y0 >= y1 {
+            continue;
+        }
+        // an edge hidden by a nearer surface (most of a head's contours: the back of the
+        // eyes, the mouth's inside, the ears' folds) is seen from its midpoint's pixel
+        let (mx, my) = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
+        if mx >= 0.0 && my >= 0.0 && (mx as usize) < width && (my as usize) < height {
+            let shown = depth[my as usize * width + mx as usize];
+            if shown < 0.5 * (a[2] + b[2]) - tolerance {
+                continue;
+            }
+        }
+        // the outline's edges (background in their box) are smooth_outline's
+        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
+        if !corners
+            .iter()
+            .all(|&(x, y)| depth[y * width + x].is_finite())
+        {
+            continue;
+        }
+        contours.push((
+            Contour {
+                a,
+                b,
+                side: cross.signum(),
+            },
+            [x0, y0, x1, y1],
+        ));
+    }
+    if scratch.len() != width * height {
+        scratch.clear();
+        scratch.resize(width * height, f32::INFINITY);
+    }
+    if owner.len() != width * height {
+        owner.clear();
+        owner.resize(width * height, u32::MAX);
+    }
+    // the nearest contour of each pixel within reach
+    let mut touched: Vec<usize> = Vec::new();
+    for (e, (contour, [x0, y0, x1, y1])) in contours.iter().enumerate() {
+        for y in *y0..*y1 {
+            for x in *x0..*x1 {
+                let (dist, _, _) = contour.locate([x as f32 + 0.5, y as f32 + 0.5]);
+                let k = y * width + x;
+                if dist < REACH_PX && dist < scratch[k] {
+                    if scratch[k].is_infinite() {
+                        touched.push(k);
+                    }
+                    scratch[k] = dist;
+                    owner[k] = e as u32;
+                }
+            }
+        }
+    }
+    let mut out: Vec<(usize, [u8; 4])> = Vec::with_capacity(touched.len());
+    for &k in &touched {
+        let contour = &contours[owner[k] as usize].0;
+        let (x, y) = (k % width, k / width);
+        let (dist, t, occluding) = contour.locate([x as f32 + 0.5, y as f32 + 0.5]);
+        let edge_depth = contour.depth(t);
+        // the edge is what this pixel shows (not a surface in front of it)
+        let shown = if occluding {
+            (depth[k] - edge_depth).abs() <= tolerance
+        } else {
+            depth[k] >= edge_depth - tolerance
+        };
+        if !shown {
+            continue;
+        }
+        // the neighbours across the edge, drawn and not in front of it
+        let mut sum = [0f32; 3];
+        let mut n = 0;
+        for dy in -1i64..=1 {
+            for dx in -1i64..=1 {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if (dx, dy) == (0, 0)
+                    || nx < 0
+                    || ny < 0
+                    || nx >= width as i64
+                    || ny >= height as i64
+                {
+                    continue;
+                }
+                let q = ny as usize * width + nx as usize;
+                let (_, tq, side) = contour.locate([nx as f32 + 0.5, ny as f32 + 0.5]);
+                if side == occluding || !depth[q].is_finite() {
+                    continue;
+                }
+                let zq = contour.depth(tq);
+                let fits = if side {
+                    (depth[q] - zq).abs() <= tolerance
+                } else {
+                    depth[q] >= zq - tolerance
+                };
+                if fits {
+                    for c in 0..3 {
+                        sum[c] += color[q * 4 + c] as f32;
+                    }
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            continue;
+        }
+        let other = sum.map(|s| s / n as f32);
+        // the pixel's own side covers 0.5 + d of it, on either side of the edge
+        let own_share = 0.5 + dist;
+        let mut px = [0u8; 4];
+        for c in 0..3 {
+            let v = own_share * color[k * 4 + c] as f32 + (1.0 - own_share) * other[c];
+            px[c] = v.round().clamp(0.0, 255.0) as u8;
+        }
+        px[3] = color[k * 4 + 3];
+        out.push((k, px));
+    }
+    for (k, px) in out {
+        color[k * 4..k * 4 + 4].copy_from_slice(&px);
+    }
+    for k in touched {
+        scratch[k] = f32::INFINITY;
+        owner[k] = u32::MAX;
+    }
+}

@@ -91,6 +91,8 @@ pub struct Renderer {
     mirrored: bool,
     /// Per-pixel distances and the mesh's edges for [`Renderer::smooth_outline`].
     outline_scratch: Vec<f32>,
+    /// The nearest interior edge per pixel, for [`Renderer::smooth_interior_edges`].
+    contour_owner: Vec<u32>,
     outline_edges: crate::outline::Edges,
 }
 
@@ -140,6 +142,7 @@ impl Renderer {
             batch: Batch::new(),
             mirrored: false,
             outline_scratch: Vec::new(),
+            contour_owner: Vec::new(),
             outline_edges: Default::default(),
         })
     }
@@ -198,6 +201,44 @@ impl Renderer {
             self.mirrored,
             back,
             &mut self.outline_scratch,
+            &mut self.outline_edges,
+        );
+    }
+
+    /// Anti-aliases the edges inside what the last [`Renderer::draw_with`] of `mesh` drew:
+    /// the contours and open borders that have the drawing on both sides (an eyelid over
+    /// the eye, the lips over the teeth, the nose over the far cheek), each pixel they
+    /// cross blended with the surface across the edge by the part of it the edge leaves
+    /// it, measured from the exact edges. Call it before [`Renderer::smooth_outline`].
+    /// Does nothing when `mesh` is not the mesh last drawn (another vertex count).
+    pub fn smooth_interior_edges(&mut self, mesh: &Mesh) {
+        if mesh.positions.len() != self.verts.len() {
+            return;
+        }
+        let s = SUBPIXEL as f32;
+        let screen: Vec<Option<[f32; 3]>> = self
+            .verts
+            .iter()
+            .map(|v| {
+                (v.0.out == 0).then(|| {
+                    [
+                        v.0.screen.x as f32 / s,
+                        v.0.screen.y as f32 / s,
+                        v.0.screen.z,
+                    ]
+                })
+            })
+            .collect();
+        crate::outline::smooth_contours(
+            &mut self.color,
+            &self.depth,
+            self.width as usize,
+            self.height as usize,
+            &screen,
+            mesh.triangles,
+            self.mirrored,
+            &mut self.outline_scratch,
+            &mut self.contour_owner,
             &mut self.outline_edges,
         );
     }

@@ -1178,3 +1178,110 @@ fn fill_rim_and_highlight_add_up_in_linear_light() {
         );
     }
 }
+
+#[test]
+fn smoothed_interior_edges_blend_each_pixel_by_its_coverage() {
+    // A white triangle in front of a black quad that fills the frame (so its edges are
+    // inside the drawing, not its outline): after `smooth_interior_edges` each pixel the
+    // triangle's edges cross is grey by the part of it the triangle covers (16 x 16
+    // samples per pixel), within a small error; without it, black or white. The outline
+    // pass leaves these edges alone.
+    let (w, h) = (64u32, 48u32);
+    let corners = [[6.3f32, 40.7], [57.2, 33.1], [21.9, 4.4]];
+    let mut positions: Vec<[f32; 3]> = corners.iter().map(|p| at(w, h, p[0], p[1], 1.0)).collect();
+    for p in [[-4.0, 52.0], [68.0, 52.0], [68.0, -4.0], [-4.0, -4.0]] {
+        positions.push(at(w, h, p[0], p[1], 0.0));
+    }
+    let uvs = [[0.5, 0.5]; 7];
+    let triangles = [[0u32, 1, 2], [3, 4, 5], [3, 5, 6]];
+    let material = [0u16, 1, 1];
+    let mesh = Mesh {
+        positions: &positions,
+        normals: None,
+        uvs: &uvs,
+        triangles: &triangles,
+        material: Some(&material),
+        occlusion: None,
+        specular: None,
+    };
+    let inside = |x: f32, y: f32| {
+        let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
+        let s = [
+            e(corners[0], corners[1]),
+            e(corners[1], corners[2]),
+            e(corners[2], corners[0]),
+        ];
+        s.iter().all(|&v| v >= 0.0) || s.iter().all(|&v| v <= 0.0)
+    };
+    let coverage = |i: u32, j: u32| {
+        let n = 16;
+        let mut c = 0;
+        for a in 0..n {
+            for b in 0..n {
+                let (x, y) = (
+                    i as f32 + (a as f32 + 0.5) / n as f32,
+                    j as f32 + (b as f32 + 0.5) / n as f32,
+                );
+                c += inside(x, y) as u32;
+            }
+        }
+        c as f32 / (n * n) as f32
+    };
+    let bg = Background::Color([0, 0, 255, 255]);
+    let white = Texture::solid([255, 255, 255, 255]);
+    let black = Texture::solid([0, 0, 0, 255]);
+    let error = |r: &Renderer| {
+        let (mut sum, mut n, mut worst) = (0.0f32, 0, 0.0f32);
+        for j in 0..h {
+            for i in 0..w {
+                let c = coverage(i, j);
+                if c > 0.0 && c < 1.0 {
+                    let e = (pixel(r, i, j)[0] as f32 / 255.0 - c).abs();
+                    sum += e;
+                    n += 1;
+                    worst = worst.max(e);
+                }
+            }
+        }
+        (sum / n as f32, worst)
+    };
+    let mut r = Renderer::new(w, h).unwrap();
+    r.clear(&bg);
+    r.draw_with(
+        &mesh,
+        &[&white, &black],
+        &pixel_camera(w, h),
+        &unlit(),
+        transform::identity(),
+        &DrawOptions::default(),
+    )
+    .unwrap();
+    let (plain, _) = error(&r);
+    r.smooth_outline(&mesh, &bg);
+    assert_eq!(
+        error(&r).0,
+        plain,
+        "the outline pass changed an interior edge"
+    );
+    r.smooth_interior_edges(&mesh);
+    let (smooth, worst) = error(&r);
+    println!("coverage error: {plain:.3} without, {smooth:.3} with (worst {worst:.3})");
+    assert!(plain > 0.2, "{plain}");
+    // measured: 0.204 without, 0.016 with (worst 0.26, at the corners)
+    assert!(
+        smooth < 0.04 && worst < 0.35,
+        "mean {smooth}, worst {worst}"
+    );
+    // grey, not coloured; the triangle's middle and the quad's far corner untouched
+    for j in 0..h {
+        for i in 0..w {
+            let p = pixel(&r, i, j);
+            assert!(
+                p[0] == p[1] && p[1] == p[2] && p[3] == 255,
+                "({i}, {j}): {p:?}"
+            );
+        }
+    }
+    assert_eq!(pixel(&r, 28, 28), [255, 255, 255, 255]);
+    assert_eq!(pixel(&r, 62, 2), [0, 0, 0, 255]);
+}
