@@ -30,6 +30,11 @@ use crate::{PersonError, vertex_normals};
 const DEPTH_MAP_SIDE: f32 = 1024.0;
 /// A point is hidden in a photo if something is this much nearer (metres).
 const DEPTH_TOLERANCE: f32 = 0.004;
+/// The photos' weight fades to 0 at the fitted head's outline in each photo over this
+/// fraction of the head's height there: texels the fit puts just inside the outline often
+/// show the photo's background (or an edge pixel half background), which the other photo or
+/// the generic fill covers better.
+const SILHOUETTE_FEATHER: f32 = 0.04;
 /// Weight of the (colour-matched) generic skin in the blend.
 const GENERIC_WEIGHT: f32 = 0.08;
 /// Distance of the orthographic eye from the origin (metres).
@@ -99,6 +104,10 @@ struct PhotoCam {
     dw: usize,
     dh: usize,
     depth: Vec<f32>,
+    /// Per depth-map cell, the photo's weight for what the fitted head's silhouette in
+    /// this view leaves of it: 0 on the outline, rising to 1 [`SILHOUETTE_FEATHER`] of the
+    /// head's height inside it.
+    inside: Vec<f32>,
 }
 
 impl PhotoCam {
@@ -156,6 +165,7 @@ impl PhotoCam {
                 };
             }
         }
+        let inside = silhouette_feather(&depth, dw, dh);
         Ok(PhotoCam {
             view,
             projector,
@@ -164,6 +174,7 @@ impl PhotoCam {
             dw,
             dh,
             depth,
+            inside,
         })
     }
 
@@ -215,8 +226,9 @@ impl PhotoCam {
         }
     }
 
-    /// The photo colour at `p` if `p` is inside the photo and not hidden.
-    fn see(&self, p: [f32; 3]) -> Option<[f32; 3]> {
+    /// The photo colour at `p` and its weight by the distance to the head's outline in
+    /// the photo, if `p` is inside the photo and not hidden.
+    fn see(&self, p: [f32; 3]) -> Option<([f32; 3], f32)> {
         let (q, d) = self.project(p);
         if !(q[0] >= 0.0
             && q[1] >= 0.0
@@ -227,11 +239,81 @@ impl PhotoCam {
         }
         let i = ((q[0] * self.f) as usize).min(self.dw - 1);
         let j = ((q[1] * self.f) as usize).min(self.dh - 1);
-        if d > self.depth[j * self.dw + i] + DEPTH_TOLERANCE {
+        let cell = j * self.dw + i;
+        if d > self.depth[cell] + DEPTH_TOLERANCE {
             return None;
         }
-        Some(self.photo.sample(q[0], q[1]))
+        Some((self.photo.sample(q[0], q[1]), self.inside[cell]))
     }
+}
+
+/// [`PhotoCam::inside`] from a depth map (`+inf` where the head is not): a chamfer
+/// distance (in cells) to the nearest cell without the head, over a ramp of
+/// [`SILHOUETTE_FEATHER`] times the head's height in the map, smoothed. The map's border
+/// is not an outline (a photo that cuts the neck off does not fade it there).
+fn silhouette_feather(depth: &[f32], w: usize, h: usize) -> Vec<f32> {
+    const DIAGONAL: f32 = std::f32::consts::SQRT_2;
+    let mut dist: Vec<f32> = depth
+        .iter()
+        .map(|d| if d.is_finite() { f32::INFINITY } else { 0.0 })
+        .collect();
+    let (mut top, mut bottom) = (h, 0);
+    for (j, row) in depth.chunks_exact(w).enumerate() {
+        if row.iter().any(|d| d.is_finite()) {
+            top = top.min(j);
+            bottom = bottom.max(j);
+        }
+    }
+    if top > bottom {
+        return vec![1.0; depth.len()];
+    }
+    let relax = |dist: &mut Vec<f32>, k: usize, q: usize, step: f32| {
+        let v = dist[q] + step;
+        if v < dist[k] {
+            dist[k] = v;
+        }
+    };
+    for j in 0..h {
+        for i in 0..w {
+            let k = j * w + i;
+            if i > 0 {
+                relax(&mut dist, k, k - 1, 1.0);
+            }
+            if j > 0 {
+                relax(&mut dist, k, k - w, 1.0);
+                if i > 0 {
+                    relax(&mut dist, k, k - w - 1, DIAGONAL);
+                }
+                if i + 1 < w {
+                    relax(&mut dist, k, k - w + 1, DIAGONAL);
+                }
+            }
+        }
+    }
+    for j in (0..h).rev() {
+        for i in (0..w).rev() {
+            let k = j * w + i;
+            if i + 1 < w {
+                relax(&mut dist, k, k + 1, 1.0);
+            }
+            if j + 1 < h {
+                relax(&mut dist, k, k + w, 1.0);
+                if i + 1 < w {
+                    relax(&mut dist, k, k + w + 1, DIAGONAL);
+                }
+                if i > 0 {
+                    relax(&mut dist, k, k + w - 1, DIAGONAL);
+                }
+            }
+        }
+    }
+    let ramp = (SILHOUETTE_FEATHER * (bottom - top + 1) as f32).max(1.0);
+    dist.iter()
+        .map(|&d| {
+            let t = (d / ramp).min(1.0);
+            t * t * (3.0 - 2.0 * t)
+        })
+        .collect()
 }
 
 /// Weight of a photo for a surface whose normal makes cosine `c` with the view direction.
@@ -356,7 +438,8 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
                                 continue;
                             }
                             let q = if mirror { [-p[0], p[1], p[2]] } else { p };
-                            if let Some(col) = cam.see(q) {
+                            if let Some((col, inside)) = cam.see(q) {
+                                let w = w * inside;
                                 for k in 0..3 {
                                     sum[k] += w * col[k];
                                 }
