@@ -35,6 +35,8 @@ const DEPTH_TOLERANCE: f32 = 0.004;
 /// show the photo's background (or an edge pixel half background), which the other photo or
 /// the generic fill covers better.
 const SILHOUETTE_FEATHER: f32 = 0.04;
+/// Largest correction of the side photo's exposure ([`exposure_gain`]), either way.
+const MAX_EXPOSURE_GAIN: f32 = 1.6;
 /// Weight of the (colour-matched) generic skin in the blend.
 const GENERIC_WEIGHT: f32 = 0.08;
 /// Distance of the orthographic eye from the origin (metres).
@@ -368,7 +370,13 @@ struct Setup<'a> {
 
 /// Rasterizes every triangle into rows `y0..y0 + rows` of the texture: per texel the summed
 /// weighted photo colour and weight, and its material (+ sample bit).
-fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv: &mut [[f32; 2]]) {
+fn shade_band(
+    s: &Setup,
+    y0: usize,
+    acc: &mut [[[f32; 4]; 2]],
+    flags: &mut [u8],
+    guv: &mut [[f32; 2]],
+) {
     let n = s.size;
     let rows = flags.len() / n;
     let y1 = y0 + rows;
@@ -411,7 +419,8 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
                 let bary = [wa, wb, wc];
                 let idx = (ty - y0) * n + tx;
                 let mut flag = mat;
-                let mut sum = [0.0f32; 4];
+                // per photo (front, side): the weighted colour and the weight
+                let mut sum = [[0.0f32; 4]; 2];
                 if project {
                     let mut p = [0.0f32; 3];
                     let mut nrm = [0.0f32; 3];
@@ -427,7 +436,8 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
                     if l > 0.0 {
                         nrm = nrm.map(|x| x / l);
                     }
-                    for cam in &s.cams {
+                    for (c, cam) in s.cams.iter().enumerate() {
+                        let sum = &mut sum[c.min(1)];
                         let looks: &[bool] = match cam.view {
                             View::Front => &[false],
                             View::Side => &[false, true],
@@ -464,6 +474,51 @@ fn shade_band(s: &Setup, y0: usize, acc: &mut [[f32; 4]], flags: &mut [u8], guv:
             }
         }
     }
+}
+
+/// Per-channel gain that brings the side photo's colours to the front photo's: the ratio
+/// of their means (linear light) over the skin texels both photos see well (weight over
+/// [`SEEN_WEIGHT`] each), the darkest and brightest tenth (by the front's luminance)
+/// left out. Exposure and white balance differ between two photos taken apart; without it
+/// the seam where one photo takes over from the other shows. 1 with too few such texels,
+/// and bounded to [`MAX_EXPOSURE_GAIN`] either way.
+fn exposure_gain(per_photo: &[[[f32; 4]; 2]], flags: &[u8]) -> [f32; 3] {
+    let lin = |v: f32| omokage_render::srgb8_to_linear(v.round().clamp(0.0, 255.0) as u8);
+    let mut both: Vec<([f32; 3], [f32; 3])> = per_photo
+        .iter()
+        .zip(flags)
+        .filter(|&([f, s], &flag)| {
+            flag != UNCOVERED
+                && flag & !SAMPLE_BIT == Material::Skin.index()
+                && f[3] > SEEN_WEIGHT
+                && s[3] > SEEN_WEIGHT
+        })
+        .map(|([f, s], _)| {
+            (
+                std::array::from_fn(|k| lin(f[k] / f[3])),
+                std::array::from_fn(|k| lin(s[k] / s[3])),
+            )
+        })
+        .collect();
+    if both.len() < MIN_COLOUR_SAMPLES {
+        return [1.0; 3];
+    }
+    let lum = |c: &[f32; 3]| 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2];
+    both.sort_by(|a, b| lum(&a.0).total_cmp(&lum(&b.0)));
+    let cut = both.len() / 10;
+    let kept = &both[cut..both.len() - cut];
+    std::array::from_fn(|k| {
+        let front: f32 = kept.iter().map(|p| p.0[k]).sum();
+        let side: f32 = kept.iter().map(|p| p.1[k]).sum();
+        if side > 0.0 && front > 0.0 {
+            // a gain in linear light, applied here to sRGB values: close enough for the
+            // few percent a seam needs (sRGB is near a power law)
+            let g = (front / side).powf(1.0 / 2.2);
+            g.clamp(1.0 / MAX_EXPOSURE_GAIN, MAX_EXPOSURE_GAIN)
+        } else {
+            1.0
+        }
+    })
 }
 
 fn stats(values: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
@@ -549,7 +604,7 @@ pub fn project_texture(
         samples,
         size: n,
     };
-    let mut acc = vec![[0.0f32; 4]; n * n];
+    let mut per_photo = vec![[[0.0f32; 4]; 2]; n * n];
     let mut flags = vec![UNCOVERED; n * n];
     let mut guv: Vec<[f32; 2]> = (0..n * n)
         .map(|i| {
@@ -564,7 +619,7 @@ pub fn project_texture(
         .clamp(1, 8);
     let rows_per = n.div_ceil(threads);
     std::thread::scope(|sc| {
-        for (i, ((a, f), g)) in acc
+        for (i, ((a, f), g)) in per_photo
             .chunks_mut(rows_per * n)
             .zip(flags.chunks_mut(rows_per * n))
             .zip(guv.chunks_mut(rows_per * n))
@@ -574,6 +629,21 @@ pub fn project_texture(
             sc.spawn(move || shade_band(setup, i * rows_per, a, f, g));
         }
     });
+
+    // The side photo's exposure matched to the front's on the skin both see well.
+    let side_gain = exposure_gain(&per_photo, &flags);
+    let acc: Vec<[f32; 4]> = per_photo
+        .iter()
+        .map(|[f, s]| {
+            [
+                f[0] + side_gain[0] * s[0],
+                f[1] + side_gain[1] * s[1],
+                f[2] + side_gain[2] * s[2],
+                f[3] + s[3],
+            ]
+        })
+        .collect();
+    drop(per_photo);
 
     // generic colour per texel
     let gen_at = |i: usize| sample_rgba(&generic, guv[i][0], guv[i][1]);
