@@ -77,8 +77,7 @@ pub struct VideoJob {
 
 /// Sorts `-o` into a WAV path (when `allow_wav`) or a video output, adds `--frames`, and
 /// checks every video setting and output path, loading the head (not yet baked:
-/// [`VideoJob::bake`]). `Ok((wav, None))` when no
-/// video is asked for.
+/// [`VideoJob::bake`]). `Ok((wav, None))` when no video is asked for.
 pub fn plan_outputs(
     output: Option<&Path>,
     args: &VideoArgs,

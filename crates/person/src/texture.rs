@@ -7,7 +7,10 @@
 //! weight `w(n . v)` (`v` the photo's viewing direction; zero below a grazing angle, smooth
 //! above) if the point is not hidden in that photo's view (a z-buffer of the fitted mesh
 //! rendered with that camera: in perspective, or orthographically with the alignment). The side photo (right profile) is used for the right side and, mirrored, for
-//! the left.
+//! the left. Each photo's weight also fades to 0 toward the fitted head's outline in that
+//! photo (edge pixels and background past a slightly missed outline stay out), and the side
+//! photo's colours are scaled per channel to the front photo's exposure, measured on the
+//! skin both see well.
 //!
 //! Where the photos see little or nothing, the generic skin fills in, colour-matched: its
 //! per-channel mean and standard deviation are shifted to the photo's, both measured on the
