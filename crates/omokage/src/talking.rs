@@ -545,6 +545,9 @@ pub struct FaceRenderer<'a> {
     size: FrameSize,
     smooth_outline: bool,
     smooth_interior: bool,
+    /// Whether `positions` hold the last render's posed vertices (a head with a bust turns
+    /// on its neck vertex by vertex) rather than the morph alone.
+    posed: bool,
     /// This frame's ambient occlusion per vertex (`None`: off).
     occlusion: Option<Vec<f32>>,
     /// This frame's shading normals ([`shading_normals`]).
@@ -621,6 +624,7 @@ impl<'a> FaceRenderer<'a> {
             size,
             smooth_outline: true,
             smooth_interior: true,
+            posed: false,
             occlusion: (!head.ambient.closed.is_empty()).then(Vec::new),
             normals: Vec::new(),
             materials: head
@@ -643,6 +647,7 @@ impl<'a> FaceRenderer<'a> {
     /// Morphs the mesh: neutral + sum of weight x deltas over the mouth shapes and blink.
     pub fn morph(&mut self, w: &Weights) -> &[[f32; 3]] {
         self.positions.copy_from_slice(&self.head.mesh.positions);
+        self.posed = false;
         let mouth = w.mouth();
         let pairs = self
             .shapes
@@ -710,10 +715,17 @@ impl<'a> FaceRenderer<'a> {
         self.camera = camera;
     }
 
-    /// Pixel positions of the lip vertices `[upper, lower, left, right]` of the last morph.
+    /// Pixel positions of the lip vertices `[upper, lower, left, right]` of the last morph
+    /// under `pose` (the pose of the last render: with a bust the render posed the
+    /// vertices themselves, and `pose` is not applied twice).
     pub fn lip_pixels(&self, pose: &HeadPose) -> [[f32; 2]; 4] {
         let l = self.head.lips;
-        [l.upper, l.lower, l.left, l.right].map(|v| self.project(self.positions[v as usize], pose))
+        let pose = if self.posed {
+            HeadPose::default()
+        } else {
+            *pose
+        };
+        [l.upper, l.lower, l.left, l.right].map(|v| self.project(self.positions[v as usize], &pose))
     }
 
     /// Renders one frame, the eyes on the camera; returns the RGBA image.
@@ -756,6 +768,7 @@ impl<'a> FaceRenderer<'a> {
                 self.positions[b as usize] = self.positions[h as usize];
             }
             transform = omokage_render::transform::identity();
+            self.posed = true;
         }
         if let Some(occ) = &mut self.occlusion {
             let l = self.head.lips;
@@ -1265,6 +1278,31 @@ mod tests {
             (pupil - ahead).abs() < 1.5,
             "the eyes do not hold the camera: pupil {pupil}, eyeball centre {ahead}"
         );
+    }
+
+    #[test]
+    fn lip_pixels_follow_the_turned_head_with_a_bust_too() {
+        // With a bust the render poses the head's vertices itself; the lips' pixels must
+        // still be the neutral lips under the pose once (not twice).
+        for framing in [Framing::Head, Framing::Bust] {
+            let head = Head::generic_framed(framing).unwrap();
+            let mut face =
+                FaceRenderer::new(&head, FrameSize::square(320), Background::Color([0; 4]))
+                    .unwrap();
+            let pose = HeadPose {
+                yaw_rad: 0.2,
+                pitch_rad: 0.1,
+                roll_rad: 0.05,
+            };
+            face.render(&Weights::default(), &pose).unwrap();
+            let got = face.lip_pixels(&pose);
+            let l = head.lips;
+            for (g, v) in got.iter().zip([l.upper, l.lower, l.left, l.right]) {
+                let want = face.project(head.mesh.positions[v as usize], &pose);
+                let off = ((g[0] - want[0]).powi(2) + (g[1] - want[1]).powi(2)).sqrt();
+                assert!(off < 0.05, "{framing:?}: lip vertex {v} {off:.2} px off");
+            }
+        }
     }
 
     #[test]
