@@ -1281,6 +1281,32 @@ mod tests {
     }
 
     #[test]
+    fn two_renderers_draw_the_same_frame_to_the_byte() {
+        // Each renderer builds its own edge list (from a hash map with its own seed); the
+        // anti-aliasing must not depend on that order.
+        let head = Head::generic_framed(Framing::Bust).unwrap();
+        let pose = HeadPose {
+            yaw_rad: 0.3,
+            pitch_rad: 0.05,
+            roll_rad: 0.02,
+        };
+        let w = Weights {
+            rest: 0.4,
+            a: 0.6,
+            ..Default::default()
+        };
+        let frames: Vec<Vec<u8>> = (0..3)
+            .map(|_| {
+                let mut face =
+                    FaceRenderer::new(&head, FrameSize::square(320), Background::Color([0; 4]))
+                        .unwrap();
+                face.render(&w, &pose).unwrap().to_vec()
+            })
+            .collect();
+        assert!(frames[1] == frames[0] && frames[2] == frames[0]);
+    }
+
+    #[test]
     fn lip_pixels_follow_the_turned_head_with_a_bust_too() {
         // With a bust the render poses the head's vertices itself; the lips' pixels must
         // still be the neutral lips under the pose once (not twice).

@@ -36,8 +36,62 @@ impl Edges {
             .into_iter()
             .map(|((a, b), (s, t))| (a, b, s, t))
             .collect();
+        // in a fixed order: the inner edges' pass keeps the first of two equally near
+        // edges, and a frame must not depend on the hash map's seed
+        self.edges.sort_unstable();
         self.triangles = triangles.to_vec();
     }
+}
+
+/// Per triangle, whether it faces the camera as drawn (`screen`: pixel positions per
+/// vertex, `None` for a vertex the draw clipped; such triangles count as not facing).
+fn front_faces(screen: &[Option<[f32; 3]>], triangles: &[[u32; 3]], mirrored: bool) -> Vec<bool> {
+    let at = |i: u32| screen.get(i as usize).copied().flatten();
+    triangles
+        .iter()
+        .map(|t| {
+            let (Some(a), Some(b), Some(c)) = (at(t[0]), at(t[1]), at(t[2])) else {
+                return false;
+            };
+            let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            area != 0.0 && ((area < 0.0) != mirrored)
+        })
+        .collect()
+}
+
+/// The pixels `[x0, y0, x1, y1)` within a pixel of the segment `a`-`b`, clipped to the
+/// image; `None` when that is empty.
+fn edge_box(a: [f32; 3], b: [f32; 3], width: usize, height: usize) -> Option<[usize; 4]> {
+    let x0 = (a[0].min(b[0]) - 1.0).floor().max(0.0) as usize;
+    let y0 = (a[1].min(b[1]) - 1.0).floor().max(0.0) as usize;
+    let x1 = ((a[0].max(b[0]) + 1.0).ceil().max(0.0) as usize).min(width);
+    let y1 = ((a[1].max(b[1]) + 1.0).ceil().max(0.0) as usize).min(height);
+    (x0 < x1 && y0 < y1).then_some([x0, y0, x1, y1])
+}
+
+/// Whether the drawing covers all four corners of `[x0, y0, x1, y1)`: an edge with the
+/// drawing all round it is inside it, not on its outline.
+fn drawn_round(depth: &[f32], width: usize, [x0, y0, x1, y1]: [usize; 4]) -> bool {
+    [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)]
+        .iter()
+        .all(|&(x, y)| depth[y * width + x].is_finite())
+}
+
+/// The up to 8 neighbours `(x, y, index)` of pixel `(x, y)` inside a `width x height` image.
+fn neighbours(
+    x: usize,
+    y: usize,
+    width: usize,
+    height: usize,
+) -> impl Iterator<Item = (usize, usize, usize)> {
+    (-1i64..=1)
+        .flat_map(|dy| (-1i64..=1).map(move |dx| (dx, dy)))
+        .filter(|&d| d != (0, 0))
+        .filter_map(move |(dx, dy)| {
+            let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+            (nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64)
+                .then(|| (nx as usize, ny as usize, ny as usize * width + nx as usize))
+        })
 }
 
 /// Blends the pixels along the outline of the drawn triangles with the background, by the
@@ -55,7 +109,7 @@ pub(crate) fn smooth_outline(
     depth: &[f32],
     width: usize,
     height: usize,
-    screen: &[Option<[f32; 2]>],
+    screen: &[Option<[f32; 3]>],
     triangles: &[[u32; 3]],
     mirrored: bool,
     background: impl Fn(usize, usize) -> [u8; 4],
@@ -63,20 +117,7 @@ pub(crate) fn smooth_outline(
     edges: &mut Edges,
 ) {
     edges.update(triangles);
-    let front: Vec<bool> = triangles
-        .iter()
-        .map(|t| {
-            let (Some(a), Some(b), Some(c)) = (
-                screen.get(t[0] as usize).copied().flatten(),
-                screen.get(t[1] as usize).copied().flatten(),
-                screen.get(t[2] as usize).copied().flatten(),
-            ) else {
-                return false;
-            };
-            let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-            area != 0.0 && ((area < 0.0) != mirrored)
-        })
-        .collect();
+    let front = front_faces(screen, triangles, mirrored);
     let faces = |t: u32| t != u32::MAX && front[t as usize];
     // (kept at +inf between calls: only the pixels touched are reset at the end)
     if scratch.len() != width * height {
@@ -98,20 +139,12 @@ pub(crate) fn smooth_outline(
             [b[0] - a[0], b[1] - a[1]],
             (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2),
         );
-        let x0 = (a[0].min(b[0]) - 1.0).floor().max(0.0) as usize;
-        let y0 = (a[1].min(b[1]) - 1.0).floor().max(0.0) as usize;
-        let x1 = ((a[0].max(b[0]) + 1.0).ceil() as usize).min(width);
-        let y1 = ((a[1].max(b[1]) + 1.0).ceil() as usize).min(height);
-        if x0 >= x1 || y0 >= y1 {
+        let Some(bounds @ [x0, y0, x1, y1]) = edge_box(a, b, width, height) else {
             continue;
-        }
+        };
         // an edge with the head all round it (a fold inside the face) has nothing to blend:
         // an outline edge has background at a corner of its box, a pixel off the line
-        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
-        if corners
-            .iter()
-            .all(|&(x, y)| depth[y * width + x].is_finite())
-        {
+        if drawn_round(depth, width, bounds) {
             continue;
         }
         for y in y0..y1 {
@@ -142,34 +175,22 @@ pub(crate) fn smooth_outline(
         // the 8 neighbours on the other side (head for a background pixel, and back)
         let mut sum = [0f32; 4];
         let mut n = 0;
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
-                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                if (dx, dy) == (0, 0)
-                    || nx < 0
-                    || ny < 0
-                    || nx >= width as i64
-                    || ny >= height as i64
-                {
-                    continue;
+        for (nx, ny, q) in neighbours(x, y, width, height) {
+            if head(q) != head(k) {
+                let c = if head(q) {
+                    [
+                        color[q * 4],
+                        color[q * 4 + 1],
+                        color[q * 4 + 2],
+                        color[q * 4 + 3],
+                    ]
+                } else {
+                    background(nx, ny)
+                };
+                for (s, v) in sum.iter_mut().zip(c) {
+                    *s += v as f32;
                 }
-                let q = ny as usize * width + nx as usize;
-                if head(q) != head(k) {
-                    let c = if head(q) {
-                        [
-                            color[q * 4],
-                            color[q * 4 + 1],
-                            color[q * 4 + 2],
-                            color[q * 4 + 3],
-                        ]
-                    } else {
-                        background(nx as usize, ny as usize)
-                    };
-                    for (s, v) in sum.iter_mut().zip(c) {
-                        *s += v as f32;
-                    }
-                    n += 1;
-                }
+                n += 1;
             }
         }
         if n == 0 {
@@ -267,16 +288,7 @@ pub(crate) fn smooth_contours(
 ) {
     edges.update(triangles);
     let at = |i: u32| screen.get(i as usize).copied().flatten();
-    let front: Vec<bool> = triangles
-        .iter()
-        .map(|t| {
-            let (Some(a), Some(b), Some(c)) = (at(t[0]), at(t[1]), at(t[2])) else {
-                return false;
-            };
-            let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-            area != 0.0 && ((area < 0.0) != mirrored)
-        })
-        .collect();
+    let front = front_faces(screen, triangles, mirrored);
     let faces = |t: u32| t != u32::MAX && front[t as usize];
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
     for z in screen.iter().flatten().map(|p| p[2]) {
@@ -304,13 +316,9 @@ pub(crate) fn smooth_contours(
         if cross == 0.0 {
             continue;
         }
-        let x0 = (a[0].min(b[0]) - 1.0).floor().max(0.0) as usize;
-        let y0 = (a[1].min(b[1]) - 1.0).floor().max(0.0) as usize;
-        let x1 = ((a[0].max(b[0]) + 1.0).ceil().max(0.0) as usize).min(width);
-        let y1 = ((a[1].max(b[1]) + 1.0).ceil().max(0.0) as usize).min(height);
-        if x0 >= x1 || y0 >= y1 {
+        let Some(bounds) = edge_box(a, b, width, height) else {
             continue;
-        }
+        };
         // an edge hidden by a nearer surface (most of a head's contours: the back of the
         // eyes, the mouth's inside, the ears' folds) is seen from its midpoint's pixel
         let (mx, my) = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
@@ -321,11 +329,7 @@ pub(crate) fn smooth_contours(
             }
         }
         // the outline's edges (background in their box) are smooth_outline's
-        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
-        if !corners
-            .iter()
-            .all(|&(x, y)| depth[y * width + x].is_finite())
-        {
+        if !drawn_round(depth, width, bounds) {
             continue;
         }
         contours.push((
@@ -334,7 +338,7 @@ pub(crate) fn smooth_contours(
                 b,
                 side: cross.signum(),
             },
-            [x0, y0, x1, y1],
+            bounds,
         ));
     }
     if scratch.len() != width * height {
@@ -380,34 +384,22 @@ pub(crate) fn smooth_contours(
         // the neighbours across the edge, drawn and not in front of it
         let mut sum = [0f32; 3];
         let mut n = 0;
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
-                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                if (dx, dy) == (0, 0)
-                    || nx < 0
-                    || ny < 0
-                    || nx >= width as i64
-                    || ny >= height as i64
-                {
-                    continue;
+        for (nx, ny, q) in neighbours(x, y, width, height) {
+            let (_, tq, side) = contour.locate([nx as f32 + 0.5, ny as f32 + 0.5]);
+            if side == occluding || !depth[q].is_finite() {
+                continue;
+            }
+            let zq = contour.depth(tq);
+            let fits = if side {
+                (depth[q] - zq).abs() <= tolerance
+            } else {
+                depth[q] >= zq - tolerance
+            };
+            if fits {
+                for c in 0..3 {
+                    sum[c] += color[q * 4 + c] as f32;
                 }
-                let q = ny as usize * width + nx as usize;
-                let (_, tq, side) = contour.locate([nx as f32 + 0.5, ny as f32 + 0.5]);
-                if side == occluding || !depth[q].is_finite() {
-                    continue;
-                }
-                let zq = contour.depth(tq);
-                let fits = if side {
-                    (depth[q] - zq).abs() <= tolerance
-                } else {
-                    depth[q] >= zq - tolerance
-                };
-                if fits {
-                    for c in 0..3 {
-                        sum[c] += color[q * 4 + c] as f32;
-                    }
-                    n += 1;
-                }
+                n += 1;
             }
         }
         if n == 0 {

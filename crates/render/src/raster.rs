@@ -180,12 +180,7 @@ impl Renderer {
         if mesh.positions.len() != self.verts.len() {
             return;
         }
-        let s = SUBPIXEL as f32;
-        let screen: Vec<Option<[f32; 2]>> = self
-            .verts
-            .iter()
-            .map(|v| (v.0.out == 0).then(|| [v.0.screen.x as f32 / s, v.0.screen.y as f32 / s]))
-            .collect();
+        let screen = self.screen_points();
         let (w, h) = (self.width, self.height);
         let back = |i: usize, j: usize| match background {
             Background::Color(c) => *c,
@@ -215,20 +210,7 @@ impl Renderer {
         if mesh.positions.len() != self.verts.len() {
             return;
         }
-        let s = SUBPIXEL as f32;
-        let screen: Vec<Option<[f32; 3]>> = self
-            .verts
-            .iter()
-            .map(|v| {
-                (v.0.out == 0).then(|| {
-                    [
-                        v.0.screen.x as f32 / s,
-                        v.0.screen.y as f32 / s,
-                        v.0.screen.z,
-                    ]
-                })
-            })
-            .collect();
+        let screen = self.screen_points();
         crate::outline::smooth_contours(
             &mut self.color,
             &self.depth,
@@ -241,6 +223,19 @@ impl Renderer {
             &mut self.contour_owner,
             &mut self.outline_edges,
         );
+    }
+
+    /// The last draw's vertices on the screen: pixel x, y and the depth buffer's value;
+    /// `None` for a vertex the draw clipped.
+    fn screen_points(&self) -> Vec<Option<[f32; 3]>> {
+        let s = SUBPIXEL as f32;
+        self.verts
+            .iter()
+            .map(|v| {
+                let p = &v.0.screen;
+                (v.0.out == 0).then(|| [p.x as f32 / s, p.y as f32 / s, p.z])
+            })
+            .collect()
     }
 
     /// Fills the image with the background and resets the depth buffer.
