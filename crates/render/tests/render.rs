@@ -932,6 +932,32 @@ fn materials_select_textures() {
     assert!(r.depth()[5 * w as usize + 15].is_infinite());
 }
 
+/// The part of pixel `(i, j)` that the triangle `corners` (pixel coordinates) covers,
+/// counted over 16 x 16 samples.
+fn triangle_coverage(corners: [[f32; 2]; 3], i: u32, j: u32) -> f32 {
+    let inside = |x: f32, y: f32| {
+        let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
+        let s = [
+            e(corners[0], corners[1]),
+            e(corners[1], corners[2]),
+            e(corners[2], corners[0]),
+        ];
+        s.iter().all(|&v| v >= 0.0) || s.iter().all(|&v| v <= 0.0)
+    };
+    let n = 16;
+    let mut c = 0;
+    for a in 0..n {
+        for b in 0..n {
+            let (x, y) = (
+                i as f32 + (a as f32 + 0.5) / n as f32,
+                j as f32 + (b as f32 + 0.5) / n as f32,
+            );
+            c += inside(x, y) as u32;
+        }
+    }
+    c as f32 / (n * n) as f32
+}
+
 #[test]
 fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
     // A white triangle with slanted edges over a transparent background: after
@@ -955,29 +981,7 @@ fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
         occlusion: None,
         specular: None,
     };
-    let inside = |x: f32, y: f32| {
-        let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
-        let s = [
-            e(corners[0], corners[1]),
-            e(corners[1], corners[2]),
-            e(corners[2], corners[0]),
-        ];
-        s.iter().all(|&v| v >= 0.0) || s.iter().all(|&v| v <= 0.0)
-    };
-    let coverage = |i: u32, j: u32| {
-        let n = 16;
-        let mut c = 0;
-        for a in 0..n {
-            for b in 0..n {
-                let (x, y) = (
-                    i as f32 + (a as f32 + 0.5) / n as f32,
-                    j as f32 + (b as f32 + 0.5) / n as f32,
-                );
-                c += inside(x, y) as u32;
-            }
-        }
-        c as f32 / (n * n) as f32
-    };
+    let coverage = |i: u32, j: u32| triangle_coverage(corners, i, j);
     let bg = Background::Color([0, 0, 0, 0]);
     let mut r = Renderer::new(w, h).unwrap();
     let tex = Texture::solid([255, 255, 255, 255]);
@@ -1204,29 +1208,7 @@ fn smoothed_interior_edges_blend_each_pixel_by_its_coverage() {
         occlusion: None,
         specular: None,
     };
-    let inside = |x: f32, y: f32| {
-        let e = |a: [f32; 2], b: [f32; 2]| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
-        let s = [
-            e(corners[0], corners[1]),
-            e(corners[1], corners[2]),
-            e(corners[2], corners[0]),
-        ];
-        s.iter().all(|&v| v >= 0.0) || s.iter().all(|&v| v <= 0.0)
-    };
-    let coverage = |i: u32, j: u32| {
-        let n = 16;
-        let mut c = 0;
-        for a in 0..n {
-            for b in 0..n {
-                let (x, y) = (
-                    i as f32 + (a as f32 + 0.5) / n as f32,
-                    j as f32 + (b as f32 + 0.5) / n as f32,
-                );
-                c += inside(x, y) as u32;
-            }
-        }
-        c as f32 / (n * n) as f32
-    };
+    let coverage = |i: u32, j: u32| triangle_coverage(corners, i, j);
     let bg = Background::Color([0, 0, 255, 255]);
     let white = Texture::solid([255, 255, 255, 255]);
     let black = Texture::solid([0, 0, 0, 255]);
