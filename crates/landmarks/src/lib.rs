@@ -193,6 +193,7 @@ mod tests {
 }
 mod detect;
 mod drawn;
+mod matte;
 mod mesh;
 mod points;
 mod sample;
@@ -202,6 +203,7 @@ pub use drawn::{
     DRAWN_MIN_FLAT, DRAWN_MIN_PALETTE, DRAWN_MIN_STEPS, GREY_MIN_SHARE, INKED_MIN_FLAT,
     INKED_MIN_STEPS, PhotoLook,
 };
+pub use matte::Matte;
 pub use side::{
     CLEAR_PROFILE_MM, CLEARLY_FRONT_YAW_DEG, FRONT_MAX_YAW_DEG, Facing, Found,
     MIN_PROFILE_DEPTH_PX, PhotoView, SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES, SidePoints,
@@ -360,6 +362,13 @@ pub enum LandmarkError {
         /// Photo height, pixels.
         height: u32,
         /// What was missing.
+        reason: String,
+    },
+    /// The selfie segmentation does not tell the person from the background clearly enough
+    /// for a matte ([`Models::matte`]).
+    #[error("the person is not told clearly from the background: {reason}")]
+    UnclearMatte {
+        /// What was unclear.
         reason: String,
     },
     /// tract failed while running a model, or a model gave non-finite numbers.

@@ -595,13 +595,13 @@ const DETECTOR_OVERRULES_BELOW: f64 = 1.6;
 
 /// Where the head is in the whole photo's mask.
 #[derive(Debug, Clone, Copy)]
-struct HeadBox {
+pub(crate) struct HeadBox {
     /// Photo y of the silhouette's top, pixels.
-    top_y: f64,
+    pub(crate) top_y: f64,
     /// Photo x of the middle of the skull's rows, pixels.
-    centre_x: f64,
+    pub(crate) centre_x: f64,
     /// Largest width of the skull's rows (the profile's depth), pixels.
-    depth_px: f64,
+    pub(crate) depth_px: f64,
 }
 
 /// Thresholded cells of a mask: the largest 4-connected component of probability >= 0.5.
@@ -650,7 +650,7 @@ fn largest_component(mask: &Mask) -> Vec<bool> {
 
 /// The head in the whole photo's mask: the largest component's top rows, down to 1.25 times
 /// the widest row seen so far (a head is about 1.15 times as tall as it is deep).
-fn head_box(mask: &Mask) -> Option<HeadBox> {
+pub(crate) fn head_box(mask: &Mask) -> Option<HeadBox> {
     let n = SEGMENTATION_SIDE;
     let cells = largest_component(mask);
     let rows: Vec<Option<(usize, usize)>> = (0..n)

@@ -47,7 +47,15 @@ pub struct Bust {
     pub cloth: [u8; 3],
     /// Whether the cloth colour came from the photo (the texture below the neck).
     pub cloth_from_photo: bool,
+    /// The highest point of the bust's open lower edge within [`HEM_HALF_WIDTH_M`] of the
+    /// midline, model units (metres): a frame whose bottom is above it shows no edge (the
+    /// edge follows the base mesh's quads, so it is jagged).
+    pub hem_y: f32,
 }
+
+/// How far either side of the midline [`Bust::hem_y`] looks, metres (inside the cut of the
+/// upper arms, which runs down the bust's sides).
+pub const HEM_HALF_WIDTH_M: f32 = 0.2;
 
 /// Why a bust could not be attached.
 #[derive(Debug, thiserror::Error)]
@@ -246,7 +254,9 @@ pub fn attach_bust(
             t * t * (3.0 - 2.0 * t)
         })
         .collect();
+    let hem_y = hem(&bust.triangles, &positions, &seam);
     Ok(Bust {
+        hem_y,
         first_vertex: first,
         seam: seam_pairs,
         pose_weights: weights,
@@ -254,6 +264,29 @@ pub fn attach_bust(
         cloth: cloth_lin.map(linear_to_srgb8),
         cloth_from_photo,
     })
+}
+
+/// [`Bust::hem_y`] of a bust's triangles over `positions` (bust vertices; `seam` marks the
+/// neck's, which are not the hem).
+fn hem(triangles: &[[u32; 3]], positions: &[[f32; 3]], seam: &[Option<u32>]) -> f32 {
+    // An open edge belongs to one triangle only.
+    let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let low = positions.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+    edges
+        .iter()
+        .filter(|&(_, &n)| n == 1)
+        .flat_map(|(&(a, b), _)| [a, b])
+        .filter(|&v| seam.get(v as usize).is_some_and(|s| s.is_none()))
+        .filter_map(|v| positions.get(v as usize))
+        .filter(|p| p[0].abs() < HEM_HALF_WIDTH_M)
+        .map(|p| p[1])
+        .fold(low, f32::max)
 }
 
 #[cfg(test)]

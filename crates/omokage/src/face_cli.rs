@@ -168,6 +168,12 @@ pub(crate) struct FitArgs {
     /// paper's interpolation alone, exactly through every point.
     #[arg(long, value_enum, default_value = "smooth")]
     pub(crate) method: MethodArg,
+    /// Project the whole photos into the texture. By default each photo's person is told
+    /// from its background first (the face models' selfie segmentation, fetched like the
+    /// points' models), so where the fitted head misses the outline the background does not
+    /// paint its edge: the other photo or the matched generic skin does.
+    #[arg(long)]
+    pub(crate) no_matte: bool,
     /// Output person directory (person.toml, mesh.bin, texture.png); replaced atomically.
     #[arg(short, long, value_name = "DIR")]
     pub(crate) output: PathBuf,
@@ -485,6 +491,14 @@ pub(crate) fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()>
         )?),
         None => None,
     };
+    let (front_in, side_in) = if a.no_matte {
+        (front_in, side_in)
+    } else {
+        (
+            front_in.with_matte(finder, say)?,
+            side_in.map(|v| v.with_matte(finder, say)).transpose()?,
+        )
+    };
     let front_marked = front_in.marked();
     let side_marked = side_in.as_ref().map(FitView::marked);
     let person = build_person_from(
@@ -595,6 +609,23 @@ impl FitView {
             points,
             points_path,
         })
+    }
+
+    /// The photo with its person matte, if one can be made (a warning, not an error, when
+    /// not: the texture then relies on the fitted outline alone).
+    fn with_matte(mut self, finder: &Finder, say: &dyn Fn(&str)) -> Result<FitView> {
+        match finder.matte(&self.photo, &self.photo_path, say) {
+            Ok(m) => {
+                self.photo = self
+                    .photo
+                    .with_matte(m)
+                    .with_context(|| format!("{}: the person matte", self.photo_path.display()))?;
+            }
+            Err(e) => say(&format!(
+                "warning: {e:#}: no matte, the texture's edges rely on the fitted outline alone"
+            )),
+        }
+        Ok(self)
     }
 
     /// The view as the person builder takes it.

@@ -152,6 +152,26 @@ impl<'a> Finder<'a> {
         Ok(self.models.get_or_init(|| models))
     }
 
+    /// The person matte of `photo` (read from `path`, which messages name): per pixel, 0
+    /// the background to 255 the person.
+    pub fn matte(&self, photo: &Photo, path: &Path, say: &dyn Fn(&str)) -> Result<Vec<u8>> {
+        let models = self.models(say)?;
+        let shown = path.display();
+        let image = Image::new(photo.width, photo.height, &photo.rgb)
+            .with_context(|| format!("{shown}: the decoded photo"))?;
+        let t0 = Instant::now();
+        let matte = models
+            .matte(image)
+            .with_context(|| format!("{shown}: the person matte"))?;
+        let person = matte.alpha.iter().filter(|&&a| a >= 128).count() as f64;
+        say(&format!(
+            "told the person from the background in {shown}: {:.0} % of the photo ({:.2} s)",
+            100.0 * person / matte.alpha.len().max(1) as f64,
+            t0.elapsed().as_secs_f64()
+        ));
+        Ok(matte.alpha)
+    }
+
     /// Finds the feature points of `photo` (read from `path`, which messages name).
     ///
     /// `wanted`: the view the user gave, or `None` to judge it from the photo (saying what

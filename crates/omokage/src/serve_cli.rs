@@ -991,6 +991,7 @@ fn fit_person(
         ignore_confidence: false,
         projection: crate::face_cli::ProjectionArg::Perspective,
         method: crate::face_cli::MethodArg::Smooth,
+        no_matte: false,
         output: out.to_path_buf(),
     };
     let said = std::sync::Mutex::new(Vec::<String>::new());

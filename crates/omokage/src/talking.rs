@@ -181,8 +181,11 @@ pub struct Head {
     pub eyes: Option<Eyes>,
     /// Per-vertex highlight factor ([`highlights`]).
     pub specular: Vec<f32>,
-    /// The shoulders, for [`Framing::Bust`].
-    pub bust: Option<Bust>,
+    /// The neck and shoulders below the head's neck cut (in both framings: in
+    /// [`Framing::Head`] they run out of the frame's bottom, so the neck has no visible cut).
+    pub bust: Bust,
+    /// How much of the person a [`FaceRenderer`] of this head frames.
+    pub framing: Framing,
 }
 
 /// Highlight factor of the skin (the lips get up to [`LIP_SHINE`]).
@@ -364,7 +367,7 @@ impl Head {
         Head::generic_framed(Framing::Head)
     }
 
-    /// The generic head, with its bust for [`Framing::Bust`].
+    /// The generic head (with its bust, as every head), framed as `framing` says.
     pub fn generic_framed(framing: Framing) -> Result<Head, TalkError> {
         let mut head = Head::generic_unbaked(framing)?;
         head.bake_occlusion()?;
@@ -387,7 +390,7 @@ impl Head {
         Head::load_framed(dir, Framing::Head)
     }
 
-    /// A person directory, with the bust for [`Framing::Bust`].
+    /// A person directory (with the bust, as every head), framed as `framing` says.
     pub fn load_framed(dir: &Path, framing: Framing) -> Result<Head, TalkError> {
         let mut head = Head::load_unbaked(dir, framing)?;
         head.bake_occlusion()?;
@@ -435,7 +438,7 @@ impl Head {
         )
     }
 
-    /// The fine eyes, the bust if asked for, then what is baked from the whole mesh.
+    /// The fine eyes and the bust, then what is baked from the whole mesh.
     fn assemble(
         name: String,
         mut mesh: HeadMesh,
@@ -446,13 +449,8 @@ impl Head {
         chest: Option<[u8; 3]>,
     ) -> Result<Head, TalkError> {
         let eyes = replace_eyes(&mut mesh, &texture)?;
-        let bust = match framing {
-            Framing::Head => None,
-            Framing::Bust => Some(
-                attach_bust(&mut mesh, &texture, model, chest)
-                    .map_err(|e| TalkError::Generic(e.to_string()))?,
-            ),
-        };
+        let bust = attach_bust(&mut mesh, &texture, model, chest)
+            .map_err(|e| TalkError::Generic(e.to_string()))?;
         let teeth = teeth_vertices(&mesh);
         let specular = highlights(&mesh, &texture);
         Ok(Head {
@@ -465,6 +463,7 @@ impl Head {
             eyes,
             specular,
             bust,
+            framing,
         })
     }
 
@@ -487,7 +486,7 @@ impl Head {
 /// How much of the person a video shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Framing {
-    /// The head and neck, filling the frame.
+    /// The head filling the frame, the neck running into the shoulders at its bottom edge.
     #[default]
     Head,
     /// Head, neck and shoulders in plain clothing (a presenter's shot).
@@ -545,8 +544,8 @@ pub struct FaceRenderer<'a> {
     size: FrameSize,
     smooth_outline: bool,
     smooth_interior: bool,
-    /// Whether `positions` hold the last render's posed vertices (a head with a bust turns
-    /// on its neck vertex by vertex) rather than the morph alone.
+    /// Whether `positions` hold the last render's posed vertices (the head turns on its
+    /// neck vertex by vertex) rather than the morph alone.
     posed: bool,
     /// This frame's ambient occlusion per vertex (`None`: off).
     occlusion: Option<Vec<f32>>,
@@ -561,45 +560,54 @@ pub struct FaceRenderer<'a> {
 /// the shoulders and the top of the chest).
 pub const BUST_BELOW_NECK_M: f32 = 0.13;
 
+/// How far above the bust's hem ([`Bust::hem_y`]) a frame's bottom stays, metres.
+pub const HEM_MARGIN_M: f32 = 0.005;
+
 /// In a frame taller than wide, the head's centre is this far down, a fraction of the
 /// frame's height (above the middle, where a person's head is in a portrait).
 pub const PORTRAIT_HEAD_CENTRE: f32 = 0.4;
 
 impl<'a> FaceRenderer<'a> {
-    /// A renderer of `size` with a front orthographic camera framing the head (with a bust:
-    /// head and shoulders, the shoulders running out at the bottom).
+    /// A renderer of `size` with a front orthographic camera framing the head as its
+    /// [`Head::framing`] says: the head alone, or head and shoulders (the shoulders running
+    /// out at the bottom). The frame's bottom stays above the bust's hem ([`Bust::hem_y`]), so
+    /// no edge of the mesh shows; a tall frame comes closer in for that.
     pub fn new(head: &'a Head, size: FrameSize, background: Background) -> Result<Self, TalkError> {
         validate(size, MIN_FPS)?;
         // The head's own vertices (not the bust's) set the pivot and the head framing.
-        let head_vertices = head
-            .bust
-            .as_ref()
-            .map_or(head.mesh.positions.len(), |b| b.first_vertex as usize);
+        let head_vertices = head.bust.first_vertex as usize;
         let own = &head.mesh.positions[..head_vertices];
         let mut f = omokage_person::preview::framing(own);
         let lo = own.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
         let top = own.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max);
         let head_centre = f.centre;
-        if let Some(bust) = &head.bust {
-            // From just above the head down over the shoulders, stopping short of the
-            // bust's lower edge.
-            let bust_low = head.mesh.positions[head_vertices..]
-                .iter()
-                .map(|p| p[1])
-                .fold(f32::INFINITY, f32::min);
-            let cut = bust
-                .seam
-                .iter()
-                .map(|&(_, h)| head.mesh.positions[h as usize][1])
-                .fold(f32::NEG_INFINITY, f32::max);
-            let bottom = (cut - BUST_BELOW_NECK_M).max(bust_low + 0.02);
-            let top = top + 0.03 * (top - bottom);
-            f.extent = top - bottom;
-            f.centre[1] = 0.5 * (top + bottom);
-        } else if size.height > size.width {
-            // the head across the width, its centre above the middle
-            f.extent *= size.height as f32 / size.width as f32;
-            f.centre[1] -= (0.5 - PORTRAIT_HEAD_CENTRE) * f.extent;
+        // The frame stops short of the bust's lower edge.
+        let floor = head.bust.hem_y + HEM_MARGIN_M;
+        match head.framing {
+            Framing::Bust => {
+                // From just above the head down over the shoulders.
+                let cut = head
+                    .bust
+                    .seam
+                    .iter()
+                    .map(|&(_, h)| head.mesh.positions[h as usize][1])
+                    .fold(f32::NEG_INFINITY, f32::max);
+                let bottom = (cut - BUST_BELOW_NECK_M).max(floor);
+                let top = top + 0.03 * (top - bottom);
+                f.extent = top - bottom;
+                f.centre[1] = 0.5 * (top + bottom);
+            }
+            Framing::Head => {
+                // A frame taller than wide: the head across the width, its centre above
+                // the middle. Closer in where the frame would reach below the bust.
+                let (tall, down) = if size.height > size.width {
+                    (size.height as f32 / size.width as f32, PORTRAIT_HEAD_CENTRE)
+                } else {
+                    (1.0, 0.5)
+                };
+                f.extent = (f.extent * tall).min((f.centre[1] - floor) / (1.0 - down));
+                f.centre[1] -= (0.5 - down) * f.extent;
+            }
         }
         let camera = omokage_person::preview::view_camera(omokage_generic_model::View::Front, &f);
         let shapes = MouthShape::ALL.map(|s| head.mesh.shape(s.name()));
@@ -716,8 +724,8 @@ impl<'a> FaceRenderer<'a> {
     }
 
     /// Pixel positions of the lip vertices `[upper, lower, left, right]` of the last morph
-    /// under `pose` (the pose of the last render: with a bust the render posed the
-    /// vertices themselves, and `pose` is not applied twice).
+    /// under `pose` (the pose of the last render: after a render the vertices are posed
+    /// already, and `pose` is not applied twice).
     pub fn lip_pixels(&self, pose: &HeadPose) -> [[f32; 2]; 4] {
         let l = self.head.lips;
         let pose = if self.posed {
@@ -750,26 +758,24 @@ impl<'a> FaceRenderer<'a> {
         if let Some(eyes) = &self.head.eyes {
             eyes.pose(&gaze, &mut self.positions);
         }
-        let mut transform = self.transform(pose);
-        if let Some(bust) = &self.head.bust {
-            // The head turns on the neck (each vertex by its weight), the bust stays.
-            for (p, &w) in self.positions.iter_mut().zip(&bust.pose_weights) {
-                if w > 0.0 {
-                    let q: [f32; 3] = std::array::from_fn(|r| {
-                        transform[r][0] * p[0]
-                            + transform[r][1] * p[1]
-                            + transform[r][2] * p[2]
-                            + transform[r][3]
-                    });
-                    *p = std::array::from_fn(|k| p[k] + w * (q[k] - p[k]));
-                }
+        let transform = self.transform(pose);
+        // The head turns on the neck (each vertex by its weight), the bust stays still.
+        let bust = &self.head.bust;
+        for (p, &w) in self.positions.iter_mut().zip(&bust.pose_weights) {
+            if w > 0.0 {
+                let q: [f32; 3] = std::array::from_fn(|r| {
+                    transform[r][0] * p[0]
+                        + transform[r][1] * p[1]
+                        + transform[r][2] * p[2]
+                        + transform[r][3]
+                });
+                *p = std::array::from_fn(|k| p[k] + w * (q[k] - p[k]));
             }
-            for &(b, h) in &bust.seam {
-                self.positions[b as usize] = self.positions[h as usize];
-            }
-            transform = omokage_render::transform::identity();
-            self.posed = true;
         }
+        for &(b, h) in &bust.seam {
+            self.positions[b as usize] = self.positions[h as usize];
+        }
+        self.posed = true;
         if let Some(occ) = &mut self.occlusion {
             let l = self.head.lips;
             let (a, b) = (
@@ -791,18 +797,16 @@ impl<'a> FaceRenderer<'a> {
             eyes.normals(&gaze, &mut self.normals);
             textures.push(&eyes.texture);
         }
-        if let Some(bust) = &self.head.bust {
-            // One smooth surface across the seam: both copies get the sum of their normals.
-            for &(b, h) in &bust.seam {
-                let (nb, nh) = (self.normals[b as usize], self.normals[h as usize]);
-                let s = [nb[0] + nh[0], nb[1] + nh[1], nb[2] + nh[2]];
-                let l = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt().max(1e-9);
-                let n = [s[0] / l, s[1] / l, s[2] / l];
-                self.normals[b as usize] = n;
-                self.normals[h as usize] = n;
-            }
-            textures.push(&bust.texture);
+        // One smooth surface across the seam: both copies get the sum of their normals.
+        for &(b, h) in &bust.seam {
+            let (nb, nh) = (self.normals[b as usize], self.normals[h as usize]);
+            let s = [nb[0] + nh[0], nb[1] + nh[1], nb[2] + nh[2]];
+            let l = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt().max(1e-9);
+            let n = [s[0] / l, s[1] / l, s[2] / l];
+            self.normals[b as usize] = n;
+            self.normals[h as usize] = n;
         }
+        textures.push(&bust.texture);
         let mesh = Mesh {
             positions: &self.positions,
             normals: Some(&self.normals),
@@ -818,7 +822,8 @@ impl<'a> FaceRenderer<'a> {
             &textures,
             &self.camera,
             &self.light,
-            transform,
+            // the vertices are posed above
+            omokage_render::transform::identity(),
             &omokage_render::DrawOptions::default(),
         )?;
         if self.smooth_interior {
@@ -1334,7 +1339,7 @@ mod tests {
     #[test]
     fn the_bust_is_welded_to_the_neck_and_stays_closed_as_the_head_turns() {
         let head = Head::generic_framed(Framing::Bust).unwrap();
-        let bust = head.bust.as_ref().unwrap();
+        let bust = &head.bust;
         let size = FrameSize::square(480);
         let green = [0u8, 255, 0, 255];
         let mut face = FaceRenderer::new(&head, size, Background::Color(green)).unwrap();

@@ -462,6 +462,21 @@ fn head_box(png: &Path) -> ([usize; 4], [usize; 2]) {
     (b, [w, h])
 }
 
+/// [`head_box`] of the skin and hair only (redder than blue: the clothing is a slate blue).
+fn skin_box(png: &Path) -> ([usize; 4], [usize; 2]) {
+    let img = image::open(png).unwrap().to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mut b = [w, h, 0, 0];
+    for (x, y, p) in img.enumerate_pixels() {
+        let [r, g, bl] = p.0.map(|c| c as u32);
+        if r + g + bl > 60 && r > bl + 10 {
+            let (x, y) = (x as usize, y as usize);
+            b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
+        }
+    }
+    (b, [w, h])
+}
+
 #[test]
 fn any_frame_size_wide_and_vertical() {
     let dir = tempdir("sizes");
@@ -506,7 +521,7 @@ fn any_frame_size_wide_and_vertical() {
     say("180x320", &dir.join("tall.gif"), &tall);
     let (s, s_size) = head_box(&first(&sq));
     let (w, w_size) = head_box(&first(&wide));
-    let (t, t_size) = head_box(&first(&tall));
+    let (_, t_size) = head_box(&first(&tall));
     assert_eq!(
         (s_size, w_size, t_size),
         ([160, 160], [320, 180], [180, 320])
@@ -522,13 +537,16 @@ fn any_frame_size_wide_and_vertical() {
         height(s)
     );
     assert!((centre_x(w) - 160.0).abs() < 4.0, "wide: head box {w:?}");
-    // vertical: the head as wide (relative to the frame) as in the square, clear of the
+    // vertical: the head (its skin and hair) at least as wide (relative to the frame) as in
+    // the square (closer in, so that the frame ends above the shoulders' hem), clear of the
     // sides and the top, above the middle
+    let (t, _) = skin_box(&first(&tall));
+    let (s_skin, _) = skin_box(&first(&sq));
     assert!(
-        (width(t) / 180.0 - width(s) / 160.0).abs() < 0.03,
+        width(t) / 180.0 >= width(s_skin) / 160.0 - 0.01 && width(t) < 180.0 * 0.8,
         "head {} of 180 px wide, {} of 160 in the square",
         width(t),
-        width(s)
+        width(s_skin)
     );
     assert!(
         (centre_x(t) - 90.0).abs() < 4.0 && t[0] > 0 && t[2] < 180,
@@ -537,8 +555,35 @@ fn any_frame_size_wide_and_vertical() {
     let middle = (t[1] + t[3]) as f64 / 2.0 / 320.0;
     assert!(
         t[1] > 0 && middle < 0.5,
-        "tall: head box {t:?}, its middle at {middle:.2}"
+        "tall: head and neck box {t:?}, its middle at {middle:.2}"
     );
+    // No neck cut: the neck runs into the shoulders, which run out of the frame's bottom
+    // (the figure's run through the bottom row's middle is wider than the head).
+    let no_cut = |frames: &Path| {
+        let png = first(frames);
+        let img = image::open(&png).unwrap().to_rgb8();
+        let (w, y) = (img.width() as usize, img.height() - 1);
+        let figure = |x: usize| {
+            img.get_pixel(x as u32, y)
+                .0
+                .iter()
+                .map(|&c| c as u32)
+                .sum::<u32>()
+                > 60
+        };
+        let left = (0..=w / 2).rev().take_while(|&x| figure(x)).count();
+        let right = (w / 2..w).take_while(|&x| figure(x)).count();
+        let head = width(skin_box(&png).0);
+        assert!(
+            left + right > head as usize,
+            "{}: the bottom row's figure {} px wide, the head {head} px",
+            frames.display(),
+            left + right
+        );
+    };
+    for frames in [&sq, &wide, &tall] {
+        no_cut(frames);
+    }
     if have_ffmpeg() {
         let o = Command::new("ffprobe")
             .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
@@ -564,6 +609,7 @@ fn any_frame_size_wide_and_vertical() {
             (centre_x(b) - fw as f64 / 2.0).abs() < 4.0,
             "{name}: figure box {b:?}"
         );
+        no_cut(&frames);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

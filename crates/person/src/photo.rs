@@ -55,6 +55,16 @@ pub enum PhotoError {
         /// What is missing.
         message: String,
     },
+    /// A person matte of another size than the photo.
+    #[error("a person matte of {len} values for a {width} x {height} photo")]
+    MatteSize {
+        /// The photo's width, pixels.
+        width: u32,
+        /// The photo's height, pixels.
+        height: u32,
+        /// Values given.
+        len: usize,
+    },
     /// The decoder refused the bytes.
     #[error("{path}: cannot decode the photo: {message}")]
     Decode {
@@ -78,6 +88,10 @@ pub struct Photo {
     /// equivalent (tag `FocalLengthIn35mmFilm`), when it is there and plausible
     /// ([`FOCAL_35MM_RANGE_MM`]).
     pub focal_35mm_mm: Option<u16>,
+    /// Where the photo shows the person rather than what is behind them: per pixel, row by
+    /// row, 0 the background to 255 the person (a segmentation's, [`Photo::with_matte`]);
+    /// `None` when not known. The texture takes no colour from the background.
+    pub matte: Option<Vec<u8>>,
 }
 
 /// The 35 mm equivalent focal lengths taken as real, millimetres (a fisheye to a long
@@ -191,6 +205,7 @@ impl Photo {
             height: img.height(),
             rgb,
             focal_35mm_mm,
+            matte: None,
         })
     }
 
@@ -217,6 +232,7 @@ impl Photo {
             height,
             rgb,
             focal_35mm_mm: None,
+            matte: None,
         })
     }
 
@@ -231,12 +247,46 @@ impl Photo {
                 rgb[d..d + 3].copy_from_slice(&self.rgb[s..s + 3]);
             }
         }
+        let matte = self.matte.as_ref().map(|m| {
+            m.chunks_exact(w)
+                .flat_map(|row| row.iter().rev().copied())
+                .collect()
+        });
         Photo {
             width: self.width,
             height: self.height,
             rgb,
             focal_35mm_mm: self.focal_35mm_mm,
+            matte,
         }
+    }
+
+    /// The photo with its person matte (see [`Photo::matte`]): `width * height` values,
+    /// row by row, 0 the background to 255 the person.
+    pub fn with_matte(self, matte: Vec<u8>) -> Result<Photo, PhotoError> {
+        if matte.len() != self.width as usize * self.height as usize {
+            return Err(PhotoError::MatteSize {
+                width: self.width,
+                height: self.height,
+                len: matte.len(),
+            });
+        }
+        Ok(Photo {
+            matte: Some(matte),
+            ..self
+        })
+    }
+
+    /// How surely photo position `(x, y)` (pixels, centres at half-integers) shows the
+    /// person, 0..1: the matte's value, nearest pixel, clamped to the edge; 1 without a
+    /// matte.
+    pub fn person(&self, x: f32, y: f32) -> f32 {
+        let Some(m) = &self.matte else {
+            return 1.0;
+        };
+        let xi = (x.max(0.0) as usize).min(self.width as usize - 1);
+        let yi = (y.max(0.0) as usize).min(self.height as usize - 1);
+        f32::from(m[yi * self.width as usize + xi]) / 255.0
     }
 
     /// Bilinear sample at pixel position `(x, y)` (pixel centres at half-integers), clamped

@@ -38,6 +38,13 @@ const DEPTH_TOLERANCE: f32 = 0.004;
 /// show the photo's background (or an edge pixel half background), which the other photo or
 /// the generic fill covers better.
 const SILHOUETTE_FEATHER: f32 = 0.04;
+/// A photo's person matte ([`Photo::matte`]) at or below this gives the photo no weight
+/// (the background, and edge pixels that mix it with the person)...
+const MATTE_ZERO: f32 = 0.5;
+/// ... and at or above this its full weight (measured by the landmarks crate's `matte`
+/// test: softer ramps let more of the background in where the fit misses the outline,
+/// harder ones make the texture depend on the matte's own uncertainty at the edge).
+const MATTE_ONE: f32 = 0.95;
 /// Largest correction of the side photo's exposure ([`exposure_gain`]), either way.
 const MAX_EXPOSURE_GAIN: f32 = 1.6;
 /// Weight of the (colour-matched) generic skin in the blend.
@@ -248,7 +255,8 @@ impl PhotoCam {
         if d > self.depth[cell] + DEPTH_TOLERANCE {
             return None;
         }
-        Some((self.photo.sample(q[0], q[1]), self.inside[cell]))
+        let matte = smoothstep(MATTE_ZERO, MATTE_ONE, self.photo.person(q[0], q[1]));
+        Some((self.photo.sample(q[0], q[1]), self.inside[cell] * matte))
     }
 }
 
@@ -319,6 +327,12 @@ fn silhouette_feather(depth: &[f32], w: usize, h: usize) -> Vec<f32> {
             t * t * (3.0 - 2.0 * t)
         })
         .collect()
+}
+
+/// 0 at or below `a`, 1 at or above `b`, smooth between.
+fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
+    let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
 }
 
 /// Weight of a photo for a surface whose normal makes cosine `c` with the view direction.
