@@ -884,6 +884,15 @@ fn fit_finds_the_points_itself_and_a_partial_file_corrects_them() {
         )),
         "{err}"
     );
+    // the photo's person matte weighs its texture (the landmarks crate's `matte` test
+    // measures what it keeps out)
+    assert!(
+        err.contains(&format!(
+            "told the person from the background in {}",
+            photo.display()
+        )),
+        "{err}"
+    );
     let person = Person::load(&person_dir).unwrap();
     assert_eq!(person.info.views, ["front"]);
     assert_eq!(person.info.front.points, "used.json");
@@ -950,6 +959,23 @@ fn fit_finds_the_points_itself_and_a_partial_file_corrects_them() {
     ]);
     assert!(ok, "{err}");
     assert!(!err.contains("finding the feature points"), "{err}");
+    // without the matte: the same head, another texture
+    let (ok, err) = face(&[
+        "fit",
+        "--front",
+        s(&photo),
+        "--front-points",
+        s(&merged_path),
+        "--texture-size",
+        "256",
+        "--no-matte",
+        "-o",
+        s(&dir.join("no-matte")),
+    ]);
+    assert!(ok && !err.contains("told the person"), "{err}");
+    let [with, without] = ["again", "no-matte"].map(|d| Person::load(&dir.join(d)).unwrap());
+    assert_eq!(with.mesh.positions, without.mesh.positions);
+    assert_ne!(with.texture.rgba(), without.texture.rgba());
     // a partial file with an unknown or misplaced point: refused before any detection,
     // naming the file
     for (points, needle) in [
@@ -987,9 +1013,9 @@ fn fit_finds_the_points_itself_and_a_partial_file_corrects_them() {
 }
 
 #[test]
-fn complete_points_files_need_no_face_models() {
+fn complete_points_files_and_no_matte_need_no_face_models() {
     // an empty cache folder: fetching the models would take minutes (or fail offline);
-    // with complete points files nothing is fetched
+    // with complete points files and no person matte nothing is fetched
     let dir = tempdir("no-models");
     let cache = dir.join("cache");
     std::fs::create_dir(&cache).unwrap();
@@ -1007,6 +1033,7 @@ fn complete_points_files_need_no_face_models() {
         s(&points),
         "--texture-size",
         "256",
+        "--no-matte",
         "-o",
         s(&dir.join("p")),
     ]);
@@ -1036,6 +1063,7 @@ fn complete_points_files_need_no_face_models() {
         s(&points),
         "--save-front-points",
         s(&inside),
+        "--no-matte",
         "-o",
         s(&dir.join("p")),
     ]);
