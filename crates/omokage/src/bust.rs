@@ -8,7 +8,9 @@
 //! clothing colour is the photo's just below the neck when the texture shows clothing
 //! there (it differs from the face's skin), else [`DEFAULT_CLOTH`]; then the bust is that
 //! cloth all over (a high collar, as in the photo). Otherwise the neck's skin runs down to a
-//! rounded neckline and the rest is [`DEFAULT_CLOTH`].
+//! rounded neckline (in each column the colour of the head's texture one vertex ring above
+//! the cut: the cut's own texels lie on the texture island's edge) and the rest is
+//! [`DEFAULT_CLOTH`].
 //!
 //! The head turns on the neck: a head vertex follows the head's pose with a weight rising
 //! from 0 at the neck cut to 1 at the chin ([`Bust::pose_weights`]); the bust stays still.
@@ -209,6 +211,9 @@ pub fn attach_bust(
         (None, false) => (DEFAULT_CLOTH.map(srgb8_to_linear), false),
     };
     let skin_lin = if neck.is_empty() { skin_c } else { neck_c };
+    // The neck's skin as the head's texture shows it just above the cut, column by column
+    // (x, linear colour), so the bust's skin continues it.
+    let ring = neck_ring(mesh, nh, &edge, head_texture, mid_z);
     // The neck cut's height at the front, where the neckline dips from.
     let cut_y = edge
         .iter()
@@ -227,7 +232,8 @@ pub fn attach_bust(
             } else {
                 ((y - line) / 0.003 + 0.5).clamp(0.0, 1.0)
             };
-            let c: [f32; 3] = std::array::from_fn(|k| s * skin_lin[k] + (1.0 - s) * cloth_lin[k]);
+            let skin = along(&ring, x).unwrap_or(skin_lin);
+            let c: [f32; 3] = std::array::from_fn(|k| s * skin[k] + (1.0 - s) * cloth_lin[k]);
             let p = &mut rgba[(ty * TEX + tx) * 4..(ty * TEX + tx) * 4 + 4];
             for k in 0..3 {
                 p[k] = linear_to_srgb8(c[k]);
@@ -289,6 +295,68 @@ fn hem(triangles: &[[u32; 3]], positions: &[[f32; 3]], seam: &[Option<u32>]) -> 
         .fold(low, f32::max)
 }
 
+/// The head's texture one ring above the front of the neck cut: for each seam vertex in
+/// front of `mid_z` (z, metres), its x (metres) and the mean texel (linear light) of its
+/// head neighbours above it (the cut's own texels lie on the texture island's edge),
+/// sorted by x.
+fn neck_ring(
+    mesh: &HeadMesh,
+    head_vertices: usize,
+    edge: &[(usize, u32)],
+    texture: &Texture,
+    mid_z: f32,
+) -> Vec<(f32, [f32; 3])> {
+    let on_cut: std::collections::HashSet<u32> = edge.iter().map(|&(_, h)| h).collect();
+    let mut above: std::collections::HashMap<u32, Vec<u32>> = std::collections::HashMap::new();
+    for t in &mesh.triangles {
+        if t.iter().any(|&v| v as usize >= head_vertices) {
+            continue;
+        }
+        for &a in t.iter().filter(|a| on_cut.contains(a)) {
+            for &b in t {
+                if !on_cut.contains(&b)
+                    && mesh.positions[b as usize][1] > mesh.positions[a as usize][1]
+                {
+                    above.entry(a).or_default().push(b);
+                }
+            }
+        }
+    }
+    let mut ring: Vec<(f32, [f32; 3])> = edge
+        .iter()
+        .filter(|&&(_, h)| mesh.positions[h as usize][2] > mid_z)
+        .filter_map(|&(_, h)| {
+            let up = above.get(&h)?;
+            let mut sum = [0.0f32; 3];
+            for &b in up {
+                let c = texel(texture, *mesh.uvs.get(b as usize)?);
+                for k in 0..3 {
+                    sum[k] += c[k] / up.len() as f32;
+                }
+            }
+            Some((mesh.positions[h as usize][0], sum))
+        })
+        .collect();
+    ring.sort_by(|a, b| a.0.total_cmp(&b.0));
+    ring
+}
+
+/// The ring's colour at `x` (metres), linear between its two neighbours, the end's beyond
+/// the ends; `None` for an empty ring.
+fn along(ring: &[(f32, [f32; 3])], x: f32) -> Option<[f32; 3]> {
+    let (first, last) = (ring.first()?, ring.last()?);
+    if x <= first.0 {
+        return Some(first.1);
+    }
+    if x >= last.0 {
+        return Some(last.1);
+    }
+    let i = ring.partition_point(|p| p.0 <= x);
+    let (a, b) = (ring[i - 1], ring[i]);
+    let t = ((x - a.0) / (b.0 - a.0).max(1e-9)).clamp(0.0, 1.0);
+    Some(std::array::from_fn(|k| a.1[k] + t * (b.1[k] - a.1[k])))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -339,6 +407,58 @@ mod tests {
         assert!(dressed.cloth_from_photo);
         let [r, gr, b] = dressed.cloth;
         assert!(r > 180 && gr < 60 && b < 60, "cloth {:?}", dressed.cloth);
+    }
+
+    #[test]
+    fn the_bust_skin_continues_the_necks_texture_above_the_cut() {
+        // The texture's texels on the cut itself lie on the texture island's edge (often
+        // the fill, not the photo): the bust's skin takes the neck's colour above them.
+        let g = GenericModel::load().unwrap();
+        let (mut mesh, texture) = generic_mesh(&g);
+        let plain = attach_bust(&mut mesh, &texture, &g, None).unwrap();
+        let (w, h) = (texture.width() as usize, texture.height() as usize);
+        let above = [150u8, 100, 80];
+        // a lighter skin (not so light that it reads as a collar)
+        let on_cut = [170u8, 115, 92];
+        let mut rgba = texture.rgba().to_vec();
+        for px in rgba.chunks_exact_mut(4) {
+            px[..3].copy_from_slice(&above);
+        }
+        for &(_, v) in &plain.seam {
+            let uv = g.uvs[v as usize];
+            let (x, y) = ((uv[0] * w as f32) as usize, (uv[1] * h as f32) as usize);
+            let i = (y.min(h - 1) * w + x.min(w - 1)) * 4;
+            rgba[i..i + 3].copy_from_slice(&on_cut);
+        }
+        let painted = Texture::new(w as u32, h as u32, rgba).unwrap();
+        let (mut mesh, _) = generic_mesh(&g);
+        let bust = attach_bust(&mut mesh, &painted, &g, None).unwrap();
+        assert!(!bust.cloth_from_photo);
+        // the bust's texel 1 cm below the front of the cut, on the midline (skin: above
+        // the neckline, which dips 2.8 cm there)
+        let first = bust.first_vertex as usize;
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for p in &mesh.positions[first..] {
+            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+        }
+        let cut_y = bust
+            .seam
+            .iter()
+            .map(|&(b, _)| mesh.positions[b as usize][1])
+            .fold(f32::NEG_INFINITY, f32::max);
+        let tx = ((0.0 - lo[0]) / (hi[0] - lo[0]) * TEX as f32) as u32;
+        let ty = ((hi[1] - (cut_y - 0.01)) / (hi[1] - lo[1]) * TEX as f32) as u32;
+        let got = bust.texture.nearest(
+            (tx as f32 + 0.5) / TEX as f32,
+            (ty as f32 + 0.5) / TEX as f32,
+        );
+        for k in 0..3 {
+            assert!(
+                got[k].abs_diff(above[k]) <= 3,
+                "the bust's skin {got:?}, the neck above the cut {above:?}, on the cut {on_cut:?}"
+            );
+        }
     }
 
     #[test]
