@@ -3,9 +3,10 @@
 //!
 //! The segmentation runs twice: on the whole photo (its 256 x 256 grid stretched over it),
 //! then on a square around the head that the first run finds (2.2 head widths a side, as
-//! the side view's outline does), for four to eight times the resolution where the texture
-//! needs it. The head's square is blended into the whole photo's over its outer
-//! [`CROP_BLEND`] so the two meet without a step.
+//! the side view's outline does; four face-detector boxes when the head's rows run into
+//! wide clothing), for four to eight times the resolution where the texture needs it. The
+//! head's square is blended into the whole photo's over its outer 8 % so the two meet
+//! without a step.
 //!
 //! A matte is only given when the segmentation is sure of itself: over the head's square
 //! its cells are on average within [`MAX_UNSURE`] of 0 or 1, and the person fills a head's
@@ -106,7 +107,7 @@ impl Models {
             let py = y as f64 + 0.5;
             for x in 0..image.width {
                 let px = x as f64 + 0.5;
-                let p = blend(&whole, Some(&crop), px, py);
+                let p = blend(&whole, &crop, px, py);
                 alpha.push((p.clamp(0.0, 1.0) * 255.0).round() as u8);
             }
         }
@@ -129,13 +130,12 @@ fn judge(mask: &Mask) -> (f64, f64) {
     (unsure / n, person as f64 / n)
 }
 
-/// The probability at photo pixel `(x, y)`: the head square's inside it (faded into the
-/// whole photo's near its edges), the whole photo's elsewhere.
-fn blend(whole: &Mask, crop: Option<&(Mask, [f64; 2], f64)>, x: f64, y: f64) -> f64 {
+/// The probability at photo pixel `(x, y)`: the head square's (`crop`: its mask, origin
+/// and side, pixels) inside it, faded into the whole photo's near its edges; the whole
+/// photo's elsewhere.
+fn blend(whole: &Mask, crop: &(Mask, [f64; 2], f64), x: f64, y: f64) -> f64 {
     let p = whole.at(x, y);
-    let Some((mask, origin, side)) = crop else {
-        return p;
-    };
+    let (mask, origin, side) = crop;
     let (u, v) = ((x - origin[0]) / side, (y - origin[1]) / side);
     let edge = u.min(v).min(1.0 - u).min(1.0 - v);
     if edge <= 0.0 {
@@ -165,13 +165,11 @@ mod tests {
         let whole = mask([0.0, 0.0], 1000.0, 0.0);
         let crop = (mask([200.0, 100.0], 400.0, 1.0), [200.0, 100.0], 400.0);
         // outside the square, on its edge, well inside it
-        assert_eq!(blend(&whole, Some(&crop), 100.0, 300.0), 0.0);
-        assert_eq!(blend(&whole, Some(&crop), 200.0, 300.0), 0.0);
-        assert!((blend(&whole, Some(&crop), 400.0, 300.0) - 1.0).abs() < 1e-9);
+        assert_eq!(blend(&whole, &crop, 100.0, 300.0), 0.0);
+        assert_eq!(blend(&whole, &crop, 200.0, 300.0), 0.0);
+        assert!((blend(&whole, &crop, 400.0, 300.0) - 1.0).abs() < 1e-9);
         // half way into the fade: half of each
         let x = 200.0 + 0.5 * CROP_BLEND * 400.0;
-        assert!((blend(&whole, Some(&crop), x, 300.0) - 0.5).abs() < 1e-9);
-        // no square: the whole photo's
-        assert_eq!(blend(&whole, None, 400.0, 300.0), 0.0);
+        assert!((blend(&whole, &crop, x, 300.0) - 0.5).abs() < 1e-9);
     }
 }

@@ -279,14 +279,14 @@ impl Photo {
 
     /// How surely photo position `(x, y)` (pixels, centres at half-integers) shows the
     /// person, 0..1: the matte's value, nearest pixel, clamped to the edge; 1 without a
-    /// matte.
+    /// matte (or with one of the wrong size).
     pub fn person(&self, x: f32, y: f32) -> f32 {
-        let Some(m) = &self.matte else {
-            return 1.0;
-        };
-        let xi = (x.max(0.0) as usize).min(self.width as usize - 1);
-        let yi = (y.max(0.0) as usize).min(self.height as usize - 1);
-        f32::from(m[yi * self.width as usize + xi]) / 255.0
+        let xi = (x.max(0.0) as usize).min(self.width.saturating_sub(1) as usize);
+        let yi = (y.max(0.0) as usize).min(self.height.saturating_sub(1) as usize);
+        self.matte
+            .as_ref()
+            .and_then(|m| m.get(yi * self.width as usize + xi))
+            .map_or(1.0, |&a| f32::from(a) / 255.0)
     }
 
     /// Bilinear sample at pixel position `(x, y)` (pixel centres at half-integers), clamped
