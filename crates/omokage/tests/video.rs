@@ -699,22 +699,24 @@ fn psnr(a: &[u8], r: &[u8], band: &[usize]) -> f64 {
     10.0 * (255.0f64.powi(2) / mse.max(1e-12)).log10()
 }
 
+/// Renderers of `head` on the default background, square, at `n` px and at `n * k` px
+/// (the supersampled reference).
+fn supersampling_pair(head: &Head, n: usize, k: usize) -> (FaceRenderer<'_>, FaceRenderer<'_>) {
+    let bg = omokage_render::Background::Color(talking::DEFAULT_BACKGROUND);
+    let at = |side: usize| {
+        FaceRenderer::new(head, talking::FrameSize::square(side as u32), bg.clone()).unwrap()
+    };
+    (at(n), at(n * k))
+}
+
 #[test]
 fn the_outline_is_anti_aliased_toward_a_4x4_supersampled_frame() {
     // The same frame at 160 px, and at 640 px averaged over 4 x 4 pixels (the reference):
     // PSNR over the outline band (the pixels the reference's silhouette crosses), without
     // and with the outline's anti-aliasing, head upright and turned.
     let head = Head::generic().unwrap();
-    let bg = omokage_render::Background::Color(talking::DEFAULT_BACKGROUND);
     let (n, k) = (160usize, 4usize);
-    let mut small =
-        FaceRenderer::new(&head, talking::FrameSize::square(n as u32), bg.clone()).unwrap();
-    let mut big = FaceRenderer::new(
-        &head,
-        talking::FrameSize::square((n * k) as u32),
-        bg.clone(),
-    )
-    .unwrap();
+    let (mut small, mut big) = supersampling_pair(&head, n, k);
     big.set_smooth_outline(false);
     let weights = omokage_display_plan::Weights::default();
     for (what, yaw, roll) in [("upright", 0.0, 0.0), ("turned", 0.35, 0.12)] {
@@ -779,16 +781,8 @@ fn interior_edges_are_anti_aliased_toward_a_4x4_supersampled_frame() {
     // the nose over the far cheek). The head speaks "a" (teeth showing), upright and
     // turned; the outline is smoothed in all three frames.
     let head = Head::generic().unwrap();
-    let bg = omokage_render::Background::Color(talking::DEFAULT_BACKGROUND);
     let (n, k) = (200usize, 4usize);
-    let mut small =
-        FaceRenderer::new(&head, talking::FrameSize::square(n as u32), bg.clone()).unwrap();
-    let mut big = FaceRenderer::new(
-        &head,
-        talking::FrameSize::square((n * k) as u32),
-        bg.clone(),
-    )
-    .unwrap();
+    let (mut small, mut big) = supersampling_pair(&head, n, k);
     big.set_smooth_interior(false);
     let weights = omokage_display_plan::Weights {
         rest: 0.3,

@@ -3,6 +3,7 @@
 //!
 //! - [`photograph`]: an orthographic, upright head on a flat grey background (the points
 //!   are exactly the weak-perspective model face fit assumes).
+//! - [`texture_of`]: the texture of the person fitted from such photos.
 //! - [`photograph_shot`]: a photo like the ones people bring, described by a
 //!   [`CameraShot`] (perspective phone camera at 0.6-1.5 m, the head slightly turned, a
 //!   room or outdoor background, neck and clothes, varied skin and light, noise and JPEG),
@@ -32,6 +33,33 @@ use crate::preview::photo_camera;
 
 /// Background of synthetic photos (sRGB).
 pub const PHOTO_BACKGROUND: [u8; 4] = [180, 190, 200, 255];
+
+/// The texture of the person fitted from `taken`: a front photo and its points, then
+/// optionally a side photo and its (default build options, a `size` px texture). For
+/// tests that compare textures made from photos that differ in one respect.
+pub fn texture_of(
+    model: &GenericModel,
+    taken: &[(Photo, PointsFile)],
+    size: u32,
+) -> Result<Texture, PersonError> {
+    let marked: Vec<crate::MarkedPhoto> = taken
+        .iter()
+        .map(|(photo, points)| crate::MarkedPhoto {
+            photo,
+            points,
+            photo_path: "photo.png".into(),
+            points_path: "points.json".into(),
+        })
+        .collect();
+    let Some(front) = marked.first() else {
+        return Err(PersonError::Invalid("no front photo".into()));
+    };
+    let options = crate::BuildOptions {
+        texture_size: size,
+        ..Default::default()
+    };
+    Ok(crate::build_person_from(model, front, marked.get(1), &options, &mut |_| {})?.texture)
+}
 
 /// Photographs `positions` (generic topology) textured with `texture` from `view`
 /// (orthographic, the head filling about 80 % of the height of a `size` px square photo),

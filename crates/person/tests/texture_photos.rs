@@ -10,8 +10,8 @@
 
 use omokage_face_fit::PointsFile;
 use omokage_generic_model::GenericModel;
-use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
-use omokage_person::{BuildOptions, MarkedPhoto, Photo, build_person_from};
+use omokage_person::Photo;
+use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot, texture_of};
 
 /// Texels whose colour differs by more than this (sRGB levels, largest channel) between
 /// the two backgrounds count as leaked.
@@ -37,24 +37,7 @@ fn photos(model: &GenericModel, seed: u64, background_seed: u64) -> Vec<(Photo, 
 
 /// The 512 px texture of the person built from a front and a side photo.
 fn texture(model: &GenericModel, taken: &[(Photo, PointsFile)]) -> Vec<u8> {
-    let marked: Vec<MarkedPhoto> = taken
-        .iter()
-        .map(|(photo, points)| MarkedPhoto {
-            photo,
-            points,
-            photo_path: "photo.png".into(),
-            points_path: "points.json".into(),
-        })
-        .collect();
-    let options = BuildOptions {
-        texture_size: 512,
-        ..Default::default()
-    };
-    build_person_from(model, &marked[0], Some(&marked[1]), &options, &mut |_| {})
-        .unwrap()
-        .texture
-        .rgba()
-        .to_vec()
+    texture_of(model, taken, 512).unwrap().rgba().to_vec()
 }
 
 /// Texels that differ by more than [`LEAK_LEVELS`] between two backgrounds, the sum of

@@ -932,6 +932,25 @@ fn materials_select_textures() {
     assert!(r.depth()[5 * w as usize + 15].is_infinite());
 }
 
+/// Mean and worst difference, over the pixels the triangle `corners` covers in part,
+/// between channel `channel` of the frame (0..1) and the part covered
+/// ([`triangle_coverage`]).
+fn coverage_error(r: &Renderer, corners: [[f32; 2]; 3], channel: usize) -> (f32, f32) {
+    let (mut sum, mut n, mut worst) = (0.0f32, 0, 0.0f32);
+    for j in 0..r.height() {
+        for i in 0..r.width() {
+            let c = triangle_coverage(corners, i, j);
+            if c > 0.0 && c < 1.0 {
+                let e = (pixel(r, i, j)[channel] as f32 / 255.0 - c).abs();
+                sum += e;
+                n += 1;
+                worst = worst.max(e);
+            }
+        }
+    }
+    (sum / n as f32, worst)
+}
+
 /// The part of pixel `(i, j)` that the triangle `corners` (pixel coordinates) covers,
 /// counted over 16 x 16 samples.
 fn triangle_coverage(corners: [[f32; 2]; 3], i: u32, j: u32) -> f32 {
@@ -981,25 +1000,10 @@ fn a_smoothed_outline_carries_each_edge_pixels_coverage_in_its_alpha() {
         occlusion: None,
         specular: None,
     };
-    let coverage = |i: u32, j: u32| triangle_coverage(corners, i, j);
     let bg = Background::Color([0, 0, 0, 0]);
     let mut r = Renderer::new(w, h).unwrap();
     let tex = Texture::solid([255, 255, 255, 255]);
-    let error = |r: &Renderer| {
-        let (mut sum, mut n, mut worst) = (0.0f32, 0, 0.0f32);
-        for j in 0..h {
-            for i in 0..w {
-                let c = coverage(i, j);
-                if c > 0.0 && c < 1.0 {
-                    let e = (pixel(r, i, j)[3] as f32 / 255.0 - c).abs();
-                    sum += e;
-                    n += 1;
-                    worst = worst.max(e);
-                }
-            }
-        }
-        (sum / n as f32, worst)
-    };
+    let error = |r: &Renderer| coverage_error(r, corners, 3);
     r.clear(&bg);
     r.draw_with(
         &mesh,
@@ -1208,25 +1212,10 @@ fn smoothed_interior_edges_blend_each_pixel_by_its_coverage() {
         occlusion: None,
         specular: None,
     };
-    let coverage = |i: u32, j: u32| triangle_coverage(corners, i, j);
     let bg = Background::Color([0, 0, 255, 255]);
     let white = Texture::solid([255, 255, 255, 255]);
     let black = Texture::solid([0, 0, 0, 255]);
-    let error = |r: &Renderer| {
-        let (mut sum, mut n, mut worst) = (0.0f32, 0, 0.0f32);
-        for j in 0..h {
-            for i in 0..w {
-                let c = coverage(i, j);
-                if c > 0.0 && c < 1.0 {
-                    let e = (pixel(r, i, j)[0] as f32 / 255.0 - c).abs();
-                    sum += e;
-                    n += 1;
-                    worst = worst.max(e);
-                }
-            }
-        }
-        (sum / n as f32, worst)
-    };
+    let error = |r: &Renderer| coverage_error(r, corners, 0);
     let mut r = Renderer::new(w, h).unwrap();
     r.clear(&bg);
     r.draw_with(
