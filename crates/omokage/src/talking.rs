@@ -477,7 +477,20 @@ impl Head {
     /// Bakes the ambient occlusion, mouth closed and open, unless it is baked already.
     pub fn bake_occlusion(&mut self) -> Result<(), TalkError> {
         if !self.is_baked() {
-            self.ambient = AmbientOcclusion::bake(&self.mesh, self.lips, &self.teeth)?;
+            let mut ambient = AmbientOcclusion::bake(&self.mesh, self.lips, &self.teeth)?;
+            // The bust keeps still: it gets one occlusion (the closed mouth's), so that it is
+            // drawn once per video ([`still_triangles`]). The open jaw changed it by under 0.08.
+            let seam: std::collections::HashSet<u32> =
+                self.bust.seam.iter().map(|&(b, _)| b).collect();
+            for (v, &w) in self.bust.pose_weights.iter().enumerate() {
+                if w == 0.0
+                    && !seam.contains(&(v as u32))
+                    && let (Some(o), Some(&c)) = (ambient.open.get_mut(v), ambient.closed.get(v))
+                {
+                    *o = c;
+                }
+            }
+            self.ambient = ambient;
         }
         Ok(())
     }
@@ -554,6 +567,20 @@ pub struct FaceRenderer<'a> {
     /// Per triangle, the texture it is drawn with: 0 the head's, then the eyes' and the
     /// bust's (when the head has them, in that order).
     materials: Vec<u16>,
+    /// The triangles no frame moves or reshades ([`still_triangles`]), and the rest, each
+    /// with its materials.
+    still: Part,
+    moving: Part,
+    /// The still triangles drawn over the background, kept from the first frame after the
+    /// camera, the light or the occlusion last changed (`None`: draw them next frame).
+    still_layer: Option<omokage_render::Layer>,
+}
+
+/// Some of a head's triangles and their materials (indices into [`FaceRenderer`]'s textures).
+#[derive(Debug, Clone, Default)]
+struct Part {
+    triangles: Vec<[u32; 3]>,
+    materials: Vec<u16>,
 }
 
 /// With [`Framing::Bust`], how far the frame reaches below the neck cut, metres (over
@@ -611,6 +638,32 @@ impl<'a> FaceRenderer<'a> {
         }
         let camera = omokage_person::preview::view_camera(omokage_generic_model::View::Front, &f);
         let shapes = MouthShape::ALL.map(|s| head.mesh.shape(s.name()));
+        let materials: Vec<u16> = head
+            .mesh
+            .materials
+            .iter()
+            .map(|&m| {
+                if head.eyes.is_some() && m == omokage_generic_model::Material::Eyes.index() {
+                    1
+                } else if m == BUST_MATERIAL {
+                    1 + u16::from(head.eyes.is_some())
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let (mut still, mut moving) = (Part::default(), Part::default());
+        for ((t, &m), keep) in head
+            .mesh
+            .triangles
+            .iter()
+            .zip(&materials)
+            .zip(still_triangles(head))
+        {
+            let part = if keep { &mut still } else { &mut moving };
+            part.triangles.push(*t);
+            part.materials.push(m);
+        }
         Ok(FaceRenderer {
             head,
             renderer: Renderer::new(size.width, size.height)?,
@@ -635,20 +688,10 @@ impl<'a> FaceRenderer<'a> {
             posed: false,
             occlusion: (!head.ambient.closed.is_empty()).then(Vec::new),
             normals: Vec::new(),
-            materials: head
-                .mesh
-                .materials
-                .iter()
-                .map(|&m| {
-                    if head.eyes.is_some() && m == omokage_generic_model::Material::Eyes.index() {
-                        1
-                    } else if m == BUST_MATERIAL {
-                        1 + u16::from(head.eyes.is_some())
-                    } else {
-                        0
-                    }
-                })
-                .collect(),
+            materials,
+            still,
+            moving,
+            still_layer: None,
         })
     }
 
@@ -721,6 +764,7 @@ impl<'a> FaceRenderer<'a> {
             omokage_person::preview::view_camera(omokage_generic_model::View::Front, &f);
         camera.eye = [c[0] + 10.0 * yaw.sin(), c[1], c[2] + 10.0 * yaw.cos()];
         self.camera = camera;
+        self.still_layer = None;
     }
 
     /// Pixel positions of the lip vertices `[upper, lower, left, right]` of the last morph
@@ -816,16 +860,32 @@ impl<'a> FaceRenderer<'a> {
             occlusion: self.occlusion.as_deref(),
             specular: Some(&self.head.specular),
         };
-        self.renderer.clear(&self.background);
-        self.renderer.draw_with(
-            &mesh,
-            &textures,
-            &self.camera,
-            &self.light,
-            // the vertices are posed above
-            omokage_render::transform::identity(),
-            &omokage_render::DrawOptions::default(),
-        )?;
+        // The still triangles once into a kept layer, then per frame the moving ones over it.
+        let draw = |renderer: &mut Renderer, part: &Part| {
+            let mesh = Mesh {
+                triangles: &part.triangles,
+                material: Some(&part.materials),
+                ..mesh
+            };
+            renderer.draw_with(
+                &mesh,
+                &textures,
+                &self.camera,
+                &self.light,
+                // the vertices are posed above
+                omokage_render::transform::identity(),
+                &omokage_render::DrawOptions::default(),
+            )
+        };
+        match &self.still_layer {
+            Some(layer) => self.renderer.restore(layer)?,
+            None => {
+                self.renderer.clear(&self.background);
+                draw(&mut self.renderer, &self.still)?;
+                self.still_layer = Some(self.renderer.layer());
+            }
+        }
+        draw(&mut self.renderer, &self.moving)?;
         if self.smooth_interior {
             self.renderer.smooth_interior_edges(&mesh);
         }
@@ -838,11 +898,13 @@ impl<'a> FaceRenderer<'a> {
     /// The lights (default [`Light::studio`]).
     pub fn set_light(&mut self, light: Light) {
         self.light = light;
+        self.still_layer = None;
     }
 
     /// Whether the head is shaded with its ambient occlusion (the default).
     pub fn set_occlusion(&mut self, on: bool) {
         self.occlusion = (on && !self.head.ambient.closed.is_empty()).then(Vec::new);
+        self.still_layer = None;
     }
 
     /// Whether the head's outline is anti-aliased (the default; see
@@ -862,6 +924,70 @@ impl<'a> FaceRenderer<'a> {
     pub fn depth(&self) -> &[f32] {
         self.renderer.depth()
     }
+}
+
+/// Per triangle of `head`'s mesh, whether every frame draws it the same: none of its
+/// vertices moves (no pose weight, no mouth shape or blink, not an eye, not on the bust's
+/// seam) or changes its occlusion with the mouth's opening, and no vertex of a triangle
+/// next to it moves either (its normals stay the same). A [`FaceRenderer`] draws these once.
+pub fn still_triangles(head: &Head) -> Vec<bool> {
+    let mesh = &head.mesh;
+    let n = mesh.positions.len();
+    let mut moves = vec![false; n];
+    let mut mark = |v: u32| {
+        if let Some(m) = moves.get_mut(v as usize) {
+            *m = true;
+        }
+    };
+    for (v, &w) in head.bust.pose_weights.iter().enumerate() {
+        if w != 0.0 {
+            mark(v as u32);
+        }
+    }
+    for shape in &mesh.shapes {
+        for &(v, _) in &shape.deltas {
+            mark(v);
+        }
+    }
+    for &(b, h) in &head.bust.seam {
+        mark(b);
+        mark(h);
+    }
+    if let Some(eyes) = &head.eyes {
+        for ball in &eyes.balls {
+            for k in 0..ball.rest.len() as u32 {
+                mark(ball.first_vertex + k);
+            }
+        }
+    }
+    let ambient = &head.ambient;
+    for (v, (c, o)) in ambient.closed.iter().zip(&ambient.open).enumerate() {
+        if c != o {
+            mark(v as u32);
+        }
+    }
+    // A vertex's normal is the sum over its triangles: it stays when none of them moves.
+    let mut reshaded = moves.clone();
+    for t in &mesh.triangles {
+        if t.iter()
+            .any(|&v| moves.get(v as usize).copied().unwrap_or(true))
+        {
+            for &v in t {
+                if let Some(r) = reshaded.get_mut(v as usize) {
+                    *r = true;
+                }
+            }
+        }
+    }
+    mesh.triangles
+        .iter()
+        .zip(&mesh.materials)
+        .map(|(t, &m)| {
+            m != omokage_generic_model::Material::Eyes.index()
+                && t.iter()
+                    .all(|&v| !reshaded.get(v as usize).copied().unwrap_or(true))
+        })
+        .collect()
 }
 
 /// Which audio codec an MP4 gets.
@@ -1309,6 +1435,93 @@ mod tests {
             })
             .collect();
         assert!(frames[1] == frames[0] && frames[2] == frames[0]);
+    }
+
+    #[test]
+    fn the_kept_still_layer_gives_the_frames_one_draw_of_everything_gives() {
+        // A renderer keeps the bust's still triangles from its first frame; frames after it
+        // (mouth, blink, gaze, head turn all changing, a camera turn in between) must be
+        // the ones a renderer drawing every triangle in one call makes.
+        let head = Head::generic_framed(Framing::Bust).unwrap();
+        let still = still_triangles(&head);
+        let bust_triangles = head
+            .mesh
+            .materials
+            .iter()
+            .filter(|&&m| m == BUST_MATERIAL)
+            .count();
+        let kept = still.iter().filter(|&&k| k).count();
+        assert!(
+            kept * 10 > bust_triangles * 7,
+            "only {kept} of the bust's {bust_triangles} triangles are kept still"
+        );
+        let size = FrameSize::square(320);
+        let background = Background::Color([30, 40, 50, 255]);
+        let mut kept_face = FaceRenderer::new(&head, size, background.clone()).unwrap();
+        let mut whole = FaceRenderer::new(&head, size, background).unwrap();
+        whole.still = Part::default();
+        whole.moving = Part {
+            triangles: head.mesh.triangles.clone(),
+            materials: whole.materials.clone(),
+        };
+        let frames = [
+            (Weights::default(), 0.0, 0.0, 0.0),
+            (
+                Weights {
+                    a: 1.0,
+                    ..Default::default()
+                },
+                0.25,
+                0.05,
+                0.1,
+            ),
+            (
+                Weights {
+                    i: 0.7,
+                    blink: 1.0,
+                    ..Default::default()
+                },
+                -0.2,
+                -0.04,
+                -0.1,
+            ),
+            (
+                Weights {
+                    m: 1.0,
+                    ..Default::default()
+                },
+                0.1,
+                0.08,
+                0.0,
+            ),
+        ];
+        for (k, (w, yaw, pitch, gaze)) in frames.iter().enumerate() {
+            if k == 3 {
+                kept_face.set_view_yaw(0.5);
+                whole.set_view_yaw(0.5);
+            }
+            let pose = HeadPose {
+                yaw_rad: *yaw,
+                pitch_rad: *pitch,
+                roll_rad: 0.3 * yaw,
+            };
+            let gaze = Gaze {
+                yaw_rad: *gaze,
+                pitch_rad: 0.5 * gaze,
+            };
+            let a = kept_face
+                .render_with_gaze(w, &pose, &gaze)
+                .unwrap()
+                .to_vec();
+            let b = whole.render_with_gaze(w, &pose, &gaze).unwrap();
+            let differ = a
+                .chunks_exact(4)
+                .zip(b.chunks_exact(4))
+                .filter(|(p, q)| p != q)
+                .count();
+            // pixels where two surfaces have the same depth may take the other one
+            assert!(differ <= 3, "frame {k}: {differ} pixels differ");
+        }
     }
 
     #[test]

@@ -47,7 +47,7 @@ pub mod transform;
 
 pub use occlusion::Occlusion;
 pub use png_io::{decode_png, encode_png, read_png, write_png};
-pub use raster::{DrawOptions, DrawStats, Renderer, vertex_normals};
+pub use raster::{DrawOptions, DrawStats, Layer, Renderer, vertex_normals};
 pub use scene::{Background, Camera, Light, Mesh, Projection};
 pub use texture::{Texture, Wrap, linear_to_srgb8, srgb8_to_linear};
 
@@ -81,6 +81,14 @@ pub enum RenderError {
         height: u32,
         expected: usize,
         actual: usize,
+    },
+    /// A kept layer ([`Layer`]) is another size than the renderer it is restored into.
+    #[error("a layer of {layer_width}x{layer_height} pixels cannot start a {width}x{height} frame")]
+    LayerSize {
+        layer_width: u32,
+        layer_height: u32,
+        width: u32,
+        height: u32,
     },
     /// A triangle refers to a vertex the mesh does not have.
     #[error("triangle {triangle} refers to vertex {index}, but the mesh has {vertices} vertices")]

@@ -233,6 +233,20 @@ fn basis(d: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     (r, u)
 }
 
+/// `v.floor()` for the bounded cell coordinates here, without the library call that
+/// `f32::floor` is on CPUs without SSE 4.1 (the baseline build): the bake calls it four
+/// times per triangle and direction. Exact for |v| < 2^31; NaN gives 0 (an empty box).
+fn floor(v: f32) -> f32 {
+    let t = v as i32 as f32;
+    if t > v { t - 1.0 } else { t }
+}
+
+/// `v.ceil()`, as [`floor`].
+fn ceil(v: f32) -> f32 {
+    let t = v as i32 as f32;
+    if t < v { t + 1.0 } else { t }
+}
+
 /// Keeps in `map` (row-major, `res` cells a side) the largest depth `z` of triangle
 /// `a b c` (x, y in cells, z along the direction) at each cell centre it covers.
 fn raster_max(map: &mut [f32], res: usize, a: [f32; 3], b: [f32; 3], c: [f32; 3]) {
@@ -240,10 +254,10 @@ fn raster_max(map: &mut [f32], res: usize, a: [f32; 3], b: [f32; 3], c: [f32; 3]
     if area.abs() < 1e-12 {
         return;
     }
-    let x0 = (a[0].min(b[0]).min(c[0]) - 0.5).ceil().max(0.0) as usize;
-    let x1 = (a[0].max(b[0]).max(c[0]) - 0.5).floor();
-    let y0 = (a[1].min(b[1]).min(c[1]) - 0.5).ceil().max(0.0) as usize;
-    let y1 = (a[1].max(b[1]).max(c[1]) - 0.5).floor();
+    let x0 = ceil(a[0].min(b[0]).min(c[0]) - 0.5).max(0.0) as usize;
+    let x1 = floor(a[0].max(b[0]).max(c[0]) - 0.5);
+    let y0 = ceil(a[1].min(b[1]).min(c[1]) - 0.5).max(0.0) as usize;
+    let y1 = floor(a[1].max(b[1]).max(c[1]) - 0.5);
     if x1 < 0.0 || y1 < 0.0 {
         return;
     }

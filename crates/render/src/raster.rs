@@ -96,6 +96,21 @@ pub struct Renderer {
     outline_edges: crate::outline::Edges,
 }
 
+/// A kept frame, colour and depth ([`Renderer::layer`], [`Renderer::restore`]).
+#[derive(Clone)]
+pub struct Layer {
+    width: u32,
+    height: u32,
+    color: Vec<u8>,
+    depth: Vec<f32>,
+}
+
+impl std::fmt::Debug for Layer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Layer({} x {})", self.width, self.height)
+    }
+}
+
 /// `Vert` behind a newtype so `Renderer` can derive `Debug` without printing buffers.
 #[derive(Clone, Copy, Default)]
 struct VertBox(Vert);
@@ -236,6 +251,39 @@ impl Renderer {
                 (v.0.out == 0).then(|| [p.x as f32 / s, p.y as f32 / s, p.z])
             })
             .collect()
+    }
+
+    /// A copy of the frame as it is now, colour and depth: what a still part of the scene
+    /// (drawn once) looks like, to start later frames from ([`Renderer::restore`]).
+    pub fn layer(&self) -> Layer {
+        Layer {
+            width: self.width,
+            height: self.height,
+            color: self.color.clone(),
+            depth: self.depth.clone(),
+        }
+    }
+
+    /// Starts a frame from `layer` instead of [`Renderer::clear`]: its colour and depth
+    /// become the frame's, so what is drawn next is hidden behind the layer's surfaces
+    /// where they are nearer. Drawing the still triangles once, keeping the layer, and
+    /// drawing only the moving ones per frame gives the frame that drawing them all gives
+    /// (up to pixels where two surfaces have exactly the same depth).
+    ///
+    /// # Errors
+    /// [`RenderError::LayerSize`] when the layer is not this renderer's size.
+    pub fn restore(&mut self, layer: &Layer) -> Result<(), RenderError> {
+        if layer.width != self.width || layer.height != self.height {
+            return Err(RenderError::LayerSize {
+                layer_width: layer.width,
+                layer_height: layer.height,
+                width: self.width,
+                height: self.height,
+            });
+        }
+        self.color.copy_from_slice(&layer.color);
+        self.depth.copy_from_slice(&layer.depth);
+        Ok(())
     }
 
     /// Fills the image with the background and resets the depth buffer.
@@ -753,10 +801,18 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
         r0 += sy0;
         r1 += sy1;
         r2 += sy2;
-        let Some((k0, [mut e0, mut e1, mut e2])) = start else {
+        let Some((k0, [e0, e1, e2])) = start else {
             continue;
         };
         hint = k0;
+        // The span runs on while every edge value stays >= 0: an edge whose value falls
+        // along the row ends it after e / -step more columns (exact in integers).
+        let mut k1 = cols - 1;
+        for (e, s) in [(e0, sx0), (e1, sx1), (e2, sx2)] {
+            if s < 0 {
+                k1 = k1.min(k0 + e / -s);
+            }
+        }
         let fy = (j - y0) as f32;
         let row_z = org[0] + ddy[0] * fy;
         let row_iw = org[1] + ddy[1] * fy;
@@ -764,7 +820,31 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
         // The covered pixels of the row that are nearer than what is there join the
         // triangle's batch (its pixels never overlap, so depth is written when shaded).
         let mut k = k0;
-        while k < cols && (e0 | e1 | e2) >= 0 {
+        while k <= k1 {
+            #[cfg(target_arch = "x86_64")]
+            if SIMD {
+                if batch.n + 8 > CHUNK {
+                    pixels +=
+                        shade::<SIMD>(batch, &planes, sampler, &shading, ctx.color, ctx.depth);
+                    batch.n = 0;
+                }
+                let lanes = (k1 - k + 1).min(8) as usize;
+                // SAFETY: `SIMD` is true only inside `triangles_avx2` (AVX2 detected);
+                // columns k .. k + lanes are in the row, so in the depth buffer.
+                unsafe {
+                    simd::span8(
+                        batch,
+                        &ctx.depth[base + k as usize..base + k as usize + lanes],
+                        base + k as usize,
+                        k as i32,
+                        fy,
+                        [row_z, ddx[0]],
+                        [row_iw, ddx[1]],
+                    )
+                };
+                k += 8;
+                continue;
+            }
             let fx = k as f32;
             let idx = base + k as usize;
             let z = row_z + ddx[0] * fx;
@@ -782,9 +862,6 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
                     batch.n = 0;
                 }
             }
-            e0 += sx0;
-            e1 += sx1;
-            e2 += sx2;
             k += 1;
         }
     }
@@ -1042,6 +1119,63 @@ mod simd {
 
     use super::{Batch, CHUNK, Planes, Shading};
     use crate::texture::{ENCODE_SIZE, Sampler, round_small_avx2};
+
+    /// Up to eight pixels of a row span, from column `k` (`depth.len()` of them, at pixel
+    /// index `idx` on): those nearer than `depth` (and in front of the eye) join the
+    /// batch, which has room for eight more. `z` and `iw` are the row's value and step per
+    /// column of depth and 1 / w: the scalar loop's arithmetic, lane by lane.
+    /// Safety: the CPU must have AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) unsafe fn span8(
+        b: &mut Batch,
+        depth: &[f32],
+        idx: usize,
+        k: i32,
+        fy: f32,
+        z: [f32; 2],
+        iw: [f32; 2],
+    ) {
+        let lanes = depth.len().min(8);
+        let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let fx = _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(k), iota));
+        let zs = _mm256_add_ps(
+            _mm256_set1_ps(z[0]),
+            _mm256_mul_ps(_mm256_set1_ps(z[1]), fx),
+        );
+        let ws = _mm256_add_ps(
+            _mm256_set1_ps(iw[0]),
+            _mm256_mul_ps(_mm256_set1_ps(iw[1]), fx),
+        );
+        let live = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes as i32), iota);
+        // SAFETY: only the `lanes` lanes that `depth` has are read.
+        let d = unsafe { _mm256_maskload_ps(depth.as_ptr(), live) };
+        let nearer = _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_LT_OQ>(zs, d),
+            _mm256_cmp_ps::<_CMP_GT_OQ>(ws, _mm256_setzero_ps()),
+        );
+        let mut bits = _mm256_movemask_ps(_mm256_and_ps(nearer, _mm256_castsi256_ps(live))) as u32;
+        let mut zv = [0.0f32; 8];
+        let mut xv = [0.0f32; 8];
+        // SAFETY: 8-lane stores into 8-element arrays.
+        unsafe {
+            _mm256_storeu_ps(zv.as_mut_ptr(), zs);
+            _mm256_storeu_ps(xv.as_mut_ptr(), fx);
+        }
+        let mut n = b.n;
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            if n < CHUNK {
+                b.idx[n] = idx + i;
+                b.fx[n] = xv[i];
+                b.fy[n] = fy;
+                b.z[n] = zv[i];
+                n += 1;
+            }
+            bits &= bits - 1;
+        }
+        b.n = n;
+    }
 
     /// See [`super::shade`]. Safety: the CPU must have AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
