@@ -16,7 +16,7 @@ mod tone;
 use std::ops::Range;
 use std::path::Path;
 
-use jpreprocess::{DefaultTokenizer, JPreprocess, SystemDictionaryConfig};
+use jpreprocess::{DefaultTokenizer, JPreprocess};
 use jpreprocess_core::pronunciation::phoneme::Consonant;
 use jpreprocess_core::pronunciation::{Mora as JMora, Pronunciation};
 use jpreprocess_jpcommon::{Utterance, utterance_to_features};
@@ -192,12 +192,18 @@ pub struct FrontEnd {
 impl FrontEnd {
     /// Loads a jpreprocess dictionary folder (built by `omokage-data`).
     pub fn load(dictionary_dir: &Path) -> Result<FrontEnd, AccentError> {
-        let dict = SystemDictionaryConfig::File(dictionary_dir.to_path_buf())
-            .load()
-            .map_err(|e| AccentError::Dictionary {
-                path: dictionary_dir.display().to_string(),
-                message: e.to_string(),
-            })?;
+        // The two large parts (about 70 MB: the prefix dictionary and the connection
+        // costs) are mapped, not read: a process that speaks one sentence touches a few
+        // pages of them. The cache writes its files whole and renames them into place, so
+        // a mapped file is never changed under a running process.
+        let dict = lindera_dictionary::dictionary::Dictionary::load_from_path_with_options(
+            dictionary_dir,
+            true,
+        )
+        .map_err(|e| AccentError::Dictionary {
+            path: dictionary_dir.display().to_string(),
+            message: e.to_string(),
+        })?;
         Ok(FrontEnd {
             jpreprocess: JPreprocess::with_dictionaries(dict, None),
         })
