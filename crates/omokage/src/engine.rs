@@ -246,9 +246,61 @@ impl Engine {
     ) -> Result<Speech, EngineError> {
         let total = plan.sentences.len();
         let mut samples = Vec::with_capacity(plan.f0_hz.len() * self.voice.frame_samples());
-        for (i, (sentence_plan, ln_f0)) in plan.sentences.iter().enumerate() {
-            samples.extend(self.voice.speak(sentence_plan, ln_f0)?);
-            progress(i + 1, total);
+        // Sentences are synthesized independently: on the cores there are, each thread
+        // taking the next sentence not yet taken; the audio is joined in sentence order.
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |p| p.get())
+            .min(MAX_SPEAK_THREADS)
+            .min(total);
+        if threads <= 1 {
+            for (i, (sentence_plan, ln_f0)) in plan.sentences.iter().enumerate() {
+                samples.extend(self.voice.speak(sentence_plan, ln_f0)?);
+                progress(i + 1, total);
+            }
+            return Ok(Speech { plan, samples });
+        }
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let mut parts: Vec<Option<Vec<f32>>> = vec![None; total];
+        let mut failed = None;
+        std::thread::scope(|scope| {
+            let (tx, rx) = std::sync::mpsc::channel();
+            for _ in 0..threads {
+                let (tx, next, sentences) = (tx.clone(), &next, &plan.sentences);
+                scope.spawn(move || {
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some((sentence_plan, ln_f0)) = sentences.get(i) else {
+                            break;
+                        };
+                        if tx
+                            .send((i, self.voice.speak(sentence_plan, ln_f0)))
+                            .is_err()
+                        {
+                            break;
+                        }
+                    }
+                });
+            }
+            drop(tx);
+            let mut done = 0;
+            for (i, result) in rx {
+                match result {
+                    Ok(audio) => parts[i] = Some(audio),
+                    Err(e) => {
+                        // the others stop at their next sentence
+                        next.store(total, std::sync::atomic::Ordering::Relaxed);
+                        failed.get_or_insert(e);
+                    }
+                }
+                done += 1;
+                progress(done, total);
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        for audio in parts.into_iter().flatten() {
+            samples.extend(audio);
         }
         Ok(Speech { plan, samples })
     }
@@ -292,6 +344,9 @@ fn check_options(options: &SayOptions) -> Result<(), EngineError> {
     options.style.validate()?;
     Ok(())
 }
+
+/// Most threads [`Engine::speak_with_progress`] synthesizes sentences on.
+pub const MAX_SPEAK_THREADS: usize = 4;
 
 /// Start and end of one unit, seconds from the sentence start.
 #[derive(Debug, Clone, Copy)]

@@ -94,6 +94,7 @@ pub fn run(
     let Some(mut job) = job else {
         bail!("give a video to write: -o out.mp4, -o out.gif or --frames DIR");
     };
+    job.keep_occlusion_in(cache.root().join(crate::OCCLUSION_CACHE_DIR));
     let inputs = existing([
         Some(args.recording.as_path()),
         args.text_file.as_deref(),

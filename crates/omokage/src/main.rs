@@ -23,6 +23,10 @@ use omokage_accent::{FrontEnd, Text};
 use omokage_data::{Cache, Progress, Quiet, StderrProgress, Voice as VoiceId};
 use omokage_synth::Voice;
 
+/// The cache's folder for baked head occlusion (one small file per head, named by a hash
+/// of what the bake depends on).
+const OCCLUSION_CACHE_DIR: &str = "occlusion";
+
 /// Japanese speech in a person's speaking style, and their talking face built from two photos.
 #[derive(Parser)]
 #[command(name = "omokage", version, about, long_about = None)]
@@ -308,6 +312,9 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     check_distinct(&inputs, &outputs)?;
     let text = read_input_or_edited(&args.input, edits.as_ref())?;
     let (wav, mut video) = video_cli::plan_outputs(args.output.as_deref(), &args.video, true)?;
+    if let Some(job) = video.as_mut() {
+        job.keep_occlusion_in(cache.root().join(OCCLUSION_CACHE_DIR));
+    }
     for path in [args.timings.as_ref(), args.f0.as_ref()]
         .into_iter()
         .flatten()

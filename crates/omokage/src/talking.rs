@@ -267,6 +267,9 @@ pub fn shading_normals(
     }
 }
 
+/// The first line of an occlusion cache file (its format's version).
+const OCCLUSION_FILE_MAGIC: &[u8] = b"omokage occlusion 1\n";
+
 /// The mouth shape whose opening [`AmbientOcclusion::open`] is baked with (the widest).
 pub const OPEN_MOUTH_SHAPE: &str = "a";
 
@@ -323,6 +326,41 @@ impl AmbientOcclusion {
             gap: [gap(&mesh.positions), gap(&open_pos)],
             closed,
             open,
+        })
+    }
+
+    /// The cache file's bytes ([`Head::bake_occlusion_in`]): a magic line, the vertex
+    /// count (u32), the two gaps, then the closed and the open openness per vertex (f32,
+    /// little-endian).
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut out = OCCLUSION_FILE_MAGIC.to_vec();
+        out.extend((self.closed.len() as u32).to_le_bytes());
+        for x in self.gap.iter().chain(&self.closed).chain(&self.open) {
+            out.extend(x.to_le_bytes());
+        }
+        out
+    }
+
+    /// Reads [`AmbientOcclusion::to_bytes`] back for a mesh of `n` vertices; `None` for
+    /// anything else (another format, count or length, a value outside `[0, 1]`).
+    fn from_bytes(bytes: &[u8], n: usize) -> Option<AmbientOcclusion> {
+        let rest = bytes.strip_prefix(OCCLUSION_FILE_MAGIC)?;
+        let (count, rest) = rest.split_first_chunk::<4>()?;
+        if u32::from_le_bytes(*count) as usize != n || rest.len() != 4 * (2 + 2 * n) {
+            return None;
+        }
+        let v: Vec<f32> = rest
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let (gap, states) = v.split_at(2);
+        if !gap.iter().all(|g| g.is_finite()) || !states.iter().all(|x| (0.0..=1.0).contains(x)) {
+            return None;
+        }
+        Some(AmbientOcclusion {
+            closed: states[..n].to_vec(),
+            open: states[n..].to_vec(),
+            gap: [gap[0], gap[1]],
         })
     }
 
@@ -472,6 +510,71 @@ impl Head {
     /// shaded without).
     pub fn is_baked(&self) -> bool {
         !self.ambient.closed.is_empty()
+    }
+
+    /// Bakes the ambient occlusion like [`Head::bake_occlusion`], keeping the result in
+    /// the folder `dir` (a cache): a head baked there before (the same mesh, mouth shape,
+    /// bust and bake settings, told by a SHA-256 of them) is read back instead, in well
+    /// under a millisecond against about 0.1-0.2 s of baking. A cache that cannot be read
+    /// or written is baked past, never an error. Returns whether the bake was read back.
+    pub fn bake_occlusion_in(&mut self, dir: &Path) -> Result<bool, TalkError> {
+        if self.is_baked() {
+            return Ok(false);
+        }
+        let path = dir.join(format!("{}.occlusion", self.occlusion_key()));
+        let n = self.mesh.positions.len();
+        if let Some(ambient) = std::fs::read(&path)
+            .ok()
+            .and_then(|bytes| AmbientOcclusion::from_bytes(&bytes, n))
+        {
+            self.ambient = ambient;
+            return Ok(true);
+        }
+        self.bake_occlusion()?;
+        let bytes = self.ambient.to_bytes();
+        if std::fs::create_dir_all(dir).is_ok() {
+            // a cache: a failed write only means baking again next time
+            let _ = crate::output::write_atomic(&path, |w| {
+                std::io::Write::write_all(w, &bytes)?;
+                Ok(())
+            });
+        }
+        Ok(false)
+    }
+
+    /// What the bake depends on, hashed: the cache file's name in [`Head::bake_occlusion_in`].
+    fn occlusion_key(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        h.update(OCCLUSION_FILE_MAGIC);
+        h.update(format!("{:?}", Occlusion::default()).as_bytes());
+        let floats = |h: &mut Sha256, v: &[f32]| {
+            for x in v {
+                h.update(x.to_le_bytes());
+            }
+        };
+        let ints = |h: &mut Sha256, v: &[u32]| {
+            for x in v {
+                h.update(x.to_le_bytes());
+            }
+        };
+        let m = &self.mesh;
+        floats(&mut h, m.positions.as_flattened());
+        ints(&mut h, m.triangles.as_flattened());
+        if let Some(shape) = m.shape(OPEN_MOUTH_SHAPE) {
+            for (i, d) in &shape.deltas {
+                ints(&mut h, &[*i]);
+                floats(&mut h, d);
+            }
+        }
+        let l = self.lips;
+        ints(&mut h, &[l.upper, l.lower, l.left, l.right]);
+        ints(&mut h, &self.teeth);
+        floats(&mut h, &self.bust.pose_weights);
+        for &(b, hv) in &self.bust.seam {
+            ints(&mut h, &[b, hv]);
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
     }
 
     /// Bakes the ambient occlusion, mouth closed and open, unless it is baked already.
@@ -1522,6 +1625,58 @@ mod tests {
             // pixels where two surfaces have the same depth may take the other one
             assert!(differ <= 3, "frame {k}: {differ} pixels differ");
         }
+    }
+
+    #[test]
+    fn a_kept_bake_is_read_back_whole_and_a_damaged_one_is_baked_again() {
+        let dir = std::env::temp_dir().join(format!("omokage-occlusion-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut first = Head::generic_unbaked(Framing::Bust).unwrap();
+        assert!(
+            !first.bake_occlusion_in(&dir).unwrap(),
+            "nothing was kept yet"
+        );
+        let files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert_eq!(files.len(), 1, "{files:?}");
+        let mut second = Head::generic_unbaked(Framing::Bust).unwrap();
+        assert!(
+            second.bake_occlusion_in(&dir).unwrap(),
+            "the kept bake was not read"
+        );
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&second.ambient.closed), bits(&first.ambient.closed));
+        assert_eq!(bits(&second.ambient.open), bits(&first.ambient.open));
+        assert_eq!(second.ambient.gap, first.ambient.gap);
+        // a head with its lips elsewhere gets a file of its own
+        let mut other = Head::generic_unbaked(Framing::Bust).unwrap();
+        if let Some(p) = other.mesh.positions.get_mut(first.lips.lower as usize) {
+            p[1] -= 0.001;
+        }
+        assert!(!other.bake_occlusion_in(&dir).unwrap());
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
+        // a cut short file, or one with a value out of range, is baked past and rewritten
+        let bytes = std::fs::read(&files[0]).unwrap();
+        std::fs::write(&files[0], &bytes[..bytes.len() - 4]).unwrap();
+        let mut cut = Head::generic_unbaked(Framing::Bust).unwrap();
+        assert!(!cut.bake_occlusion_in(&dir).unwrap());
+        assert_eq!(bits(&cut.ambient.closed), bits(&first.ambient.closed));
+        assert_eq!(std::fs::read(&files[0]).unwrap(), bytes, "not rewritten");
+        let mut wrong = bytes.clone();
+        let at = wrong.len() - 4;
+        wrong[at..].copy_from_slice(&1.5f32.to_le_bytes());
+        std::fs::write(&files[0], &wrong).unwrap();
+        let mut bad = Head::generic_unbaked(Framing::Bust).unwrap();
+        assert!(!bad.bake_occlusion_in(&dir).unwrap());
+        // a folder that cannot be made is no error either
+        let blocked = dir.join("file");
+        std::fs::write(&blocked, b"x").unwrap();
+        let mut no_cache = Head::generic_unbaked(Framing::Bust).unwrap();
+        assert!(!no_cache.bake_occlusion_in(&blocked.join("sub")).unwrap());
+        assert!(no_cache.is_baked());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -73,6 +73,8 @@ pub struct VideoJob {
     head: Head,
     options: VideoOptions,
     display_plan: Option<PathBuf>,
+    /// Where baked occlusion is kept between runs ([`VideoJob::keep_occlusion_in`]).
+    occlusion_cache: Option<PathBuf>,
 }
 
 /// Sorts `-o` into a WAV path (when `allow_wav`) or a video output, adds `--frames`, and
@@ -185,6 +187,7 @@ pub fn plan_outputs(
             head,
             options,
             display_plan: args.display_plan.clone(),
+            occlusion_cache: None,
         }),
     ))
 }
@@ -194,9 +197,17 @@ impl VideoJob {
     /// [`plan_outputs`] so that it can run while the speech is synthesized). [`render`]
     /// bakes first if this was not called.
     pub fn bake(&mut self) -> Result<()> {
-        self.head
-            .bake_occlusion()
-            .context("cannot bake the head's ambient occlusion")
+        match &self.occlusion_cache {
+            Some(dir) => self.head.bake_occlusion_in(dir).map(|_| ()),
+            None => self.head.bake_occlusion(),
+        }
+        .context("cannot bake the head's ambient occlusion")
+    }
+
+    /// Keeps the head's baked occlusion in the folder `dir` and reads it back next time
+    /// ([`Head::bake_occlusion_in`]).
+    pub fn keep_occlusion_in(&mut self, dir: PathBuf) {
+        self.occlusion_cache = Some(dir);
     }
 }
 
