@@ -193,7 +193,8 @@ pub fn plan_outputs(
 }
 
 impl VideoJob {
-    /// Bakes the head's ambient occlusion (the one slow step of loading it, left out of
+    /// Bakes the head's ambient occlusion, or reads it back from the folder given to
+    /// [`VideoJob::keep_occlusion_in`] (the one slow step of loading it, left out of
     /// [`plan_outputs`] so that it can run while the speech is synthesized). [`render`]
     /// bakes first if this was not called.
     pub fn bake(&mut self) -> Result<()> {

@@ -945,33 +945,28 @@ fn fit_finds_the_points_itself_and_a_partial_file_corrects_them() {
             assert_eq!(merged.confidence[name], found.confidence[name], "{name}");
         }
     }
+    let fit_merged = |out: &str, extra: &[&str]| {
+        let out = dir.join(out);
+        let mut args = vec![
+            "fit",
+            "--front",
+            s(&photo),
+            "--front-points",
+            s(&merged_path),
+            "--texture-size",
+            "256",
+            "-o",
+            s(&out),
+        ];
+        args.extend(extra);
+        face(&args)
+    };
     // the merged file is a complete points file: given back, no detection runs
-    let (ok, err) = face(&[
-        "fit",
-        "--front",
-        s(&photo),
-        "--front-points",
-        s(&merged_path),
-        "--texture-size",
-        "256",
-        "-o",
-        s(&dir.join("again")),
-    ]);
+    let (ok, err) = fit_merged("again", &[]);
     assert!(ok, "{err}");
     assert!(!err.contains("finding the feature points"), "{err}");
     // without the matte: the same head, another texture
-    let (ok, err) = face(&[
-        "fit",
-        "--front",
-        s(&photo),
-        "--front-points",
-        s(&merged_path),
-        "--texture-size",
-        "256",
-        "--no-matte",
-        "-o",
-        s(&dir.join("no-matte")),
-    ]);
+    let (ok, err) = fit_merged("no-matte", &["--no-matte"]);
     assert!(ok && !err.contains("told the person"), "{err}");
     let [with, without] = ["again", "no-matte"].map(|d| Person::load(&dir.join(d)).unwrap());
     assert_eq!(with.mesh.positions, without.mesh.positions);
