@@ -244,6 +244,19 @@ impl Engine {
         plan: SpeechPlan,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Speech, EngineError> {
+        let samples = self.vocode(&plan, progress)?;
+        Ok(Speech { plan, samples })
+    }
+
+    /// The audio of a plan, without giving the plan up (so that a video can be rendered
+    /// from its phoneme times meanwhile): mono samples in [-1, 1] at
+    /// `plan.sample_rate_hz`, `plan.duration_s()` long. Calls `progress(done, total)` after
+    /// each sentence.
+    pub fn vocode(
+        &self,
+        plan: &SpeechPlan,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Vec<f32>, EngineError> {
         let total = plan.sentences.len();
         let mut samples = Vec::with_capacity(plan.f0_hz.len() * self.voice.frame_samples());
         // Sentences are synthesized independently: on the cores there are, each thread
@@ -257,7 +270,7 @@ impl Engine {
                 samples.extend(self.voice.speak(sentence_plan, ln_f0)?);
                 progress(i + 1, total);
             }
-            return Ok(Speech { plan, samples });
+            return Ok(samples);
         }
         let next = std::sync::atomic::AtomicUsize::new(0);
         let mut parts: Vec<Option<Vec<f32>>> = vec![None; total];
@@ -302,7 +315,7 @@ impl Engine {
         for audio in parts.into_iter().flatten() {
             samples.extend(audio);
         }
-        Ok(Speech { plan, samples })
+        Ok(samples)
     }
 
     /// Plans and speaks a text in one call.

@@ -155,7 +155,8 @@ pub fn run(
         },
     };
     drop(audio.samples);
-    let summary = video_cli::render(&speech, &mut job, quiet)?;
+    let sound = omokage::talking::Soundtrack::Ready(&speech.samples);
+    let summary = video_cli::render(&speech.plan, sound, &mut job, quiet)?;
     if !quiet {
         eprintln!(
             "lip-synced {} ({:.2} s{summary}, {:.2} s, of which timing {aligned_s:.2} s)",

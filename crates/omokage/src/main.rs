@@ -328,10 +328,10 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
     };
     options.validate()?;
     // The head's occlusion bakes on the other core while this one loads the dictionary
-    // and the voice and speaks (both single-threaded).
-    let (spoken, baked) = std::thread::scope(|scope| {
+    // and the voice and plans the speech (both single-threaded).
+    let (planned, baked) = std::thread::scope(|scope| {
         let baking = video.as_mut().map(|job| scope.spawn(|| job.bake()));
-        let spoken = (|| -> Result<(omokage::Speech, usize)> {
+        let planned = (|| -> Result<(Engine, omokage::SpeechPlan, usize)> {
             let front = load_front_end(cache, progress)?;
             let voice_path = cache.voice(voice_id, progress)?;
             let voice = Voice::load(&voice_path)?;
@@ -342,38 +342,73 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
                 apply_edits(edits, &mut analysed, quiet)?;
             }
             let plan = engine.plan_text(&analysed, &options)?;
-            let total = analysed.sentences.len();
-            let mut line = ProgressLine::new("speaking: sentence", quiet || total < 2);
-            let speech = engine.speak_with_progress(plan, &mut |done, total| {
-                line.update(done as u64, total as u64, "");
-            })?;
-            line.finish();
-            Ok((speech, total))
+            Ok((engine, plan, analysed.sentences.len()))
         })();
         let baked = match baking.map(|b| b.join()) {
             Some(Ok(result)) => result,
             Some(Err(_)) => Err(anyhow::anyhow!("the occlusion bake stopped unexpectedly")),
             None => Ok(()),
         };
-        (spoken, baked)
+        (planned, baked)
     });
-    let (speech, total) = spoken?;
+    let (engine, plan, total) = planned?;
     baked?;
     // Everything is written before anything appears: the WAV, its timings and its F0 are
     // committed together, after the video (which commits itself) succeeded.
     let mut pending = Vec::new();
-    if let Some(path) = &wav {
-        pending.push(write_wav(path, &speech)?);
-    }
     if let Some(path) = &args.timings {
-        pending.push(write_timings(path, &speech.plan)?);
+        pending.push(write_timings(path, &plan)?);
     }
     if let Some(path) = &args.f0 {
-        pending.push(write_f0(path, &speech.plan)?);
+        pending.push(write_f0(path, &plan)?);
     }
-    let rendered = match &mut video {
-        Some(job) => video_cli::render(&speech, job, quiet)?,
-        None => String::new(),
+    let duration_s = plan.duration_s();
+    let speak = |plan| -> Result<omokage::Speech> {
+        let mut line = ProgressLine::new("speaking: sentence", quiet || total < 2);
+        let speech = engine.speak_with_progress(plan, &mut |done, total| {
+            line.update(done as u64, total as u64, "");
+        })?;
+        line.finish();
+        Ok(speech)
+    };
+    let rendered = match (&mut video, &wav) {
+        (None, _) => {
+            let speech = speak(plan)?;
+            if let Some(path) = &wav {
+                pending.push(write_wav(path, &speech)?);
+            }
+            String::new()
+        }
+        // a WAV beside the frames: written before them, as every other output
+        (Some(job), Some(path)) => {
+            let speech = speak(plan)?;
+            pending.push(write_wav(path, &speech)?);
+            let sound = omokage::talking::Soundtrack::Ready(&speech.samples);
+            video_cli::render(&speech.plan, sound, job, quiet)?
+        }
+        // The frames are rendered from the plan's phoneme times while the voice synthesizes
+        // the audio on the other threads; the video takes the audio when it is done.
+        (Some(job), None) => {
+            let (spoken, rendered) = std::thread::scope(|scope| {
+                let (tx, rx) = std::sync::mpsc::channel();
+                let (plan, engine) = (&plan, &engine);
+                let speaking = scope.spawn(move || -> Result<()> {
+                    let samples = engine.vocode(plan, &mut |_, _| {})?;
+                    // a video that failed has stopped listening: its own error is reported
+                    let _ = tx.send(samples);
+                    Ok(())
+                });
+                let sound = omokage::talking::Soundtrack::Coming(rx);
+                let rendered = video_cli::render(plan, sound, job, quiet);
+                let spoken = speaking
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the speech stopped unexpectedly")));
+                (spoken, rendered)
+            });
+            // the speech's own error before the video's "no sound"
+            spoken?;
+            rendered?
+        }
     };
     commit_all(pending)?;
     if !quiet {
@@ -386,7 +421,7 @@ fn say(cache: &Cache, progress: &dyn Progress, quiet: bool, args: SayArgs) -> Re
         eprintln!(
             "wrote {} ({:.2} s of speech, {} sentence{}{rendered}, {:.2} s)",
             written.join(" and "),
-            speech.plan.duration_s(),
+            duration_s,
             total,
             if total == 1 { "" } else { "s" },
             started.elapsed().as_secs_f64()

@@ -78,6 +78,8 @@ pub enum TalkError {
     Video(#[from] VideoError),
     #[error("the render thread stopped unexpectedly")]
     Thread,
+    #[error("the speech stopped before its audio was ready")]
+    NoSound,
 }
 
 /// A video frame's size, pixels. Written `640` (a square) or `1920x1080`.
@@ -1168,6 +1170,16 @@ enum Writer {
 }
 
 impl Writer {
+    /// The whole soundtrack (an MP4 encodes it on its own thread from here on; the other
+    /// formats have no sound).
+    fn sound(&mut self, samples: &[f32]) -> Result<(), VideoError> {
+        if let Writer::Mp4(w) = self {
+            w.push_audio(samples)?;
+            w.encode_audio_ahead();
+        }
+        Ok(())
+    }
+
     fn push(&mut self, rgba: &[u8]) -> Result<(), VideoError> {
         match self {
             Writer::Mp4(w) => w.push_frame(rgba),
@@ -1187,6 +1199,18 @@ impl Writer {
     }
 }
 
+/// The sound a video is rendered with.
+#[derive(Debug)]
+pub enum Soundtrack<'a> {
+    /// Samples at hand: mono, in [-1, 1], at the speech plan's sample rate.
+    Ready(&'a [f32]),
+    /// Samples still being synthesized (from the speech plan's phoneme times, so the frames
+    /// need not wait for them): the whole soundtrack arrives on this channel while the
+    /// frames are rendered. A sender dropped without sending ends the render with
+    /// [`TalkError::NoSound`]. The video lasts the plan's [`SpeechPlan::duration_s`].
+    Coming(mpsc::Receiver<Vec<f32>>),
+}
+
 /// Renders `speech` as a talking head into `output`. `progress(done, total)` is called after
 /// every frame.
 pub fn render_video(
@@ -1196,24 +1220,40 @@ pub fn render_video(
     output: &VideoOutput,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<VideoStats, TalkError> {
+    let sound = Soundtrack::Ready(&speech.samples);
+    render_plan(&speech.plan, sound, head, options, output, progress)
+}
+
+/// Renders a speech plan's talking head into `output`, with `sound` as its audio (an MP4
+/// encodes that on a thread of its own, alongside the frames). `progress(done, total)` is
+/// called after every frame.
+pub fn render_plan(
+    speech: &SpeechPlan,
+    sound: Soundtrack,
+    head: &Head,
+    options: &VideoOptions,
+    output: &VideoOutput,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<VideoStats, TalkError> {
     let (size, fps) = (options.size, options.fps);
     validate(size, fps)?;
-    let plan = display_plan(&speech.plan, &options.plan)?;
-    let duration_s = speech.samples.len() as f64 / speech.plan.sample_rate_hz.max(1) as f64;
+    let plan = display_plan(speech, &options.plan)?;
+    let duration_s = match &sound {
+        Soundtrack::Ready(samples) => samples.len() as f64 / speech.sample_rate_hz.max(1) as f64,
+        Soundtrack::Coming(_) => speech.duration_s(),
+    };
     let n = frame_count(duration_s.max(plan.duration_s()), fps);
     let mut writer = match output {
         VideoOutput::Mp4 { path, audio } => {
-            if speech.plan.sample_rate_hz != 48_000 {
-                return Err(TalkError::SampleRate(speech.plan.sample_rate_hz));
+            if speech.sample_rate_hz != 48_000 {
+                return Err(TalkError::SampleRate(speech.sample_rate_hz));
             }
             let a = match audio {
                 AudioChoice::Aac => AudioConfig::aac_48k(),
                 AudioChoice::Opus => AudioConfig::opus_48k(),
             };
             let config = VideoConfig::new(size.width, size.height, fps);
-            let mut w = Mp4Writer::create(path, config, Some(a))?;
-            w.push_audio(&speech.samples);
-            Writer::Mp4(Box::new(w))
+            Writer::Mp4(Box::new(Mp4Writer::create(path, config, Some(a))?))
         }
         VideoOutput::Gif(path) => Writer::Gif(Box::new(GifWriter::create(
             path,
@@ -1244,6 +1284,13 @@ pub fn render_video(
         face.set_view_yaw(options.view_yaw);
         faces.push(face);
     }
+    let mut coming = match sound {
+        Soundtrack::Ready(samples) => {
+            writer.sound(samples)?;
+            None
+        }
+        Soundtrack::Coming(rx) => Some(rx),
+    };
     let mut encode_s = 0.0;
     let render_s = std::thread::scope(|scope| -> Result<f64, TalkError> {
         let plan = &plan;
@@ -1273,15 +1320,30 @@ pub fn render_video(
             }));
         }
         let mut done = 0;
-        let mut failed = None;
+        let mut failed: Option<TalkError> = None;
         while done < n {
             let Ok(buf) = frames_in[done % threads].recv() else {
                 break; // that thread stopped: its error is below
             };
             let started = Instant::now();
             if let Err(e) = writer.push(&buf) {
-                failed = Some(e);
+                failed = Some(e.into());
                 break;
+            }
+            // the soundtrack, once it is synthesized
+            match coming.as_ref().map(|rx| rx.try_recv()) {
+                Some(Ok(samples)) => {
+                    coming = None;
+                    if let Err(e) = writer.sound(&samples) {
+                        failed = Some(e.into());
+                        break;
+                    }
+                }
+                Some(Err(mpsc::TryRecvError::Disconnected)) => {
+                    failed = Some(TalkError::NoSound);
+                    break;
+                }
+                Some(Err(mpsc::TryRecvError::Empty)) | None => {}
             }
             encode_s += started.elapsed().as_secs_f64();
             let _ = recycle[done % threads].send(buf);
@@ -1294,7 +1356,7 @@ pub fn render_video(
             spent += w.join().map_err(|_| TalkError::Thread)??;
         }
         if let Some(e) = failed {
-            return Err(e.into());
+            return Err(e);
         }
         if done != n {
             return Err(TalkError::Thread);
@@ -1302,6 +1364,10 @@ pub fn render_video(
         Ok(spent)
     })?;
     let started = Instant::now();
+    if let Some(rx) = coming {
+        let samples = rx.recv().map_err(|_| TalkError::NoSound)?;
+        writer.sound(&samples)?;
+    }
     writer.finish()?;
     encode_s += started.elapsed().as_secs_f64();
     Ok(VideoStats {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use omokage::Speech;
+use omokage::SpeechPlan;
 use omokage::output::check_writable;
 use omokage::talking::{self, AudioChoice, Head, VideoOptions, VideoOutput};
 use omokage_render::{Background, Texture};
@@ -212,11 +212,26 @@ impl VideoJob {
     }
 }
 
-/// Renders every output of `job`; returns a summary for the final message.
-pub fn render(speech: &Speech, job: &mut VideoJob, quiet: bool) -> Result<String> {
+/// Renders every output of `job` from the speech plan `speech` with `sound` as its audio;
+/// returns a summary for the final message. A soundtrack still coming is waited for first
+/// when there is more than one output.
+pub fn render(
+    speech: &SpeechPlan,
+    sound: talking::Soundtrack,
+    job: &mut VideoJob,
+    quiet: bool,
+) -> Result<String> {
     job.bake()?;
+    let held: Vec<f32>;
+    let mut sound = match sound {
+        talking::Soundtrack::Coming(rx) if job.outputs.len() > 1 => {
+            held = rx.recv().map_err(|_| talking::TalkError::NoSound)?;
+            talking::Soundtrack::Ready(&held)
+        }
+        other => other,
+    };
     if let Some(path) = &job.display_plan {
-        let plan = talking::display_plan(&speech.plan, &job.options.plan)?;
+        let plan = talking::display_plan(speech, &job.options.plan)?;
         let tsv = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("tsv"));
@@ -231,8 +246,15 @@ pub fn render(speech: &Speech, job: &mut VideoJob, quiet: bool) -> Result<String
     for output in &job.outputs {
         let mut line = omokage::progress::ProgressLine::new("rendering: frame", quiet);
         let mut last = 0;
-        let stats = talking::render_video(
+        let this = match &sound {
+            talking::Soundtrack::Ready(samples) => talking::Soundtrack::Ready(samples),
+            talking::Soundtrack::Coming(_) => {
+                std::mem::replace(&mut sound, talking::Soundtrack::Ready(&[]))
+            }
+        };
+        let stats = talking::render_plan(
             speech,
+            this,
             &job.head,
             &job.options,
             output,

@@ -121,7 +121,7 @@ fn main() {
     for k in 0..n as usize {
         w.push_frame(&frames[k % frames.len()]).expect("frame");
     }
-    w.push_audio(&audio);
+    w.push_audio(&audio).expect("audio");
     let t1 = Instant::now();
     let stats = w.finish().expect("finish");
     let t2 = Instant::now();

@@ -75,6 +75,12 @@ pub enum VideoError {
     /// The Opus encoder failed.
     #[error("Opus encoder failed: {0}")]
     Opus(String),
+    /// Audio was pushed after [`crate::Mp4Writer::encode_audio_ahead`] took the soundtrack.
+    #[error("the audio is already being encoded; no more can be added")]
+    AudioClosed,
+    /// The thread encoding the audio ahead stopped without a result.
+    #[error("the audio encoding thread stopped unexpectedly")]
+    AudioThread,
     /// The MP4 muxer rejected the stream.
     #[error("MP4 muxer failed: {0}")]
     Mux(String),

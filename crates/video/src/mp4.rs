@@ -234,7 +234,8 @@ pub struct Mp4Stats {
 /// of leading samples is dropped: 1024 for AAC (21.3 ms at 48 kHz), 312 for Opus (6.5 ms);
 /// speech output starts with silence, so nothing audible is lost.
 ///
-/// [`Mp4Writer::finish`] encodes the audio, writes the file (`moov` first) to an exclusive
+/// [`Mp4Writer::finish`] encodes the audio (unless [`Mp4Writer::encode_audio_ahead`] started
+/// that on its own thread while the frames were pushed), writes the file (`moov` first) to an exclusive
 /// hidden temporary ([`omokage_files::OutputFile`]) and renames it into place; a character
 /// device (`/dev/null`) or a FIFO target is written through instead, and a folder, a block
 /// device or a socket is refused by [`Mp4Writer::create`]. Dropped without `finish` (or
@@ -256,8 +257,16 @@ pub struct Mp4Writer {
     v: Vec<u8>,
     frames: u64,
     samples: Vec<f32>,
+    /// Samples pushed in all (`samples` is emptied when the audio is encoded ahead).
+    audio_samples: u64,
+    /// The audio's encoding thread ([`Mp4Writer::encode_audio_ahead`]); once started, no
+    /// more audio is taken.
+    ahead: Option<std::thread::JoinHandle<Result<Packets>>>,
     bitstream: Vec<u8>,
 }
+
+/// Encoded audio: each packet with its presentation time in seconds.
+type Packets = Vec<(f64, Vec<u8>)>;
 
 impl std::fmt::Debug for Mp4Writer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -266,7 +275,8 @@ impl std::fmt::Debug for Mp4Writer {
             .field("audio", &self.audio)
             .field("path", &self.path)
             .field("frames", &self.frames)
-            .field("samples", &self.samples.len())
+            .field("samples", &self.audio_samples)
+            .field("encoding audio ahead", &self.ahead.is_some())
             .finish_non_exhaustive()
     }
 }
@@ -351,6 +361,8 @@ impl Mp4Writer {
             v: vec![0; w * h / 4],
             frames: 0,
             samples: Vec::new(),
+            audio_samples: 0,
+            ahead: None,
             bitstream: Vec::new(),
         })
     }
@@ -405,10 +417,34 @@ impl Mp4Writer {
 
     /// Appends mono samples (at `sample_rate_hz`). Sample 0 of all pushed audio plays at the
     /// time of frame 0. Ignored (not an error) for a video-only writer.
-    pub fn push_audio(&mut self, samples: &[f32]) {
+    ///
+    /// # Errors
+    /// [`VideoError::AudioClosed`] after [`Mp4Writer::encode_audio_ahead`].
+    pub fn push_audio(&mut self, samples: &[f32]) -> Result<()> {
+        if self.ahead.is_some() {
+            return Err(VideoError::AudioClosed);
+        }
         if self.audio.is_some() {
             self.samples.extend_from_slice(samples);
+            self.audio_samples += samples.len() as u64;
         }
+        Ok(())
+    }
+
+    /// Starts encoding the audio pushed so far on a thread of its own, so that it runs while
+    /// the frames are still being pushed; [`Mp4Writer::finish`] waits for it and writes its
+    /// packets. Call it once the whole soundtrack is in: [`Mp4Writer::push_audio`] refuses
+    /// audio after it. The file is the one `finish` alone would write. Does nothing for a
+    /// video-only writer, with no audio pushed, or when called again.
+    pub fn encode_audio_ahead(&mut self) {
+        let Some(a) = self.audio else {
+            return;
+        };
+        if self.ahead.is_some() || self.samples.is_empty() {
+            return;
+        }
+        let samples = std::mem::take(&mut self.samples);
+        self.ahead = Some(std::thread::spawn(move || encode_audio(&samples, &a)));
     }
 
     /// Encodes the audio, writes the MP4 and renames it into place.
@@ -421,18 +457,24 @@ impl Mp4Writer {
             mut muxer,
             frames,
             samples,
+            audio_samples,
+            ahead,
             ..
         } = self;
         if frames == 0 {
             return Err(VideoError::NoFrames);
         }
-        let audio_packets = match audio {
-            Some(a) if !samples.is_empty() => match a.codec {
-                AudioCodec::Aac => write_aac(&mut muxer, &samples, &a)?,
-                AudioCodec::Opus => write_opus(&mut muxer, &samples, &a)?,
-            },
-            _ => 0,
+        let packets = match (ahead, audio) {
+            (Some(thread), _) => thread.join().map_err(|_| VideoError::AudioThread)??,
+            (None, Some(a)) if !samples.is_empty() => encode_audio(&samples, &a)?,
+            _ => Vec::new(),
         };
+        for (pts, packet) in &packets {
+            muxer
+                .write_audio(*pts, packet)
+                .map_err(|e| VideoError::Mux(e.to_string()))?;
+        }
+        let audio_packets = packets.len() as u64;
         muxer
             .finish_in_place()
             .map_err(|e| VideoError::Mux(e.to_string()))?;
@@ -442,7 +484,7 @@ impl Mp4Writer {
         Ok(Mp4Stats {
             video_frames: frames,
             audio_packets,
-            audio_samples: samples.len() as u64,
+            audio_samples,
             video_duration_secs: frames as f64 / f64::from(video.fps),
             bytes: bytes.len() as u64,
         })
@@ -454,7 +496,7 @@ impl Mp4Writer {
 /// dropped: decoded sample `k` (priming included) is input sample `k` for `k >= 1024`, i.e.
 /// the audio timeline starts exactly at frame 0 and the first 21.3 ms (at 48 kHz) are lost
 /// (silence in speech output).
-fn write_aac(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> Result<u64> {
+fn encode_aac(samples: &[f32], a: &AudioConfig) -> Result<Packets> {
     let input = samples.get(AAC_PRIMING_SAMPLES..).unwrap_or(&[]);
     let mut enc = rusty_aac::AacEncoder::new(rusty_aac::AacEncoderConfig {
         bitrate_bps: a.bitrate_bps,
@@ -470,15 +512,14 @@ fn write_aac(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> Re
     enc.push_pcm(input, 1, a.sample_rate_hz)
         .map_err(|e| VideoError::Aac(e.to_string()))?;
     enc.finish();
-    let mut packets = 0u64;
-    let mut adts = Vec::new();
+    let mut packets = Vec::new();
     loop {
         let p = match enc.next_packet() {
             Ok(p) => p,
             Err(rusty_aac::Error::Eof) => break,
             Err(e) => return Err(VideoError::Aac(e.to_string())),
         };
-        adts.clear();
+        let mut adts = Vec::with_capacity(7 + p.data.len());
         adts.extend_from_slice(&rusty_aac::write_adts_header(&rusty_aac::AdtsHeader {
             object_type: 2,
             sample_rate: a.sample_rate_hz,
@@ -487,11 +528,8 @@ fn write_aac(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> Re
             header_len: 7,
         }));
         adts.extend_from_slice(&p.data);
-        let pts = packets as f64 * AAC_PRIMING_SAMPLES as f64 / f64::from(a.sample_rate_hz);
-        muxer
-            .write_audio(pts, &adts)
-            .map_err(|e| VideoError::Mux(e.to_string()))?;
-        packets += 1;
+        let pts = packets.len() as f64 * AAC_PRIMING_SAMPLES as f64 / f64::from(a.sample_rate_hz);
+        packets.push((pts, adts));
     }
     Ok(packets)
 }
@@ -502,7 +540,7 @@ fn write_aac(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> Re
 /// presented at 312 / 48000 s (measured: ffmpeg puts the first decoded frame at pts 6.5 ms).
 /// As for AAC, the first 312 input samples are therefore dropped: the sample presented at
 /// time `t` is input sample `48000 t`. The last frame is padded with silence.
-fn write_opus(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> Result<u64> {
+fn encode_opus(samples: &[f32], a: &AudioConfig) -> Result<Packets> {
     let mut enc = opus_rs::OpusEncoder::new(48_000, 1, opus_rs::Application::Audio)
         .map_err(|e| VideoError::Opus(e.to_string()))?;
     enc.bitrate_bps = a.bitrate_bps as i32;
@@ -513,6 +551,7 @@ fn write_opus(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> R
     let n_frames = total.div_ceil(OPUS_FRAME);
     let mut frame = vec![0f32; OPUS_FRAME];
     let mut packet = vec![0u8; 4000];
+    let mut packets = Vec::with_capacity(n_frames);
     for i in 0..n_frames {
         for (j, s) in frame.iter_mut().enumerate() {
             let x = samples.get(i * OPUS_FRAME + j).copied().unwrap_or(0.0);
@@ -526,9 +565,15 @@ fn write_opus(muxer: &mut Muxer<Vec<u8>>, samples: &[f32], a: &AudioConfig) -> R
             .encode(&frame, OPUS_FRAME, &mut packet)
             .map_err(|e| VideoError::Opus(e.to_string()))?;
         let pts = (i * OPUS_FRAME) as f64 / 48_000.0;
-        muxer
-            .write_audio(pts, &packet[..len])
-            .map_err(|e| VideoError::Mux(e.to_string()))?;
+        packets.push((pts, packet[..len].to_vec()));
     }
-    Ok(n_frames as u64)
+    Ok(packets)
+}
+
+/// The soundtrack's packets in `a`'s codec.
+fn encode_audio(samples: &[f32], a: &AudioConfig) -> Result<Packets> {
+    match a.codec {
+        AudioCodec::Aac => encode_aac(samples, a),
+        AudioCodec::Opus => encode_opus(samples, a),
+    }
 }

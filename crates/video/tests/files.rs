@@ -133,7 +133,7 @@ fn finished_mp4_replaces_the_target_atomically() {
     for k in 0..5u8 {
         w.push_frame(&vec![k * 40; 64 * 48 * 4]).unwrap();
     }
-    w.push_audio(&vec![0.0; 48_000 / 5]);
+    w.push_audio(&vec![0.0; 48_000 / 5]).unwrap();
     let stats = w.finish().unwrap();
     assert_eq!(stats.video_frames, 5);
     let bytes = std::fs::read(&out).unwrap();
@@ -144,6 +144,41 @@ fn finished_mp4_replaces_the_target_atomically() {
     let mdat = boxes.iter().position(|b| b == "mdat").unwrap();
     assert!(moov < mdat, "{boxes:?}");
     assert_eq!(entries(&dir), ["x.mp4"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn audio_encoded_ahead_gives_the_same_file_and_closes_the_soundtrack() {
+    let dir = scratch("ahead");
+    // a 440 Hz tone, so the AAC packets carry something
+    let tone: Vec<f32> = (0..48_000 / 2)
+        .map(|i| 0.3 * (i as f32 * 440.0 * std::f32::consts::TAU / 48_000.0).sin())
+        .collect();
+    let frames: Vec<Vec<u8>> = (0..12u8).map(|k| vec![k * 20; 64 * 48 * 4]).collect();
+    for codec in [AudioConfig::aac_48k(), AudioConfig::opus_48k()] {
+        let write = |name: &str, ahead: bool| {
+            let out = dir.join(name);
+            let mut w = Mp4Writer::create(&out, VideoConfig::new(64, 48, 25), Some(codec)).unwrap();
+            w.push_audio(&tone[..1000]).unwrap();
+            w.push_audio(&tone[1000..]).unwrap();
+            if ahead {
+                w.encode_audio_ahead();
+                assert!(matches!(
+                    w.push_audio(&tone[..10]),
+                    Err(VideoError::AudioClosed)
+                ));
+            }
+            for f in &frames {
+                w.push_frame(f).unwrap();
+            }
+            let stats = w.finish().unwrap();
+            assert_eq!(stats.audio_samples, tone.len() as u64);
+            assert!(stats.audio_packets > 10, "{stats:?}");
+            std::fs::read(&out).unwrap()
+        };
+        let (late, early) = (write("late.mp4", false), write("early.mp4", true));
+        assert!(late == early, "{codec:?}: the files differ");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -15,8 +15,9 @@ fn write_synthetic(path: &Path, audio: AudioConfig) {
     for k in 0..FRAMES {
         w.push_frame(&synthetic_frame(k)).unwrap();
         let a = k as usize * per_frame;
-        w.push_audio(&samples[a..a + per_frame / 3]);
-        w.push_audio(&samples[a + per_frame / 3..a + per_frame]);
+        w.push_audio(&samples[a..a + per_frame / 3]).unwrap();
+        w.push_audio(&samples[a + per_frame / 3..a + per_frame])
+            .unwrap();
     }
     let stats = w.finish().unwrap();
     assert_eq!(stats.video_frames, u64::from(FRAMES));
