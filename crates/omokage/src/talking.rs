@@ -1607,6 +1607,64 @@ mod tests {
     }
 
     #[test]
+    fn a_soundtrack_that_comes_later_gives_the_same_mp4_and_one_that_never_comes_none() {
+        let dir = std::env::temp_dir().join(format!("omokage-soundtrack-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let phone = |symbol: &str, start_s: f64, end_s: f64| crate::engine::TimedPhoneme {
+            symbol: symbol.into(),
+            start_s,
+            end_s,
+            mora: None,
+        };
+        let phonemes = vec![
+            phone("sil", 0.0, 0.1),
+            phone("m", 0.1, 0.18),
+            phone("a", 0.18, 0.4),
+            phone("sil", 0.4, 0.5),
+        ];
+        let plan = SpeechPlan::from_phonemes(phonemes, 48_000);
+        // half a second of a tone, the phonemes' length
+        let samples: Vec<f32> = (0..24_000).map(|i| 0.3 * (i as f32 * 0.05).sin()).collect();
+        let head = Head::generic_framed(Framing::Head).unwrap();
+        let options = VideoOptions {
+            size: FrameSize::square(96),
+            ..VideoOptions::default()
+        };
+        let render = |name: &str, sound: Soundtrack| {
+            let path = dir.join(name);
+            let output = VideoOutput::Mp4 {
+                path: path.clone(),
+                audio: AudioChoice::Aac,
+            };
+            render_plan(&plan, sound, &head, &options, &output, &mut |_, _| {}).map(|stats| {
+                assert_eq!(stats.frames, 13);
+                std::fs::read(&path).unwrap()
+            })
+        };
+        let ready = render("ready.mp4", Soundtrack::Ready(&samples)).unwrap();
+        let (tx, rx) = mpsc::channel();
+        let later = std::thread::scope(|scope| {
+            scope.spawn(|| {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                tx.send(samples.clone()).unwrap();
+            });
+            render("later.mp4", Soundtrack::Coming(rx)).unwrap()
+        });
+        assert!(later == ready, "the files differ");
+        let (tx, rx) = mpsc::channel::<Vec<f32>>();
+        drop(tx);
+        let none = render("none.mp4", Soundtrack::Coming(rx));
+        assert!(matches!(none, Err(TalkError::NoSound)), "{none:?}");
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["later.mp4", "ready.mp4"], "nothing half-written");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn the_kept_still_layer_gives_the_frames_one_draw_of_everything_gives() {
         // A renderer keeps the bust's still triangles from its first frame; frames after it
         // (mouth, blink, gaze, head turn all changing, a camera turn in between) must be

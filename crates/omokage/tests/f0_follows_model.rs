@@ -40,6 +40,10 @@ fn check(options: &SayOptions, sentences: &[&str]) {
     let engine = common::engine();
     for text in sentences {
         let speech = engine.say(text, options).expect("synthesis");
+        // the audio lasts the plan's duration, to the sample (a video renders its frames
+        // from the plan before the audio exists)
+        let planned = speech.plan.duration_s() * f64::from(speech.plan.sample_rate_hz);
+        assert_eq!(speech.samples.len() as f64, planned.round(), "{text}");
         let audio = Audio::from_samples(
             speech.plan.sample_rate_hz,
             speech.samples.iter().map(|&s| s as f64).collect(),
