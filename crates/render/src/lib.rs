@@ -37,6 +37,7 @@
 // read closer to the maths than iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+mod dirty;
 mod occlusion;
 mod outline;
 mod png_io;

@@ -3,6 +3,8 @@
 
 use std::collections::HashMap;
 
+use crate::dirty::Tiles;
+
 /// Pixels within this distance (pixels) of a silhouette edge are blended.
 const REACH_PX: f32 = 0.5;
 
@@ -102,7 +104,8 @@ fn neighbours(
 /// triangle (screen positions `screen`, pixels; `None` for a vertex the draw clipped).
 /// `depth` tells head (finite) from background; `background(i, j)` is the background's
 /// RGBA at pixel `(i, j)`. Straight alpha: over a transparent background the colour stays
-/// and the alpha takes the coverage. `scratch` is reused between calls.
+/// and the alpha takes the coverage. `scratch` is reused between calls. The tiles of the
+/// pixels written are marked in `dirty`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn smooth_outline(
     color: &mut [u8],
@@ -115,6 +118,7 @@ pub(crate) fn smooth_outline(
     background: impl Fn(usize, usize) -> [u8; 4],
     scratch: &mut Vec<f32>,
     edges: &mut Edges,
+    dirty: &mut Tiles,
 ) {
     edges.update(triangles);
     let front = front_faces(screen, triangles, mirrored);
@@ -225,6 +229,7 @@ pub(crate) fn smooth_outline(
     }
     for (k, px) in out {
         color[k * 4..k * 4 + 4].copy_from_slice(&px);
+        dirty.mark_pixel(k);
     }
     for k in touched {
         scratch[k] = f32::INFINITY;
@@ -272,7 +277,8 @@ impl Contour {
 /// shows: the occluding pixel's depth must be the edge's (within a hundredth of the drawn
 /// depth range), and nothing nearer than the edge may be across it. `screen` holds pixel
 /// positions and depth per vertex (`None`: clipped). `scratch` and `owner` (the nearest
-/// contour of a pixel) are reused between calls.
+/// contour of a pixel) are reused between calls. The tiles of the pixels written are
+/// marked in `dirty`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn smooth_contours(
     color: &mut [u8],
@@ -285,6 +291,7 @@ pub(crate) fn smooth_contours(
     scratch: &mut Vec<f32>,
     owner: &mut Vec<u32>,
     edges: &mut Edges,
+    dirty: &mut Tiles,
 ) {
     edges.update(triangles);
     let at = |i: u32| screen.get(i as usize).copied().flatten();
@@ -418,6 +425,7 @@ pub(crate) fn smooth_contours(
     }
     for (k, px) in out {
         color[k * 4..k * 4 + 4].copy_from_slice(&px);
+        dirty.mark_pixel(k);
     }
     for k in touched {
         scratch[k] = f32::INFINITY;

@@ -1,5 +1,6 @@
 //! The renderer: vertex transform, clipping, triangle setup and the pixel loop.
 
+use crate::dirty::Tiles;
 use crate::scene::{Background, Camera, Light, Mesh};
 use crate::texture::{ENCODE_SIZE, Sampler, Texture, encode, encode_lut, fmax};
 use crate::transform::{Mat4, apply4, cofactor3, cross3, mul, normalize3, sub3};
@@ -94,16 +95,26 @@ pub struct Renderer {
     /// The nearest interior edge per pixel, for [`Renderer::smooth_interior_edges`].
     contour_owner: Vec<u32>,
     outline_edges: crate::outline::Edges,
+    /// The layer the frame equals outside `dirty` (set by [`Renderer::layer`] and
+    /// [`Renderer::restore`]), so that the next restore copies only that rectangle.
+    base: Option<u64>,
+    /// The tiles written since the frame equalled `base`.
+    dirty: Tiles,
 }
 
 /// A kept frame, colour and depth ([`Renderer::layer`], [`Renderer::restore`]).
 #[derive(Clone)]
 pub struct Layer {
+    /// Tells layers apart (a clone is the same layer: the same pixels).
+    id: u64,
     width: u32,
     height: u32,
     color: Vec<u8>,
     depth: Vec<f32>,
 }
+
+/// The next [`Layer::id`].
+static NEXT_LAYER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 impl std::fmt::Debug for Layer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -133,6 +144,8 @@ struct Ctx<'a> {
     mirrored: bool,
     stats: DrawStats,
     batch: &'a mut Batch,
+    /// The tiles the draw's triangles cover (their bounding boxes).
+    touched: &'a mut Tiles,
 }
 
 impl Renderer {
@@ -159,6 +172,8 @@ impl Renderer {
             outline_scratch: Vec::new(),
             contour_owner: Vec::new(),
             outline_edges: Default::default(),
+            base: None,
+            dirty: Tiles::new(width as usize, height as usize),
         })
     }
 
@@ -212,6 +227,7 @@ impl Renderer {
             back,
             &mut self.outline_scratch,
             &mut self.outline_edges,
+            &mut self.dirty,
         );
     }
 
@@ -237,6 +253,7 @@ impl Renderer {
             &mut self.outline_scratch,
             &mut self.contour_owner,
             &mut self.outline_edges,
+            &mut self.dirty,
         );
     }
 
@@ -255,8 +272,12 @@ impl Renderer {
 
     /// A copy of the frame as it is now, colour and depth: what a still part of the scene
     /// (drawn once) looks like, to start later frames from ([`Renderer::restore`]).
-    pub fn layer(&self) -> Layer {
+    pub fn layer(&mut self) -> Layer {
+        let id = NEXT_LAYER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.base = Some(id);
+        self.dirty.clear();
         Layer {
+            id,
             width: self.width,
             height: self.height,
             color: self.color.clone(),
@@ -268,7 +289,9 @@ impl Renderer {
     /// become the frame's, so what is drawn next is hidden behind the layer's surfaces
     /// where they are nearer. Drawing the still triangles once, keeping the layer, and
     /// drawing only the moving ones per frame gives the frame that drawing them all gives
-    /// (up to pixels where two surfaces have exactly the same depth).
+    /// (up to pixels where two surfaces have exactly the same depth). When the frame was
+    /// started from (or kept as) the same layer, only the rectangle drawn on since is
+    /// copied back.
     ///
     /// # Errors
     /// [`RenderError::LayerSize`] when the layer is not this renderer's size.
@@ -281,13 +304,21 @@ impl Renderer {
                 height: self.height,
             });
         }
-        self.color.copy_from_slice(&layer.color);
-        self.depth.copy_from_slice(&layer.depth);
+        if self.base == Some(layer.id) {
+            self.dirty
+                .copy_back(&mut self.color, &mut self.depth, &layer.color, &layer.depth);
+        } else {
+            self.color.copy_from_slice(&layer.color);
+            self.depth.copy_from_slice(&layer.depth);
+            self.dirty.clear();
+        }
+        self.base = Some(layer.id);
         Ok(())
     }
 
     /// Fills the image with the background and resets the depth buffer.
     pub fn clear(&mut self, background: &Background) {
+        self.base = None;
         match background {
             Background::Color(c) => {
                 for p in self.color.chunks_exact_mut(4) {
@@ -418,6 +449,7 @@ impl Renderer {
                 ..DrawStats::default()
             },
             batch: &mut self.batch,
+            touched: &mut self.dirty,
         };
         // Samplers are tiny; keep a small fixed set when there are few materials.
         let samplers: Vec<Sampler> = textures.iter().map(|t| Sampler::new(t)).collect();
@@ -746,6 +778,8 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
     if x0 > x1 || y0 > y1 {
         return;
     }
+    ctx.touched
+        .mark_rect([x0 as usize, y0 as usize, x1 as usize + 1, y1 as usize + 1]);
     let px = x0 * SUBPIXEL + HALF;
     let py = y0 * SUBPIXEL + HALF;
     // Weight of a is the edge opposite it (b -> c), and so on.

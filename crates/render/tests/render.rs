@@ -1256,3 +1256,94 @@ fn smoothed_interior_edges_blend_each_pixel_by_its_coverage() {
     assert_eq!(pixel(&r, 28, 28), [255, 255, 255, 255]);
     assert_eq!(pixel(&r, 62, 2), [0, 0, 0, 255]);
 }
+
+#[test]
+fn frames_restored_from_a_kept_layer_match_frames_drawn_whole() {
+    // A still backdrop drawn once and kept, a sphere moving across it: each frame restores
+    // the layer (copying back only what the last frame drew on) and draws the sphere, and
+    // must equal a frame cleared and drawn whole, anti-aliased edges included.
+    let (w, h) = (160u32, 96u32);
+    let (sphere_pos, sphere_uv, sphere_tris) = sphere(12, 16);
+    let n = sphere_pos.len() as u32;
+    let mut uvs = sphere_uv;
+    uvs.extend([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]]);
+    let backdrop = [[n, n + 2, n + 1], [n, n + 3, n + 2]];
+    let all: Vec<[u32; 3]> = sphere_tris.iter().chain(&backdrop).copied().collect();
+    let texture = checker(64, 8, [200, 40, 40, 255], [30, 160, 90, 255]);
+    let bg = Background::Color([10, 20, 30, 255]);
+    let camera = pixel_camera(w, h);
+    let light = Light::new([0.3, 0.4, 1.0], 0.3, 0.7);
+    let draw = |r: &mut Renderer, positions: &[[f32; 3]], triangles: &[[u32; 3]]| {
+        let mesh = Mesh {
+            positions,
+            normals: None,
+            uvs: &uvs,
+            triangles,
+            material: None,
+            occlusion: None,
+            specular: None,
+        };
+        r.draw_with(
+            &mesh,
+            &[&texture],
+            &camera,
+            &light,
+            transform::identity(),
+            &DrawOptions::default(),
+        )
+        .unwrap();
+    };
+    let smooth = |r: &mut Renderer, positions: &[[f32; 3]]| {
+        let mesh = Mesh {
+            positions,
+            normals: None,
+            uvs: &uvs,
+            triangles: &all,
+            material: None,
+            occlusion: None,
+            specular: None,
+        };
+        r.smooth_interior_edges(&mesh);
+        r.smooth_outline(&mesh, &bg);
+    };
+    let scene = |k: usize| {
+        let (cx, cy) = (20.0 + 30.0 * k as f32, 30.0 + 9.0 * k as f32);
+        let mut p: Vec<[f32; 3]> = sphere_pos
+            .iter()
+            .map(|v| at(w, h, cx + 14.0 * v[0], cy - 14.0 * v[1], 4.0 * v[2]))
+            .collect();
+        // the backdrop: a card behind, off the frame's right and bottom edges
+        for q in [[60.3, 10.6], [170.0, 6.2], [170.0, 100.0], [52.7, 100.0]] {
+            p.push(at(w, h, q[0], q[1], -30.0));
+        }
+        p
+    };
+    let mut kept = Renderer::new(w, h).unwrap();
+    kept.clear(&bg);
+    draw(&mut kept, &scene(0), &backdrop);
+    let layer = kept.layer();
+    for k in 0..5 {
+        let positions = scene(k);
+        kept.restore(&layer).unwrap();
+        draw(&mut kept, &positions, &sphere_tris);
+        smooth(&mut kept, &positions);
+        let mut whole = Renderer::new(w, h).unwrap();
+        whole.clear(&bg);
+        draw(&mut whole, &positions, &all);
+        smooth(&mut whole, &positions);
+        let differ = kept
+            .image()
+            .chunks_exact(4)
+            .zip(whole.image().chunks_exact(4))
+            .filter(|(a, b)| a != b)
+            .count();
+        assert_eq!(differ, 0, "frame {k}: {differ} pixels differ");
+        // the sphere is in the frame, over the backdrop where they cross
+        let drawn = whole.depth().iter().filter(|d| d.is_finite()).count();
+        assert!(drawn > 1500, "frame {k}: {drawn} pixels drawn");
+        assert!(
+            kept.depth() == whole.depth(),
+            "frame {k}: the depths differ"
+        );
+    }
+}
