@@ -18,14 +18,15 @@ pub enum Wrap {
 ///
 /// Built only through [`Texture::new`] (or [`Texture::solid`], [`crate::decode_png`]), so
 /// its size always matches its pixels. The first draw that samples it builds a linear-light
-/// `f32` copy (16 bytes per texel) that later draws reuse.
+/// copy in 16-bit steps (8 bytes per texel: finer than any 8-bit sRGB step, half the memory
+/// traffic of `f32`) that later draws reuse.
 #[derive(Clone)]
 pub struct Texture {
     width: u32,
     height: u32,
     rgba: Vec<u8>,
     wrap: Wrap,
-    linear: OnceLock<Vec<[f32; 4]>>,
+    linear: OnceLock<Vec<[u16; 4]>>,
 }
 
 impl Texture {
@@ -112,10 +113,10 @@ impl Texture {
         self.rgba
     }
 
-    /// Linear-light RGB and alpha in `[0, 1]` per texel, built on first use.
-    fn linear(&self) -> &[[f32; 4]] {
+    /// Linear-light RGB and alpha per texel in steps of [`LINEAR_STEP`], built on first use.
+    fn linear(&self) -> &[[u16; 4]] {
         self.linear.get_or_init(|| {
-            let lut = decode_lut();
+            let lut = linear_u16_lut();
             self.rgba
                 .chunks_exact(4)
                 .map(|p| {
@@ -123,7 +124,7 @@ impl Texture {
                         lut[p[0] as usize],
                         lut[p[1] as usize],
                         lut[p[2] as usize],
-                        p[3] as f32 * (1.0 / 255.0),
+                        u16::from(p[3]) * 257,
                     ]
                 })
                 .collect()
@@ -180,6 +181,17 @@ pub(crate) fn decode_lut() -> &'static [f32; 256] {
             *v = srgb_decode(i as f64 / 255.0) as f32;
         }
         t
+    })
+}
+
+/// The size of a step of a texture's linear copy: 16-bit fixed point over `[0, 1]`.
+const LINEAR_STEP: f32 = 1.0 / 65535.0;
+
+/// sRGB byte -> linear intensity in steps of [`LINEAR_STEP`], rounded.
+fn linear_u16_lut() -> &'static [u16; 256] {
+    static LUT: OnceLock<[u16; 256]> = OnceLock::new();
+    LUT.get_or_init(|| {
+        std::array::from_fn(|i| (srgb_decode(i as f64 / 255.0) * 65535.0).round() as u16)
     })
 }
 
@@ -253,7 +265,8 @@ const UV_LIMIT: f32 = 1024.0;
 
 /// A texture prepared for sampling in one draw call.
 pub(crate) struct Sampler<'a> {
-    px: &'a [[f32; 4]],
+    /// Linear light in steps of [`LINEAR_STEP`].
+    px: &'a [[u16; 4]],
     w: i32,
     h: i32,
     wf: f32,
@@ -311,9 +324,11 @@ impl<'a> Sampler<'a> {
         let t11 = self.px[row1 + x1];
         let mut out = [0.0f32; 4];
         for c in 0..4 {
-            let top = t00[c] + (t10[c] - t00[c]) * fx;
-            let bottom = t01[c] + (t11[c] - t01[c]) * fx;
-            out[c] = top + (bottom - top) * fy;
+            let (t00, t10) = (f32::from(t00[c]), f32::from(t10[c]));
+            let (t01, t11) = (f32::from(t01[c]), f32::from(t11[c]));
+            let top = t00 + (t10 - t00) * fx;
+            let bottom = t01 + (t11 - t01) * fx;
+            out[c] = (top + (bottom - top) * fy) * LINEAR_STEP;
         }
         out
     }
@@ -419,8 +434,9 @@ impl Sampler<'_> {
         }
         let texel = |i: i32| {
             // SAFETY: the axes clamp or wrap every index into the texture, so `i` is a
-            // texel of `px` (its 4 floats are read).
-            unsafe { _mm_loadu_ps(self.px.as_ptr().add(i as usize).cast()) }
+            // texel of `px` (its 4 u16 = 8 bytes are read).
+            let raw = unsafe { _mm_loadl_epi64(self.px.as_ptr().add(i as usize).cast()) };
+            _mm_cvtepi32_ps(_mm_cvtepu16_epi32(raw))
         };
         let blend = |k: usize| {
             let (t00, t10) = (texel(taps[0][k]), texel(taps[1][k]));
@@ -437,11 +453,12 @@ impl Sampler<'_> {
         let ba01 = _mm256_unpackhi_ps(a, b);
         let rg23 = _mm256_unpacklo_ps(c, d);
         let ba23 = _mm256_unpackhi_ps(c, d);
+        let step = _mm256_set1_ps(LINEAR_STEP);
         [
-            _mm256_shuffle_ps::<0x44>(rg01, rg23),
-            _mm256_shuffle_ps::<0xEE>(rg01, rg23),
-            _mm256_shuffle_ps::<0x44>(ba01, ba23),
-            _mm256_shuffle_ps::<0xEE>(ba01, ba23),
+            _mm256_mul_ps(_mm256_shuffle_ps::<0x44>(rg01, rg23), step),
+            _mm256_mul_ps(_mm256_shuffle_ps::<0xEE>(rg01, rg23), step),
+            _mm256_mul_ps(_mm256_shuffle_ps::<0x44>(ba01, ba23), step),
+            _mm256_mul_ps(_mm256_shuffle_ps::<0xEE>(ba01, ba23), step),
         ]
     }
 }
@@ -456,6 +473,15 @@ mod tests {
             assert_eq!(linear_to_srgb8(srgb8_to_linear(c)), c);
         }
         assert_eq!(linear_to_srgb8(f32::NAN), 0);
+        // the textures' 16-bit linear copy too (what a texel centre samples to)
+        for c in 0..=255u8 {
+            let l = f32::from(linear_u16_lut()[c as usize]) * LINEAR_STEP;
+            assert_eq!(linear_to_srgb8(l), c);
+            assert!(
+                (l - srgb8_to_linear(c)).abs() <= 0.5 / 65535.0 + 1e-7,
+                "{c}"
+            );
+        }
         assert_eq!(linear_to_srgb8(7.0), 255);
         assert_eq!(linear_to_srgb8(-1.0), 0);
     }
