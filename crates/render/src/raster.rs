@@ -885,7 +885,7 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
             let iw = row_iw + ddx[1] * fx;
             if z < ctx.depth[idx] && iw > 0.0 {
                 let n = batch.n;
-                batch.idx[n] = idx;
+                batch.idx[n] = idx as u32;
                 batch.fx[n] = fx;
                 batch.fy[n] = fy;
                 batch.z[n] = z;
@@ -969,7 +969,8 @@ const _: () = assert!(CHUNK.is_multiple_of(8));
 /// or zeroed per row or frame.
 struct Batch {
     n: usize,
-    idx: [usize; CHUNK],
+    /// Pixel indices (`y * width + x`; 8192 x 8192 frames at most, so they fit).
+    idx: [u32; CHUNK],
     /// Pixel offsets from the triangle's first pixel centre (columns, rows).
     fx: [f32; CHUNK],
     fy: [f32; CHUNK],
@@ -1124,7 +1125,7 @@ fn shade_scalar(
         let w = b.w[k];
         let occ = planes.at(7, fx, fy) * w;
         let spec = ks * planes.at(8, fx, fy) * w * s8 * s8;
-        let idx = b.idx[k];
+        let idx = b.idx[k] as usize;
         let p = &mut color[idx * 4..idx * 4 + 4];
         p[0] = encode(
             sh.enc,
@@ -1157,7 +1158,8 @@ mod simd {
     /// Up to eight pixels of a row span, from column `k` (`depth.len()` of them, at pixel
     /// index `idx` on): those nearer than `depth` (and in front of the eye) join the
     /// batch, which has room for eight more. `z` and `iw` are the row's value and step per
-    /// column of depth and 1 / w: the scalar loop's arithmetic, lane by lane.
+    /// column of depth and 1 / w: the scalar loop's arithmetic, lane by lane. The joining
+    /// lanes are packed to the front ([`PACK`]) and stored eight at a time.
     /// Safety: the CPU must have AVX2.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
@@ -1188,28 +1190,45 @@ mod simd {
             _mm256_cmp_ps::<_CMP_LT_OQ>(zs, d),
             _mm256_cmp_ps::<_CMP_GT_OQ>(ws, _mm256_setzero_ps()),
         );
-        let mut bits = _mm256_movemask_ps(_mm256_and_ps(nearer, _mm256_castsi256_ps(live))) as u32;
-        let mut zv = [0.0f32; 8];
-        let mut xv = [0.0f32; 8];
-        // SAFETY: 8-lane stores into 8-element arrays.
+        let bits = _mm256_movemask_ps(_mm256_and_ps(nearer, _mm256_castsi256_ps(live))) as usize;
+        let n = b.n;
+        if bits == 0 || n + 8 > CHUNK {
+            return; // (the caller leaves room for eight)
+        }
+        // SAFETY: PACK has 256 rows of 8 lanes; bits < 256.
+        let perm = unsafe { _mm256_loadu_si256(PACK[bits & 255].as_ptr().cast()) };
+        let idx = _mm256_add_epi32(_mm256_set1_epi32(idx as i32), iota);
+        // SAFETY: n + 8 <= CHUNK, so each 8-lane store stays in its array.
         unsafe {
-            _mm256_storeu_ps(zv.as_mut_ptr(), zs);
-            _mm256_storeu_ps(xv.as_mut_ptr(), fx);
+            _mm256_storeu_ps(b.z.as_mut_ptr().add(n), _mm256_permutevar8x32_ps(zs, perm));
+            _mm256_storeu_ps(b.fx.as_mut_ptr().add(n), _mm256_permutevar8x32_ps(fx, perm));
+            _mm256_storeu_ps(b.fy.as_mut_ptr().add(n), _mm256_set1_ps(fy));
+            _mm256_storeu_si256(
+                b.idx.as_mut_ptr().add(n).cast(),
+                _mm256_permutevar8x32_epi32(idx, perm),
+            );
         }
-        let mut n = b.n;
-        while bits != 0 {
-            let i = bits.trailing_zeros() as usize;
-            if n < CHUNK {
-                b.idx[n] = idx + i;
-                b.fx[n] = xv[i];
-                b.fy[n] = fy;
-                b.z[n] = zv[i];
-                n += 1;
-            }
-            bits &= bits - 1;
-        }
-        b.n = n;
+        b.n = n + bits.count_ones() as usize;
     }
+
+    /// Row `m` lists the lanes whose bit is set in `m`, lowest first (the rest 0): the
+    /// permutation that packs those lanes to the front.
+    static PACK: [[i32; 8]; 256] = {
+        let mut t = [[0i32; 8]; 256];
+        let mut m = 0;
+        while m < 256 {
+            let (mut lane, mut n) = (0, 0);
+            while lane < 8 {
+                if m & (1 << lane) != 0 {
+                    t[m][n] = lane as i32;
+                    n += 1;
+                }
+                lane += 1;
+            }
+            m += 1;
+        }
+        t
+    };
 
     /// See [`super::shade`]. Safety: the CPU must have AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
@@ -1305,12 +1324,11 @@ mod simd {
                 if drawn & (1 << k) == 0 {
                     continue;
                 }
-                let idx = b.idx[g + k];
-                let p = &mut color[idx * 4..idx * 4 + 4];
-                p[0] = sh.enc[codes[0][k] as usize];
-                p[1] = sh.enc[codes[1][k] as usize];
-                p[2] = sh.enc[codes[2][k] as usize];
-                p[3] = 255;
+                let idx = b.idx[g + k] as usize;
+                // (the codes are masked into the table already; the mask again lets the
+                // compiler drop the bounds checks, and the pixel is one 4-byte store)
+                let code = |c: usize| sh.enc[codes[c][k] as usize & (ENCODE_SIZE - 1)];
+                color[idx * 4..idx * 4 + 4].copy_from_slice(&[code(0), code(1), code(2), 255]);
                 depth[idx] = b.z[g + k];
                 written += 1;
             }
