@@ -1220,7 +1220,7 @@ mod simd {
             let (mut lane, mut n) = (0, 0);
             while lane < 8 {
                 if m & (1 << lane) != 0 {
-                    t[m][n] = lane as i32;
+                    t[m][n] = lane;
                     n += 1;
                 }
                 lane += 1;
