@@ -15,13 +15,34 @@ pub(crate) struct Edges {
     triangles: Vec<[u32; 3]>,
     /// `(a, b, first triangle, second triangle or u32::MAX)`.
     edges: Vec<(u32, u32, u32, u32)>,
+    /// Per triangle, whether it faces the camera, for the draw numbered `front_of` (both
+    /// passes after a draw share it).
+    front: Vec<bool>,
+    front_of: Option<u64>,
 }
 
 impl Edges {
-    fn update(&mut self, triangles: &[[u32; 3]]) {
+    /// The edges of `triangles`, and which of them face the camera in draw number `draw`
+    /// (`screen`: its vertices on the screen).
+    fn update(
+        &mut self,
+        triangles: &[[u32; 3]],
+        screen: &[Option<[f32; 3]>],
+        mirrored: bool,
+        draw: u64,
+    ) {
+        self.update_edges(triangles);
+        if self.front_of != Some(draw) {
+            self.front = front_faces(screen, triangles, mirrored);
+            self.front_of = Some(draw);
+        }
+    }
+
+    fn update_edges(&mut self, triangles: &[[u32; 3]]) {
         if self.triangles == triangles {
             return;
         }
+        self.front_of = None;
         let mut map: HashMap<(u32, u32), (u32, u32)> = HashMap::with_capacity(triangles.len() * 2);
         for (t, tri) in triangles.iter().enumerate() {
             for (i, j) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])] {
@@ -103,7 +124,7 @@ fn neighbours(
 /// [`REACH_PX`]). Silhouette edges are the mesh edges with exactly one front-facing
 /// triangle (screen positions `screen`, pixels; `None` for a vertex the draw clipped).
 /// `depth` tells head (finite) from background; `background(i, j)` is the background's
-/// RGBA at pixel `(i, j)`. Straight alpha: over a transparent background the colour stays
+/// RGBA at pixel `(i, j)`; `draw` numbers the draw `screen` comes from. Straight alpha: over a transparent background the colour stays
 /// and the alpha takes the coverage. `scratch` is reused between calls. The tiles of the
 /// pixels written are marked in `dirty`.
 #[allow(clippy::too_many_arguments)]
@@ -113,15 +134,14 @@ pub(crate) fn smooth_outline(
     width: usize,
     height: usize,
     screen: &[Option<[f32; 3]>],
-    triangles: &[[u32; 3]],
-    mirrored: bool,
+    (triangles, mirrored, draw): (&[[u32; 3]], bool, u64),
     background: impl Fn(usize, usize) -> [u8; 4],
     scratch: &mut Vec<f32>,
     edges: &mut Edges,
     dirty: &mut Tiles,
 ) {
-    edges.update(triangles);
-    let front = front_faces(screen, triangles, mirrored);
+    edges.update(triangles, screen, mirrored, draw);
+    let front = &edges.front;
     let faces = |t: u32| t != u32::MAX && front[t as usize];
     // (kept at +inf between calls: only the pixels touched are reset at the end)
     if scratch.len() != width * height {
@@ -286,16 +306,15 @@ pub(crate) fn smooth_contours(
     width: usize,
     height: usize,
     screen: &[Option<[f32; 3]>],
-    triangles: &[[u32; 3]],
-    mirrored: bool,
+    (triangles, mirrored, draw): (&[[u32; 3]], bool, u64),
     scratch: &mut Vec<f32>,
     owner: &mut Vec<u32>,
     edges: &mut Edges,
     dirty: &mut Tiles,
 ) {
-    edges.update(triangles);
+    edges.update(triangles, screen, mirrored, draw);
     let at = |i: u32| screen.get(i as usize).copied().flatten();
-    let front = front_faces(screen, triangles, mirrored);
+    let front = &edges.front;
     let faces = |t: u32| t != u32::MAX && front[t as usize];
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
     for z in screen.iter().flatten().map(|p| p[2]) {

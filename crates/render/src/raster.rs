@@ -100,6 +100,12 @@ pub struct Renderer {
     base: Option<u64>,
     /// The tiles written since the frame equalled `base`.
     dirty: Tiles,
+    /// Draws so far: numbers the last one, for what the anti-aliasing passes share.
+    draws: u64,
+    /// The last draw's vertices on the screen ([`Renderer::screen_points`]), and the
+    /// number of the draw they are from.
+    screen: Vec<Option<[f32; 3]>>,
+    screen_of: Option<u64>,
 }
 
 /// A kept frame, colour and depth ([`Renderer::layer`], [`Renderer::restore`]).
@@ -174,6 +180,9 @@ impl Renderer {
             outline_edges: Default::default(),
             base: None,
             dirty: Tiles::new(width as usize, height as usize),
+            draws: 0,
+            screen: Vec::new(),
+            screen_of: None,
         })
     }
 
@@ -210,7 +219,7 @@ impl Renderer {
         if mesh.positions.len() != self.verts.len() {
             return;
         }
-        let screen = self.screen_points();
+        self.screen_points();
         let (w, h) = (self.width, self.height);
         let back = |i: usize, j: usize| match background {
             Background::Color(c) => *c,
@@ -221,9 +230,8 @@ impl Renderer {
             &self.depth,
             w as usize,
             h as usize,
-            &screen,
-            mesh.triangles,
-            self.mirrored,
+            &self.screen,
+            (mesh.triangles, self.mirrored, self.draws),
             back,
             &mut self.outline_scratch,
             &mut self.outline_edges,
@@ -241,15 +249,14 @@ impl Renderer {
         if mesh.positions.len() != self.verts.len() {
             return;
         }
-        let screen = self.screen_points();
+        self.screen_points();
         crate::outline::smooth_contours(
             &mut self.color,
             &self.depth,
             self.width as usize,
             self.height as usize,
-            &screen,
-            mesh.triangles,
-            self.mirrored,
+            &self.screen,
+            (mesh.triangles, self.mirrored, self.draws),
             &mut self.outline_scratch,
             &mut self.contour_owner,
             &mut self.outline_edges,
@@ -257,17 +264,19 @@ impl Renderer {
         );
     }
 
-    /// The last draw's vertices on the screen: pixel x, y and the depth buffer's value;
-    /// `None` for a vertex the draw clipped.
-    fn screen_points(&self) -> Vec<Option<[f32; 3]>> {
+    /// Brings `screen` up to the last draw's vertices on the screen: pixel x, y and the
+    /// depth buffer's value; `None` for a vertex the draw clipped.
+    fn screen_points(&mut self) {
+        if self.screen_of == Some(self.draws) {
+            return;
+        }
         let s = SUBPIXEL as f32;
-        self.verts
-            .iter()
-            .map(|v| {
-                let p = &v.0.screen;
-                (v.0.out == 0).then(|| [p.x as f32 / s, p.y as f32 / s, p.z])
-            })
-            .collect()
+        self.screen.clear();
+        self.screen.extend(self.verts.iter().map(|v| {
+            let p = &v.0.screen;
+            (v.0.out == 0).then(|| [p.x as f32 / s, p.y as f32 / s, p.z])
+        }));
+        self.screen_of = Some(self.draws);
     }
 
     /// A copy of the frame as it is now, colour and depth: what a still part of the scene
@@ -384,6 +393,7 @@ impl Renderer {
     ) -> Result<DrawStats, RenderError> {
         validate(mesh, textures)?;
         let [key, fill, rim] = light.unit_directions()?;
+        self.draws += 1;
         let half = normalize3(crate::transform::add3(key, camera.toward_eye())).unwrap_or(key);
         let vp = camera.view_projection(self.width as f32 / self.height as f32)?;
         let mvp = mul(vp, transform);
