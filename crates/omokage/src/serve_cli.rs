@@ -376,17 +376,22 @@ impl Studio {
     /// The head of `name`: the generic one, or a person directory of the studio's.
     fn head(&self, name: &str, framing: talking::Framing) -> Result<talking::Head, ApiError> {
         safe_name(name)?;
-        if name == "generic" {
-            return talking::Head::generic_framed(framing).map_err(internal);
-        }
-        let dir = self.data.join("people").join(name);
-        if !dir.join("person.toml").is_file() {
-            return Err(ApiError(
-                StatusCode::NOT_FOUND,
-                format!("no person {name:?} in {}", dir.display()),
-            ));
-        }
-        talking::Head::load_framed(&dir, framing).map_err(internal)
+        let mut head = if name == "generic" {
+            talking::Head::generic_unbaked(framing).map_err(internal)?
+        } else {
+            let dir = self.data.join("people").join(name);
+            if !dir.join("person.toml").is_file() {
+                return Err(ApiError(
+                    StatusCode::NOT_FOUND,
+                    format!("no person {name:?} in {}", dir.display()),
+                ));
+            }
+            talking::Head::load_unbaked(&dir, framing).map_err(internal)?
+        };
+        // baked once per head and kept, as for `say` and `lipsync`
+        let kept = self.cache.root().join(crate::OCCLUSION_CACHE_DIR);
+        head.bake_occlusion_in(&kept).map_err(internal)?;
+        Ok(head)
     }
 
     /// The style file of a studio style name, if there is one.
