@@ -1180,12 +1180,19 @@ impl Writer {
         Ok(())
     }
 
-    fn push(&mut self, rgba: &[u8]) -> Result<(), VideoError> {
+    /// Whether frames reach it as I420 planes (converted on the threads that render them)
+    /// rather than RGBA.
+    fn takes_i420(&self) -> bool {
+        matches!(self, Writer::Mp4(_))
+    }
+
+    /// The next frame: I420 planes when [`Writer::takes_i420`], else RGBA.
+    fn push(&mut self, frame: &[u8]) -> Result<(), VideoError> {
         match self {
-            Writer::Mp4(w) => w.push_frame(rgba),
-            Writer::Gif(w) => w.push_frame(rgba),
-            Writer::Apng(w) => w.push_frame(rgba),
-            Writer::Frames(w) => w.push_frame(rgba),
+            Writer::Mp4(w) => w.push_i420(frame),
+            Writer::Gif(w) => w.push_frame(frame),
+            Writer::Apng(w) => w.push_frame(frame),
+            Writer::Frames(w) => w.push_frame(frame),
         }
     }
 
@@ -1291,6 +1298,7 @@ pub fn render_plan(
         }
         Soundtrack::Coming(rx) => Some(rx),
     };
+    let i420 = writer.takes_i420();
     let mut encode_s = 0.0;
     let render_s = std::thread::scope(|scope| -> Result<f64, TalkError> {
         let plan = &plan;
@@ -1309,8 +1317,17 @@ pub fn render_plan(
                     let frame = plan.frame(k as f64 / fps as f64);
                     let img = face.render_with_gaze(&frame.weights, &frame.head, &frame.gaze)?;
                     let mut buf = back_rx.try_recv().unwrap_or_default();
-                    buf.clear();
-                    buf.extend_from_slice(img);
+                    if i420 {
+                        // (the sizes are even: `validate` above)
+                        let (w, h) = (size.width as usize, size.height as usize);
+                        buf.resize(w * h * 3 / 2, 0);
+                        let (y, chroma) = buf.split_at_mut(w * h);
+                        let (u, v) = chroma.split_at_mut(w * h / 4);
+                        omokage_video::rgba_to_i420(img, w, h, y, u, v);
+                    } else {
+                        buf.clear();
+                        buf.extend_from_slice(img);
+                    }
                     spent += started.elapsed().as_secs_f64();
                     if frame_tx.send(buf).is_err() {
                         break;

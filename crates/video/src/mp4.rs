@@ -391,7 +391,41 @@ impl Mp4Writer {
             });
         }
         rgba_to_i420(rgba, w, h, &mut self.y, &mut self.u, &mut self.v);
-        let yuv = YUVSlices::new((&self.y, &self.u, &self.v), (w, h), (w, w / 2, w / 2));
+        let (y, u, v) = (
+            std::mem::take(&mut self.y),
+            std::mem::take(&mut self.u),
+            std::mem::take(&mut self.v),
+        );
+        let coded = self.encode_planes(&y, &u, &v);
+        (self.y, self.u, self.v) = (y, u, v);
+        coded
+    }
+
+    /// Encodes one frame given as I420 planes packed one after the other (Y, then U, then
+    /// V: `width * height * 3 / 2` bytes; BT.709 limited range, as
+    /// [`crate::rgba_to_i420`] makes them), for a caller that converted its frames
+    /// elsewhere (on the threads that render them). Frame `k` is shown from `k / fps`
+    /// seconds.
+    pub fn push_i420(&mut self, planes: &[u8]) -> Result<()> {
+        let (w, h) = (self.video.width as usize, self.video.height as usize);
+        if planes.len() != w * h * 3 / 2 {
+            return Err(VideoError::FrameLength {
+                index: self.frames,
+                got: planes.len(),
+                expected: w * h * 3 / 2,
+                width: self.video.width,
+                height: self.video.height,
+            });
+        }
+        let (y, chroma) = planes.split_at(w * h);
+        let (u, v) = chroma.split_at(w * h / 4);
+        self.encode_planes(y, u, v)
+    }
+
+    /// Encodes and muxes the next frame from its I420 planes (sizes checked by the caller).
+    fn encode_planes(&mut self, y: &[u8], u: &[u8], v: &[u8]) -> Result<()> {
+        let (w, h) = (self.video.width as usize, self.video.height as usize);
+        let yuv = YUVSlices::new((y, u, v), (w, h), (w, w / 2, w / 2));
         let ms = self.frames * 1000 / u64::from(self.video.fps);
         let stream = self
             .encoder

@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use omokage_video::{
     ApngWriter, AudioCodec, AudioConfig, GifWriter, Mp4Writer, RateControl, VideoConfig,
-    VideoError, png_frame_name, write_gif, write_png_frames,
+    VideoError, png_frame_name, rgba_to_i420, write_gif, write_png_frames,
 };
 
 fn entries(dir: &std::path::Path) -> Vec<String> {
@@ -179,6 +179,49 @@ fn audio_encoded_ahead_gives_the_same_file_and_closes_the_soundtrack() {
         let (late, early) = (write("late.mp4", false), write("early.mp4", true));
         assert!(late == early, "{codec:?}: the files differ");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn frames_given_as_i420_planes_make_the_file_rgba_frames_make() {
+    let dir = scratch("i420");
+    let (w, h) = (64usize, 48usize);
+    let frames: Vec<Vec<u8>> = (0..8u32)
+        .map(|k| {
+            (0..w * h * 4)
+                .map(|i| ((i as u32 * 7 + k * 31) % 256) as u8)
+                .collect()
+        })
+        .collect();
+    let write = |name: &str, planes: bool| {
+        let out = dir.join(name);
+        let mut wr =
+            Mp4Writer::create(&out, VideoConfig::new(w as u32, h as u32, 25), None).unwrap();
+        for f in &frames {
+            if planes {
+                let mut yuv = vec![0u8; w * h * 3 / 2];
+                let (y, c) = yuv.split_at_mut(w * h);
+                let (u, v) = c.split_at_mut(w * h / 4);
+                rgba_to_i420(f, w, h, y, u, v);
+                wr.push_i420(&yuv).unwrap();
+            } else {
+                wr.push_frame(f).unwrap();
+            }
+        }
+        if planes {
+            let short = wr.push_i420(&[0; 10]);
+            assert!(
+                matches!(short, Err(VideoError::FrameLength { got: 10, .. })),
+                "{short:?}"
+            );
+        }
+        wr.finish().unwrap();
+        std::fs::read(&out).unwrap()
+    };
+    assert!(
+        write("rgba.mp4", false) == write("planes.mp4", true),
+        "the files differ"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
