@@ -419,7 +419,7 @@ impl Sampler<'_> {
         let row0 = _mm256_mullo_epi32(y0, width);
         let row1 = _mm256_mullo_epi32(y1, width);
         // Gathers are slow on some CPUs: each pixel's four texels are loaded whole (a
-        // texel is 16 bytes) and blended with its own weights, then the eight results
+        // texel is 8 bytes) and blended with its own weights, then the eight results
         // are transposed into one vector per channel.
         let mut taps = [[0i32; 8]; 4];
         let mut weights = [[0f32; 8]; 2];
@@ -432,21 +432,30 @@ impl Sampler<'_> {
             _mm256_storeu_ps(weights[0].as_mut_ptr(), fx);
             _mm256_storeu_ps(weights[1].as_mut_ptr(), fy);
         }
-        let texel = |i: i32| {
-            // SAFETY: the axes clamp or wrap every index into the texture, so `i` is a
-            // texel of `px` (its 4 u16 = 8 bytes are read).
-            let raw = unsafe { _mm_loadl_epi64(self.px.as_ptr().add(i as usize).cast()) };
-            _mm_cvtepi32_ps(_mm_cvtepu16_epi32(raw))
+        // Pixels k and k + 4 are blended together, one in each half of a vector.
+        let base = self.px.as_ptr();
+        let texels = |tap: &[i32; 8], k: usize| {
+            // SAFETY: the axes clamp or wrap every index into the texture, so both indices
+            // are texels of `px` (4 u16 = 8 bytes each are read).
+            let pair = unsafe {
+                let lo = _mm_loadl_epi64(base.add(tap[k] as usize).cast());
+                _mm_castpd_si128(_mm_loadh_pd(
+                    _mm_castsi128_pd(lo),
+                    base.add(tap[k + 4] as usize).cast(),
+                ))
+            };
+            _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(pair))
         };
-        let blend = |k: usize| {
-            let (t00, t10) = (texel(taps[0][k]), texel(taps[1][k]));
-            let (t01, t11) = (texel(taps[2][k]), texel(taps[3][k]));
-            let (fx, fy) = (_mm_set1_ps(weights[0][k]), _mm_set1_ps(weights[1][k]));
-            let top = _mm_add_ps(t00, _mm_mul_ps(_mm_sub_ps(t10, t00), fx));
-            let bottom = _mm_add_ps(t01, _mm_mul_ps(_mm_sub_ps(t11, t01), fx));
-            _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), fy))
+        let lanes =
+            |w: &[f32; 8], k: usize| _mm256_set_m128(_mm_set1_ps(w[k + 4]), _mm_set1_ps(w[k]));
+        let pixel = |k: usize| {
+            let (t00, t10) = (texels(&taps[0], k), texels(&taps[1], k));
+            let (t01, t11) = (texels(&taps[2], k), texels(&taps[3], k));
+            let (fx, fy) = (lanes(&weights[0], k), lanes(&weights[1], k));
+            let top = _mm256_add_ps(t00, _mm256_mul_ps(_mm256_sub_ps(t10, t00), fx));
+            let bottom = _mm256_add_ps(t01, _mm256_mul_ps(_mm256_sub_ps(t11, t01), fx));
+            _mm256_add_ps(top, _mm256_mul_ps(_mm256_sub_ps(bottom, top), fy))
         };
-        let pixel = |k: usize| _mm256_set_m128(blend(k + 4), blend(k));
         let (a, b, c, d) = (pixel(0), pixel(1), pixel(2), pixel(3));
         // [r g b a] of pixels (0 | 4), (1 | 5), (2 | 6), (3 | 7) -> r, g, b, a of 0..8
         let rg01 = _mm256_unpacklo_ps(a, b);
