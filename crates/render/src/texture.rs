@@ -407,6 +407,7 @@ impl Sampler<'_> {
     ///
     /// Safety: the CPU must have AVX2.
     #[target_feature(enable = "avx2,fma")]
+    #[inline]
     pub(crate) unsafe fn sample_avx2(
         &self,
         u: std::arch::x86_64::__m256,
