@@ -92,6 +92,28 @@ fn edge_box(a: [f32; 3], b: [f32; 3], width: usize, height: usize) -> Option<[us
     (x0 < x1 && y0 < y1).then_some([x0, y0, x1, y1])
 }
 
+/// The columns `[xa, xb)` of row `y`, within `[x0, x1)`, whose pixel centres may lie within
+/// [`REACH_PX`] of the segment `a`-`b` (pixels): those under the part of the segment within
+/// reach of the row's centre line, widened by the reach (with room for rounding). A pixel
+/// outside them is farther; those inside are measured.
+fn row_near(a: [f32; 3], b: [f32; 3], y: usize, [x0, x1]: [usize; 2]) -> (usize, usize) {
+    const M: f32 = REACH_PX + 0.25;
+    let cy = y as f32 + 0.5;
+    let dy = b[1] - a[1];
+    let (lo, hi) = if dy.abs() < 1e-6 {
+        (a[0].min(b[0]), a[0].max(b[0]))
+    } else {
+        let t0 = ((cy - M - a[1]) / dy).clamp(0.0, 1.0);
+        let t1 = ((cy + M - a[1]) / dy).clamp(0.0, 1.0);
+        let (u, v) = (a[0] + t0 * (b[0] - a[0]), a[0] + t1 * (b[0] - a[0]));
+        (u.min(v), u.max(v))
+    };
+    // pixel x's centre is x + 0.5: keep x with lo - M <= x + 0.5 <= hi + M
+    let xa = (lo - M - 0.5).ceil().max(x0 as f32) as usize;
+    let xb = ((hi + M - 0.5).floor() + 1.0).max(0.0) as usize;
+    (xa.min(x1), xb.clamp(xa.min(x1), x1))
+}
+
 /// Whether the drawing covers all four corners of `[x0, y0, x1, y1)`: an edge with the
 /// drawing all round it is inside it, not on its outline.
 fn drawn_round(depth: &[f32], width: usize, [x0, y0, x1, y1]: [usize; 4]) -> bool {
@@ -172,7 +194,8 @@ pub(crate) fn smooth_outline(
             continue;
         }
         for y in y0..y1 {
-            for x in x0..x1 {
+            let (xa, xb) = row_near(a, b, y, [x0, x1]);
+            for x in xa..xb {
                 let p = [x as f32 + 0.5, y as f32 + 0.5];
                 let t = if len2 > 0.0 {
                     (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
@@ -379,7 +402,8 @@ pub(crate) fn smooth_contours(
     let mut touched: Vec<usize> = Vec::new();
     for (e, (contour, [x0, y0, x1, y1])) in contours.iter().enumerate() {
         for y in *y0..*y1 {
-            for x in *x0..*x1 {
+            let (xa, xb) = row_near(contour.a, contour.b, y, [*x0, *x1]);
+            for x in xa..xb {
                 let (dist, _, _) = contour.locate([x as f32 + 0.5, y as f32 + 0.5]);
                 let k = y * width + x;
                 if dist < REACH_PX && dist < scratch[k] {
