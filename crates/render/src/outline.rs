@@ -146,9 +146,10 @@ fn neighbours(
 /// [`REACH_PX`]). Silhouette edges are the mesh edges with exactly one front-facing
 /// triangle (screen positions `screen`, pixels; `None` for a vertex the draw clipped).
 /// `depth` tells head (finite) from background; `background(i, j)` is the background's
-/// RGBA at pixel `(i, j)`; `draw` numbers the draw `screen` comes from. Straight alpha: over a transparent background the colour stays
-/// and the alpha takes the coverage. `scratch` is reused between calls. The tiles of the
-/// pixels written are marked in `dirty`.
+/// RGBA at pixel `(i, j)`; `draw` numbers the draw `screen` comes from. Straight alpha:
+/// over a transparent background the colour stays and the alpha takes the coverage.
+/// `scratch` is reused between calls. The tiles of the pixels written are marked in
+/// `dirty`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn smooth_outline(
     color: &mut [u8],

@@ -299,7 +299,7 @@ impl Renderer {
     /// where they are nearer. Drawing the still triangles once, keeping the layer, and
     /// drawing only the moving ones per frame gives the frame that drawing them all gives
     /// (up to pixels where two surfaces have exactly the same depth). When the frame was
-    /// started from (or kept as) the same layer, only the rectangle drawn on since is
+    /// started from (or kept as) the same layer, only the 16 px tiles drawn on since are
     /// copied back.
     ///
     /// # Errors
