@@ -234,14 +234,14 @@ pub struct Mp4Stats {
 /// of leading samples is dropped: 1024 for AAC (21.3 ms at 48 kHz), 312 for Opus (6.5 ms);
 /// speech output starts with silence, so nothing audible is lost.
 ///
-/// [`Mp4Writer::finish`] encodes the audio (unless [`Mp4Writer::encode_audio_ahead`] started
-/// that on its own thread while the frames were pushed), writes the file (`moov` first) to an exclusive
-/// hidden temporary ([`omokage_files::OutputFile`]) and renames it into place; a character
-/// device (`/dev/null`) or a FIFO target is written through instead, and a folder, a block
-/// device or a socket is refused by [`Mp4Writer::create`]. Dropped without `finish` (or
-/// failing, or interrupted by SIGINT/SIGTERM once the binary installed
-/// `omokage_files::remove_temporaries_on_signal`), it removes the temporary file: nothing
-/// half-written is left behind.
+/// [`Mp4Writer::finish`] encodes the audio (unless [`Mp4Writer::encode_audio_ahead`]
+/// started that on its own thread while the frames were pushed), writes the file (`moov`
+/// first) to an exclusive hidden temporary ([`omokage_files::OutputFile`]) and renames it
+/// into place; a character device (`/dev/null`) or a FIFO target is written through
+/// instead, and a folder, a block device or a socket is refused by [`Mp4Writer::create`].
+/// Dropped without `finish` (or failing, or interrupted by SIGINT/SIGTERM once the binary
+/// installed `omokage_files::remove_temporaries_on_signal`), it removes the temporary
+/// file: nothing half-written is left behind.
 ///
 /// Encoded frames are held in memory until `finish` (the fast-start layout needs the sample
 /// tables before the media data): about bitrate x duration, e.g. 1.3 MB for 10 s at 640x640.
