@@ -839,6 +839,58 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
     let mut pixels = 0usize;
     let cols = x1 - x0 + 1;
     let steps = [sx0, sx1, sx2];
+    #[cfg(target_arch = "x86_64")]
+    if SIMD && cols <= 8 {
+        // A triangle at most eight pixels wide: each row's coverage from its eight edge
+        // values at once, no span search (the same integer edge values, so the same pixels).
+        let rows = y1 - y0 + 1;
+        let fits = |r: i64, sx: i64, sy: i64| {
+            [
+                r,
+                r + 7 * sx,
+                r + (rows - 1) * sy,
+                r + 7 * sx + (rows - 1) * sy,
+            ]
+            .iter()
+            .all(|v| v.abs() < 1 << 30)
+        };
+        if fits(r0, sx0, sy0) && fits(r1, sx1, sy1) && fits(r2, sx2, sy2) {
+            for j in y0..y1 + 1 {
+                // SAFETY: `SIMD` is true only inside `triangles_avx2` (AVX2 detected).
+                let covered = unsafe { simd::coverage8([r0, r1, r2], steps) };
+                r0 += sy0;
+                r1 += sy1;
+                r2 += sy2;
+                if covered == 0 {
+                    continue;
+                }
+                if batch.n + 8 > CHUNK {
+                    pixels +=
+                        shade::<SIMD>(batch, &planes, sampler, &shading, ctx.color, ctx.depth);
+                    batch.n = 0;
+                }
+                let fy = (j - y0) as f32;
+                let base = j as usize * wid + x0 as usize;
+                // SAFETY: as above; columns 0 .. cols are in the row, so in the depth buffer.
+                unsafe {
+                    simd::span8(
+                        batch,
+                        &ctx.depth[base..base + cols as usize],
+                        base,
+                        (0, covered),
+                        fy,
+                        [org[0] + ddy[0] * fy, ddx[0]],
+                        [org[1] + ddy[1] * fy, ddx[1]],
+                    )
+                };
+            }
+            if batch.n > 0 {
+                pixels += shade::<SIMD>(batch, &planes, sampler, &shading, ctx.color, ctx.depth);
+            }
+            ctx.stats.pixels += pixels;
+            return;
+        }
+    }
     let mut hint = 0i64;
     for j in y0..y1 + 1 {
         let start = find_span_start([r0, r1, r2], steps, cols, hint);
@@ -880,7 +932,7 @@ fn raster_triangle<const SIMD: bool>(ctx: &mut Ctx, s: [ScreenVert; 3], sampler:
                         batch,
                         &ctx.depth[base + k as usize..base + k as usize + lanes],
                         base + k as usize,
-                        k as i32,
+                        (k as i32, 0xff),
                         fy,
                         [row_z, ddx[0]],
                         [row_iw, ddx[1]],
@@ -1166,8 +1218,8 @@ mod simd {
     use crate::texture::{ENCODE_SIZE, Sampler, round_small_avx2};
 
     /// Up to eight pixels of a row span, from column `k` (`depth.len()` of them, at pixel
-    /// index `idx` on): those nearer than `depth` (and in front of the eye) join the
-    /// batch, which has room for eight more. `z` and `iw` are the row's value and step per
+    /// index `idx` on): those of the lanes `covered` (a bit per lane) nearer than `depth`
+    /// (and in front of the eye) join the batch, which has room for eight more. `z` and `iw` are the row's value and step per
     /// column of depth and 1 / w: the scalar loop's arithmetic, lane by lane. The joining
     /// lanes are packed to the front ([`PACK`]) and stored eight at a time.
     /// Safety: the CPU must have AVX2.
@@ -1177,7 +1229,7 @@ mod simd {
         b: &mut Batch,
         depth: &[f32],
         idx: usize,
-        k: i32,
+        (k, covered): (i32, u32),
         fy: f32,
         z: [f32; 2],
         iw: [f32; 2],
@@ -1200,7 +1252,8 @@ mod simd {
             _mm256_cmp_ps::<_CMP_LT_OQ>(zs, d),
             _mm256_cmp_ps::<_CMP_GT_OQ>(ws, _mm256_setzero_ps()),
         );
-        let bits = _mm256_movemask_ps(_mm256_and_ps(nearer, _mm256_castsi256_ps(live))) as usize;
+        let bits = (_mm256_movemask_ps(_mm256_and_ps(nearer, _mm256_castsi256_ps(live))) as u32
+            & covered) as usize;
         let n = b.n;
         if bits == 0 || n + 8 > CHUNK {
             return; // (the caller leaves room for eight)
@@ -1219,6 +1272,23 @@ mod simd {
             );
         }
         b.n = n + bits.count_ones() as usize;
+    }
+
+    /// The lanes (a bit each) of the eight columns from a row's first whose three edge values
+    /// are all `>= 0`: `e` at the first column, `s` their steps per column; every value
+    /// must fit in 31 bits. Safety: the CPU must have AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) unsafe fn coverage8(e: [i64; 3], s: [i64; 3]) -> u32 {
+        let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let at = |q: usize| {
+            _mm256_add_epi32(
+                _mm256_set1_epi32(e[q] as i32),
+                _mm256_mullo_epi32(_mm256_set1_epi32(s[q] as i32), iota),
+            )
+        };
+        let any_negative = _mm256_or_si256(_mm256_or_si256(at(0), at(1)), at(2));
+        !(_mm256_movemask_ps(_mm256_castsi256_ps(any_negative)) as u32) & 0xff
     }
 
     /// Row `m` lists the lanes whose bit is set in `m`, lowest first (the rest 0): the
@@ -1477,9 +1547,15 @@ mod tests {
             occlusion: Some(&occlusion),
             specular: Some(&specular),
         };
-        let camera = Camera::perspective([0.5, 0.3, 2.5], [0.0; 3], [0.0, 1.0, 0.0], 0.9);
+        // near: triangles of 5 to 15 pixels across (the general span walk and the path for
+        // those at most 8 pixels wide); far: all small
+        let cameras = [2.5f32, 6.0]
+            .map(|d| Camera::perspective([0.5, 0.3, d], [0.0; 3], [0.0, 1.0, 0.0], 0.9));
         let turn = crate::transform::rotate_y(0.3);
-        for wrap in [Wrap::Clamp, Wrap::Repeat] {
+        for (camera, wrap) in cameras
+            .iter()
+            .flat_map(|c| [Wrap::Clamp, Wrap::Repeat].map(|w| (c, w)))
+        {
             let texture = Texture::new(tw, th, rgba.clone()).unwrap().with_wrap(wrap);
             for cull in [true, false] {
                 let options = DrawOptions {
@@ -1492,18 +1568,14 @@ mod tests {
                         .draw_on(
                             &mesh,
                             &[&texture],
-                            &camera,
+                            camera,
                             &Light::studio(),
                             turn,
                             &options,
                             simd,
                         )
                         .unwrap();
-                    assert!(
-                        stats.pixels > 4000,
-                        "{wrap:?}: only {} pixels",
-                        stats.pixels
-                    );
+                    assert!(stats.pixels > 600, "{wrap:?}: only {} pixels", stats.pixels);
                     r
                 });
                 let scalar = frames[1].image().to_vec();
