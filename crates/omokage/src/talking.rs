@@ -1,11 +1,13 @@
 //! The talking head (paper §4.3-4.4): the display plan built from the speech plan's phoneme
 //! times, each frame rendered (the head morphed by the frame's mouth-shape and blink weights,
-//! turned by its head pose, seen by a front camera) and written with the audio as MP4, GIF or a
-//! PNG sequence.
+//! turned by its head pose, seen by a front camera) and written with the audio as MP4, GIF,
+//! animated PNG or a PNG sequence.
 //!
 //! Frame `k` is the instant `k / fps` on the audio's clock (sample 0 plays at frame 0); the
 //! display plan already leads the sound by its anticipation, so nothing is shifted here.
-//! Rendering runs on its own thread while the calling thread encodes.
+//! Frames are rendered on up to [`RENDER_THREADS`] threads (an MP4's converted to I420
+//! there) while the calling thread encodes them in order; the audio may still be on its way
+//! ([`Soundtrack::Coming`]) and an MP4 encodes it on a thread of its own.
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
