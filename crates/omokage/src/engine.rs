@@ -65,7 +65,7 @@ pub struct TimedPhoneme {
     pub start_s: f64,
     /// End, seconds.
     pub end_s: f64,
-    /// Index into [`Speech::moras`], `None` for silences.
+    /// Index into [`SpeechPlan::moras`], `None` for silences.
     pub mora: Option<usize>,
 }
 

@@ -19,7 +19,7 @@ const GROW: usize = 2;
 
 /// The lips in texture space: the texels of the generic head's skin triangles around the
 /// mouth (between the mouth corners, from 8 mm below the lower lip to 8 mm above the upper
-/// lip, in front of the corners), grown by [`GROW`] texels. Row-major, `width x height`
+/// lip, in front of the corners), grown by `GROW` texels. Row-major, `width x height`
 /// (the head texture's size; the uvs are the generic head's, which every person shares).
 pub fn lip_region(generic: &GenericModel, width: u32, height: u32) -> Vec<bool> {
     let (w, h) = (width as usize, height as usize);
