@@ -111,8 +111,9 @@ pub struct SidePoints {
     /// [`SIDE_OUTLINE_POINT_NAMES`] that are clear of the others; photo pixels as seen (a
     /// left profile is not mirrored: face fit does that).
     pub points: BTreeMap<&'static str, Point>,
-    /// The head's profile outline, photo pixels, from the top of the head down the face
-    /// side to the neck.
+    /// The head's outline in the profile, photo pixels, top to bottom: the face's profile
+    /// down to the throat, over the top of the head and down its back to the same height
+    /// (face fit moves the head's profile contour onto it).
     pub outline: Vec<[f64; 2]>,
     /// How well the generic head's profile matches the outline: the mean distance of its
     /// closest 80 %, millimetres of the generic head (a profile: 1-4; a front photo's
@@ -544,18 +545,17 @@ impl Models {
             h,
             [lo[0], lo[1], hi[0], hi[1]],
         ));
-        let mut front: Vec<[f64; 2]> = edges
+        // The whole outline above the throat, the back of the head included: on 20
+        // synthetic people the fit keeps 80 % of the exact points' gain with it and 74 %
+        // with only the face's profile (far shots; `tests/synthetic.rs`).
+        let mut above: Vec<[f64; 2]> = edges
             .points
             .iter()
             .map(|e| best.generic_of(e.at))
             .filter(|q| q[1] < best.chin_y + 0.04)
             .collect();
-        front.sort_by(|a, b| a[1].total_cmp(&b[1]));
-        let outline = front
-            .into_iter()
-            .filter(|q| q[0] > -0.02)
-            .map(|q| best.photo_of(q))
-            .collect();
+        above.sort_by(|a, b| a[1].total_cmp(&b[1]));
+        let outline = above.into_iter().map(|q| best.photo_of(q)).collect();
         Ok(SidePoints {
             image_size: [w, h],
             facing: best.facing,
@@ -1411,12 +1411,14 @@ fn place_points(
         .unwrap_or(gp("under_chin"));
     out.insert("under_chin", (uc, Kind::OnOutline));
     // (Only near the back: under the chin the outline can face backward too.)
-    let np = deepest(
-        &mut back_in(bo[1] + 0.03, nb[1] + 0.01).filter(|p| p[0] < bo[0].max(nb[0]) + 0.04),
-        bo,
-        nb,
-    )
-    .unwrap_or(gp("nape"));
+    // The nape: the outline at the generic head's height below the neck's back (the
+    // deepest point of the curve between the back of the head and the neck, as it was
+    // placed before, sat 0.18 inter-ocular distances above the vertex on 20 synthetic
+    // people: the curve is shallow, its deepest point wanders).
+    let nape_y = nb[1] + (gp("nape")[1] - gp("neck_back")[1]);
+    let np = max_by(&mut back_in(nape_y - 0.002, nape_y + 0.002), &|p| -p[0])
+        .map(|p| [p[0], nape_y])
+        .unwrap_or([gp("nape")[0], nape_y]);
     out.insert("nape", (np, Kind::UnderHair));
 
     // Inside points: the generic head's, carried by a similarity fitted to the points

@@ -19,11 +19,10 @@
 //!    from the exact points and from the automatic points, both compared with the true head
 //!    (mean vertex distance after the best scale + translation), against the generic head.
 //!    Asserted on the same shots taken from ten times as far with a ten times longer lens
-//!    (the same framing, nearly orthographic) and the head upright: from the random shots
-//!    even the exact points give heads *farther* from the truth than the generic head for
-//!    most people (face fit assumes weak perspective and a head facing the camera; at 1 m
-//!    the nose is magnified about 10 % against the ears), so a fraction of that improvement
-//!    means nothing. Both are printed.
+//!    (the same framing, nearly orthographic) and the head upright, where the exact points'
+//!    gain is largest and least a matter of how well the fit's camera solve went; the
+//!    random shots' table and mean are printed beside it (since the fit solves each photo's
+//!    camera, the exact points gain there too, for the same 10 people).
 //!
 //! `OMOKAGE_SYNTHETIC_OVERLAYS=<folder>` writes each photo's head with its true (green;
 //! blue: hidden) and found (red) points there.
@@ -39,7 +38,8 @@ use common::models;
 use omokage_face_fit::{FitOptions, PointsFile, fit};
 use omokage_generic_model::{GenericModel, mean_distance_after_similarity};
 use omokage_landmarks::{
-    Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES, SidePoints, Warning,
+    Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES,
+    SidePoints, Warning,
 };
 use omokage_person::Texture;
 use omokage_person::photo::Photo;
@@ -784,15 +784,16 @@ fn found_points_are_near_the_true_ones() {
 /// shots, front + side (12 with the exact interpolation, which gains more from exact
 /// points and far less from found ones).
 const MIN_GAIN_MM: f64 = 0.5;
-/// The mean kept fraction issue 10 asks for (not reached yet: 73 % measured with the
-/// smoothed fit and the side outline; before the brows' tops were interpolated 66 %, and
-/// then 57 % with the exact interpolation, 46 % with the weak-perspective fit), printed
-/// beside the measured one.
+/// The mean kept fraction issue 10 asks for: 80 % measured (far shots) once the side
+/// photo's outline runs round the back of the head and the nape sits at its height below
+/// the neck's back (73 % before; 66 % before the brows' tops were interpolated, 57 % with
+/// the exact interpolation, 46 % with the weak-perspective fit); printed beside the
+/// measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (73 %; the mean of 10 people moves a few points
+/// little under what the points give now (80 %; the mean of 10 people moves a few points
 /// with any change).
-const MIN_MEAN_KEPT: f64 = 0.62;
+const MIN_MEAN_KEPT: f64 = 0.74;
 
 /// Per person of one set of shots: generic, exact and automatic fits (front only, front +
 /// side); prints the table and returns the kept fractions (front + side) of those who count
@@ -912,28 +913,33 @@ fn fits_from_found_points_keep_part_of_the_improvement() {
          translation); F: front only, FS: front + side; kept = (generic - auto) / (generic - \
          exact) when the exact fit gains at least {MIN_GAIN_MM} mm"
     );
-    fit_table(&mut out, sessions, false);
+    let (near_kept, _) = fit_table(&mut out, sessions, false);
     say!(out, "\nthe same from {FAR} times as far, the head upright:");
     let (kept, _) = fit_table(&mut out, sessions, true);
     say!(out, "fits: {:.1} s", t.elapsed().as_secs_f64());
-    // each counted at most 100 %: an automatic fit closer than the exact one is luck
-    let mean = kept
-        .iter()
-        .map(|(_, k)| k.unwrap_or(0.0).min(1.0))
-        .sum::<f64>()
-        / kept.len().max(1) as f64;
-    let at_least = kept
-        .iter()
-        .filter(|(_, k)| k.is_some_and(|k| k >= TARGET_MEAN_KEPT))
-        .count();
-    say!(
-        out,
-        "far shots: {} people count, mean kept (front + side, each at most 100 %, a failed \
-         fit 0 %) {:.0} %; {at_least} keep at least {:.0} %",
-        kept.len(),
-        100.0 * mean,
-        100.0 * TARGET_MEAN_KEPT
-    );
+    let mut summary = |what: &str, kept: &[(String, Option<f64>)]| {
+        // each counted at most 100 %: an automatic fit closer than the exact one is luck
+        let mean = kept
+            .iter()
+            .map(|(_, k)| k.unwrap_or(0.0).min(1.0))
+            .sum::<f64>()
+            / kept.len().max(1) as f64;
+        let at_least = kept
+            .iter()
+            .filter(|(_, k)| k.is_some_and(|k| k >= TARGET_MEAN_KEPT))
+            .count();
+        say!(
+            out,
+            "{what}: {} people count, mean kept (front + side, each at most 100 %, a failed \
+             fit 0 %) {:.1} %; {at_least} keep at least {:.0} %",
+            kept.len(),
+            100.0 * mean,
+            100.0 * TARGET_MEAN_KEPT
+        );
+        mean
+    };
+    summary("random shots", &near_kept);
+    let mean = summary("far shots", &kept);
     print!("{out}");
     assert!(
         kept.len() >= 8,
@@ -998,6 +1004,37 @@ fn which_points_cost_the_fit_most() {
             let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
             rows.push((format!("{exact_group} exact ({view})"), mean));
         }
+    }
+    // the side outline one point at a time (the group that costs most)
+    let side_outline = SIDE_POINT_NAMES
+        .iter()
+        .chain(SIDE_OUTLINE_POINT_NAMES.iter())
+        .filter(|n| group(n) == "outline");
+    for name in side_outline {
+        let mut kept = Vec::new();
+        for s in sessions {
+            let (Ok(ff), Ok(fs)) = (&s.far_front.found, &s.far_side.found) else {
+                continue;
+            };
+            let truth = &s.person.positions;
+            let generic = mean_distance_after_similarity(&model.positions, truth) * 1e3;
+            let Some(exact) = dist(&s.far_front.file, &s.far_side.file, truth) else {
+                continue;
+            };
+            if generic - exact < MIN_GAIN_MM {
+                continue;
+            }
+            let f = PointsFile::from_json(&ff.to_points_json("f")).unwrap();
+            let mut sd = PointsFile::from_json(&fs.to_points_json("s")).unwrap();
+            if let Some(at) = s.far_side.file.points.get(*name) {
+                sd.points.insert(name.to_string(), *at);
+                sd.confidence.remove(*name);
+            }
+            let k = dist(&f, &sd, truth).map_or(0.0, |a| (generic - a) / (generic - exact));
+            kept.push(k.min(1.0));
+        }
+        let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
+        rows.push((format!("{name} exact (side)"), mean));
     }
     println!("far shots, front + side, mean kept with one group's points exact:");
     for (what, k) in rows {
