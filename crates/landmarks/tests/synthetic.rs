@@ -957,6 +957,15 @@ fn fits_from_found_points_keep_part_of_the_improvement() {
 #[ignore = "a diagnosis that prints a table, about 30 s in release"]
 fn which_points_cost_the_fit_most() {
     let sessions = sessions();
+    // OMOKAGE_WHICH_SHOTS=random: the random shots instead of the far ones
+    let random = std::env::var("OMOKAGE_WHICH_SHOTS").is_ok_and(|v| v == "random");
+    let pick = |s: &'static Session| {
+        if random {
+            (&s.front, &s.side)
+        } else {
+            (&s.far_front, &s.far_side)
+        }
+    };
     let model = GenericModel::load().unwrap();
     let options = FitOptions::default();
     let dist = |front: &PointsFile, side: &PointsFile, truth: &[[f32; 3]]| {
@@ -973,12 +982,13 @@ fn which_points_cost_the_fit_most() {
             }
             let mut kept = Vec::new();
             for s in sessions {
-                let (Ok(ff), Ok(fs)) = (&s.far_front.found, &s.far_side.found) else {
+                let (front, side) = pick(s);
+                let (Ok(ff), Ok(fs)) = (&front.found, &side.found) else {
                     continue;
                 };
                 let truth = &s.person.positions;
                 let generic = mean_distance_after_similarity(&model.positions, truth) * 1e3;
-                let Some(exact) = dist(&s.far_front.file, &s.far_side.file, truth) else {
+                let Some(exact) = dist(&front.file, &side.file, truth) else {
                     continue;
                 };
                 if generic - exact < MIN_GAIN_MM {
@@ -996,8 +1006,8 @@ fn which_points_cost_the_fit_most() {
                     }
                     p
                 };
-                let f = mix(&ff.to_points_json("f"), &s.far_front.file, "front");
-                let sd = mix(&fs.to_points_json("s"), &s.far_side.file, "side");
+                let f = mix(&ff.to_points_json("f"), &front.file, "front");
+                let sd = mix(&fs.to_points_json("s"), &side.file, "side");
                 let k = dist(&f, &sd, truth).map_or(0.0, |a| (generic - a) / (generic - exact));
                 kept.push(k.min(1.0));
             }
@@ -1013,12 +1023,13 @@ fn which_points_cost_the_fit_most() {
     for name in side_outline {
         let mut kept = Vec::new();
         for s in sessions {
-            let (Ok(ff), Ok(fs)) = (&s.far_front.found, &s.far_side.found) else {
+            let (front, side) = pick(s);
+            let (Ok(ff), Ok(fs)) = (&front.found, &side.found) else {
                 continue;
             };
             let truth = &s.person.positions;
             let generic = mean_distance_after_similarity(&model.positions, truth) * 1e3;
-            let Some(exact) = dist(&s.far_front.file, &s.far_side.file, truth) else {
+            let Some(exact) = dist(&front.file, &side.file, truth) else {
                 continue;
             };
             if generic - exact < MIN_GAIN_MM {
@@ -1026,7 +1037,7 @@ fn which_points_cost_the_fit_most() {
             }
             let f = PointsFile::from_json(&ff.to_points_json("f")).unwrap();
             let mut sd = PointsFile::from_json(&fs.to_points_json("s")).unwrap();
-            if let Some(at) = s.far_side.file.points.get(*name) {
+            if let Some(at) = side.file.points.get(*name) {
                 sd.points.insert(name.to_string(), *at);
                 sd.confidence.remove(*name);
             }
@@ -1036,7 +1047,10 @@ fn which_points_cost_the_fit_most() {
         let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
         rows.push((format!("{name} exact (side)"), mean));
     }
-    println!("far shots, front + side, mean kept with one group's points exact:");
+    println!(
+        "{} shots, front + side, mean kept with one group's points exact:",
+        if random { "random" } else { "far" }
+    );
     for (what, k) in rows {
         println!("{what:<28} {:>5.0} %", 100.0 * k);
     }
