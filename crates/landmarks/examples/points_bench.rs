@@ -1,12 +1,12 @@
 //! Times `Models::front` on a 1024 x 1024 photo (the astronaut test photo enlarged), and
 //! `Models::side` and `Models::view` on 1024 px synthetic profiles (ten random shots,
-//! right and left): `cargo run --release -p omokage-landmarks --example points_bench`. The
+//! right and left; per profile the median of three runs): `cargo run --release -p omokage-landmarks --example points_bench`. The
 //! models come from the cache (fetched and converted on first use, as `omokage fetch`
 //! does).
 
 use std::time::Instant;
 
-use omokage_landmarks::{Image, Models};
+use omokage_landmarks::{Image, LandmarkError, Models};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let files = omokage_data::Cache::new(None)?.face_models(&omokage_data::StderrProgress::new())?;
@@ -63,12 +63,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let shot = shot.with_size(w, h);
         let (photo, _, _) = photograph_shot(&model, &model.positions, &tex, &shot)?;
         let img = Image::new(photo.width, photo.height, &photo.rgb)?;
-        let t = Instant::now();
-        models.side(img)?;
-        side_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        let t = Instant::now();
-        models.view(img)?;
-        view_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        // each profile's median of three runs (the host's noise is large next to one run)
+        let median_of_3 = |run: &dyn Fn() -> Result<(), LandmarkError>| {
+            let mut ms = Vec::new();
+            for _ in 0..3 {
+                let t = Instant::now();
+                run()?;
+                ms.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+            ms.sort_by(f64::total_cmp);
+            Ok::<f64, LandmarkError>(ms[1])
+        };
+        let side = median_of_3(&|| models.side(img).map(drop))?;
+        let view = median_of_3(&|| models.view(img).map(drop))?;
+        println!("  profile {seed:>2}: side() {side:.1} ms, view() {view:.1} ms");
+        side_ms.push(side);
+        view_ms.push(view);
     }
     for (what, ms) in [
         ("side()", &mut side_ms),

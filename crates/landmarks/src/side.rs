@@ -307,18 +307,20 @@ impl Models {
         }
     }
 
-    /// Where the head may be, best guess first: the segmentation of the whole photo; a
-    /// square around the face detector's largest box (the selfie model sometimes misses a
-    /// bald or close-up head in the whole photo); squares over the photo's upper part (a
-    /// small person in a large photo).
-    fn head_candidates(&self, img: &Image<'_>, whole: bool) -> Result<Vec<HeadBox>, LandmarkError> {
+    /// The head in the segmentation of the whole photo, the best first guess of where it is.
+    fn whole_head(&self, img: &Image<'_>) -> Result<Option<HeadBox>, LandmarkError> {
         let (w, h) = (img.width as f64, img.height as f64);
-        let mut out = Vec::new();
-        if whole {
-            let mask = self.segment(img, [0.0, 0.0], [w, h])?;
-            out.extend(head_box(&mask));
-            return Ok(out);
-        }
+        let mask = self.segment(img, [0.0, 0.0], [w, h])?;
+        Ok(head_box(&mask))
+    }
+
+    /// Squares `(origin, side)` (photo pixels) to look for the head in when the whole
+    /// photo's segmentation did not show it, best guess first: a square around the face
+    /// detector's largest box (the selfie model sometimes misses a bald or close-up head in
+    /// the whole photo); squares over the photo's upper part (a small person in a large
+    /// photo).
+    fn head_squares(&self, img: &Image<'_>) -> Result<Vec<([f64; 2], f64)>, LandmarkError> {
+        let (w, h) = (img.width as f64, img.height as f64);
         let mut squares = Vec::new();
         let (faces, _) = self.detect(img)?;
         if let Some(f) = faces
@@ -334,15 +336,19 @@ impl Models {
                 squares.push(([fx * (w - side), fy * (h - side)], side));
             }
         }
-        for (origin, side) in squares {
-            let mask = self.segment(img, origin, [side, side])?;
-            if let Some(b) = head_box(&mask)
-                && b.top_y > origin[1] + mask.scale[1]
-            {
-                out.push(b);
-            }
-        }
-        Ok(out)
+        Ok(squares)
+    }
+
+    /// The head in the segmentation of one square of [`Models::head_squares`], unless it
+    /// runs off the square's top.
+    fn head_in(
+        &self,
+        img: &Image<'_>,
+        origin: [f64; 2],
+        side: f64,
+    ) -> Result<Option<HeadBox>, LandmarkError> {
+        let mask = self.segment(img, origin, [side, side])?;
+        Ok(head_box(&mask).filter(|b| b.top_y > origin[1] + mask.scale[1]))
     }
 
     /// One try at the profile: the crop around `head`, its edge, the generic profile
@@ -401,17 +407,26 @@ impl Models {
         // The first head candidate whose outline matches the generic head's profile.
         let mut best_try: Option<(Edges, Alignment, Alignment)> = None;
         let mut small = None;
-        let mut pending = self.head_candidates(img, true)?;
-        let mut tried_more = false;
+        // The whole photo's head first; then the squares, each segmented only when the
+        // ones before it gave no good outline (each costs a segmentation, ~20 ms).
+        let mut whole = self.whole_head(img)?;
+        let mut squares: Option<std::vec::IntoIter<([f64; 2], f64)>> = None;
         loop {
-            let Some(head) = pending.pop() else {
-                if tried_more {
-                    break;
+            let head = match whole.take() {
+                Some(head) => head,
+                None => {
+                    let pending = match &mut squares {
+                        Some(pending) => pending,
+                        None => squares.insert(self.head_squares(img)?.into_iter()),
+                    };
+                    let Some((origin, side)) = pending.next() else {
+                        break;
+                    };
+                    match self.head_in(img, origin, side)? {
+                        Some(head) => head,
+                        None => continue,
+                    }
                 }
-                tried_more = true;
-                pending = self.head_candidates(img, false)?;
-                pending.reverse();
-                continue;
             };
             if head.depth_px < MIN_PROFILE_DEPTH_PX {
                 small = Some(head.depth_px);

@@ -38,8 +38,8 @@ use common::models;
 use omokage_face_fit::{FitOptions, PointsFile, fit};
 use omokage_generic_model::{GenericModel, mean_distance_after_similarity};
 use omokage_landmarks::{
-    Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES, SIDE_POINT_NAMES,
-    SidePoints, Warning,
+    FRONT_POINT_NAMES, Facing, FrontPoints, Image, LandmarkError, Point, SIDE_OUTLINE_POINT_NAMES,
+    SIDE_POINT_NAMES, SidePoints, Warning,
 };
 use omokage_person::Texture;
 use omokage_person::photo::Photo;
@@ -974,7 +974,7 @@ fn which_points_cost_the_fit_most() {
             .map(|h| mean_distance_after_similarity(&h.positions, truth) * 1e3)
     };
     let groups = ["eyes", "brows", "nose", "mouth", "jaw", "outline", "ear"];
-    let mut rows: Vec<(String, f64)> = Vec::new();
+    let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
     for exact_group in std::iter::once("none").chain(groups) {
         for view in ["front", "side", "both"] {
             if exact_group == "none" && view != "both" {
@@ -1011,16 +1011,20 @@ fn which_points_cost_the_fit_most() {
                 let k = dist(&f, &sd, truth).map_or(0.0, |a| (generic - a) / (generic - exact));
                 kept.push(k.min(1.0));
             }
-            let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
-            rows.push((format!("{exact_group} exact ({view})"), mean));
+            rows.push((format!("{exact_group} exact ({view})"), kept));
         }
     }
-    // the side outline one point at a time (the group that costs most)
+    // the outlines one point at a time (the group that costs most)
+    let front_outline = FRONT_POINT_NAMES
+        .iter()
+        .filter(|n| group(n) == "outline")
+        .map(|n| ("front", *n));
     let side_outline = SIDE_POINT_NAMES
         .iter()
         .chain(SIDE_OUTLINE_POINT_NAMES.iter())
-        .filter(|n| group(n) == "outline");
-    for name in side_outline {
+        .filter(|n| group(n) == "outline")
+        .map(|n| ("side", *n));
+    for (view, name) in front_outline.chain(side_outline) {
         let mut kept = Vec::new();
         for s in sessions {
             let (front, side) = pick(s);
@@ -1035,23 +1039,35 @@ fn which_points_cost_the_fit_most() {
             if generic - exact < MIN_GAIN_MM {
                 continue;
             }
-            let f = PointsFile::from_json(&ff.to_points_json("f")).unwrap();
+            let mut f = PointsFile::from_json(&ff.to_points_json("f")).unwrap();
             let mut sd = PointsFile::from_json(&fs.to_points_json("s")).unwrap();
-            if let Some(at) = side.file.points.get(*name) {
-                sd.points.insert(name.to_string(), *at);
-                sd.confidence.remove(*name);
+            let (this, marked) = if view == "front" {
+                (&mut f, &front.file)
+            } else {
+                (&mut sd, &side.file)
+            };
+            if let Some(at) = marked.points.get(name) {
+                this.points.insert(name.to_string(), *at);
+                this.confidence.remove(name);
             }
             let k = dist(&f, &sd, truth).map_or(0.0, |a| (generic - a) / (generic - exact));
             kept.push(k.min(1.0));
         }
-        let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
-        rows.push((format!("{name} exact (side)"), mean));
+        rows.push((format!("{name} exact ({view})"), kept));
     }
     println!(
-        "{} shots, front + side, mean kept with one group's points exact:",
+        "{} shots, front + side, kept with one group's points exact: mean, people keeping \
+         80 % or more, per person (the people the fit's tables count, in order)",
         if random { "random" } else { "far" }
     );
-    for (what, k) in rows {
-        println!("{what:<28} {:>5.0} %", 100.0 * k);
+    for (what, kept) in rows {
+        let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
+        let many = kept.iter().filter(|&&k| k >= 0.8).count();
+        let each: Vec<String> = kept.iter().map(|k| format!("{:>4.0}", 100.0 * k)).collect();
+        println!(
+            "{what:<28} {:>5.0} % {many:>3} |{}",
+            100.0 * mean,
+            each.join("")
+        );
     }
 }
