@@ -1176,7 +1176,12 @@ impl Kind {
             Kind::Shape => 0.85,
             Kind::OnOutline => 0.6,
             Kind::UnderHair => 0.45,
-            Kind::FaceInside => 0.35,
+            // Under 0.2 (the fit leaves such a point to the generic head): carried from the
+            // generic head by the profile's similarity, these say nothing the profile does
+            // not, and they miss by the near side's perspective and the head's turn, which
+            // the fit's camera knows and the carry does not (mean kept on the synthetic
+            // people 76.7 -> 77.4 % phone-like, 80.3 -> 81.7 % far, against 0.35).
+            Kind::FaceInside => 0.15,
             Kind::HeadInside => 0.5,
         }
     }

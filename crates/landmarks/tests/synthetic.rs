@@ -784,16 +784,17 @@ fn found_points_are_near_the_true_ones() {
 /// shots, front + side (12 with the exact interpolation, which gains more from exact
 /// points and far less from found ones).
 const MIN_GAIN_MM: f64 = 0.5;
-/// The mean kept fraction issue 10 asks for: 80 % measured (far shots) once the side
-/// photo's outline runs round the back of the head and the nape sits at its height below
-/// the neck's back (73 % before; 66 % before the brows' tops were interpolated, 57 % with
+/// The mean kept fraction issue 10 asks for: 82 % measured (far shots) once the side
+/// photo's eye, nose wing and mouth corner are left to the fit (80 % with them; 73 % before
+/// the side photo's outline ran round the back of the head and the nape sat at its height
+/// below the neck's back; 66 % before the brows' tops were interpolated, 57 % with
 /// the exact interpolation, 46 % with the weak-perspective fit); printed beside the
 /// measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (80 %; the mean of 10 people moves a few points
+/// little under what the points give now (82 %; the mean of 10 people moves a few points
 /// with any change).
-const MIN_MEAN_KEPT: f64 = 0.74;
+const MIN_MEAN_KEPT: f64 = 0.77;
 
 /// Per person of one set of shots: generic, exact and automatic fits (front only, front +
 /// side); prints the table and returns the kept fractions (front + side) of those who count
