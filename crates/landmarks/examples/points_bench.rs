@@ -1,8 +1,8 @@
 //! Times `Models::front` on a 1024 x 1024 photo (the astronaut test photo enlarged), and
 //! `Models::side` and `Models::view` on 1024 px synthetic profiles (ten random shots,
-//! right and left; per profile the median of three runs): `cargo run --release -p omokage-landmarks --example points_bench`. The
-//! models come from the cache (fetched and converted on first use, as `omokage fetch`
-//! does).
+//! right and left; per profile the median of three runs):
+//! `cargo run --release -p omokage-landmarks --example points_bench`. The models come from
+//! the cache (fetched and converted on first use, as `omokage fetch` does).
 
 use std::time::Instant;
 
