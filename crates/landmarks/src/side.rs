@@ -1124,34 +1124,45 @@ impl PointGrid {
     }
 
     /// The nearest point to `p` and its distance (rings of cells outward until the best
-    /// cannot improve).
+    /// cannot improve; each ring's cells only, row by row, so a point far outside the grid
+    /// costs the rings' perimeters and not their areas).
     fn nearest(&self, points: &[[f64; 2]], p: [f64; 2]) -> ([f64; 2], f64) {
         let [ci, cj] = self.index(p);
-        let (mut best, mut best_d) = ([0.0, 0.0], f64::INFINITY);
+        // (the nearest so far, its squared distance)
+        let mut best = ([0.0, 0.0], f64::INFINITY);
         let max_ring = self.dims[0].max(self.dims[1]);
+        let scan = |i: usize, j: usize, best: &mut ([f64; 2], f64)| {
+            for &k in &self.cells[j * self.dims[0] + i] {
+                let (dx, dy) = (points[k][0] - p[0], points[k][1] - p[1]);
+                let d2 = dx * dx + dy * dy;
+                if d2 < best.1 {
+                    *best = (points[k], d2);
+                }
+            }
+        };
         for ring in 0..=max_ring {
             let (i0, i1) = (ci.saturating_sub(ring), (ci + ring).min(self.dims[0] - 1));
             let (j0, j1) = (cj.saturating_sub(ring), (cj + ring).min(self.dims[1] - 1));
             for j in j0..=j1 {
-                for i in i0..=i1 {
-                    if ring > 0 && i != i0 && i != i1 && j != j0 && j != j1 {
-                        continue;
+                if j.abs_diff(cj) == ring {
+                    (i0..=i1).for_each(|i| scan(i, j, &mut best));
+                } else {
+                    if ci >= ring {
+                        scan(ci - ring, j, &mut best);
                     }
-                    for &k in &self.cells[j * self.dims[0] + i] {
-                        let d = dist(points[k], p);
-                        if d < best_d {
-                            (best, best_d) = (points[k], d);
-                        }
+                    if ring > 0 && ci + ring < self.dims[0] {
+                        scan(ci + ring, j, &mut best);
                     }
                 }
             }
             // Everything beyond this ring is at least `ring * cell` away (less the offset of
             // p inside its cell).
-            if best_d <= ring as f64 * self.cell {
+            let reach = ring as f64 * self.cell;
+            if best.1 <= reach * reach {
                 break;
             }
         }
-        (best, best_d)
+        (best.0, dist(best.0, p))
     }
 }
 
