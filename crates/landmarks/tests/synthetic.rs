@@ -974,45 +974,59 @@ fn which_points_cost_the_fit_most() {
             .ok()
             .map(|h| mean_distance_after_similarity(&h.positions, truth) * 1e3)
     };
+    // The people who count, once: their marked and found points (as points files), the
+    // generic head's and the exact fit's distances to the truth, mm.
+    let counted: Vec<_> = sessions
+        .iter()
+        .filter_map(|s| {
+            let (front, side) = pick(s);
+            let (Ok(ff), Ok(fs)) = (&front.found, &side.found) else {
+                return None;
+            };
+            let truth = &s.person.positions;
+            let generic = mean_distance_after_similarity(&model.positions, truth) * 1e3;
+            let exact = dist(&front.file, &side.file, truth)?;
+            let found = [
+                PointsFile::from_json(&ff.to_points_json("f")).unwrap(),
+                PointsFile::from_json(&fs.to_points_json("s")).unwrap(),
+            ];
+            let marked = [&front.file, &side.file];
+            (generic - exact >= MIN_GAIN_MM).then_some((s, marked, found, generic, exact))
+        })
+        .collect();
+    // Per person, the kept fraction with the found points that `exact(view, name)` picks
+    // replaced by the marked ones.
+    let kept_with = |exact_point: &dyn Fn(&str, &str) -> bool| -> Vec<f64> {
+        counted
+            .iter()
+            .map(|(s, marked, found, generic, exact)| {
+                let mut mixed = found.clone();
+                for ((view, marked), p) in ["front", "side"].into_iter().zip(marked).zip(&mut mixed)
+                {
+                    for (name, at) in &marked.points {
+                        if exact_point(view, name) && p.points.contains_key(name) {
+                            p.points.insert(name.clone(), *at);
+                            p.confidence.remove(name);
+                        }
+                    }
+                }
+                let k: f64 = dist(&mixed[0], &mixed[1], &s.person.positions)
+                    .map_or(0.0, |a| (generic - a) / (generic - exact));
+                k.min(1.0)
+            })
+            .collect()
+    };
     let groups = ["eyes", "brows", "nose", "mouth", "jaw", "outline", "ear"];
     let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
     for exact_group in std::iter::once("none").chain(groups) {
-        for view in ["front", "side", "both"] {
-            if exact_group == "none" && view != "both" {
+        for which in ["front", "side", "both"] {
+            if exact_group == "none" && which != "both" {
                 continue;
             }
-            let mut kept = Vec::new();
-            for s in sessions {
-                let (front, side) = pick(s);
-                let (Ok(ff), Ok(fs)) = (&front.found, &side.found) else {
-                    continue;
-                };
-                let truth = &s.person.positions;
-                let generic = mean_distance_after_similarity(&model.positions, truth) * 1e3;
-                let Some(exact) = dist(&front.file, &side.file, truth) else {
-                    continue;
-                };
-                if generic - exact < MIN_GAIN_MM {
-                    continue;
-                }
-                let mix = |found: &str, file: &PointsFile, this: &str| {
-                    let mut p = PointsFile::from_json(found).unwrap();
-                    if view == "both" || view == this {
-                        for (name, at) in &file.points {
-                            if group(name) == exact_group && p.points.contains_key(name) {
-                                p.points.insert(name.clone(), *at);
-                                p.confidence.remove(name);
-                            }
-                        }
-                    }
-                    p
-                };
-                let f = mix(&ff.to_points_json("f"), &front.file, "front");
-                let sd = mix(&fs.to_points_json("s"), &side.file, "side");
-                let k = dist(&f, &sd, truth).map_or(0.0, |a| (generic - a) / (generic - exact));
-                kept.push(k.min(1.0));
-            }
-            rows.push((format!("{exact_group} exact ({view})"), kept));
+            let kept = kept_with(&|view, name| {
+                (which == "both" || which == view) && group(name) == exact_group
+            });
+            rows.push((format!("{exact_group} exact ({which})"), kept));
         }
     }
     // the outlines one point at a time (the group that costs most)
@@ -1025,45 +1039,19 @@ fn which_points_cost_the_fit_most() {
         .chain(SIDE_OUTLINE_POINT_NAMES.iter())
         .filter(|n| group(n) == "outline")
         .map(|n| ("side", *n));
-    for (view, name) in front_outline.chain(side_outline) {
-        let mut kept = Vec::new();
-        for s in sessions {
-            let (front, side) = pick(s);
-            let (Ok(ff), Ok(fs)) = (&front.found, &side.found) else {
-                continue;
-            };
-            let truth = &s.person.positions;
-            let generic = mean_distance_after_similarity(&model.positions, truth) * 1e3;
-            let Some(exact) = dist(&front.file, &side.file, truth) else {
-                continue;
-            };
-            if generic - exact < MIN_GAIN_MM {
-                continue;
-            }
-            let mut f = PointsFile::from_json(&ff.to_points_json("f")).unwrap();
-            let mut sd = PointsFile::from_json(&fs.to_points_json("s")).unwrap();
-            let (this, marked) = if view == "front" {
-                (&mut f, &front.file)
-            } else {
-                (&mut sd, &side.file)
-            };
-            if let Some(at) = marked.points.get(name) {
-                this.points.insert(name.to_string(), *at);
-                this.confidence.remove(name);
-            }
-            let k = dist(&f, &sd, truth).map_or(0.0, |a| (generic - a) / (generic - exact));
-            kept.push(k.min(1.0));
-        }
-        rows.push((format!("{name} exact ({view})"), kept));
+    for (which, point) in front_outline.chain(side_outline) {
+        let kept = kept_with(&|view, name| view == which && name == point);
+        rows.push((format!("{point} exact ({which})"), kept));
     }
     println!(
         "{} shots, front + side, kept with one group's points exact: mean, people keeping \
-         80 % or more, per person (the people the fit's tables count, in order)",
-        if random { "random" } else { "far" }
+         {:.0} % or more, per person (the people the fit's tables count, in order)",
+        if random { "random" } else { "far" },
+        100.0 * TARGET_MEAN_KEPT
     );
     for (what, kept) in rows {
         let mean = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
-        let many = kept.iter().filter(|&&k| k >= 0.8).count();
+        let many = kept.iter().filter(|&&k| k >= TARGET_MEAN_KEPT).count();
         let each: Vec<String> = kept.iter().map(|k| format!("{:>4.0}", 100.0 * k)).collect();
         println!(
             "{what:<28} {:>5.0} % {many:>3} |{}",
