@@ -20,6 +20,21 @@
 //!    `x = x_front`, `y = (y_front + y_side) / 2`, `z = z_side`. With a front photo only,
 //!    `y = y_front` and z stays the generic model's.
 //!
+//! # Shape prior
+//!
+//! Before step 2 (not with [`Method::Rbf`], the paper's method alone), the generic model's
+//! shape space ([`GenericModel::shape_space`]: 32 principal components of the CC0 MakeHuman
+//! phenotype and head modifier targets, without the whole head's shift, turn and scale) is
+//! fitted to the marked points of both photos at once: ridge regression, the posterior mean
+//! under the space's N(0, 1) prior with point noise [`SHAPE_NOISE_M`], with a free affine
+//! map per photo plane that is not kept (the field's affine term carries it). The head so
+//! shaped replaces the generic one as the base of the displacements: the radial basis
+//! functions interpolate only what the space leaves, so a wider jaw or a longer face moves
+//! the whole region the way heads vary rather than only near each point. A fold the shape
+//! or a generic mouth shape would leave (a sliver at an eye corner, in front of an ear) is
+//! relaxed locally afterwards (see [`turned_triangles`]). [`FitOptions::shape_space`]
+//! switches the prior off.
+//!
 //! `K` defaults to [`DEFAULT_K_TIMES_HEAD_HEIGHT`] / head height (see [`default_k`]): the
 //! influence of a feature point falls to 1/e at about a sixth of the head's height
 //! (≈ 3.8 cm on the generic head), about the spacing of the feature points. Its effect on
@@ -44,13 +59,17 @@
 //! their mirror vertices, so both ears follow.
 
 pub mod camera;
+mod folds;
 pub mod outline;
+mod prior;
 
 use std::collections::{BTreeMap, HashSet};
 
 pub use camera::{Camera, CameraPrior, DEFAULT_DISTANCE_M};
+pub use folds::{COLLAPSED_AREA, SLIVER_AREA, turned_triangles};
 pub use omokage_generic_model::View;
 use omokage_generic_model::{GenericModel, Material, MouthShape};
+pub use prior::SHAPE_NOISE_M;
 
 /// `K * head height` of the default interpolation constant.
 pub const DEFAULT_K_TIMES_HEAD_HEIGHT: f64 = 6.0;
@@ -112,6 +131,8 @@ pub enum FitError {
     BadK(f64),
     #[error("the smoothing must be a number >= 0, got {0}")]
     BadSmoothing(f64),
+    #[error("the generic head's shape space: {0}")]
+    ShapeSpace(String),
     #[error("outline point ({x}, {y}) is not a pixel position inside the {w} x {h} image")]
     BadOutline { x: f64, y: f64, w: u32, h: u32 },
 }
@@ -393,6 +414,10 @@ pub struct FitOptions {
     pub projection: Projection,
     /// How the field meets the points. Default [`Method::Smooth`].
     pub method: Method,
+    /// Fit the generic model's shape space ([`GenericModel::shape_space`]) to the points
+    /// first and interpolate only the rest (see the [shape prior](crate#shape-prior)). Not used
+    /// with [`Method::Rbf`], the paper's method alone. Default `true`.
+    pub shape_space: bool,
 }
 
 impl Default for FitOptions {
@@ -403,6 +428,7 @@ impl Default for FitOptions {
             use_confidence: true,
             projection: Projection::Perspective,
             method: Method::Smooth,
+            shape_space: true,
         }
     }
 }
@@ -523,6 +549,8 @@ pub struct FittedHead {
     pub side: Option<ViewFit>,
     /// `K` used, per metre.
     pub k: f64,
+    /// The shape space's coefficients, standard deviations (empty when it was not used).
+    pub shape: Vec<f64>,
 }
 
 /// Radial basis interpolation with `f(r) = exp(-K r)` (paper eq. 2-4) of 2D values given
@@ -794,6 +822,8 @@ struct ViewPoints {
     pixels: Vec<[f64; 2]>,
     /// Their weights (confidences).
     weights: Vec<f64>,
+    /// Per point: it came with a confidence (found by a detector, not marked by hand).
+    detected: Vec<bool>,
     /// The weak-perspective alignment: pixels per metre, pixel position of the origin.
     scale: f64,
     translation: [f64; 2],
@@ -899,6 +929,10 @@ fn prepare_view(
             .collect(),
         pixels: b,
         weights: w,
+        detected: fps
+            .iter()
+            .map(|f| use_confidence && file.confidence.contains_key(&f.name))
+            .collect(),
         scale: s,
         translation: t,
         rms_residual_px: rms,
@@ -969,6 +1003,7 @@ impl ViewPoints {
     fn interpolate(
         &self,
         model: &GenericModel,
+        base: &[[f64; 3]],
         targets: &[[f64; 2]],
         how: Interp,
         camera: Option<Camera>,
@@ -987,7 +1022,7 @@ impl ViewPoints {
         let mut used = HashSet::new();
         let mut lambdas = Vec::new();
         for (i, (vertex, mirror, name)) in self.points.iter().enumerate() {
-            let g = plane(view, to_f64(model.positions[*vertex as usize]));
+            let g = plane(view, base[*vertex as usize]);
             // An unsure point carries only part of its displacement (the rest: generic).
             let w = self.weights[i];
             // ... and is smoothed more: its neighbours decide more of its displacement.
@@ -1017,7 +1052,7 @@ impl ViewPoints {
         // Outline targets (model plane coordinates) of vertices that are not points.
         for &(v, target) in extra {
             if used.insert(v) {
-                let g = plane(view, to_f64(model.positions[v as usize]));
+                let g = plane(view, base[v as usize]);
                 let d = [target[0] - g[0], target[1] - g[1]];
                 let val = match view {
                     View::Front => [d[0], d[1]],
@@ -1059,11 +1094,13 @@ impl ViewPoints {
     /// The side photo's interpolation with its outline: `first` (from the points alone)
     /// when the photo has none or the interpolation is the paper's exact one; else again
     /// with the outline's targets for the generic head's profile contour (see [`outline`]),
-    /// seen where `first` and the front field put it, through `camera` or the
-    /// weak-perspective alignment.
+    /// seen where `first` and the front field put it (on top of `base`), through `camera`
+    /// or the weak-perspective alignment.
+    #[allow(clippy::too_many_arguments)]
     fn with_outline(
         &self,
         model: &GenericModel,
+        base: &[[f64; 3]],
         first: (ViewFit, Rbf),
         front: &Rbf,
         targets: &[[f64; 2]],
@@ -1076,9 +1113,9 @@ impl ViewPoints {
         let contour = outline::profile_contour(model);
         let mut current = vec![[0.0; 3]; model.positions.len()];
         for &v in &contour {
-            let g = to_f64(model.positions[v as usize]);
+            let (g, b) = (to_f64(model.positions[v as usize]), base[v as usize]);
             let u = field(front, Some(&first.1), g);
-            current[v as usize] = [g[0] + u[0], g[1] + u[1], g[2] + u[2]];
+            current[v as usize] = [b[0] + u[0], b[1] + u[1], b[2] + u[2]];
         }
         let (s, t) = (self.scale, self.translation);
         let extra = match &camera {
@@ -1099,17 +1136,19 @@ impl ViewPoints {
                 |px, p| [p[0], -(px[1] - t[1]) / s, (px[0] - t[0]) / s],
             ),
         };
-        self.interpolate(model, targets, how, camera, &extra)
+        self.interpolate(model, base, targets, how, camera, &extra)
     }
 
     /// The front photo's interpolation with its outline: `first` (from the points alone)
     /// when the photo has none or the interpolation is the paper's exact one; else again
     /// with the outline's targets for the face's contour (see [`outline::face_contour`]) of
-    /// the head where `first` puts it, at the depths of `depths` (model positions, metres),
-    /// through `camera` or the weak-perspective alignment.
+    /// the head where `first` puts it (on top of `base`), at the depths of `depths` (model
+    /// positions, metres), through `camera` or the weak-perspective alignment.
+    #[allow(clippy::too_many_arguments)]
     fn with_face_outline(
         &self,
         model: &GenericModel,
+        base: &[[f64; 3]],
         first: (ViewFit, Rbf),
         depths: &[[f64; 3]],
         targets: &[[f64; 2]],
@@ -1123,10 +1162,10 @@ impl ViewPoints {
             .positions
             .iter()
             .zip(depths)
-            .map(|(&g, d)| {
-                let g = to_f64(g);
-                let u = first.1.eval(g);
-                [g[0] + u[0], g[1] + u[1], d[2]]
+            .zip(base)
+            .map(|((&g, d), b)| {
+                let u = first.1.eval(to_f64(g));
+                [b[0] + u[0], b[1] + u[1], d[2]]
             })
             .collect();
         let (s, t) = (self.scale, self.translation);
@@ -1159,7 +1198,7 @@ impl ViewPoints {
                 })
             }
         };
-        self.interpolate(model, targets, how, camera, &extra)
+        self.interpolate(model, base, targets, how, camera, &extra)
     }
 }
 
@@ -1239,9 +1278,11 @@ pub fn align_view(
 ) -> Result<ViewFit, FitError> {
     let points = prepare_view(model, file, view, None, true)?;
     let targets = points.orthographic_targets();
+    let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
     points
         .interpolate(
             model,
+            &generic,
             &targets,
             Interp {
                 k: default_k(model),
@@ -1321,26 +1362,84 @@ pub fn fit(
             prepare_view(model, s, View::Side, fixed, options.use_confidence).map(|p| (p, fixed))
         })
         .transpose()?;
-    let (front_fit, front_rbf, side_fit) = match options.projection {
+    let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
+    let space = if options.shape_space && how.smoothing > 0.0 {
+        Some(
+            model
+                .shape_space()
+                .map_err(|e| FitError::ShapeSpace(e.to_string()))?,
+        )
+    } else {
+        None
+    };
+    // The generic head moved by the shape space's fit to the photos' targets (the generic
+    // head itself without a space).
+    let shaped = |targets: &[(&ViewPoints, &[[f64; 2]])]| -> (Vec<[f64; 3]>, Vec<f64>) {
+        let Some(space) = space else {
+            return (generic.clone(), Vec::new());
+        };
+        let mut observations = Vec::new();
+        for (points, t) in targets {
+            for ((((vertex, mirror, _), target), &weight), &detected) in points
+                .points
+                .iter()
+                .zip(t.iter())
+                .zip(&points.weights)
+                .zip(&points.detected)
+            {
+                for v in
+                    std::iter::once(*vertex).chain(mirror.filter(|_| points.view == View::Side))
+                {
+                    observations.push(prior::Observation {
+                        vertex: v,
+                        view: points.view,
+                        target: *target,
+                        weight,
+                        detected,
+                    });
+                }
+            }
+        }
+        let a = prior::coefficients(space, &generic, &observations, SHAPE_NOISE_M);
+        let base = generic
+            .iter()
+            .zip(space.displacements(&a))
+            .map(|(g, d)| [g[0] + d[0], g[1] + d[1], g[2] + d[2]])
+            .collect();
+        (base, a)
+    };
+    let (front_fit, front_rbf, side_fit, base, shape) = match options.projection {
         Projection::Orthographic => {
-            let targets = front_points.orthographic_targets();
-            let first = front_points.interpolate(model, &targets, how, None, &[])?;
-            let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
-            let f = front_points.with_face_outline(model, first, &generic, &targets, how, None)?;
+            let front_targets = front_points.orthographic_targets();
+            let side_targets = side_points.as_ref().map(|(p, _)| p.orthographic_targets());
+            let mut seen = vec![(&front_points, front_targets.as_slice())];
+            if let (Some((p, _)), Some(t)) = (&side_points, &side_targets) {
+                seen.push((p, t.as_slice()));
+            }
+            let (base, shape) = shaped(&seen);
+            let first = front_points.interpolate(model, &base, &front_targets, how, None, &[])?;
+            let f = front_points.with_face_outline(
+                model,
+                &base,
+                first,
+                &base,
+                &front_targets,
+                how,
+                None,
+            )?;
             let s = side_points
                 .as_ref()
-                .map(|(p, _)| {
-                    let targets = p.orthographic_targets();
-                    let first = p.interpolate(model, &targets, how, None, &[])?;
-                    p.with_outline(model, first, &f.1, &targets, how, None)
+                .zip(side_targets.as_ref())
+                .map(|((p, _), targets)| {
+                    let first = p.interpolate(model, &base, targets, how, None, &[])?;
+                    p.with_outline(model, &base, first, &f.1, targets, how, None)
                 })
                 .transpose()?;
-            (f.0, f.1, s)
+            (f.0, f.1, s, base, shape)
         }
         Projection::Perspective => {
             // Cameras from the generic head, then each photo's depths from the other photo's
             // fit, a few rounds (see `camera`).
-            let generic: Vec<[f64; 3]> = model.positions.iter().map(|&p| to_f64(p)).collect();
             let mut current = generic.clone();
             let mut result = None;
             for round in 0..CAMERA_ROUNDS {
@@ -1357,43 +1456,99 @@ pub fn fit(
                     .map(|(g, c)| [c[0], g[1], g[2]])
                     .collect();
                 let fc = front_points.camera(&front_view, None);
-                let targets = front_points.camera_targets(&fc, &front_view);
-                let first = front_points.interpolate(model, &targets, how, Some(fc), &[])?;
+                let front_targets = front_points.camera_targets(&fc, &front_view);
+                let side_seen = side_points.as_ref().map(|(p, fixed)| {
+                    let sc = p.camera(&side_view, *fixed);
+                    (p, sc, p.camera_targets(&sc, &side_view))
+                });
+                let mut seen = vec![(&front_points, front_targets.as_slice())];
+                if let Some((p, _, t)) = &side_seen {
+                    seen.push((p, t.as_slice()));
+                }
+                let (base, shape) = shaped(&seen);
+                let first =
+                    front_points.interpolate(model, &base, &front_targets, how, Some(fc), &[])?;
                 let f = front_points.with_face_outline(
                     model,
+                    &base,
                     first,
                     &front_view,
-                    &targets,
+                    &front_targets,
                     how,
                     Some(fc),
                 )?;
-                let s = side_points
+                let s = side_seen
                     .as_ref()
-                    .map(|(p, fixed)| {
-                        let sc = p.camera(&side_view, *fixed);
-                        let targets = p.camera_targets(&sc, &side_view);
-                        let first = p.interpolate(model, &targets, how, Some(sc), &[])?;
-                        p.with_outline(model, first, &f.1, &targets, how, Some(sc))
+                    .map(|(p, sc, targets)| {
+                        let first = p.interpolate(model, &base, targets, how, Some(*sc), &[])?;
+                        p.with_outline(model, &base, first, &f.1, targets, how, Some(*sc))
                     })
                     .transpose()?;
                 // The next round's depths (the last round's fields are applied below).
                 if round + 1 < CAMERA_ROUNDS {
-                    for (c, g) in current.iter_mut().zip(&generic) {
+                    for ((c, g), b) in current.iter_mut().zip(&generic).zip(&base) {
                         let u = field(&f.1, s.as_ref().map(|x| &x.1), *g);
-                        *c = [g[0] + u[0], g[1] + u[1], g[2] + u[2]];
+                        *c = [b[0] + u[0], b[1] + u[1], b[2] + u[2]];
                     }
                 }
-                result = Some((f.0, f.1, s));
+                result = Some((f.0, f.1, s, base, shape));
             }
             result.ok_or(FitError::Singular)?
         }
     };
     let side_rbf = side_fit.as_ref().map(|(_, r)| r);
+    // Each vertex's displacement from the generic head: the shape space's and the field's.
     let mut fields = Vec::with_capacity(model.positions.len());
-    for &p in &model.positions {
-        fields.push(field(&front_rbf, side_rbf, to_f64(p)));
+    for (&p, b) in model.positions.iter().zip(&base) {
+        let (p, u) = (to_f64(p), field(&front_rbf, side_rbf, to_f64(p)));
+        fields.push([b[0] - p[0] + u[0], b[1] - p[1] + u[1], b[2] - p[2] + u[2]]);
     }
     let rigid = rigid_eyeballs(model, &mut fields);
+    // Each mouth shape's fitted deltas: the generic ones carried through the field.
+    let mut deltas: Vec<folds::ShapeDeltas> = model
+        .mouth_shapes
+        .iter()
+        .map(|shape| {
+            let fitted = shape
+                .deltas
+                .iter()
+                .map(|&(v, d)| {
+                    if rigid[v as usize] {
+                        return (v, d); // an eyeball moves as a whole
+                    }
+                    let p = to_f64(model.positions[v as usize]);
+                    let q = [p[0] + d[0] as f64, p[1] + d[1] as f64, p[2] + d[2] as f64];
+                    let uq = field(&front_rbf, side_rbf, q);
+                    let up = field(&front_rbf, side_rbf, p);
+                    let nd = [
+                        d[0] as f64 + uq[0] - up[0],
+                        d[1] as f64 + uq[1] - up[1],
+                        d[2] as f64 + uq[2] - up[2],
+                    ];
+                    (v, [nd[0] as f32, nd[1] as f32, nd[2] as f32])
+                })
+                .collect();
+            (shape.deltas.clone(), fitted)
+        })
+        .collect();
+    if how.smoothing > 0.0 {
+        folds::relax(
+            model,
+            &folds::Graph::new(model),
+            &mut fields,
+            &rigid,
+            &mut deltas,
+        );
+    }
+    let mouth_shapes: Vec<MouthShape> = model
+        .mouth_shapes
+        .iter()
+        .zip(deltas)
+        .map(|(shape, (_, deltas))| MouthShape {
+            deltas,
+            ..shape.clone()
+        })
+        .collect();
     let positions: Vec<[f32; 3]> = model
         .positions
         .iter()
@@ -1407,35 +1562,6 @@ pub fn fit(
             ]
         })
         .collect();
-    let mouth_shapes = model
-        .mouth_shapes
-        .iter()
-        .map(|shape| {
-            let deltas = shape
-                .deltas
-                .iter()
-                .map(|&(v, d)| {
-                    if rigid[v as usize] {
-                        return (v, d); // an eyeball moves as a whole
-                    }
-                    let p = to_f64(model.positions[v as usize]);
-                    let q = [p[0] + d[0] as f64, p[1] + d[1] as f64, p[2] + d[2] as f64];
-                    let uq = field(&front_rbf, side_rbf, q);
-                    let up = fields[v as usize];
-                    let nd = [
-                        d[0] as f64 + uq[0] - up[0],
-                        d[1] as f64 + uq[1] - up[1],
-                        d[2] as f64 + uq[2] - up[2],
-                    ];
-                    (v, [nd[0] as f32, nd[1] as f32, nd[2] as f32])
-                })
-                .collect();
-            MouthShape {
-                deltas,
-                ..shape.clone()
-            }
-        })
-        .collect();
     if positions.iter().flatten().any(|x| !x.is_finite()) {
         return Err(FitError::Singular);
     }
@@ -1445,6 +1571,7 @@ pub fn fit(
         front: front_fit,
         side: side_fit.map(|(f, _)| f),
         k,
+        shape,
     })
 }
 

@@ -17,6 +17,7 @@
 //!   texture image (the glTF convention).
 
 mod bust;
+mod shape_space;
 mod silhouette;
 mod variants;
 
@@ -24,6 +25,7 @@ use std::collections::HashSet;
 use std::ops::Range;
 
 pub use bust::{BUST_BIN, GenericBust};
+pub use shape_space::{SHAPE_SPACE_BIN, ShapeSpace};
 pub use silhouette::SideSilhouette;
 pub use variants::{Variant, mean_distance_after_similarity};
 

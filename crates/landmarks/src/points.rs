@@ -321,7 +321,12 @@ pub(crate) fn front_points(a: &Analysis) -> (BTreeMap<&'static str, Point>, Vec<
 /// (`crates/landmarks/tests/synthetic.rs`), kept only where the two agree and the
 /// astronaut photo's hand-placed points show the same offset: the outer eye corners lie
 /// inside and below the mesh's, the brows' ends outside it, the lower lip's border above
-/// it, the jaw's middle and back points below the mesh's oval.
+/// it, the jaw's middle and back points below the mesh's oval. The nose tip and the
+/// subnasale are the exception: the generic head's vertices of those names (the most
+/// anterior midline point, the deepest point under the nose) project 0.05 and 0.066
+/// inter-ocular distances below the mesh's landmarks, measured on the generic head itself
+/// (ten random and ten far shots: `offsets_on_the_generic_head` in the synthetic test), while
+/// a person marking the astronaut by hand puts them where the mesh does, at the tip one sees.
 const FRONT_OFFSETS: &[(&str, f64, f64)] = &[
     ("eye_l_outer", 0.02, -0.02),
     ("eye_r_outer", -0.028, -0.02),
@@ -329,6 +334,8 @@ const FRONT_OFFSETS: &[(&str, f64, f64)] = &[
     ("brow_r_inner", -0.04, 0.0),
     ("brow_l_outer", -0.06, 0.0),
     ("brow_r_outer", 0.052, 0.0),
+    ("nose_tip", 0.0, 0.05),
+    ("subnasale", 0.0, 0.066),
     ("lower_lip", 0.0, -0.053),
     ("jaw_l_2", 0.0, 0.08),
     ("jaw_r_2", 0.0, 0.085),

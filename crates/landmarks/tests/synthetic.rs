@@ -791,23 +791,40 @@ const MIN_GAIN_MM: f64 = 0.5;
 /// the exact interpolation, 46 % with the weak-perspective fit); printed beside the
 /// measured one.
 const TARGET_MEAN_KEPT: f64 = 0.8;
-/// Smallest accepted mean kept fraction over the people who count: a regression bar a
-/// little under what the points give now (82 %; the mean of 10 people moves a few points
-/// with any change).
+/// Smallest accepted mean kept fraction over the people who count, with face fit's shape
+/// space off (as the fit was when the bar was set): a regression bar a little under what the
+/// points give now (82 %; the mean of 10 people moves a few points with any change). With
+/// the shape space the exact fits gain far more and the found points keep less of it (see
+/// the table); the bars below hold those fits.
 const MIN_MEAN_KEPT: f64 = 0.77;
+/// The shape space must bring the exact fits' mean (all people, front + side) at least this
+/// much closer, mm (measured: 2.16 -> 1.40 on the random shots).
+const MIN_SPACE_GAIN_MM: f64 = 0.4;
+/// ... and may cost the automatic fits' mean at most this much, mm (measured: it gains,
+/// 2.40 -> 2.26 on the random shots).
+const AUTO_SPACE_TOLERANCE_MM: f64 = 0.03;
+
+/// What one set of shots gives: the kept fractions (front + side) of the people who count
+/// (`None`: the automatic fit failed) and the mean front + side vertex
+/// distances (mm) over every person of the exact and the automatic fits (a failed fit counts
+/// as the generic head).
+struct FitSummary {
+    kept: Vec<(String, Option<f64>)>,
+    mean_exact_mm: f64,
+    mean_auto_mm: f64,
+}
 
 /// Per person of one set of shots: generic, exact and automatic fits (front only, front +
-/// side); prints the table and returns the kept fractions (front + side) of those who count
-/// (`None`: the automatic fit failed), with the problems.
+/// side) with `options`; prints the table.
 fn fit_table(
     out: &mut String,
     sessions: &[Session],
     far: bool,
-) -> (Vec<(String, Option<f64>)>, Vec<String>) {
+    options: &FitOptions,
+) -> FitSummary {
     let model = GenericModel::load().unwrap();
-    let options = FitOptions::default();
     let fitted = |front: &PointsFile, side: Option<&PointsFile>, truth: &[[f32; 3]]| {
-        fit(&model, front, side, &options)
+        fit(&model, front, side, options)
             .map(|h| mean_distance_after_similarity(&h.positions, truth) * 1e3)
             .map_err(|e| e.to_string())
     };
@@ -825,6 +842,7 @@ fn fit_table(
     );
     let mut kept = Vec::new();
     let mut problems = Vec::new();
+    let (mut sum_exact, mut sum_auto) = (0.0, 0.0);
     for s in sessions {
         let (front, side) = if far {
             (&s.far_front, &s.far_side)
@@ -896,11 +914,18 @@ fn fit_table(
         if let Some(k) = kfs {
             kept.push((s.person.name.clone(), k));
         }
+        sum_exact += exact_fs.as_ref().map_or(generic, |&x| x);
+        sum_auto += auto_fs.as_ref().map_or(generic, |&x| x);
     }
     for p in &problems {
         say!(out, "  {p}");
     }
-    (kept, problems)
+    let n = sessions.len().max(1) as f64;
+    FitSummary {
+        kept,
+        mean_exact_mm: sum_exact / n,
+        mean_auto_mm: sum_auto / n,
+    }
 }
 
 #[test]
@@ -914,11 +939,24 @@ fn fits_from_found_points_keep_part_of_the_improvement() {
          translation); F: front only, FS: front + side; kept = (generic - auto) / (generic - \
          exact) when the exact fit gains at least {MIN_GAIN_MM} mm"
     );
-    let (near_kept, _) = fit_table(&mut out, sessions, false);
+    let with_space = FitOptions::default();
+    let without = FitOptions {
+        shape_space: false,
+        ..FitOptions::default()
+    };
+    let near = fit_table(&mut out, sessions, false, &with_space);
     say!(out, "\nthe same from {FAR} times as far, the head upright:");
-    let (kept, _) = fit_table(&mut out, sessions, true);
+    let far = fit_table(&mut out, sessions, true, &with_space);
+    say!(
+        out,
+        "\nwithout the shape space (face fit's FitOptions::shape_space), random shots:"
+    );
+    let near_plain = fit_table(&mut out, sessions, false, &without);
+    say!(out, "\nthe same from {FAR} times as far:");
+    let far_plain = fit_table(&mut out, sessions, true, &without);
     say!(out, "fits: {:.1} s", t.elapsed().as_secs_f64());
-    let mut summary = |what: &str, kept: &[(String, Option<f64>)]| {
+    let mut summary = |what: &str, f: &FitSummary| {
+        let kept = &f.kept;
         // each counted at most 100 %: an automatic fit closer than the exact one is luck
         let mean = kept
             .iter()
@@ -932,22 +970,42 @@ fn fits_from_found_points_keep_part_of_the_improvement() {
         say!(
             out,
             "{what}: {} people count, mean kept (front + side, each at most 100 %, a failed \
-             fit 0 %) {:.1} %; {at_least} keep at least {:.0} %",
+             fit 0 %) {:.1} %; {at_least} keep at least {:.0} %; mean over all {} people: \
+             exact {:.2} mm, automatic {:.2} mm",
             kept.len(),
             100.0 * mean,
-            100.0 * TARGET_MEAN_KEPT
+            100.0 * TARGET_MEAN_KEPT,
+            sessions.len(),
+            f.mean_exact_mm,
+            f.mean_auto_mm,
         );
         mean
     };
-    summary("random shots", &near_kept);
-    let mean = summary("far shots", &kept);
+    summary("random shots", &near);
+    summary("far shots", &far);
+    summary("random shots without the shape space", &near_plain);
+    let mean = summary("far shots without the shape space", &far_plain);
     print!("{out}");
+    let kept = &far_plain.kept;
     assert!(
         kept.len() >= 8,
         "only {} people count: {kept:?}",
         kept.len()
     );
     assert!(mean >= MIN_MEAN_KEPT, "mean kept {mean:.3}: {kept:?}");
+    // The shape space makes the exact fits much closer and must not cost the automatic ones.
+    for (what, with, plain) in [("random", &near, &near_plain), ("far", &far, &far_plain)] {
+        assert!(
+            with.mean_exact_mm < plain.mean_exact_mm - MIN_SPACE_GAIN_MM
+                && with.mean_auto_mm <= plain.mean_auto_mm + AUTO_SPACE_TOLERANCE_MM,
+            "{what} shots: exact {:.2} mm with the shape space, {:.2} without; automatic \
+             {:.2} and {:.2}",
+            with.mean_exact_mm,
+            plain.mean_exact_mm,
+            with.mean_auto_mm,
+            plain.mean_auto_mm
+        );
+    }
 }
 
 /// Which points cost the fit most: for each point group, the far shots' front + side fit
@@ -1057,6 +1115,34 @@ fn which_points_cost_the_fit_most() {
             "{what:<28} {:>5.0} % {many:>3} |{}",
             100.0 * mean,
             each.join("")
+        );
+    }
+}
+
+/// The finder's mean offsets on the generic head itself (not one of the test's people), in
+/// ten random and ten far shots: where `FRONT_OFFSETS` and `SIDE_OFFSETS` come from. For a
+/// human to read:
+/// `cargo test --release -p omokage-landmarks --test synthetic -- --ignored --nocapture offsets`.
+#[test]
+#[ignore = "a calibration that prints a table, about 20 s in release"]
+fn offsets_on_the_generic_head() {
+    let model = GenericModel::load().unwrap();
+    let texture = generic_texture(&model);
+    let sessions: Vec<Session> = (0..10)
+        .map(|i| {
+            let person = Person {
+                name: format!("generic_{i}"),
+                positions: model.positions.clone(),
+            };
+            session(&model, &texture, 100 + i, person)
+        })
+        .collect();
+    for far in [false, true] {
+        let mut out = String::new();
+        point_table(&mut out, &pixel_errors(&sessions, far));
+        println!(
+            "the generic head, {} shots:\n{out}",
+            if far { "far" } else { "random" }
         );
     }
 }

@@ -168,6 +168,13 @@ pub(crate) struct FitArgs {
     /// paper's interpolation alone, exactly through every point.
     #[arg(long, value_enum, default_value = "smooth")]
     pub(crate) method: MethodArg,
+    /// Do not fit the generic head's shape space first. By default (with `--method smooth`)
+    /// the head is first moved within a space of plausible head shapes (made from the
+    /// MakeHuman modifier targets: head shape, brows, eyes, nose, cheeks, mouth, chin, ears,
+    /// neck) as far as the points ask, so the region between the points follows them too;
+    /// the radial basis functions then carry what remains.
+    #[arg(long)]
+    pub(crate) no_shape_space: bool,
     /// Project the whole photos into the texture. By default each photo's person is told
     /// from its background first (the face models' selfie segmentation, fetched like the
     /// points' models), so where the fitted head misses the outline the background does not
@@ -415,6 +422,7 @@ pub(crate) fn fit(a: FitArgs, finder: &Finder, say: &dyn Fn(&str)) -> Result<()>
             MethodArg::Smooth => omokage_face_fit::Method::Smooth,
             MethodArg::Rbf => omokage_face_fit::Method::Rbf,
         },
+        shape_space: !a.no_shape_space,
     };
     let inputs: Vec<&Path> = [
         Some(a.front.as_path()),

@@ -996,6 +996,7 @@ fn fit_person(
         ignore_confidence: false,
         projection: crate::face_cli::ProjectionArg::Perspective,
         method: crate::face_cli::MethodArg::Smooth,
+        no_shape_space: false,
         no_matte: false,
         output: out.to_path_buf(),
     };

@@ -134,6 +134,9 @@ pub struct BuildOptions {
     /// How the field meets the points (face-fit's default: smoothed radial basis
     /// functions).
     pub method: omokage_face_fit::Method,
+    /// Fit the generic head's shape space first (`omokage_face_fit::FitOptions::shape_space`;
+    /// default `true`).
+    pub shape_space: bool,
 }
 
 impl Default for BuildOptions {
@@ -146,6 +149,7 @@ impl Default for BuildOptions {
             use_confidence: true,
             projection: omokage_face_fit::Projection::Perspective,
             method: omokage_face_fit::Method::Smooth,
+            shape_space: true,
         }
     }
 }
@@ -261,6 +265,7 @@ pub fn build_person_from<'a>(
         use_confidence: options.use_confidence,
         projection: options.projection,
         method: options.method,
+        shape_space: options.shape_space,
     };
     progress(&format!(
         "fitting the generic head to {} feature points{}",

@@ -16,7 +16,7 @@
 
 use omokage_face_fit::FittedHead;
 use omokage_face_fit::{FitOptions, Method, PointsFile, Projection, fit};
-use omokage_generic_model::{GenericModel, Material, Variant, triangle_normal};
+use omokage_generic_model::{GenericModel, Material, Variant};
 use omokage_person::synthetic::{CameraShot, ShotView, photograph_shot};
 
 /// Long side of every shot, pixels (the points are exact floats; the size only sets the
@@ -29,10 +29,10 @@ const DISTANCES_M: [f32; 3] = [0.6, 1.0, 1.5];
 
 /// The fits compared per person and distance (indices into a row): the paper's weak
 /// perspective with the paper's exact RBF, the camera per photo with the exact RBF, the
-/// camera with the smoothed RBF (the default), the same with the true and with a 2x crop's
-/// focal length;
+/// camera with the shape space and the smoothed RBF (the default), the same with the true
+/// and with a 2x crop's focal length;
 /// then with click noise: the first three again.
-const RUNS: usize = 12;
+const RUNS: usize = 14;
 const ORTHO: usize = 0;
 const RBF: usize = 1;
 const SMOOTH: usize = 2;
@@ -48,6 +48,10 @@ const OUTLINE_N: usize = 9;
 /// `ShotTruth::face_outline_px`), without and with noise.
 const FACE: usize = 10;
 const FACE_N: usize = 11;
+/// The smoothed camera fit without the shape space (the default fit before it), without
+/// and with noise.
+const PLAIN: usize = 12;
+const PLAIN_N: usize = 13;
 
 /// The 20 MakeHuman people, and 4 heads made outside that generator: the generic head
 /// stretched or squeezed 4-8 % per axis about the nose tip's height, plus three smooth
@@ -238,36 +242,11 @@ fn face_distance(a: &[[f32; 3]], b: &[[f32; 3]], region: &[usize]) -> (f64, f64)
     (mean_d, d[d.len() / 2])
 }
 
-/// Triangles of `head` whose normal turned against the generic one's, neutral and in each
-/// mouth shape at full weight.
+/// Triangles of `head` turned over against the generic one's, neutral and in each mouth
+/// shape at full weight (face-fit's own count: a triangle that a generic shape collapses
+/// itself does not count).
 fn flipped_triangles(model: &GenericModel, head: &FittedHead) -> usize {
-    let count = |generic: &[[f32; 3]], fitted: &[[f32; 3]]| {
-        model
-            .triangles
-            .iter()
-            .filter(|&&t| {
-                let (a, b) = (triangle_normal(generic, t), triangle_normal(fitted, t));
-                a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0.0
-            })
-            .count()
-    };
-    let mut n = count(&model.positions, &head.positions);
-    for (fitted, generic) in head.mouth_shapes.iter().zip(&model.mouth_shapes) {
-        let mut g = model.positions.clone();
-        let mut f = head.positions.clone();
-        for &(v, d) in &generic.deltas {
-            for k in 0..3 {
-                g[v as usize][k] += d[k];
-            }
-        }
-        for &(v, d) in &fitted.deltas {
-            for k in 0..3 {
-                f[v as usize][k] += d[k];
-            }
-        }
-        n += count(&g, &f);
-    }
-    n
+    omokage_face_fit::turned_triangles(model, head)
 }
 
 /// The exact points of a shot of `positions` taken from `distance` metres, the head framed
@@ -340,6 +319,10 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
         ..FitOptions::default()
     };
     let smooth = FitOptions::default();
+    let plain = FitOptions {
+        shape_space: false,
+        ..FitOptions::default()
+    };
     let noise = CLICK_NOISE_PX * LONG_SIDE_PX as f64 / 1024.0;
     let mut table = String::new();
     use std::fmt::Write as _;
@@ -352,7 +335,7 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     .unwrap();
     writeln!(
         table,
-        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} {:>11}",
+        "{:>14} {:>5} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} | {:>11} {:>11} {:>11} {:>11} | {:>11} {:>11}",
         "person",
         "m",
         "generic",
@@ -367,12 +350,15 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
         "+outline",
         "noise+outl",
         "+face",
-        "noise+face"
+        "noise+face",
+        "no space",
+        "noise+nosp"
     )
     .unwrap();
     // lower than generic (%), per distance, by Run
     let mut gains: Vec<[Vec<f64>; RUNS]> = (0..3).map(|_| Default::default()).collect();
     let mut worse_than_today = Vec::new();
+    let mut worse_than_plain = Vec::new();
     let mut flips = Vec::new();
     for (i, person) in people.iter().enumerate() {
         let seed = 4000 + i as u64;
@@ -436,6 +422,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             r[OUTLINE_N] = run(&nf, &outlined(&ns), &smooth);
             r[FACE] = run(&faced(&front), &outlined(&side), &smooth);
             r[FACE_N] = run(&faced(&nf), &outlined(&ns), &smooth);
+            r[PLAIN] = run(&front, &side, &plain);
+            r[PLAIN_N] = run(&nf, &ns, &plain);
             let mm = |x: (f64, f64)| format!("{:.2}/{:.2}", 1e3 * x.0, 1e3 * x.1);
             writeln!(
                 table,
@@ -445,7 +433,7 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
                 r.iter()
                     .enumerate()
                     .map(|(k, &x)| {
-                        let bar = if k == ORTHO_N || k == OUTLINE {
+                        let bar = if k == ORTHO_N || k == OUTLINE || k == PLAIN {
                             "| "
                         } else {
                             ""
@@ -461,6 +449,14 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             }
             if r[SMOOTH].0 >= r[ORTHO].0 {
                 worse_than_today.push(format!("{} at {distance} m", person.name));
+            }
+            if r[SMOOTH].0 >= r[PLAIN].0 {
+                worse_than_plain.push(format!(
+                    "{} at {distance} m ({:.2} / {:.2} mm)",
+                    person.name,
+                    1e3 * r[SMOOTH].0,
+                    1e3 * r[PLAIN].0
+                ));
             }
         }
     }
@@ -478,7 +474,9 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
              with click noise: ortho rbf {:.0} %, camera rbf {:.0} %, camera smooth {:.0} %; \
              with the side photo's outline {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 4 \
              outside MakeHuman {:.0} %; with the front photo's face outline too {:.0} % ({:.0} %; \
-             {}), with click noise {:.0} %, the 4 outside MakeHuman {:.0} %",
+             {}), with click noise {:.0} %, the 4 outside MakeHuman {:.0} %; without the shape \
+             space {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 4 outside MakeHuman \
+             {:.0} %",
             DISTANCES_M[d],
             g[0].len(),
             mean(&g[ORTHO]),
@@ -506,16 +504,23 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             count(FACE),
             mean(&g[FACE_N]),
             mean(&g[FACE][outside..]),
+            mean(&g[PLAIN]),
+            min(&g[PLAIN]),
+            count(PLAIN),
+            mean(&g[PLAIN_N]),
+            mean(&g[PLAIN][outside..]),
         )
         .unwrap();
     }
     writeln!(
         table,
-        "camera smooth fit not better than the paper's (ortho rbf): {} of {} ({:?}); \
-         flipped triangles: {} fits ({:?})",
+        "camera smooth fit not better than the paper's (ortho rbf): {} of {} ({:?}); not \
+         better than without the shape space: {} ({:?}); flipped triangles: {} fits ({:?})",
         worse_than_today.len(),
         people.len() * DISTANCES_M.len(),
         worse_than_today,
+        worse_than_plain.len(),
+        worse_than_plain,
         flips.len(),
         flips.iter().take(4).collect::<Vec<_>>()
     )
@@ -562,8 +567,25 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[RBF]),
             mean(&g[RBF_N])
         );
-        // The outlines add a point or two: side 25 / 26 / 25 %, and the front's face
-        // outline too 26 / 27 / 25 % (with click noise 15 / 20 / 19 %).
+        // The shape space: 40 / 47 / 45 % against 24 / 25 / 24 % without (with click noise
+        // 26 / 32 / 30 % against 13 / 19 / 17 %); the 4 heads made outside MakeHuman lose a
+        // little with it (61 / 61 / 58 % against 66 / 66 / 65 %).
+        assert!(
+            mean(&g[SMOOTH]) > mean(&g[PLAIN]) + 12.0
+                && mean(&g[SMOOTH_N]) > mean(&g[PLAIN_N]) + 8.0
+                && mean(&g[SMOOTH][outside..]) > mean(&g[PLAIN][outside..]) - 10.0,
+            "at {} m the fit gains {:.0} % with the shape space ({:.0} % with click noise, {:.0} \
+             % on the heads outside MakeHuman), {:.0} % without ({:.0} %, {:.0} %)",
+            DISTANCES_M[d],
+            mean(&g[SMOOTH]),
+            mean(&g[SMOOTH_N]),
+            mean(&g[SMOOTH][outside..]),
+            mean(&g[PLAIN]),
+            mean(&g[PLAIN_N]),
+            mean(&g[PLAIN][outside..])
+        );
+        // The outlines add up to a point or two: with the shape space, side 41 / 49 / 46 %,
+        // and the front's face outline too 41 / 49 / 46 % (with click noise 28 / 34 / 32 %).
         assert!(
             mean(&g[OUTLINE]) > mean(&g[SMOOTH]) - 0.5
                 && mean(&g[FACE]) > mean(&g[OUTLINE]) - 0.5

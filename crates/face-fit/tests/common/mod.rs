@@ -99,6 +99,7 @@ pub fn reshape(positions: &[[f32; 3]], rng: &mut Rng) -> Vec<[f32; 3]> {
 /// Triangles of a fitted head whose orientation is opposite to the generic head's, neutral
 /// and in every mouth shape (each compared with the same generic shape).
 pub fn flipped_triangles(model: &GenericModel, head: &FittedHead) -> usize {
+    let len = |n: [f32; 3]| (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     let count = |reference: &[[f32; 3]], fitted: &[[f32; 3]]| {
         model
             .triangles
@@ -106,7 +107,16 @@ pub fn flipped_triangles(model: &GenericModel, head: &FittedHead) -> usize {
             .filter(|t| {
                 let a = triangle_normal(reference, **t);
                 let b = triangle_normal(fitted, **t);
-                a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
+                // a triangle the generic shape itself collapses, or a sliver of the generic
+                // head, has no orientation to keep
+                let n = len(triangle_normal(&model.positions, **t));
+                let collapsed = len(a) < omokage_face_fit::COLLAPSED_AREA * n;
+                let [p, q, r] = t.map(|v| model.positions[v as usize]);
+                let edge =
+                    |u: [f32; 3], w: [f32; 3]| (0..3).map(|k| (u[k] - w[k]).powi(2)).sum::<f32>();
+                let longest = edge(p, q).max(edge(q, r)).max(edge(r, p));
+                let sliver = 0.5 * n < omokage_face_fit::SLIVER_AREA * longest;
+                a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0 && !collapsed && !sliver
             })
             .count()
     };
