@@ -1063,7 +1063,9 @@ LICENSE_PREAMBLE = """# Generic head: licence of the data
 The files in this folder (`head.bin`, `head.json`, `skin.png`) are derived by
 `tools/generic-head/build_generic_head.py` from MakeHuman data shipped in the PyPI package
 `anny=={version}` (`anny/data/mpfb2/3dobjs/base.obj`, `anny/data/mpfb2/mesh_metadata/*`,
-`anny/data/mpfb2/textures/mpfb_*.jpg` masks and `anny/data/faceunits01/targets/faceunits/*.target`).
+`anny/data/mpfb2/textures/mpfb_*.jpg` masks and `anny/data/faceunits01/targets/faceunits/*.target`);
+`shape_space.bin` is derived by `tools/generic-head/build_shape_space.py` from the modifier and
+phenotype targets of the same package (`anny/data/mpfb2/targets/{{head,forehead,eyebrows,eyes,nose,cheek,mouth,chin,ears,neck,macrodetails}}/*.target.gz`).
 That data is released under CC0 1.0 Universal; the derived files are released under CC0 1.0 too.
 The anny code (Apache-2.0) is not used or redistributed.
 

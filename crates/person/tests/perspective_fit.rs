@@ -607,9 +607,10 @@ fn photos_from_different_distances_and_zooms_make_one_head() {
     // The front photo from 0.6 m and the side one from 1.5 m, each framed by its own zoom (the
     // head 45 % of the image height in both): the side photo's scale comes from the heights
     // the two share, each camera is solved on its own, and the head is as good as from two
-    // photos taken at one distance. Measured on 8 of the people: 26 % against 31 % lower
-    // than the generic head on average, within 2 points for all but `muscular` (within
-    // 0.35 mm of the generic head, where any difference is a large percentage).
+    // photos taken at one distance. Measured on 8 of the people: 54 % against 58 % lower
+    // than the generic head on average (34 % and 37 % before the shape space), within a few
+    // points for all but `muscular` (within 0.35 mm of the generic head, where any difference
+    // is a large percentage).
     let model = GenericModel::load().unwrap();
     let people = people(&model);
     let region = face_region(&model);
