@@ -27,7 +27,9 @@
 //! phenotype and head modifier targets, without the whole head's shift, turn and scale) is
 //! fitted to the marked points of both photos at once: ridge regression, the posterior mean
 //! under the space's N(0, 1) prior with point noise [`SHAPE_NOISE_M`], with a free affine
-//! map per photo plane that is not kept (the field's affine term carries it). The head so
+//! map per photo plane that is not kept (the field's affine term carries it), and scaled
+//! down when the space explains little of the points' deviation ([`SPACE_EXPLAINS_ALL`]: a
+//! head unlike the targets the space was made from). The head so
 //! shaped replaces the generic one as the base of the displacements: the radial basis
 //! functions interpolate only what the space leaves, so a wider jaw or a longer face moves
 //! the whole region the way heads vary rather than only near each point. A fold the shape
@@ -69,7 +71,7 @@ pub use camera::{Camera, CameraPrior, DEFAULT_DISTANCE_M};
 pub use folds::{COLLAPSED_AREA, SLIVER_AREA, turned_triangles};
 pub use omokage_generic_model::View;
 use omokage_generic_model::{GenericModel, Material, MouthShape};
-pub use prior::SHAPE_NOISE_M;
+pub use prior::{DETECTED_NOISE_FACTOR, SHAPE_NOISE_M, SPACE_EXPLAINS_ALL, SPACE_EXPLAINS_NOTHING};
 
 /// `K * head height` of the default interpolation constant.
 pub const DEFAULT_K_TIMES_HEAD_HEIGHT: f64 = 6.0;

@@ -5,7 +5,9 @@
 //! mouth and chin together. Its coefficients are fitted to both photos' points first (the
 //! posterior mean under the space's N(0, 1) prior and point noise [`SHAPE_NOISE_M`], with a
 //! free affine map per photo plane), so the whole region between the points moves the way
-//! heads vary; the radial basis functions then interpolate only what the space leaves.
+//! heads vary; the radial basis functions then interpolate only what the space leaves. A
+//! head the space explains badly (a shape unlike the targets it was made from) gets less of
+//! it: see [`SPACE_EXPLAINS_ALL`].
 
 use omokage_generic_model::{ShapeSpace, View};
 
@@ -29,6 +31,22 @@ pub const SHAPE_NOISE_M: f64 = 0.01;
 /// found points, whole head): 2.40 mm without the space; with it 2.61 mm at a factor of 1,
 /// 2.42 at 2, 2.30 at 4, 2.27 at 8, 2.34 at 16.
 pub const DETECTED_NOISE_FACTOR: f64 = 8.0;
+
+/// How far the space is trusted follows how much of the marked points' deviation from the
+/// generic head (after each photo's affine map) it explains: the residual it leaves, as a
+/// share of the one the affine maps alone leave, at or under this keeps the whole fit...
+///
+/// Measured on the perspective test's people (exact points at 1 m): the MakeHuman people
+/// leave 0.15-0.55, the heads made outside MakeHuman (stretched, with random bumps)
+/// 0.54-0.73. Without the gate those heads came out 5 points worse with the space than
+/// without it; with it they are as good, and 4 more such heads, made after the gate was
+/// chosen, are too.
+pub const SPACE_EXPLAINS_ALL: f64 = 0.45;
+/// ... and at or over this drops it (linear between).
+pub const SPACE_EXPLAINS_NOTHING: f64 = 0.75;
+/// Fewer marked (not detected) points than this leave the space trusted (the gate judges
+/// on marked points only).
+const MIN_MARKED_TO_GATE: usize = 10;
 
 /// One marked point as the shape fit sees it: its vertex should be at `target` in
 /// `view`'s model plane (metres; front (x, y), side (z, y)).
@@ -116,9 +134,73 @@ pub(crate) fn coefficients(
     let Some(inv) = invert(&m, total) else {
         return vec![0.0; n];
     };
-    (0..n)
-        .map(|i| (0..total).map(|j| inv[i * total + j] * b[j]).sum())
-        .collect()
+    let solve = |inv: &[f64], range: std::ops::Range<usize>| -> Vec<f64> {
+        let mut x = vec![0.0; total];
+        let k = range.len();
+        for (i, row) in range.clone().enumerate() {
+            x[row] = range
+                .clone()
+                .enumerate()
+                .map(|(j, col)| inv[i * k + j] * b[col])
+                .sum();
+        }
+        x
+    };
+    let x = solve(&inv, 0..total);
+    // The same with the affine maps alone (no shape), to see how much the space explains.
+    let k = total - n;
+    let mut affine_only = vec![0.0; k * k];
+    for i in 0..k {
+        for j in 0..k {
+            affine_only[i * k + j] = m[(n + i) * total + n + j];
+        }
+    }
+    let residual = |x: &[f64]| -> f64 {
+        let (mut sum, mut weights) = (0.0, 0.0);
+        for o in observations
+            .iter()
+            .filter(|o| o.weight > 0.0 && !o.detected)
+        {
+            let v = o.vertex as usize;
+            let g = plane(o.view, generic[v]);
+            let mut r = [o.target[0] - g[0], o.target[1] - g[1]];
+            for (c, &a) in x.iter().enumerate().take(n) {
+                let d = plane(o.view, space.displacement(c, v).map(f64::from));
+                r[0] -= a * d[0];
+                r[1] -= a * d[1];
+            }
+            let at = nuisance(o.view);
+            for (axis, r) in r.iter_mut().enumerate() {
+                let map = &x[at + 3 * axis..at + 3 * axis + 3];
+                *r -= map[0] * g[0] + map[1] * g[1] + map[2];
+            }
+            sum += o.weight * (r[0] * r[0] + r[1] * r[1]);
+            weights += o.weight;
+        }
+        (sum / weights.max(f64::MIN_POSITIVE)).sqrt()
+    };
+    // Only marked points judge: a finder's own errors (a few millimetres) would close the
+    // gate, and `DETECTED_NOISE_FACTOR` already holds the space back for them.
+    let marked = observations
+        .iter()
+        .filter(|o| o.weight > 0.0 && !o.detected)
+        .count();
+    let explained = if marked < MIN_MARKED_TO_GATE {
+        0.0
+    } else {
+        invert(&affine_only, k).map_or(0.0, |inv| {
+            let before = residual(&solve(&inv, n..total));
+            if before > 0.0 {
+                residual(&x) / before
+            } else {
+                0.0
+            }
+        })
+    };
+    let trust = ((SPACE_EXPLAINS_NOTHING - explained)
+        / (SPACE_EXPLAINS_NOTHING - SPACE_EXPLAINS_ALL))
+        .clamp(0.0, 1.0);
+    x[..n].iter().map(|a| trust * a).collect()
 }
 
 #[cfg(test)]

@@ -72,6 +72,9 @@ fn leaked(a: &[u8], b: &[u8]) -> usize {
         .count()
 }
 
+/// Leaked texels (of 262 144) the matte's edge may add to an exact fit's over three people.
+const MATTE_EDGE_TEXELS: usize = 150;
+
 #[test]
 fn the_matte_keeps_the_photos_background_out_of_the_texture() {
     let model = GenericModel::load().unwrap();
@@ -90,12 +93,17 @@ fn the_matte_keeps_the_photos_background_out_of_the_texture() {
             }
         }
     }
-    for (k, (grow, most)) in [(1.0, 1.4), (1.05, 0.3)].into_iter().enumerate() {
+    // measured: 225 -> 302 (exact; 259 -> 311 before face fit's shape space brought the exact
+    // fit closer), 24100 -> 4345 (5 % too large). With an exact fit the matte's own edge
+    // costs a little: at most `MATTE_EDGE_TEXELS` more; with a fit too large it saves most.
+    for (k, (grow, most, more)) in [(1.0, 1.0, MATTE_EDGE_TEXELS), (1.05, 0.3, 20)]
+        .into_iter()
+        .enumerate()
+    {
         let [without, with] = total[k];
         println!("fit x{grow}: {without} -> {with} leaked texels of a 512 px texture");
-        // measured: 259 -> 311 (exact), 24123 -> 4370 (5 % too large)
         assert!(
-            (with as f64) < most * without as f64 + 20.0,
+            (with as f64) < most * without as f64 + more as f64,
             "fit x{grow}: {without} -> {with} leaked texels"
         );
     }

@@ -169,10 +169,11 @@ pub(crate) struct FitArgs {
     #[arg(long, value_enum, default_value = "smooth")]
     pub(crate) method: MethodArg,
     /// Do not fit the generic head's shape space first. By default (with `--method smooth`)
-    /// the head is first moved within a space of plausible head shapes (made from the
-    /// MakeHuman modifier targets: head shape, brows, eyes, nose, cheeks, mouth, chin, ears,
-    /// neck) as far as the points ask, so the region between the points follows them too;
-    /// the radial basis functions then carry what remains.
+    /// the head is first moved within a space of plausible head shapes (made from MakeHuman's
+    /// CC0 targets: adult gender, age, muscle, weight and ancestry, and the head's parts:
+    /// head shape, forehead, brows, eyes, nose, cheeks, mouth, chin, ears, neck) as far as
+    /// the points ask, so the region between the points follows them too; the radial basis
+    /// functions then carry what remains.
     #[arg(long)]
     pub(crate) no_shape_space: bool,
     /// Project the whole photos into the texture. By default each photo's person is told

@@ -23,6 +23,7 @@
 //! smoothing = 1.0                   # lambda of the smoothed RBF (0: exact, the paper's)
 //! texture_size = 1024
 //! photo_coverage = 0.41             # skin texels mostly from the photos
+//! shape_space = [0.8, -0.3, ...]    # the shape space's coefficients (standard deviations)
 //!
 //! [front]                           # and [side] when there is a side photo
 //! photo = "front.jpg"               # file names only: no folder is recorded
@@ -102,6 +103,10 @@ pub struct FitInfo {
     pub smoothing: f64,
     pub texture_size: u32,
     pub photo_coverage: f64,
+    /// The generic head's shape-space coefficients the fit found, standard deviations
+    /// (empty, and left out of the file, when the shape space was not used).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shape_space: Vec<f64>,
 }
 
 /// One source photo and the alignment found for it.
@@ -244,6 +249,11 @@ impl PersonInfo {
             return Err(format!(
                 "fit.texture_size = {} (16 to 8192 pixels)",
                 self.fit.texture_size
+            ));
+        }
+        if let Some(a) = self.fit.shape_space.iter().find(|a| !a.is_finite()) {
+            return Err(format!(
+                "fit.shape_space holds {a} (coefficients are finite numbers)"
             ));
         }
         if !(0.0..=1.0).contains(&self.fit.photo_coverage) {

@@ -357,6 +357,7 @@ pub fn build_person_from<'a>(
             smoothing: options.method.smoothing(),
             texture_size: options.texture_size,
             photo_coverage: tex.photo_coverage,
+            shape_space: head.shape.clone(),
         },
         front: source(front, &head.front),
         side: side.zip(head.side.as_ref()).map(|(s, f)| source(s, f)),

@@ -279,6 +279,13 @@ fn wrong_types_and_values_in_person_toml_name_the_field() {
             "photo_coverage",
         ),
         (
+            set(
+                &["fit", "shape_space"],
+                Some(V::Array(vec![V::Float(0.5), V::Float(f64::NAN)])),
+            ),
+            "shape_space",
+        ),
+        (
             set(&["mesh"], Some(V::String("../../etc/passwd".into()))),
             "mesh",
         ),

@@ -53,9 +53,11 @@ const FACE_N: usize = 11;
 const PLAIN: usize = 12;
 const PLAIN_N: usize = 13;
 
-/// The 20 MakeHuman people, and 4 heads made outside that generator: the generic head
+/// The 20 MakeHuman people, and 8 heads made outside that generator: the generic head
 /// stretched or squeezed 4-8 % per axis about the nose tip's height, plus three smooth
-/// bumps of up to 4 mm (Gaussian, 3-6 cm wide) at random places.
+/// bumps of up to 4 mm (Gaussian, 3-6 cm wide) at random places. The last 4 were added
+/// after face fit's shape-space gate was chosen (on the others) and never used to choose
+/// anything: [`HELD_OUT`].
 fn people(model: &GenericModel) -> Vec<Variant> {
     let mut out = model
         .read_variants(include_bytes!("../../face-fit/tests/fixtures/people.bin"))
@@ -68,7 +70,7 @@ fn people(model: &GenericModel) -> Vec<Variant> {
         (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f32 / (1u64 << 53) as f32
     };
     let nose = model.positions[model.feature_point("nose_tip").unwrap().vertex as usize];
-    for k in 0..4 {
+    for k in 0..OUTSIDE {
         let scale: [f32; 3] = std::array::from_fn(|_| {
             1.0 + (0.04 + 0.04 * next()) * if next() < 0.5 { -1.0 } else { 1.0 }
         });
@@ -105,6 +107,11 @@ fn people(model: &GenericModel) -> Vec<Variant> {
     }
     out
 }
+
+/// The heads made outside MakeHuman (the last of [`people`]).
+const OUTSIDE: usize = 8;
+/// The last of those, held out from every choice of the fit's constants.
+const HELD_OUT: usize = 4;
 
 /// The face region's vertices (see the module documentation).
 fn face_region(model: &GenericModel) -> Vec<usize> {
@@ -462,21 +469,23 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
-    let outside = people.len() - 4;
+    let outside = people.len() - OUTSIDE;
+    let held_out = people.len() - HELD_OUT;
     for (d, g) in gains.iter().enumerate() {
         let count = |k: usize| g[k].iter().filter(|&&x| x >= 50.0).count();
         writeln!(
             table,
             "at {} m, lower than the generic head, mean (worst; how many of {} at least 50 %): \
              ortho rbf {:.0} % ({:.0} %), camera rbf {:.0} % ({:.0} %; {}), camera smooth \
-             {:.0} % ({:.0} %; {}); the 4 heads outside MakeHuman: camera rbf {:.0} %, camera \
+             {:.0} % ({:.0} %; {}); the 8 heads outside MakeHuman: camera rbf {:.0} %, camera \
              smooth {:.0} %; camera smooth with the focal length {:.0} % (a 2x crop's {:.0} %); \
              with click noise: ortho rbf {:.0} %, camera rbf {:.0} %, camera smooth {:.0} %; \
-             with the side photo's outline {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 4 \
+             with the side photo's outline {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 8 \
              outside MakeHuman {:.0} %; with the front photo's face outline too {:.0} % ({:.0} %; \
-             {}), with click noise {:.0} %, the 4 outside MakeHuman {:.0} %; without the shape \
-             space {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 4 outside MakeHuman \
-             {:.0} %",
+             {}), with click noise {:.0} %, the 8 outside MakeHuman {:.0} %; without the shape \
+             space {:.0} % ({:.0} %; {}), with click noise {:.0} %, the 8 outside MakeHuman \
+             {:.0} %; the 4 held out (outside MakeHuman too): camera smooth {:.0} % (with click \
+             noise {:.0} %), without the shape space {:.0} % ({:.0} %)",
             DISTANCES_M[d],
             g[0].len(),
             mean(&g[ORTHO]),
@@ -509,6 +518,10 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             count(PLAIN),
             mean(&g[PLAIN_N]),
             mean(&g[PLAIN][outside..]),
+            mean(&g[SMOOTH][held_out..]),
+            mean(&g[SMOOTH_N][held_out..]),
+            mean(&g[PLAIN][held_out..]),
+            mean(&g[PLAIN_N][held_out..]),
         )
         .unwrap();
     }
@@ -567,13 +580,15 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[RBF]),
             mean(&g[RBF_N])
         );
-        // The shape space: 40 / 47 / 45 % against 24 / 25 / 24 % without (with click noise
-        // 26 / 32 / 30 % against 13 / 19 / 17 %); the 4 heads made outside MakeHuman lose a
-        // little with it (61 / 61 / 58 % against 66 / 66 / 65 %).
+        // The shape space: 44 / 50 / 49 % against 28 / 30 / 29 % without (with click noise
+        // 33 / 38 / 37 % against 19 / 24 / 23 %); the 8 heads made outside MakeHuman as good
+        // with it as without (60 / 63 / 63 % both), the 4 held out 54 / 60 / 62 % against
+        // 54 / 59 / 61 %.
         assert!(
             mean(&g[SMOOTH]) > mean(&g[PLAIN]) + 12.0
                 && mean(&g[SMOOTH_N]) > mean(&g[PLAIN_N]) + 8.0
-                && mean(&g[SMOOTH][outside..]) > mean(&g[PLAIN][outside..]) - 10.0,
+                && mean(&g[SMOOTH][outside..]) > mean(&g[PLAIN][outside..]) - 2.0
+                && mean(&g[SMOOTH][held_out..]) > mean(&g[PLAIN][held_out..]) - 2.0,
             "at {} m the fit gains {:.0} % with the shape space ({:.0} % with click noise, {:.0} \
              % on the heads outside MakeHuman), {:.0} % without ({:.0} %, {:.0} %)",
             DISTANCES_M[d],
@@ -584,8 +599,8 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[PLAIN_N]),
             mean(&g[PLAIN][outside..])
         );
-        // The outlines add up to a point or two: with the shape space, side 41 / 49 / 46 %,
-        // and the front's face outline too 41 / 49 / 46 % (with click noise 28 / 34 / 32 %).
+        // The outlines add up to a point or two: with the shape space, side 45 / 51 / 50 %,
+        // and the front's face outline too 45 / 52 / 50 % (with click noise 36 / 40 / 39 %).
         assert!(
             mean(&g[OUTLINE]) > mean(&g[SMOOTH]) - 0.5
                 && mean(&g[FACE]) > mean(&g[OUTLINE]) - 0.5
