@@ -297,3 +297,51 @@ pub(crate) fn relax(
     }
     left
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_vertex_pushed_through_the_cheek_is_relaxed_and_the_rest_left_alone() {
+        let model = GenericModel::load().unwrap();
+        let graph = Graph::new(&model);
+        // the skin vertex nearest to a point on the left cheek, pushed 2 cm into the head
+        let target = [0.045f32, -0.03, 0.03];
+        let v = (0..model.positions.len())
+            .min_by(|&a, &b| {
+                let d = |i: usize| {
+                    (0..3)
+                        .map(|k| (model.positions[i][k] - target[k]).powi(2))
+                        .sum::<f32>()
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let mut fields = vec![[0.0f64; 3]; model.positions.len()];
+        for &u in &graph.members[graph.node[v]] {
+            fields[u] = [-0.02, 0.0, -0.01];
+        }
+        let fixed = vec![false; model.positions.len()];
+        let neutral = fitted(&model, &fields);
+        let before = model
+            .triangles
+            .iter()
+            .filter(|&&t| turned(&model.positions, &model.positions, &neutral, t))
+            .count();
+        assert!(before > 0, "the push folds nothing");
+        let left = relax(&model, &graph, &mut fields, &fixed, &mut []);
+        assert_eq!(left, 0);
+        // vertices 4 cm or more from the push are where they were
+        let p = model.positions[v];
+        for (u, f) in fields.iter().enumerate() {
+            let d: f32 = (0..3)
+                .map(|k| (model.positions[u][k] - p[k]).powi(2))
+                .sum::<f32>()
+                .sqrt();
+            if d > 0.04 {
+                assert_eq!(*f, [0.0; 3], "vertex {u}, {d} m away, moved");
+            }
+        }
+    }
+}

@@ -530,7 +530,8 @@ pub struct ViewFit {
     pub mirrored: bool,
     /// RMS distance (pixels) between the aligned generic points and the marked points.
     pub rms_residual_px: f64,
-    /// Per feature point: `(vertex, displacement in the view's plane, metres)`; for the
+    /// Per feature point: `(vertex, displacement in the view's plane, metres)` that the
+    /// interpolation carries (beyond the shape space's, [`FittedHead::shape`]); for the
     /// front `(dx, dy)`, for the side `(dy, dz)`. Mirror vertices of side points included.
     pub displacements: Vec<(u32, [f64; 2])>,
     /// Condition number of the interpolation system.

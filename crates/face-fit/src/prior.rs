@@ -17,19 +17,21 @@ use crate::{invert, plane};
 /// allows for, metres: the marking (a click, a detector) plus what the space cannot say
 /// (a shape outside it). Smaller trusts the points more and moves the head further.
 ///
-/// Measured on 24 synthetic people photographed at 1 m (`crates/person/tests/perspective_fit.rs`,
-/// exact points, face region below the generic head's error on average): 25 % without the
-/// space; with it, 42 % at 3 mm, 45 % at 6 mm, 47 % at 10 mm, 47 % at 15 mm. A tight fit
-/// (0.5-1.5 mm) is worse than none: some 50 points cannot pin 32 components, and the field
-/// follows the points' small errors across the whole head.
+/// Measured when it was chosen, on 24 synthetic people photographed at 1 m
+/// (`crates/person/tests/perspective_fit.rs`, exact points, face region below the generic
+/// head's error on average, before the gate of [`SPACE_EXPLAINS_ALL`]): 25 % without the
+/// space; with these 32 components 47.5 % at 10 mm; with 16 components 45 % at 6 and at
+/// 10 mm; with 48, 46 % at 6 mm, 48 % at 10 mm and 47 % at 15 mm. A tight fit (0.5-1.5 mm)
+/// is worse than none: some 50 points cannot pin 32 components, and the head follows the
+/// points' small errors (a camera not quite solved) across the whole face.
 pub const SHAPE_NOISE_M: f64 = 0.01;
 
 /// A detected point's noise (a point with a confidence) is this many times
 /// [`SHAPE_NOISE_M`]: the finder's errors are a few millimetres and partly shared by a
 /// group (a jaw line found a little low), which the space would take for a shape. Measured
-/// on the 20 synthetic people of `crates/landmarks/tests/synthetic.rs` (phone-like shots,
-/// found points, whole head): 2.40 mm without the space; with it 2.61 mm at a factor of 1,
-/// 2.42 at 2, 2.30 at 4, 2.27 at 8, 2.34 at 16.
+/// when it was chosen, on the 20 synthetic people of `crates/landmarks/tests/synthetic.rs`
+/// (phone-like shots, found points, whole head, mean vertex error): 2.40 mm without the
+/// space; with it 2.61 mm at a factor of 1, 2.42 at 2, 2.30 at 4, 2.27 at 8, 2.34 at 16.
 pub const DETECTED_NOISE_FACTOR: f64 = 8.0;
 
 /// How far the space is trusted follows how much of the marked points' deviation from the

@@ -798,10 +798,10 @@ const TARGET_MEAN_KEPT: f64 = 0.8;
 /// the table); the bars below hold those fits.
 const MIN_MEAN_KEPT: f64 = 0.77;
 /// The shape space must bring the exact fits' mean (all people, front + side) at least this
-/// much closer, mm (measured: 2.16 -> 1.40 on the random shots).
+/// much closer, mm (measured: 2.15 -> 1.39 on the random shots, 2.01 -> 1.29 on the far ones).
 const MIN_SPACE_GAIN_MM: f64 = 0.4;
 /// ... and may cost the automatic fits' mean at most this much, mm (measured: it gains,
-/// 2.40 -> 2.26 on the random shots).
+/// 2.38 -> 2.26 on the random shots, 2.19 -> 2.03 on the far ones).
 const AUTO_SPACE_TOLERANCE_MM: f64 = 0.03;
 
 /// What one set of shots gives: the kept fractions (front + side) of the people who count
