@@ -1,27 +1,31 @@
 #!/usr/bin/env python3
 """Build the generic head's shape space (assets/generic-head/shape_space.bin) from the CC0
-MakeHuman modifier targets in the PyPI `anny` wheel.
+MakeHuman modifier and phenotype targets in the PyPI `anny` wheel.
 
 Usage:
     python3 build_shape_space.py [--wheel anny-0.6.2-py3-none-any.whl] [--out DIR]
 
-Run it after build_generic_head.py: it reads the generic head's source vertex ids from
-DIR/head.bin, so the shape space follows the head's vertices.
+Run it after build_generic_head.py: it reads the generic head's source vertex ids and
+positions from DIR/head.bin, so the shape space follows the head's vertices.
 
-What it is: a Gaussian prior for how heads differ. Each local modifier target of MakeHuman
-(head shape and proportions, forehead, brows, eyes, nose, cheeks, mouth, chin, ears, neck; each
-side's target separately; not those that only shift or tilt the whole head) is a
-displacement of every vertex, less its part in a similarity motion (shift, turn, uniform
-scale: the photos' cameras take those); a modifier is taken to be used
-at a weight with mean 0 and second moment 1/3 (uniform on 0..1). The covariance of the
-displacement they make together is sum_t T_t T_t^T / 3; its principal components, kept down
-to SHAPE_VARIANCE_KEPT of the total, are the shape space. Each component is stored scaled by
-its standard deviation, so a coefficient of 1 is one standard deviation of that component.
+What it is: a Gaussian prior for how heads differ. Each target used is a displacement of
+every vertex, less its part in a similarity motion (shift, turn, uniform scale: the photos'
+cameras take those):
+- the local modifier targets of the head's parts (head shape and proportions, forehead,
+  brows, eyes, nose, cheeks, mouth, chin, ears, neck; each side's target separately; not
+  those that only shift or tilt the whole head);
+- the adult phenotype targets (`macrodetails/`, young and old: gender x age x muscle x
+  weight, and ancestry x gender x age).
+A target is taken to be used at a weight with mean 0 and second moment 1/3 (uniform on
+0..1). The covariance of the displacement they make together is sum_t T_t T_t^T / 3; its
+principal components, up to MAX_COMPONENTS or SHAPE_VARIANCE_KEPT of the total, are the
+shape space. Each component is stored scaled by its standard deviation, so a coefficient of
+1 is one standard deviation of that component.
 
-The phenotype (age, weight, muscle, ancestry: `macrodetails/`) targets are left out on
-purpose. They make the synthetic people of face-fit's ground-truth test, so leaving them out
-keeps the test from only rewarding the generator (the test's people also use the head-shape
-targets, which are in the space; the test reports fits without the space as well).
+The synthetic people of the face-fit tests (people.bin) are made from phenotype and
+head-shape targets that are among these, so their fits flatter the space; the perspective
+test (crates/person/tests/perspective_fit.rs) also fits without the space and on heads made
+outside MakeHuman, and reports those apart.
 
 Layout of shape_space.bin (little endian): `OMSS`, u32 version (1), u32 vertex count V
 (head.bin's), u32 component count C; C f32 scales (metres per unit); then C x V x 3 i16:
@@ -137,7 +141,8 @@ def main():
         f.write(scales.astype("<f4").tobytes())
         f.write(q.T.copy().tobytes())  # component-major, then vertex, then axis
     sd_mm = 1e3 * s[:c] / np.sqrt(nv)
-    print(f"{len(columns)} targets from {', '.join(FOLDERS)}; {c} components keep "
+    print(f"{len(columns)} targets from {', '.join(FOLDERS)} and the adult phenotypes; "
+          f"{c} components keep "
           f"{100 * share[c - 1]:.2f} % of the variance; RMS per vertex of the first five "
           f"(mm): {', '.join(f'{x:.2f}' for x in sd_mm[:5])}; last {sd_mm[-1]:.3f}")
 

@@ -1,5 +1,6 @@
 //! The generic head's shape space: a low-dimensional Gaussian prior for how heads differ,
-//! made from the CC0 MakeHuman modifier targets by `tools/generic-head/build_shape_space.py`.
+//! made from the CC0 MakeHuman phenotype and head modifier targets by
+//! `tools/generic-head/build_shape_space.py`.
 
 use std::sync::OnceLock;
 
