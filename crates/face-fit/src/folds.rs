@@ -119,9 +119,17 @@ fn fitted(model: &GenericModel, fields: &[[f64; 3]]) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// Flags the vertices of the triangles that turned over between `generic` and `fitted`.
-fn mark(model: &GenericModel, generic: &[[f32; 3]], fitted: &[[f32; 3]], folded: &mut [bool]) {
-    for &t in &model.triangles {
+/// Flags the vertices of the triangles `which` (indices) that turned over between `generic`
+/// and `fitted`.
+fn mark(
+    model: &GenericModel,
+    which: &[usize],
+    generic: &[[f32; 3]],
+    fitted: &[[f32; 3]],
+    folded: &mut [bool],
+) {
+    for &i in which {
+        let t = model.triangles[i];
         if turned(&model.positions, generic, fitted, t) {
             for v in t {
                 folded[v as usize] = true;
@@ -206,7 +214,8 @@ fn smooth(
 /// are; then, where a mouth shape still folds (its generic delta overshoots on the fitted
 /// face, as a blink collapsing a lid's sliver the other way round), relaxes that shape's
 /// displacement from the generic shape the same way, through its deltas.
-/// Returns the number of triangles still turned over (0 but in a pathological case).
+/// Returns the number of triangles still turned over, neutral or where a shape moves them (0
+/// but in a pathological case).
 pub(crate) fn relax(
     model: &GenericModel,
     graph: &Graph,
@@ -214,13 +223,29 @@ pub(crate) fn relax(
     fixed: &[bool],
     shapes: &mut [ShapeDeltas],
 ) -> usize {
+    let all: Vec<usize> = (0..model.triangles.len()).collect();
+    // A shape can only turn the triangles that touch its vertices: elsewhere it is the
+    // neutral head.
+    let touched: Vec<Vec<usize>> = shapes
+        .iter()
+        .map(|(g, _)| {
+            let mut member = vec![false; model.positions.len()];
+            for &(v, _) in g {
+                member[v as usize] = true;
+            }
+            (0..model.triangles.len())
+                .filter(|&i| model.triangles[i].iter().any(|&v| member[v as usize]))
+                .collect()
+        })
+        .collect();
     for step in 0..MAX_RELAX_STEPS {
         let neutral = fitted(model, fields);
         let mut folded = vec![false; model.positions.len()];
-        mark(model, &model.positions, &neutral, &mut folded);
-        for (g, f) in shapes.iter() {
+        mark(model, &all, &model.positions, &neutral, &mut folded);
+        for ((g, f), which) in shapes.iter().zip(&touched) {
             mark(
                 model,
+                which,
                 &shaped(&model.positions, g),
                 &shaped(&neutral, f),
                 &mut folded,
@@ -234,7 +259,7 @@ pub(crate) fn relax(
         });
     }
     let neutral = fitted(model, fields);
-    for (g, f) in shapes.iter_mut() {
+    for ((g, f), which) in shapes.iter_mut().zip(&touched) {
         let generic = shaped(&model.positions, g);
         // The shaped head's displacement from the generic shaped head: the neutral's plus
         // what the fit changed in the shape's deltas. It is smoothed round a fold, and only
@@ -265,6 +290,7 @@ pub(crate) fn relax(
             let mut folded = vec![false; model.positions.len()];
             mark(
                 model,
+                which,
                 &generic,
                 &shaped(&neutral, &deltas(&moved)),
                 &mut folded,
@@ -284,16 +310,15 @@ pub(crate) fn relax(
     }
     let neutral = fitted(model, fields);
     let mut left = 0;
-    let mut count = |generic: &[[f32; 3]], fitted: &[[f32; 3]]| {
-        left += model
-            .triangles
+    let mut count = |which: &[usize], generic: &[[f32; 3]], fitted: &[[f32; 3]]| {
+        left += which
             .iter()
-            .filter(|&&t| turned(&model.positions, generic, fitted, t))
+            .filter(|&&i| turned(&model.positions, generic, fitted, model.triangles[i]))
             .count();
     };
-    count(&model.positions, &neutral);
-    for (g, f) in shapes.iter() {
-        count(&shaped(&model.positions, g), &shaped(&neutral, f));
+    count(&all, &model.positions, &neutral);
+    for ((g, f), which) in shapes.iter().zip(&touched) {
+        count(which, &shaped(&model.positions, g), &shaped(&neutral, f));
     }
     left
 }

@@ -1501,11 +1501,21 @@ pub fn fit(
     };
     let side_rbf = side_fit.as_ref().map(|(_, r)| r);
     // Each vertex's displacement from the generic head: the shape space's and the field's.
-    let mut fields = Vec::with_capacity(model.positions.len());
-    for (&p, b) in model.positions.iter().zip(&base) {
-        let (p, u) = (to_f64(p), field(&front_rbf, side_rbf, to_f64(p)));
-        fields.push([b[0] - p[0] + u[0], b[1] - p[1] + u[1], b[2] - p[2] + u[2]]);
-    }
+    let interpolated: Vec<[f64; 3]> = model
+        .positions
+        .iter()
+        .map(|&p| field(&front_rbf, side_rbf, to_f64(p)))
+        .collect();
+    let mut fields: Vec<[f64; 3]> = model
+        .positions
+        .iter()
+        .zip(&base)
+        .zip(&interpolated)
+        .map(|((&p, b), u)| {
+            let p = to_f64(p);
+            [b[0] - p[0] + u[0], b[1] - p[1] + u[1], b[2] - p[2] + u[2]]
+        })
+        .collect();
     let rigid = rigid_eyeballs(model, &mut fields);
     // Each mouth shape's fitted deltas: the generic ones carried through the field.
     let mut deltas: Vec<folds::ShapeDeltas> = model
@@ -1522,7 +1532,7 @@ pub fn fit(
                     let p = to_f64(model.positions[v as usize]);
                     let q = [p[0] + d[0] as f64, p[1] + d[1] as f64, p[2] + d[2] as f64];
                     let uq = field(&front_rbf, side_rbf, q);
-                    let up = field(&front_rbf, side_rbf, p);
+                    let up = interpolated[v as usize];
                     let nd = [
                         d[0] as f64 + uq[0] - up[0],
                         d[1] as f64 + uq[1] - up[1],
