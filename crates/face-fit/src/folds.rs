@@ -238,18 +238,17 @@ pub(crate) fn relax(
                 .collect()
         })
         .collect();
+    // The generic head under each shape (it does not change).
+    let generic_shaped: Vec<Vec<[f32; 3]>> = shapes
+        .iter()
+        .map(|(g, _)| shaped(&model.positions, g))
+        .collect();
     for step in 0..MAX_RELAX_STEPS {
         let neutral = fitted(model, fields);
         let mut folded = vec![false; model.positions.len()];
         mark(model, &all, &model.positions, &neutral, &mut folded);
-        for ((g, f), which) in shapes.iter().zip(&touched) {
-            mark(
-                model,
-                which,
-                &shaped(&model.positions, g),
-                &shaped(&neutral, f),
-                &mut folded,
-            );
+        for (((_, f), which), generic) in shapes.iter().zip(&touched).zip(&generic_shaped) {
+            mark(model, which, generic, &shaped(&neutral, f), &mut folded);
         }
         if !folded.iter().any(|&f| f) {
             break;
@@ -259,8 +258,7 @@ pub(crate) fn relax(
         });
     }
     let neutral = fitted(model, fields);
-    for ((g, f), which) in shapes.iter_mut().zip(&touched) {
-        let generic = shaped(&model.positions, g);
+    for (((g, f), which), generic) in shapes.iter_mut().zip(&touched).zip(&generic_shaped) {
         // The shaped head's displacement from the generic shaped head: the neutral's plus
         // what the fit changed in the shape's deltas. It is smoothed round a fold, and only
         // the shape's own vertices (their deltas) can move.
@@ -291,7 +289,7 @@ pub(crate) fn relax(
             mark(
                 model,
                 which,
-                &generic,
+                generic,
                 &shaped(&neutral, &deltas(&moved)),
                 &mut folded,
             );
@@ -317,8 +315,8 @@ pub(crate) fn relax(
             .count();
     };
     count(&all, &model.positions, &neutral);
-    for ((g, f), which) in shapes.iter().zip(&touched) {
-        count(which, &shaped(&model.positions, g), &shaped(&neutral, f));
+    for (((_, f), which), generic) in shapes.iter().zip(&touched).zip(&generic_shaped) {
+        count(which, generic, &shaped(&neutral, f));
     }
     left
 }

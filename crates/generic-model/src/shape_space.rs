@@ -120,8 +120,13 @@ impl GenericModel {
     /// ```
     pub fn shape_space(&self) -> Result<&'static ShapeSpace, LoadError> {
         static SPACE: OnceLock<Result<ShapeSpace, String>> = OnceLock::new();
+        // Parsed for the vertex count the file itself gives, so that the first caller's head
+        // (which may be another asset) does not decide what every later one gets.
         let parsed = SPACE.get_or_init(|| {
-            ShapeSpace::parse(SHAPE_SPACE_BIN, self.positions.len()).map_err(|e| e.to_string())
+            let vertices = SHAPE_SPACE_BIN
+                .get(8..12)
+                .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+            ShapeSpace::parse(SHAPE_SPACE_BIN, vertices).map_err(|e| e.to_string())
         });
         match parsed {
             Ok(s) if s.vertices == self.positions.len() => Ok(s),
