@@ -71,7 +71,10 @@ pub use camera::{Camera, CameraPrior, DEFAULT_DISTANCE_M};
 pub use folds::{COLLAPSED_AREA, SLIVER_AREA, turned_triangles};
 pub use omokage_generic_model::View;
 use omokage_generic_model::{GenericModel, Material, MouthShape};
-pub use prior::{DETECTED_NOISE_FACTOR, SHAPE_NOISE_M, SPACE_EXPLAINS_ALL, SPACE_EXPLAINS_NOTHING};
+pub use prior::{
+    DETECTED_FRONT_NOISE_FACTOR, DETECTED_SIDE_NOISE_FACTOR, SHAPE_NOISE_M, SPACE_EXPLAINS_ALL,
+    SPACE_EXPLAINS_NOTHING,
+};
 
 /// `K * head height` of the default interpolation constant.
 pub const DEFAULT_K_TIMES_HEAD_HEIGHT: f64 = 6.0;

@@ -26,13 +26,21 @@ use crate::{invert, plane};
 /// points' small errors (a camera not quite solved) across the whole face.
 pub const SHAPE_NOISE_M: f64 = 0.01;
 
-/// A detected point's noise (a point with a confidence) is this many times
-/// [`SHAPE_NOISE_M`]: the finder's errors are a few millimetres and partly shared by a
-/// group (a jaw line found a little low), which the space would take for a shape. Measured
-/// when it was chosen, on the 20 synthetic people of `crates/landmarks/tests/synthetic.rs`
-/// (phone-like shots, found points, whole head, mean vertex error): 2.40 mm without the
-/// space; with it 2.61 mm at a factor of 1, 2.42 at 2, 2.30 at 4, 2.27 at 8, 2.34 at 16.
-pub const DETECTED_NOISE_FACTOR: f64 = 8.0;
+/// A detected point's noise (a point with a confidence) in the front photo is this many
+/// times [`SHAPE_NOISE_M`]: the finder's errors are a few millimetres and partly shared by
+/// a group (a jaw line found a little low), which the space would take for a shape.
+/// Measured when it was chosen, on the 20 synthetic people of
+/// `crates/landmarks/tests/synthetic.rs` (phone-like shots, found points, whole head, mean
+/// vertex error): 2.40 mm without the space; with it and one factor for both photos
+/// 2.61 mm at 1, 2.42 at 2, 2.30 at 4, 2.27 at 8, 2.34 at 16. With the side photo's
+/// factor at 8, the front photo's at 2, 3 and 4 gave 2.17, 2.14 and 2.15 mm against 2.20
+/// at 8 (and 1.96, 1.96, 1.98 against 2.05 mm from ten times as far): the face mesh's
+/// points are surer than the outline's.
+pub const DETECTED_FRONT_NOISE_FACTOR: f64 = 3.0;
+/// ... and in the side photo this many times: the profile's points come from one outline,
+/// so a segmentation that swallows a bush behind the hair or loses the neck against a pale
+/// wall moves a whole group of them together.
+pub const DETECTED_SIDE_NOISE_FACTOR: f64 = 8.0;
 
 /// How far the space is trusted follows how much of the marked points' deviation from the
 /// generic head (after each photo's affine map) it explains: the residual it leaves, as a
@@ -59,7 +67,7 @@ pub(crate) struct Observation {
     pub target: [f64; 2],
     /// 0..=1: the point's weight (confidence).
     pub weight: f64,
-    /// Found by a detector (see [`DETECTED_NOISE_FACTOR`]).
+    /// Found by a detector (see [`DETECTED_FRONT_NOISE_FACTOR`]).
     pub detected: bool,
 }
 
@@ -107,10 +115,10 @@ pub(crate) fn coefficients(
             }
         }
         let w = o.weight * inv_var
-            / if o.detected {
-                DETECTED_NOISE_FACTOR.powi(2)
-            } else {
-                1.0
+            / match (o.detected, o.view) {
+                (false, _) => 1.0,
+                (true, View::Front) => DETECTED_FRONT_NOISE_FACTOR.powi(2),
+                (true, View::Side) => DETECTED_SIDE_NOISE_FACTOR.powi(2),
             };
         for i in 0..total {
             if rows[i] == [0.0; 2] {
@@ -182,7 +190,7 @@ pub(crate) fn coefficients(
         (sum / weights.max(f64::MIN_POSITIVE)).sqrt()
     };
     // Only marked points judge: a finder's own errors (a few millimetres) would close the
-    // gate, and `DETECTED_NOISE_FACTOR` already holds the space back for them.
+    // gate, and the detected noise factors already hold the space back for them.
     let marked = observations
         .iter()
         .filter(|o| o.weight > 0.0 && !o.detected)

@@ -801,7 +801,7 @@ const MIN_MEAN_KEPT: f64 = 0.77;
 /// much closer, mm (measured: 2.15 -> 1.39 on the random shots, 2.01 -> 1.29 on the far ones).
 const MIN_SPACE_GAIN_MM: f64 = 0.4;
 /// ... and may cost the automatic fits' mean at most this much, mm (measured: it gains,
-/// 2.38 -> 2.26 on the random shots, 2.19 -> 2.03 on the far ones).
+/// 2.32 -> 2.14 on the random shots, 2.21 -> 1.96 on the far ones).
 const AUTO_SPACE_TOLERANCE_MM: f64 = 0.03;
 
 /// What one set of shots gives: the kept fractions (front + side) of the people who count
