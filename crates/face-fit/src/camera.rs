@@ -74,13 +74,31 @@ pub struct Camera {
     pub image_centre: [f64; 2],
 }
 
+/// Weight of a shared height (see [`CameraPrior::heights`]) against a point's image
+/// residual: the side photo's magnification against the front photo's is what the head's
+/// depth is measured with, so it is held to the heights the front camera sees.
+///
+/// Measured on the 28 synthetic people of the person crate's `tests/perspective_fit.rs`
+/// (faces' error below the generic head's at 0.6 / 1.0 / 1.5 m, exact points; with ±3 px
+/// click noise after the slash): the side scale fixed from the photos' pixel heights and
+/// the front's weak-perspective scale 44 / 50 / 49 % (33 / 38 / 37 %), which put the
+/// side's magnification 6 % under to 5 % over the truth; the shared heights at 10:
+/// 62 / 62 / 60 % (40 / 43 / 41 %); at 30 the noisy case falls to 10 / 31 / 32 %.
+pub const SHARED_HEIGHT_WEIGHT: f64 = 10.0;
+
 /// What a solve knows besides the points.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CameraPrior {
+pub struct CameraPrior<'a> {
     /// The photo's focal length, pixels (from its EXIF data), if known.
     pub focal_px: Option<f64>,
     /// Hold the magnification at this value (pixels per metre) instead of solving it.
     pub fixed_scale: Option<f64>,
+    /// Model heights (metres) that some of the points must back-project to: `(index into
+    /// the seen points, height, weight 0..=1)`. The side photo's points that the front
+    /// photo shows too, at the heights the front camera gives them: the two photos see one
+    /// head, so its height in one fixes the other's magnification (weighted by
+    /// [`SHARED_HEIGHT_WEIGHT`] and the weight given).
+    pub heights: &'a [(usize, f64, f64)],
 }
 
 /// What a photo shows of the head: model points and where they are seen.
@@ -297,6 +315,12 @@ pub fn solve(
         if let Some(s) = prior.fixed_scale {
             r.push(1e3 * (t[5] - s.ln()));
         }
+        for &(i, height, w) in prior.heights {
+            if let (Some(px), Some(p)) = (pixels.get(i), model.get(i)) {
+                let back = cam.back_project(*px, *p);
+                r.push(SHARED_HEIGHT_WEIGHT * w.sqrt() * cam.scale * (back[1] - height));
+            }
+        }
         r
     };
     let best = levenberg_marquardt(&start.params(), residuals, 50);
@@ -397,6 +421,50 @@ mod tests {
     }
 
     #[test]
+    fn shared_heights_hold_the_magnification_against_a_smaller_model() {
+        let pts = points();
+        let n = pts.len() as f64;
+        let truth = Camera {
+            view: View::Side,
+            centre: std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n),
+            angles: [0.0; 3],
+            offset_px: [10.0, 5.0],
+            scale: 2500.0,
+            distance_m: 0.9,
+            image_centre: [512.0, 512.0],
+        };
+        let px: Vec<[f64; 2]> = pts.iter().map(|&p| truth.project(p).unwrap()).collect();
+        // The model the solve knows is 5 % smaller than the head photographed (as a generic
+        // head is against a larger person); the front camera has seen the true heights.
+        let small: Vec<[f64; 3]> = pts.iter().map(|p| p.map(|x| 0.95 * x)).collect();
+        let heights: Vec<(usize, f64, f64)> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, p[1], 1.0))
+            .collect();
+        let w = vec![1.0; pts.len()];
+        let seen = Seen {
+            model: &small,
+            pixels: &px,
+            weights: &w,
+            image_size: [1024, 1024],
+        };
+        let solve_with = |heights: &[(usize, f64, f64)]| {
+            let prior = CameraPrior {
+                focal_px: None,
+                fixed_scale: None,
+                heights,
+            };
+            solve(View::Side, &seen, 2500.0, [512.0, 512.0], &prior).scale / truth.scale
+        };
+        let (free, held) = (solve_with(&[]), solve_with(&heights));
+        // Alone, the points make the small model look nearer or larger: 1 / 0.95.
+        assert!((free - 1.0 / 0.95).abs() < 0.01, "without heights: {free}");
+        // The heights keep the magnification the head's own.
+        assert!((held - 1.0).abs() < 0.01, "with heights: {held}");
+    }
+
+    #[test]
     fn a_known_camera_is_found_again_and_back_projection_inverts_projection() {
         for view in [View::Front, View::Side] {
             let pts = points();
@@ -439,6 +507,7 @@ mod tests {
             let prior = CameraPrior {
                 focal_px: Some(truth.focal_px()),
                 fixed_scale: None,
+                heights: &[],
             };
             let seen = Seen {
                 model: &pts,

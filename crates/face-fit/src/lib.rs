@@ -7,7 +7,10 @@
 //!    carry no absolute scale). The side photo's scale is not fitted on its own: it is the
 //!    front photo's times the ratio of the image heights of the points marked in both (nose,
 //!    lips, chin, ...), so a deeper or longer head stays deeper or longer instead of each
-//!    view being normalised to the generic spread separately.
+//!    view being normalised to the generic spread separately. With
+//!    [`Projection::Perspective`] (the default) the side camera's magnification follows the
+//!    front camera's instead: the points marked in both photos must back-project to the
+//!    heights the front camera gives them ([`camera::CameraPrior::heights`]).
 //! 2. The feature points' displacements `U_fea^i` in that plane are interpolated to every
 //!    vertex with radial basis functions `f(r) = exp(-K r)` over 3D distances between
 //!    generic-model vertices: solve `U_fea^k = sum_i f(r_ik) u^i` (eq. 3, an m x m system),
@@ -490,6 +493,12 @@ pub enum Projection {
     /// rounds.
     Perspective,
 }
+
+/// Fewest marked (not detected) points shown by both photos for the side camera's
+/// magnification to follow the front camera's heights (see
+/// [`camera::SHARED_HEIGHT_WEIGHT`]); with fewer, the side photo's scale is the pixel
+/// heights' ratio times the front photo's weak-perspective scale.
+const MIN_SHARED_HEIGHTS: usize = 3;
 
 /// Rounds of the perspective fit: cameras solved, displacements interpolated, each photo's
 /// depths taken from the other's fit.
@@ -980,7 +989,12 @@ impl ViewPoints {
     }
 
     /// Solves this photo's camera with the vertices at `current` (metres).
-    fn camera(&self, current: &[[f64; 3]], fixed_scale: Option<f64>) -> Camera {
+    fn camera(
+        &self,
+        current: &[[f64; 3]],
+        fixed_scale: Option<f64>,
+        heights: &[(usize, f64, f64)],
+    ) -> Camera {
         let model: Vec<[f64; 3]> = self
             .points
             .iter()
@@ -1000,6 +1014,7 @@ impl ViewPoints {
             &CameraPrior {
                 focal_px: self.focal_px,
                 fixed_scale,
+                heights,
             },
         )
     }
@@ -1461,10 +1476,39 @@ pub fn fit(
                     .zip(&current)
                     .map(|(g, c)| [c[0], g[1], g[2]])
                     .collect();
-                let fc = front_points.camera(&front_view, None);
+                let fc = front_points.camera(&front_view, None, &[]);
                 let front_targets = front_points.camera_targets(&fc, &front_view);
                 let side_seen = side_points.as_ref().map(|(p, fixed)| {
-                    let sc = p.camera(&side_view, *fixed);
+                    // The side camera's magnification from the heights the front camera
+                    // gives the marked points both photos show; the pixel heights' ratio
+                    // when they share too few. (Found points' heights disagree between the
+                    // photos by a few millimetres, a few per cent over the short span from
+                    // the nose to the chin that both find well: on the synthetic people
+                    // of the landmarks crate, fits from found points came out 2.14 ->
+                    // 2.38-2.54 mm with their heights.)
+                    let heights: Vec<(usize, f64, f64)> = p
+                        .points
+                        .iter()
+                        .enumerate()
+                        .filter(|&(i, _)| !p.detected[i])
+                        .filter_map(|(i, (v, _, _))| {
+                            front_points
+                                .points
+                                .iter()
+                                .position(|(f, _, _)| f == v)
+                                .filter(|&j| !front_points.detected[j])
+                                .map(|j| {
+                                    let w = p.weights[i] * front_points.weights[j];
+                                    (i, front_targets[j][1], w)
+                                })
+                        })
+                        .filter(|h| h.2 > 0.0)
+                        .collect();
+                    let sc = if heights.len() >= MIN_SHARED_HEIGHTS {
+                        p.camera(&side_view, None, &heights)
+                    } else {
+                        p.camera(&side_view, *fixed, &[])
+                    };
                     (p, sc, p.camera_targets(&sc, &side_view))
                 });
                 let mut seen = vec![(&front_points, front_targets.as_slice())];

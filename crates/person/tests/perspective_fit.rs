@@ -580,13 +580,24 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[RBF]),
             mean(&g[RBF_N])
         );
-        // The shape space: 44 / 50 / 49 % against 28 / 30 / 29 % without (with click noise
-        // 33 / 38 / 37 % against 19 / 24 / 23 %); the 8 heads made outside MakeHuman as good
-        // with it as without (60 / 63 / 63 % both), the 4 held out 54 / 60 / 62 % against
-        // 54 / 59 / 61 %.
+        // The side camera's magnification held to the front camera's heights of the shared
+        // points (face fit's `camera::SHARED_HEIGHT_WEIGHT`): 62 / 62 / 60 %, with click
+        // noise 40 / 43 / 41 %; with the side scale fixed from the pixel heights, as before,
+        // 44 / 50 / 49 % and 33 / 38 / 37 %.
         assert!(
-            mean(&g[SMOOTH]) > mean(&g[PLAIN]) + 12.0
-                && mean(&g[SMOOTH_N]) > mean(&g[PLAIN_N]) + 8.0
+            mean(&g[SMOOTH]) > 55.0 && mean(&g[SMOOTH_N]) > 36.0,
+            "at {} m the fit gains {:.0} % ({:.0} % with click noise)",
+            DISTANCES_M[d],
+            mean(&g[SMOOTH]),
+            mean(&g[SMOOTH_N])
+        );
+        // The shape space: 62 / 62 / 60 % against 33 / 34 / 34 % without (with click noise
+        // 40 / 43 / 41 % against 21 / 24 / 23 %); the 8 heads made outside MakeHuman as good
+        // with it as without (68 / 68 / 68 % against 67 %), the 4 held out 61 / 62 / 62 %
+        // against 59 / 60 / 60 %.
+        assert!(
+            mean(&g[SMOOTH]) > mean(&g[PLAIN]) + 20.0
+                && mean(&g[SMOOTH_N]) > mean(&g[PLAIN_N]) + 12.0
                 && mean(&g[SMOOTH][outside..]) > mean(&g[PLAIN][outside..]) - 2.0
                 && mean(&g[SMOOTH][held_out..]) > mean(&g[PLAIN][held_out..]) - 2.0,
             "at {} m the fit gains {:.0} % with the shape space ({:.0} % with click noise, {:.0} \
@@ -599,8 +610,9 @@ fn the_camera_fit_undoes_perspective_and_a_turned_head() {
             mean(&g[PLAIN_N]),
             mean(&g[PLAIN][outside..])
         );
-        // The outlines add up to a point or two: with the shape space, side 45 / 51 / 50 %,
-        // and the front's face outline too 45 / 52 / 50 % (with click noise 36 / 40 / 39 %).
+        // The outlines add little once the points are exact: with the shape space, side
+        // 62 / 62 / 60 %, and the front's face outline too 62 / 62 / 59 % (with click noise
+        // 42 / 44 / 42 %).
         assert!(
             mean(&g[OUTLINE]) > mean(&g[SMOOTH]) - 0.5
                 && mean(&g[FACE]) > mean(&g[OUTLINE]) - 0.5
