@@ -732,7 +732,7 @@ pub fn generate(
 
 /// [`generate`] with a force gain per mora: mora `i` drives its channel with
 /// `gains[i] * A_H` (High) or `gains[i] * A_L` (Low) instead of the speaker's constant
-/// amplitude (a style's accent-phrase rules set these, see [`style::PhraseRules`]). `gains`
+/// amplitude ([`generate_with_forces`] with those forces). `gains`
 /// has one finite, non-negative value per mora (dimensionless); all 1 is [`generate`].
 pub fn generate_with_gains(
     params: &SpeakerParams,
@@ -743,6 +743,22 @@ pub fn generate_with_gains(
 ) -> Result<Contour> {
     check_gains(ling, gains)?;
     generate_inner(params, ling, Some(gains), nonling, n_frames)
+}
+
+/// [`generate`] with an absolute force per mora: mora `i` drives its channel (rise for a
+/// High mora, fall for a Low one) with `forces[i]` log-Hz instead of the speaker's `A_H` or
+/// `A_L` (a style's accent-phrase rules set these, see [`style::PhraseRules::forces`]).
+/// `forces` has one finite, non-negative value per mora; `A_H` for every High mora and
+/// `A_L` for every Low one is [`generate`].
+pub fn generate_with_forces(
+    params: &SpeakerParams,
+    ling: &LinguisticInput,
+    forces: &[f64],
+    nonling: &NonLinguisticInput,
+    n_frames: usize,
+) -> Result<Contour> {
+    check_gains(ling, forces)?;
+    generate_forced(params, ling, forces, nonling, n_frames)
 }
 
 fn check_gains(ling: &LinguisticInput, gains: &[f64]) -> Result<()> {
@@ -769,10 +785,52 @@ fn generate_inner(
     nonling: &NonLinguisticInput,
     n_frames: usize,
 ) -> Result<Contour> {
+    match gains {
+        None => generate_drive(params, ling, None, nonling, n_frames),
+        Some(g) => {
+            let forces: Vec<f64> = ling
+                .moras
+                .iter()
+                .zip(g)
+                .map(|(m, g)| {
+                    g * match m.tone {
+                        Tone::High => params.rise_force,
+                        Tone::Low => params.fall_force,
+                    }
+                })
+                .collect();
+            generate_forced(params, ling, &forces, nonling, n_frames)
+        }
+    }
+}
+
+fn generate_forced(
+    params: &SpeakerParams,
+    ling: &LinguisticInput,
+    forces: &[f64],
+    nonling: &NonLinguisticInput,
+    n_frames: usize,
+) -> Result<Contour> {
+    generate_drive(params, ling, Some(forces), nonling, n_frames)
+}
+
+/// The model's contour with each mora's force `forces[i]` (log-Hz), or the speaker's
+/// amplitudes without.
+fn generate_drive(
+    params: &SpeakerParams,
+    ling: &LinguisticInput,
+    forces: Option<&[f64]>,
+    nonling: &NonLinguisticInput,
+    n_frames: usize,
+) -> Result<Contour> {
     check_inputs(params, ling, nonling, n_frames)?;
     let n = &nonling.values;
-    let high = ling.intervals(Tone::High, params.lead_s, params.rise_force, gains);
-    let low = ling.intervals(Tone::Low, params.lead_s, params.fall_force, gains);
+    let (rise, fall) = match forces {
+        Some(_) => (1.0, 1.0),
+        None => (params.rise_force, params.fall_force),
+    };
+    let high = ling.intervals(Tone::High, params.lead_s, rise, forces);
+    let low = ling.intervals(Tone::Low, params.lead_s, fall, forces);
     let (x1, tau1) = integrate(params.rise_rate, &high, |k| n[k].max(0.0), n_frames);
     let (x2, tau2) = integrate(params.fall_rate, &low, |k| (-n[k]).max(0.0), n_frames);
     let ln_fb = params.ln_base_f0();

@@ -381,9 +381,9 @@ impl Style {
         let features = mora_features(linguistic, shape)?;
         self.phrases
             .add_levels_of(linguistic, &features, &mut n.values);
-        let gains = self.phrases.gains_of(linguistic, &features);
+        let forces = self.phrases.forces_of(&self.speaker, linguistic, &features);
         let contour =
-            crate::generate_with_gains(&self.speaker, linguistic, &gains, &n, shape.n_frames)?;
+            crate::generate_with_forces(&self.speaker, linguistic, &forces, &n, shape.n_frames)?;
         Ok((contour, n))
     }
 }
@@ -622,6 +622,11 @@ pub const PHRASE_GAIN_LIMIT: f64 = 3.0;
 pub const PHRASE_LEVEL_LIMIT: f64 = 1.5;
 /// The range a mora's force gain is clamped to (dimensionless).
 pub const MORA_GAIN_RANGE: (f64, f64) = (0.0, 4.0);
+/// Largest magnitude of a force coefficient of [`PhraseRules`], log-Hz.
+pub const PHRASE_FORCE_LIMIT: f64 = 3.0;
+/// Largest force of one mora under the phrase rules, log-Hz (a factor of about 400 in F0,
+/// beyond any voice).
+pub const MAX_MORA_FORCE: f64 = 6.0;
 
 /// The accent-phrase rules of a style: how the features of a mora's accent phrase and of its
 /// place in it (see [`PHRASE_FEATURES`]) change its rise and fall forces and its level. The style TOML's `[phrases]` section:
@@ -631,14 +636,19 @@ pub const MORA_GAIN_RANGE: (f64, f64) = (0.0, 4.0);
 /// after_accented = -0.2 # downstep: 20 % less rise after an accented phrase
 /// [phrases.fall_gain]   # relative change of A_L on its Low moras
 /// sentence_final = 0.3
+/// [phrases.fall_force]  # log-Hz added to the fall force on its Low moras
+/// after_nucleus = 0.4
 /// [phrases.level]       # log-Hz added to n(t) over the phrase
 /// sentence_initial = 0.05
 /// ```
 ///
 /// A High mora with features `f` (its phrase's and its own, see [`mora_features`]) is driven
-/// with `A_H * (1 + rise_gain . f)`, a Low one with `A_L * (1 + fall_gain . f)` (each factor
-/// clamped to [`MORA_GAIN_RANGE`]), and `n(t)` gains `level . f` over the mora. Features not
-/// named are 0; all zero (the default) is the plain model.
+/// with `A_H * (1 + rise_gain . f) + rise_force . f`, a Low one with
+/// `A_L * (1 + fall_gain . f) + fall_force . f` (each gain factor clamped to
+/// [`MORA_GAIN_RANGE`], the force to 0..[`MAX_MORA_FORCE`]), and `n(t)` gains `level . f`
+/// over the mora. Features not named are 0; all zero (the default) is the plain model.
+/// `omokage learn` writes the forces (an additive force still acts when the speaker's own
+/// `A_L` is 0, as the fit often finds it); the relative gains are for styles written by hand.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhraseRules {
@@ -648,6 +658,12 @@ pub struct PhraseRules {
     /// Relative change of the fall force `A_L` on the phrase's Low moras (dimensionless,
     /// within +-[`PHRASE_GAIN_LIMIT`]).
     pub fall_gain: PhraseCoefficients,
+    /// Added to the rise force on the phrase's High moras, log-Hz (within
+    /// +-[`PHRASE_FORCE_LIMIT`]).
+    pub rise_force: PhraseCoefficients,
+    /// Added to the fall force on the phrase's Low moras, log-Hz (within
+    /// +-[`PHRASE_FORCE_LIMIT`]).
+    pub fall_force: PhraseCoefficients,
     /// Added to `n(t)` over the phrase, log-Hz (within +-[`PHRASE_LEVEL_LIMIT`]).
     pub level: PhraseCoefficients,
 }
@@ -662,18 +678,27 @@ impl PhraseRules {
     pub fn validate(&self) -> Result<()> {
         self.rise_gain.check("rise_gain", PHRASE_GAIN_LIMIT)?;
         self.fall_gain.check("fall_gain", PHRASE_GAIN_LIMIT)?;
+        self.rise_force.check("rise_force", PHRASE_FORCE_LIMIT)?;
+        self.fall_force.check("fall_force", PHRASE_FORCE_LIMIT)?;
         self.level.check("level", PHRASE_LEVEL_LIMIT)
     }
 
-    /// The force gain of every mora of `linguistic` (dimensionless, clamped to
-    /// [`MORA_GAIN_RANGE`]); 1 for moras outside every phrase of `shape`.
-    pub fn gains(&self, linguistic: &LinguisticInput, shape: &SentenceShape) -> Result<Vec<f64>> {
-        Ok(self.gains_of(linguistic, &mora_features(linguistic, shape)?))
+    /// The force of every mora of `linguistic` under `speaker`'s `A_H` and `A_L`, log-Hz
+    /// (the rise force for a High mora, the fall force for a Low one, clamped to
+    /// 0..[`MAX_MORA_FORCE`]); the speaker's own for moras outside every phrase of `shape`.
+    pub fn forces(
+        &self,
+        speaker: &SpeakerParams,
+        linguistic: &LinguisticInput,
+        shape: &SentenceShape,
+    ) -> Result<Vec<f64>> {
+        Ok(self.forces_of(speaker, linguistic, &mora_features(linguistic, shape)?))
     }
 
-    /// [`PhraseRules::gains`] from the moras' features (one per mora).
-    fn gains_of(
+    /// [`PhraseRules::forces`] from the moras' features (one per mora).
+    fn forces_of(
         &self,
+        speaker: &SpeakerParams,
         linguistic: &LinguisticInput,
         features: &[[f64; N_PHRASE_FEATURES]],
     ) -> Vec<f64> {
@@ -682,11 +707,12 @@ impl PhraseRules {
             .iter()
             .zip(features)
             .map(|(m, f)| {
-                let c = match m.tone {
-                    crate::Tone::High => &self.rise_gain,
-                    crate::Tone::Low => &self.fall_gain,
+                let (amplitude, gain, force) = match m.tone {
+                    crate::Tone::High => (speaker.rise_force, &self.rise_gain, &self.rise_force),
+                    crate::Tone::Low => (speaker.fall_force, &self.fall_gain, &self.fall_force),
                 };
-                (1.0 + c.apply(f)).clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1)
+                let factor = (1.0 + gain.apply(f)).clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1);
+                (amplitude * factor + force.apply(f)).clamp(0.0, MAX_MORA_FORCE)
             })
             .collect()
     }
@@ -1109,10 +1135,22 @@ mod tests {
                 sentence_initial: 0.1,
                 ..Default::default()
             },
+            ..Default::default()
         };
         rules.validate().unwrap();
-        let g = rules.gains(&ling, &shape).unwrap();
-        assert_eq!(g, vec![1.0, 1.0, 1.0, 1.5, 1.0, 1.0, 0.6, 1.0]);
+        let speaker = Style::default().speaker;
+        let g = rules.forces(&speaker, &ling, &shape).unwrap();
+        // the gains 1.5 (the nucleus) and 0.6 (a Low mora after the pause) times the speaker's
+        // force of each mora's tone
+        let gains = [1.0, 1.0, 1.0, 1.5, 1.0, 1.0, 0.6, 1.0];
+        for (k, ((g, m), gain)) in g.iter().zip(&ling.moras).zip(gains).enumerate() {
+            let w = gain
+                * match m.tone {
+                    crate::Tone::High => speaker.rise_force,
+                    crate::Tone::Low => speaker.fall_force,
+                };
+            assert!((g - w).abs() < 1e-12, "mora {k}: {g} against {w}");
+        }
         let mut n = vec![0.0; shape.n_frames];
         rules.add_levels(&ling, &shape, &mut n).unwrap();
         // Frames at 0.1 s..0.4 s (the first phrase) are raised by 0.1, none else.
@@ -1136,8 +1174,17 @@ mod tests {
             assert!((u - p - x).abs() < 1e-12);
         }
         let want =
-            crate::generate_with_gains(&style.speaker, &ling, &g, &used, shape.n_frames).unwrap();
+            crate::generate_with_forces(&style.speaker, &ling, &g, &used, shape.n_frames).unwrap();
         assert_eq!(contour, want);
+        // An additive force acts where the speaker's own is 0.
+        let mut silent = style;
+        silent.speaker.fall_force = 0.0;
+        silent.phrases.fall_force.after_pause = 0.3;
+        let f = silent
+            .phrases
+            .forces(&silent.speaker, &ling, &shape)
+            .unwrap();
+        assert!((f[6] - 0.3).abs() < 1e-12 && f[0] == 0.0, "{f:?}");
         // Neutral rules: exactly the plain model.
         let neutral = Style::default();
         let (c, _) = neutral.contour(&ling, &shape).unwrap();
@@ -1183,7 +1230,18 @@ mod tests {
             },
             ..Default::default()
         };
-        let g = rules.gains(&ling, &shape).unwrap();
+        let g = rules
+            .forces(&Style::default().speaker, &ling, &shape)
+            .unwrap();
         assert_eq!(g[6], 0.0);
+        let too_big = PhraseRules {
+            fall_force: PhraseCoefficients {
+                nucleus: 3.5,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let e = too_big.validate().unwrap_err().to_string();
+        assert!(e.contains("fall_force.nucleus") && e.contains("3"), "{e}");
     }
 }

@@ -674,3 +674,48 @@ fn per_mora_gains_scale_each_moras_force_exactly() {
     bad[2] = f64::NAN;
     assert!(mora_response(&p, &ling, Tone::High, &bad, 200).is_err());
 }
+
+#[test]
+fn per_mora_forces_drive_each_channel_even_where_the_speakers_own_is_zero() {
+    let ling = sample_moras();
+    let mut p = params(0.03);
+    let n = NonLinguisticInput::zeros(200);
+    let count = ling.moras.len();
+    // Forces of each mora's tone times the gains: the gains' contour.
+    let gains: Vec<f64> = (0..count).map(|i| 0.5 + 0.3 * i as f64).collect();
+    let forces: Vec<f64> = ling
+        .moras
+        .iter()
+        .zip(&gains)
+        .map(|(m, g)| {
+            g * match m.tone {
+                Tone::High => p.rise_force,
+                Tone::Low => p.fall_force,
+            }
+        })
+        .collect();
+    assert_eq!(
+        generate_with_forces(&p, &ling, &forces, &n, 200).unwrap(),
+        generate_with_gains(&p, &ling, &gains, &n, 200).unwrap()
+    );
+    // With the speaker's A_L at 0 a gain cannot make a fall; a force can, the same one.
+    let with_fall = generate_with_forces(&p, &ling, &forces, &n, 200).unwrap();
+    p.fall_force = 0.0;
+    let c = generate_with_forces(&p, &ling, &forces, &n, 200).unwrap();
+    assert_eq!(c, with_fall);
+    assert!(c.x2.iter().any(|&x| x > 0.01));
+    assert!(
+        generate_with_gains(&p, &ling, &gains, &n, 200)
+            .unwrap()
+            .x2
+            .iter()
+            .all(|&x| x == 0.0)
+    );
+    // A negative force is refused like a negative gain.
+    let mut bad = forces.clone();
+    bad[1] = -0.2;
+    assert!(matches!(
+        generate_with_forces(&p, &ling, &bad, &n, 200),
+        Err(F0Error::BadGain { index: 1, .. })
+    ));
+}

@@ -2,7 +2,7 @@
 //! points.
 
 use omokage_f0model::style::{
-    N_PHRASE_FEATURES, NonLinguisticParams, PHRASE_GAIN_LIMIT, PHRASE_LEVEL_LIMIT,
+    N_PHRASE_FEATURES, NonLinguisticParams, PHRASE_FORCE_LIMIT, PHRASE_LEVEL_LIMIT,
     PhraseCoefficients, PhraseRules, SentenceShape, Style, add_over, mora_features,
 };
 use omokage_f0model::{
@@ -935,25 +935,17 @@ fn fit_phrases(
         base.description.clone(),
     );
     if with {
-        let relative = |b: &[f64], force: f64| -> [f64; N_PHRASE_FEATURES] {
-            std::array::from_fn(|k| {
-                if force > 1e-3 {
-                    (b[k] / force).clamp(-PHRASE_GAIN_LIMIT, PHRASE_GAIN_LIMIT)
-                } else {
-                    0.0
-                }
-            })
+        // The gain columns are additive forces (log-Hz): kept as such, so they act even
+        // where the fit leaves the speaker's own A_H or A_L at 0 (as a ratio to it they
+        // were lost there).
+        let additive = |b: &[f64]| -> [f64; N_PHRASE_FEATURES] {
+            std::array::from_fn(|k| b[k].clamp(-PHRASE_FORCE_LIMIT, PHRASE_FORCE_LIMIT))
         };
         style.phrases = PhraseRules {
-            rise_gain: PhraseCoefficients::from_array(relative(
-                &theta[GAIN_H..GAIN_L],
-                speaker.rise_force,
-            )),
-            fall_gain: PhraseCoefficients::from_array(relative(
-                &theta[GAIN_L..PLAIN],
-                speaker.fall_force,
-            )),
+            rise_force: PhraseCoefficients::from_array(additive(&theta[GAIN_H..GAIN_L])),
+            fall_force: PhraseCoefficients::from_array(additive(&theta[GAIN_L..PLAIN])),
             level: PhraseCoefficients::from_array(std::array::from_fn(|k| theta[LEVEL + k])),
+            ..PhraseRules::default()
         };
     }
     Ok((style, obj))

@@ -26,6 +26,7 @@ fn phrasal() -> Style {
                 after_pause: 0.06,
                 ..Default::default()
             },
+            ..Default::default()
         },
         ..style_s()
     }
@@ -61,9 +62,11 @@ fn phrase_rules_are_learned_and_predict_new_sentences() {
     // The noise floor of 1 % jitter is 0.8 %.
     assert!(r < 1.3, "phrase rules predict to {r:.2} %");
     assert!(r < 0.6 * p, "plain {p:.2} %, phrase rules {r:.2} %");
-    let got = rich.phrases.rise_gain.after_accented;
+    // The fit writes additive forces (log-Hz); as a share of the learned amplitudes they
+    // are the truth's relative gains.
+    let got = rich.phrases.rise_force.after_accented / rich.speaker.rise_force;
     assert!((got + 0.35).abs() < 0.12, "downstep {got}");
-    let got = rich.phrases.fall_gain.sentence_final;
+    let got = rich.phrases.fall_force.sentence_final / rich.speaker.fall_force;
     assert!((got - 0.6).abs() < 0.25, "final fall {got}");
 }
 
@@ -74,11 +77,15 @@ fn without_phrase_effects_the_rules_stay_small_and_do_no_harm() {
     let test = corpus(&truth, 8, 22, 0.01);
     let (_, rich, p, r) = plain_and_rich(&train, &test);
     assert!(r < p + 0.1, "plain {p:.2} %, phrase rules {r:.2} %");
-    for c in [rich.phrases.rise_gain, rich.phrases.fall_gain] {
+    for (c, amplitude) in [
+        (rich.phrases.rise_force, rich.speaker.rise_force),
+        (rich.phrases.fall_force, rich.speaker.fall_force),
+    ] {
         for v in c.to_array() {
-            assert!(v.abs() < 0.15, "{:?}", rich.phrases);
+            assert!(v.abs() < 0.15 * amplitude, "{:?}", rich.phrases);
         }
     }
+    assert!(rich.phrases.rise_gain.to_array().iter().all(|&v| v == 0.0));
 }
 
 #[test]
