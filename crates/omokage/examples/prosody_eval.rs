@@ -13,7 +13,9 @@
 //! its cross-validation chose.
 //!
 //! For experiments: `REFERENCE=nitech` aligns against the male voice (default mei),
-//! `MAX_RATE=R` raises the rates' upper bound to R /s, `SHOW_STYLE=1` prints the styles
+//! `MAX_RATE=R` raises the rates' upper bound to R /s, `MIN_FORCE=F` raises the lower bound
+//! of `A_H` and `A_L` to F log-Hz (0.1: 8.4-12.3 % held out from 10 sentences, better on six
+//! speakers and 0.6 points worse on kokoro_jf_alpha), `SHOW_STYLE=1` prints the styles
 //! learned from 20 sentences, `DIAGNOSE=1` each held-out sentence's error with and without
 //! its mean offset.
 
@@ -95,6 +97,11 @@ fn main() -> Result<()> {
                     let v: f64 = v.parse()?;
                     opts.ranges.rise_rate.1 = v;
                     opts.ranges.fall_rate.1 = v;
+                }
+                if let Ok(v) = std::env::var("MIN_FORCE") {
+                    let v: f64 = v.parse()?;
+                    opts.ranges.rise_force.0 = v;
+                    opts.ranges.fall_force.0 = v;
                 }
                 let t = Instant::now();
                 let (style, fitted) = fit_style(train, &opts)?;
