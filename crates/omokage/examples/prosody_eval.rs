@@ -14,7 +14,7 @@
 //!
 //! For experiments: `REFERENCE=nitech` aligns against the male voice (default mei),
 //! `MAX_RATE=R` raises the rates' upper bound to R /s, `MIN_FORCE=F` raises the lower bound
-//! of `A_H` and `A_L` to F log-Hz (0.1: 8.4-12.3 % held out from 10 sentences, better on six
+//! of `A_H` and `A_L` to F log-Hz (0.1: 8.1-12.3 % held out from 10 sentences, better on six
 //! speakers and 0.6 points worse on kokoro_jf_alpha), `SHOW_STYLE=1` prints the styles
 //! learned from 20 sentences, `DIAGNOSE=1` each held-out sentence's error with and without
 //! its mean offset.
