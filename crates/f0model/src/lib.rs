@@ -758,7 +758,7 @@ pub fn generate_with_forces(
     n_frames: usize,
 ) -> Result<Contour> {
     check_gains(ling, forces)?;
-    generate_forced(params, ling, forces, nonling, n_frames)
+    generate_drive(params, ling, Some(forces), nonling, n_frames)
 }
 
 fn check_gains(ling: &LinguisticInput, gains: &[f64]) -> Result<()> {
@@ -799,19 +799,9 @@ fn generate_inner(
                     }
                 })
                 .collect();
-            generate_forced(params, ling, &forces, nonling, n_frames)
+            generate_drive(params, ling, Some(&forces), nonling, n_frames)
         }
     }
-}
-
-fn generate_forced(
-    params: &SpeakerParams,
-    ling: &LinguisticInput,
-    forces: &[f64],
-    nonling: &NonLinguisticInput,
-    n_frames: usize,
-) -> Result<Contour> {
-    generate_drive(params, ling, Some(forces), nonling, n_frames)
 }
 
 /// The model's contour with each mora's force `forces[i]` (log-Hz), or the speaker's

@@ -72,8 +72,9 @@ fn leaked(a: &[u8], b: &[u8]) -> usize {
         .count()
 }
 
-/// Leaked texels (of 262 144) the matte's edge may add to an exact fit's over three people.
-const MATTE_EDGE_TEXELS: usize = 150;
+/// Leaked texels (of 262 144) the matte's edge may add to an exact fit's over three people
+/// (measured: 207 once the exact fit's own outline kept nearly all of the background out).
+const MATTE_EDGE_TEXELS: usize = 250;
 
 #[test]
 fn the_matte_keeps_the_photos_background_out_of_the_texture() {
@@ -93,9 +94,10 @@ fn the_matte_keeps_the_photos_background_out_of_the_texture() {
             }
         }
     }
-    // measured: 225 -> 302 (exact; 259 -> 311 before face fit's shape space brought the exact
-    // fit closer), 24100 -> 4345 (5 % too large). With an exact fit the matte's own edge
-    // costs a little: at most `MATTE_EDGE_TEXELS` more; with a fit too large it saves most.
+    // measured: 31 -> 238 (exact; 225 -> 302 before the side camera's magnification followed
+    // the front camera's heights, 259 -> 311 before face fit's shape space), 26048 -> 4556
+    // (5 % too large; 24100 -> 4345 before). With an exact fit the matte's own edge costs a
+    // little: at most `MATTE_EDGE_TEXELS` more; with a fit too large it saves most.
     for (k, (grow, most, more)) in [(1.0, 1.0, MATTE_EDGE_TEXELS), (1.05, 0.3, 20)]
         .into_iter()
         .enumerate()
