@@ -252,7 +252,7 @@ pub enum F0Error {
         "phrase rule `{table}.{feature}` = {value} is out of range: allowed -{limit} to {limit}"
     )]
     PhraseRule {
-        /// `"rise_gain"`, `"fall_gain"` or `"level"`.
+        /// `"rise_gain"`, `"fall_gain"`, `"rise_force"`, `"fall_force"` or `"level"`.
         table: &'static str,
         /// The feature's name.
         feature: &'static str,
@@ -727,7 +727,7 @@ pub fn generate(
     nonling: &NonLinguisticInput,
     n_frames: usize,
 ) -> Result<Contour> {
-    generate_inner(params, ling, None, nonling, n_frames)
+    generate_drive(params, ling, None, nonling, n_frames)
 }
 
 /// [`generate`] with a force gain per mora: mora `i` drives its channel with
@@ -742,7 +742,18 @@ pub fn generate_with_gains(
     n_frames: usize,
 ) -> Result<Contour> {
     check_gains(ling, gains)?;
-    generate_inner(params, ling, Some(gains), nonling, n_frames)
+    let forces: Vec<f64> = ling
+        .moras
+        .iter()
+        .zip(gains)
+        .map(|(m, g)| {
+            g * match m.tone {
+                Tone::High => params.rise_force,
+                Tone::Low => params.fall_force,
+            }
+        })
+        .collect();
+    generate_drive(params, ling, Some(&forces), nonling, n_frames)
 }
 
 /// [`generate`] with an absolute force per mora: mora `i` drives its channel (rise for a
@@ -776,32 +787,6 @@ fn check_gains(ling: &LinguisticInput, gains: &[f64]) -> Result<()> {
         return Err(F0Error::BadGain { index, value });
     }
     Ok(())
-}
-
-fn generate_inner(
-    params: &SpeakerParams,
-    ling: &LinguisticInput,
-    gains: Option<&[f64]>,
-    nonling: &NonLinguisticInput,
-    n_frames: usize,
-) -> Result<Contour> {
-    match gains {
-        None => generate_drive(params, ling, None, nonling, n_frames),
-        Some(g) => {
-            let forces: Vec<f64> = ling
-                .moras
-                .iter()
-                .zip(g)
-                .map(|(m, g)| {
-                    g * match m.tone {
-                        Tone::High => params.rise_force,
-                        Tone::Low => params.fall_force,
-                    }
-                })
-                .collect();
-            generate_drive(params, ling, Some(&forces), nonling, n_frames)
-        }
-    }
 }
 
 /// The model's contour with each mora's force `forces[i]` (log-Hz), or the speaker's
