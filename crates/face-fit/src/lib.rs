@@ -449,7 +449,8 @@ pub enum Method {
     Rbf,
     /// The same radial basis functions with a smoothing term: `(A + lambda I) u = U_fea`
     /// instead of `A u = U_fea` (eq. 3), lambda = [`DEFAULT_SMOOTHING`] (divided by the
-    /// point's confidence weight, so an unsure point is smoothed more). A point's
+    /// point's confidence weight, so an unsure point is smoothed more, and times
+    /// [`DETECTED_SMOOTHING_FACTOR`] for a found one). A point's
     /// displacement is then met only as far as its neighbours agree with it, so a point
     /// placed a millimetre off (a click, a detector, a camera not quite solved) dents the
     /// head less; the affine term is still met exactly. This is the posterior mean of a
@@ -478,6 +479,16 @@ impl Method {
 /// with lambda = 1; with +-3 px click noise -12 / 0 / -6 % and 13 / 19 / 17 %. lambda 0.3
 /// and 3 do worse with noise (12 % and 19 % at 1 m) or exact points (26 % and 22 %).
 pub const DEFAULT_SMOOTHING: f64 = 1.0;
+
+/// A found point (one with a confidence, from a detector) is smoothed this many times more
+/// than a marked one in [`Method::Smooth`]: the finder's errors (a few millimetres, see
+/// [`DETECTED_FRONT_NOISE_FACTOR`]) are larger than a careful click's, so its neighbours
+/// decide more of its displacement. Measured on the 20 synthetic people of
+/// `crates/landmarks/tests/synthetic.rs` (found points, whole head, mean vertex error,
+/// phone-like / far shots; front and side factor): 2.14 / 1.96 mm at 1 (as marked points),
+/// 2.11 / 1.92 at 2, 2.10 / 1.90 at 3, 2.10 / 1.89 at 5, 2.11 / 1.89 at 10; front 5 and side
+/// 1: 2.09 / 1.95, front 1 and side 5: 2.16 / 1.90.
+pub const DETECTED_SMOOTHING_FACTOR: f64 = 3.0;
 
 /// A point of weight `w` ([`confidence_weight`]) is smoothed by `lambda / max(w, this)`.
 const MIN_SMOOTHING_WEIGHT: f64 = 0.1;
@@ -1047,7 +1058,12 @@ impl ViewPoints {
             // An unsure point carries only part of its displacement (the rest: generic).
             let w = self.weights[i];
             // ... and is smoothed more: its neighbours decide more of its displacement.
-            let lambda = smoothing / w.max(MIN_SMOOTHING_WEIGHT);
+            let found = if self.detected[i] {
+                DETECTED_SMOOTHING_FACTOR
+            } else {
+                1.0
+            };
+            let lambda = found * smoothing / w.max(MIN_SMOOTHING_WEIGHT);
             let d = [w * (targets[i][0] - g[0]), w * (targets[i][1] - g[1])];
             // plane -> (first, second) value layout: front (dx, dy), side (dy, dz)
             let val = match view {
