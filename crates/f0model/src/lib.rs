@@ -14,8 +14,9 @@
 //! ```
 //!
 //! A style's accent-phrase rules may scale each mora's force by a gain of its own
-//! ([`generate_with_gains`]: `A_H` and `A_L` times the mora's gain); [`generate`] is all
-//! gains 1.
+//! ([`generate_with_gains`]: `A_H` and `A_L` times the mora's gain; [`generate`] is all
+//! gains 1) or set it outright ([`generate_with_forces`]; such a force may be negative,
+//! driving its channel the other way).
 //!
 //! All logarithms are natural logarithms ("log-Hz"). `x1`, `x2`, `tau1`, `tau2`, `A_H`, `A_L`
 //! and `n` are in log-Hz; `w1`, `w2` in 1/s; times and `delta` in seconds. Both channels are
@@ -271,12 +272,12 @@ pub enum F0Error {
         /// Moras of the linguistic input.
         moras: usize,
     },
-    /// A per-mora gain is NaN, infinite or (for a gain, not a weight) negative.
-    #[error("gain of mora {index} = {value} is invalid: must be finite and not negative")]
+    /// A per-mora gain, weight or force is NaN or infinite, or a gain is negative.
+    #[error("gain of mora {index} = {value} is invalid: must be finite (a gain not negative)")]
     BadGain {
         /// Index of the mora.
         index: usize,
-        /// The offending value (dimensionless).
+        /// The offending value (dimensionless for a gain or weight, log-Hz for a force).
         value: f64,
     },
 }
@@ -741,7 +742,7 @@ pub fn generate_with_gains(
     nonling: &NonLinguisticInput,
     n_frames: usize,
 ) -> Result<Contour> {
-    check_gains(ling, gains)?;
+    check_gains(ling, gains, Sign::NonNegative)?;
     let forces: Vec<f64> = ling
         .moras
         .iter()
@@ -759,8 +760,11 @@ pub fn generate_with_gains(
 /// [`generate`] with an absolute force per mora: mora `i` drives its channel (rise for a
 /// High mora, fall for a Low one) with `forces[i]` log-Hz instead of the speaker's `A_H` or
 /// `A_L` (a style's accent-phrase rules set these, see [`style::PhraseRules::forces`]).
-/// `forces` has one finite, non-negative value per mora; `A_H` for every High mora and
-/// `A_L` for every Low one is [`generate`].
+/// `forces` has one finite value per mora; `A_H` for every High mora and `A_L` for every
+/// Low one is [`generate`]. A negative force drives its channel the other way (a negative
+/// fall force on a Low mora raises F0 there): the contour is linear in the forces, and the
+/// style fitter solves them without a sign constraint, so they are used as fitted (clamping
+/// them at 0 made the learned contour differ from the fitted one).
 pub fn generate_with_forces(
     params: &SpeakerParams,
     ling: &LinguisticInput,
@@ -768,11 +772,21 @@ pub fn generate_with_forces(
     nonling: &NonLinguisticInput,
     n_frames: usize,
 ) -> Result<Contour> {
-    check_gains(ling, forces)?;
+    check_gains(ling, forces, Sign::Any)?;
     generate_drive(params, ling, Some(forces), nonling, n_frames)
 }
 
-fn check_gains(ling: &LinguisticInput, gains: &[f64]) -> Result<()> {
+/// Which signs [`check_gains`] accepts.
+#[derive(Clone, Copy, PartialEq)]
+enum Sign {
+    /// Gains: 0 or more.
+    NonNegative,
+    /// Forces: any finite value.
+    Any,
+}
+
+/// Checks one finite value per mora, of the sign `sign` allows.
+fn check_gains(ling: &LinguisticInput, gains: &[f64], sign: Sign) -> Result<()> {
     if gains.len() != ling.moras.len() {
         return Err(F0Error::GainCount {
             expected: ling.moras.len(),
@@ -782,7 +796,7 @@ fn check_gains(ling: &LinguisticInput, gains: &[f64]) -> Result<()> {
     if let Some((index, &value)) = gains
         .iter()
         .enumerate()
-        .find(|(_, g)| !(g.is_finite() && **g >= 0.0))
+        .find(|(_, g)| !(g.is_finite() && (sign == Sign::Any || **g >= 0.0)))
     {
         return Err(F0Error::BadGain { index, value });
     }

@@ -97,7 +97,7 @@ pub const NONLINGUISTIC_BOUNDS: [Bound; 7] = [
 ];
 
 /// A span of time in seconds.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Span {
     /// Start, in seconds.
     pub start_s: f64,
@@ -106,7 +106,7 @@ pub struct Span {
 }
 
 /// One breath group of a sentence, with its accent phrases, in seconds.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BreathGroupShape {
     /// From its first mora's start to its last mora's end.
     pub span: Span,
@@ -115,7 +115,7 @@ pub struct BreathGroupShape {
 }
 
 /// One accent phrase as the phrase rules ([`PhraseRules`]) see it.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AccentPhraseShape {
     /// Its moras: indices into the sentence's [`LinguisticInput::moras`].
     pub moras: Range<usize>,
@@ -128,7 +128,7 @@ pub struct AccentPhraseShape {
 }
 
 /// The sounds of one mora, as the phrase rules see them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct MoraSound {
     /// Its vowel is close (i, u): such vowels are said higher.
     pub close_vowel: bool,
@@ -141,7 +141,7 @@ pub struct MoraSound {
 }
 
 /// What a style needs to know of a sentence: where its parts are in time.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SentenceShape {
     /// Breath groups in order.
     pub breath_groups: Vec<BreathGroupShape>,
@@ -389,12 +389,13 @@ impl Style {
 }
 
 /// Number of features the phrase rules weigh ([`PHRASE_FEATURES`]).
-pub const N_PHRASE_FEATURES: usize = 21;
+pub const N_PHRASE_FEATURES: usize = 23;
 
 /// The features of a mora the phrase rules weigh, in the order of
 /// [`PhraseCoefficients::to_array`]: eleven of its accent phrase (the same for every mora of
-/// the phrase), six of the mora's place in it and four of its sounds ([`MoraSound`]). All
-/// are 0 or 1 except `length`, `later_in_group` and `high_run`:
+/// the phrase), six of the mora's place in it, four of its sounds ([`MoraSound`]) and two
+/// more of its place (added later, so kept last). All are 0 or 1 except `length`,
+/// `later_in_group` and `high_run`:
 ///
 /// - `sentence_initial`: the phrase is the sentence's first;
 /// - `after_pause`: the first phrase of a later breath group (after a pause);
@@ -416,7 +417,11 @@ pub const N_PHRASE_FEATURES: usize = 21;
 /// - `initial_low`: the phrase's first mora, low;
 /// - `final_mora`: the phrase's last mora;
 /// - `close_vowel`, `voiceless_onset`, `voiced_onset`, `special_mora`: the mora's
-///   [`MoraSound`].
+///   [`MoraSound`];
+/// - `post_accent`: a low mora after the phrase's accent nucleus (every one, where
+///   `after_nucleus` is only the first): the moras the pitch falls to and stays low on;
+/// - `group_final`: the last mora of its breath group (before a pause or the sentence's end),
+///   where a speaker's pitch falls furthest.
 pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
     "sentence_initial",
     "after_pause",
@@ -439,6 +444,8 @@ pub const PHRASE_FEATURES: [&str; N_PHRASE_FEATURES] = [
     "voiceless_onset",
     "voiced_onset",
     "special_mora",
+    "post_accent",
+    "group_final",
 ];
 
 /// The feature vector (see [`PHRASE_FEATURES`]) of every mora of `linguistic`; zeros for a
@@ -500,6 +507,8 @@ pub fn mora_features(
                 f[19] = flag(sound.voiced_onset);
                 f[20] = flag(sound.special);
             }
+            f[21] = flag(!high && nucleus.is_some_and(|n| i > n));
+            f[22] = flag(group_end && i + 1 == moras.end);
             if high {
                 highs += 1;
             }
@@ -535,6 +544,8 @@ pub struct PhraseCoefficients {
     pub voiceless_onset: f64,
     pub voiced_onset: f64,
     pub special_mora: f64,
+    pub post_accent: f64,
+    pub group_final: f64,
 }
 
 impl PhraseCoefficients {
@@ -562,6 +573,8 @@ impl PhraseCoefficients {
             self.voiceless_onset,
             self.voiced_onset,
             self.special_mora,
+            self.post_accent,
+            self.group_final,
         ]
     }
 
@@ -589,6 +602,8 @@ impl PhraseCoefficients {
             voiceless_onset: v[18],
             voiced_onset: v[19],
             special_mora: v[20],
+            post_accent: v[21],
+            group_final: v[22],
         }
     }
 
@@ -624,8 +639,8 @@ pub const PHRASE_LEVEL_LIMIT: f64 = 1.5;
 pub const MORA_GAIN_RANGE: (f64, f64) = (0.0, 4.0);
 /// Largest magnitude of a force coefficient of [`PhraseRules`], log-Hz.
 pub const PHRASE_FORCE_LIMIT: f64 = 3.0;
-/// Largest force of one mora under the phrase rules, log-Hz (a factor of about 400 in F0,
-/// beyond any voice).
+/// Largest magnitude of one mora's force under the phrase rules, log-Hz (a factor of about
+/// 400 in F0, beyond any voice).
 pub const MAX_MORA_FORCE: f64 = 6.0;
 
 /// The accent-phrase rules of a style: how the features of a mora's accent phrase and of its
@@ -645,8 +660,10 @@ pub const MAX_MORA_FORCE: f64 = 6.0;
 /// A High mora with features `f` (its phrase's and its own, see [`mora_features`]) is driven
 /// with `A_H * (1 + rise_gain . f) + rise_force . f`, a Low one with
 /// `A_L * (1 + fall_gain . f) + fall_force . f` (each gain factor clamped to
-/// [`MORA_GAIN_RANGE`], the force to 0..[`MAX_MORA_FORCE`]), and `n(t)` gains `level . f`
-/// over the mora. Features not named are 0; all zero (the default) is the plain model.
+/// [`MORA_GAIN_RANGE`], the force to +-[`MAX_MORA_FORCE`]: a negative force drives the
+/// mora's channel the other way, see [`crate::generate_with_forces`]), and `n(t)` gains
+/// `level . f` over the mora. Features not named are 0; all zero (the default) is the plain
+/// model.
 /// `omokage learn` writes the forces (an additive force still acts when the speaker's own
 /// `A_L` is 0, as the fit often finds it); the relative gains are for styles written by hand.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -685,7 +702,9 @@ impl PhraseRules {
 
     /// The force of every mora of `linguistic` under `speaker`'s `A_H` and `A_L`, log-Hz
     /// (the rise force for a High mora, the fall force for a Low one, clamped to
-    /// 0..[`MAX_MORA_FORCE`]); the speaker's own for moras outside every phrase of `shape`.
+    /// +-[`MAX_MORA_FORCE`]; the fit that learns the forces solves them without a sign
+    /// constraint, so a negative one is kept as fitted); the speaker's own for moras outside
+    /// every phrase of `shape`.
     pub fn forces(
         &self,
         speaker: &SpeakerParams,
@@ -712,7 +731,7 @@ impl PhraseRules {
                     crate::Tone::Low => (speaker.fall_force, &self.fall_gain, &self.fall_force),
                 };
                 let factor = (1.0 + gain.apply(f)).clamp(MORA_GAIN_RANGE.0, MORA_GAIN_RANGE.1);
-                (amplitude * factor + force.apply(f)).clamp(0.0, MAX_MORA_FORCE)
+                (amplitude * factor + force.apply(f)).clamp(-MAX_MORA_FORCE, MAX_MORA_FORCE)
             })
             .collect()
     }
@@ -1113,6 +1132,8 @@ mod tests {
         assert_eq!(on("voiceless_onset"), vec![1]);
         assert_eq!(on("voiced_onset"), vec![2]);
         assert_eq!(on("special_mora"), vec![7]);
+        assert_eq!(on("post_accent"), vec![4, 5]);
+        assert_eq!(on("group_final"), vec![5, 7]);
         let (ling, q) = phrased(true);
         let f = mora_features(&ling, &q).unwrap();
         assert_eq!(f[7][feature("question_final")], 1.0);
@@ -1185,6 +1206,13 @@ mod tests {
             .forces(&silent.speaker, &ling, &shape)
             .unwrap();
         assert!((f[6] - 0.3).abs() < 1e-12 && f[0] == 0.0, "{f:?}");
+        // ... and a negative one is kept: the fit solves the forces without a sign.
+        silent.phrases.fall_force.after_pause = -0.3;
+        let f = silent
+            .phrases
+            .forces(&silent.speaker, &ling, &shape)
+            .unwrap();
+        assert!((f[6] + 0.3).abs() < 1e-12, "{f:?}");
         // Neutral rules: exactly the plain model.
         let neutral = Style::default();
         let (c, _) = neutral.contour(&ling, &shape).unwrap();

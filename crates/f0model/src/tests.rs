@@ -711,9 +711,20 @@ fn per_mora_forces_drive_each_channel_even_where_the_speakers_own_is_zero() {
             .iter()
             .all(|&x| x == 0.0)
     );
-    // A negative force is refused like a negative gain.
+    // A negative force drives its channel the other way: the contour is linear in it.
+    let low = ling.moras.iter().position(|m| m.tone == Tone::Low).unwrap();
+    let mut one = vec![0.0; count];
+    one[low] = 0.2;
+    let up = generate_with_forces(&p, &ling, &one, &n, 200).unwrap();
+    one[low] = -0.2;
+    let down = generate_with_forces(&p, &ling, &one, &n, 200).unwrap();
+    assert!(up.x2.iter().any(|&x| x > 0.01));
+    for (a, b) in up.x2.iter().zip(&down.x2) {
+        assert!((a + b).abs() < 1e-12);
+    }
+    // A force that is not finite is refused.
     let mut bad = forces.clone();
-    bad[1] = -0.2;
+    bad[1] = f64::NAN;
     assert!(matches!(
         generate_with_forces(&p, &ling, &bad, &n, 200),
         Err(F0Error::BadGain { index: 1, .. })

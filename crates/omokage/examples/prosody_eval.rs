@@ -17,7 +17,13 @@
 //! of `A_H` and `A_L` to F log-Hz (0.1: 8.1-12.3 % held out from 10 sentences, better on six
 //! speakers and 0.6 points worse on kokoro_jf_alpha), `SHOW_STYLE=1` prints the styles
 //! learned from 20 sentences, `DIAGNOSE=1` each held-out sentence's error with and without
-//! its mean offset.
+//! its mean offset, `TRAIN_SIZES=10,20` learns from those sizes only,
+//! `PHRASE_RATE_SEARCH=N` searches the rates again with the phrase rules on
+//! (`FitOptions::phrase_rate_search`; 20: held-out from 10 sentences 7.87-12.33 %, a mean
+//! over the 7 speakers of 10.24 -> 10.10 %, from 20 9.41 -> 9.25 %, better on 9 of the 14
+//! figures, at about twice the fit time), and `ANALYSIS_CACHE=DIR` keeps each speaker's
+//! analysed recordings in `DIR/SPEAKER.json` and reads them back on later runs (for
+//! repeated experiments on the fit alone: delete the folder when the analysis changes).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -68,15 +74,23 @@ fn main() -> Result<()> {
     for speaker in &speakers {
         let folder = dir.join(speaker);
         let started = Instant::now();
-        let mut utts: Vec<Option<Utterance>> = Vec::new();
-        let mut speech_s = 0.0;
-        for i in 1..TEST.end {
-            let u = prepare(&engine, &folder, i, &prior)?;
-            if let Some(u) = &u {
-                speech_s += u.duration_s();
+        let cached = std::env::var_os("ANALYSIS_CACHE")
+            .map(|d| PathBuf::from(d).join(format!("{speaker}.json")));
+        let utts: Vec<Option<Utterance>> = match &cached {
+            Some(path) if path.exists() => serde_json::from_slice(&std::fs::read(path)?)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+            _ => {
+                let utts = (1..TEST.end)
+                    .map(|i| prepare(&engine, &folder, i, &prior))
+                    .collect::<Result<Vec<_>>>()?;
+                if let Some(path) = &cached {
+                    std::fs::create_dir_all(path.parent().context("cache folder")?)?;
+                    std::fs::write(path, serde_json::to_vec(&utts)?)?;
+                }
+                utts
             }
-            utts.push(u);
-        }
+        };
+        let speech_s: f64 = utts.iter().flatten().map(|u| u.duration_s()).sum();
         let analyse_s = started.elapsed().as_secs_f64();
         let train_all: Vec<Utterance> = utts[..20].iter().flatten().cloned().collect();
         let test: Vec<Utterance> = utts[TEST.start - 1..TEST.end - 1]
@@ -84,7 +98,14 @@ fn main() -> Result<()> {
             .flatten()
             .cloned()
             .collect();
-        for n in TRAIN_SIZES {
+        let sizes: Vec<usize> = match std::env::var("TRAIN_SIZES") {
+            Ok(v) => v
+                .split(',')
+                .map(|n| n.trim().parse())
+                .collect::<Result<_, _>>()?,
+            Err(_) => TRAIN_SIZES.to_vec(),
+        };
+        for n in sizes {
             let train = &train_all[..n.min(train_all.len())];
             let mut row = Vec::new();
             let mut fit_s = 0.0;
@@ -97,6 +118,9 @@ fn main() -> Result<()> {
                     let v: f64 = v.parse()?;
                     opts.ranges.rise_rate.1 = v;
                     opts.ranges.fall_rate.1 = v;
+                }
+                if let Ok(v) = std::env::var("PHRASE_RATE_SEARCH") {
+                    opts.phrase_rate_search = v.parse()?;
                 }
                 if let Ok(v) = std::env::var("MIN_FORCE") {
                     let v: f64 = v.parse()?;

@@ -806,6 +806,11 @@ pub fn fit_style(
         PhraseFit::Auto => choose_shrinkage(&data, &style, nl, opts)?,
     };
     if let Some(shrinkage) = shrinkage {
+        let nl = if opts.phrase_rate_search > 0 {
+            search_phrase_rates(&data, &style, nl, shrinkage, opts)?
+        } else {
+            nl
+        };
         style = fit_phrases(&data, &style, nl, Some(shrinkage), opts)?.0;
     }
     style.description = format!(
@@ -937,7 +942,7 @@ fn fit_phrases(
     if with {
         // The gain columns are additive forces (log-Hz): kept as such, so they act even
         // where the fit leaves the speaker's own A_H or A_L at 0 (as a ratio to it they
-        // were lost there).
+        // were lost there); a mora's total is used with the sign the fit gave it.
         let additive = |b: &[f64]| -> [f64; N_PHRASE_FEATURES] {
             std::array::from_fn(|k| b[k].clamp(-PHRASE_FORCE_LIMIT, PHRASE_FORCE_LIMIT))
         };
@@ -949,6 +954,43 @@ fn fit_phrases(
         };
     }
     Ok((style, obj))
+}
+
+/// [`FitOptions::phrase_rate_search`]: the rates and lead (from `nl`, the plain rules' ones)
+/// that minimise the objective of [`fit_phrases`] with the phrase rules at `shrinkage`, by
+/// Nelder-Mead over the unit box of [`ParamRanges`] (`question_rise_s` kept).
+fn search_phrase_rates(
+    data: &[Rows],
+    base: &Style,
+    nl: Nonlin,
+    shrinkage: f64,
+    opts: &FitOptions,
+) -> Result<Nonlin, FitError> {
+    let ax = axes(&opts.ranges);
+    let decode = |x: &[f64]| Nonlin {
+        w1: ax[0].value(x[0]),
+        w2: ax[1].value(x[1]),
+        lead: ax[2].value(x[2]),
+    };
+    let start = [ax[0].coord(nl.w1), ax[1].coord(nl.w2), ax[2].coord(nl.lead)];
+    let mut failure = None;
+    let (x, _) = nelder_mead(
+        |x| match fit_phrases(data, base, decode(x), Some(shrinkage), opts) {
+            Ok((_, v)) => v,
+            Err(e) => {
+                failure.get_or_insert(e);
+                f64::MAX
+            }
+        },
+        &start,
+        0.12,
+        opts.phrase_rate_search,
+        1e-7,
+    );
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(decode(&x)),
+    }
 }
 
 /// [`PhraseFit::Auto`]: the shrinkage of [`PHRASE_SHRINKAGE_GRID`] (or `None`, no phrase

@@ -40,7 +40,11 @@
 //! coefficient under a ridge toward 0 of weight `shrinkage / utterances`; with
 //! [`PhraseFit::Auto`] the shrinkage (or none of the rules) is the one of
 //! [`PHRASE_SHRINKAGE_GRID`] that predicts held-out utterances best in a cross-validation
-//! at the same rates.
+//! at the same rates. The per-mora forces this solves are unconstrained in sign (a mora's
+//! total may come out negative), and a style uses them so
+//! ([`omokage_f0model::generate_with_forces`]), so the learned contour is the fitted one.
+//! [`FitOptions::phrase_rate_search`] optionally searches the rates and lead once more with
+//! the phrase rules fitted at every candidate.
 //!
 //! # Example
 //!
@@ -170,7 +174,7 @@ pub enum FitError {
 /// One analysed utterance: its linguistic input and structure (from the transcript and the
 /// alignment) and the F0 extracted from the recording, all on the 5 ms frame grid
 /// (frame `k` = instant `k * 5 ms`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Utterance {
     /// Moras with times (seconds) and H/L.
     pub linguistic: LinguisticInput,
@@ -325,6 +329,12 @@ pub struct FitOptions {
     /// Whether and how [`fit_style`] fits the accent-phrase rules
     /// ([`omokage_f0model::style::PhraseRules`]). Default [`PhraseFit::Auto`].
     pub phrase_rules: PhraseFit,
+    /// Evaluations of a second search of the rates and lead (`w1`, `w2`, `delta`) with the
+    /// accent-phrase rules fitted at each candidate (at the shrinkage already chosen), from
+    /// the rates the plain rules found; 0 (the default) keeps those. The plain rules alone
+    /// leave the fall rate poorly determined (the fit often puts `A_L` at 0), while the
+    /// phrase rules' fall forces depend on it.
+    pub phrase_rate_search: usize,
 }
 
 /// How [`fit_style`] fits a style's accent-phrase rules. They are fitted after the speaker's
@@ -365,6 +375,7 @@ impl Default for FitOptions {
             max_utterance_s: 60.0,
             reliability: Reliability::default(),
             phrase_rules: PhraseFit::Auto,
+            phrase_rate_search: 0,
         }
     }
 }

@@ -103,3 +103,33 @@ fn a_style_with_phrase_rules_survives_toml() {
     let bad = "[phrases.rise_gain]\nafter_acented = 0.1\n";
     assert!(toml::from_str::<Style>(bad).is_err());
 }
+
+#[test]
+fn negative_forces_and_the_second_rate_search_are_learned() {
+    // The last High mora of each breath group driven below zero (a force of -0.15 log-Hz),
+    // more fall on a last Low one: learned with their signs, and predicted.
+    let mut truth = style_s();
+    truth.phrases.rise_force.group_final = -(truth.speaker.rise_force + 0.15);
+    truth.phrases.fall_force.group_final = 0.2;
+    let train = corpus(&truth, 16, 31, 0.01);
+    let test = corpus(&truth, 12, 32, 0.01);
+    let (_, rich, p, r) = plain_and_rich(&train, &test);
+    assert!(
+        r < 1.3 && r < 0.6 * p,
+        "plain {p:.2} %, phrase rules {r:.2} %"
+    );
+    let want = truth.phrases.rise_force.group_final;
+    let got = rich.phrases.rise_force.group_final;
+    assert!(
+        (got - want).abs() < 0.1,
+        "rise_force.group_final {got}, truth {want}"
+    );
+    let searched = FitOptions {
+        phrase_rate_search: 20,
+        ..FitOptions::default()
+    };
+    let (again, _) = fit_style(&train, &searched).unwrap();
+    let s = held_out(&again, &test);
+    eprintln!("with the second rate search {s:.2} %");
+    assert!(s < 1.3, "with the second rate search {s:.2} %");
+}
