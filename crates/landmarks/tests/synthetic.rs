@@ -26,6 +26,13 @@
 //!
 //! `OMOKAGE_SYNTHETIC_OVERLAYS=<folder>` writes each photo's head with its true (green;
 //! blue: hidden) and found (red) points there.
+//!
+//! The people are bald by default: the generic texture's hair is painted on the skull, so
+//! the photo's outline is the skull's. `OMOKAGE_SYNTHETIC_HAIR=1` gives four of every five
+//! people 6-24 mm of hair over the scalp ([`hair_of`], `CameraShot::hair_m`), as people
+//! have. The bars are not met with it yet (the side photo's points lose most: the mouth's
+//! p90 0.064 -> 0.120 and the jaw's 0.135 -> 0.188 inter-ocular distances, found-point
+//! fits 2.10 -> 2.18 mm), so it is a measurement, not the default.
 
 mod common;
 
@@ -128,6 +135,19 @@ fn far(mut shot: CameraShot) -> CameraShot {
     shot
 }
 
+/// Person `i`'s hair over the scalp, metres: none for every fifth person (shaven, or hair
+/// pressed flat), else 6 to 24 mm, the same in all their photos. The detector assumes 1 cm
+/// (`HAIR_M` in the landmarks crate); people have more or less.
+/// Only with `OMOKAGE_SYNTHETIC_HAIR=1` (see the module's documentation).
+fn hair_of(i: usize) -> f32 {
+    let with_hair = std::env::var("OMOKAGE_SYNTHETIC_HAIR").is_ok_and(|v| v == "1");
+    if !with_hair || i.is_multiple_of(5) {
+        0.0
+    } else {
+        0.006 + 0.018 * ((i * 7919) % 97) as f32 / 96.0
+    }
+}
+
 /// Distance and focal length factor of [`far`].
 const FAR: f32 = 10.0;
 
@@ -186,8 +206,15 @@ fn session(model: &GenericModel, texture: &Texture, i: usize, person: Person) ->
     } else {
         ShotView::SideLeft
     };
-    let front_shot = sized(CameraShot::random(seed, ShotView::Front));
-    let side_shot = sized(CameraShot::random(seed, side_view));
+    let hair_m = hair_of(i);
+    let front_shot = CameraShot {
+        hair_m,
+        ..sized(CameraShot::random(seed, ShotView::Front))
+    };
+    let side_shot = CameraShot {
+        hair_m,
+        ..sized(CameraShot::random(seed, side_view))
+    };
     let front = |img: Image<'_>| m.front(img);
     let side = |img: Image<'_>| m.side(img);
     Session {

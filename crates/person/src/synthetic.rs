@@ -18,9 +18,9 @@ mod shot;
 pub use background::{BackgroundKind, background_rgb};
 pub use body::Body;
 pub use shot::{
-    CLEAR_SEARCH_PX, CameraShot, FULL_FRAME_DIAGONAL_MM, GENERIC_SKIN, MAX_SHOT_SIDE,
+    CLEAR_SEARCH_PX, CameraShot, FULL_FRAME_DIAGONAL_MM, GENERIC_SKIN, MAX_HAIR_M, MAX_SHOT_SIDE,
     OUTLINE_ALLOWANCE_M, SUPERSAMPLE, ShotLight, ShotPoint, ShotTruth, ShotView,
-    VISIBILITY_TOLERANCE_M, VISIBLE_WITHIN_PX, photograph_shot,
+    VISIBILITY_TOLERANCE_M, VISIBLE_WITHIN_PX, hair_weights, photograph_shot,
 };
 
 use omokage_face_fit::{PointsFile, synthetic_points};

@@ -7,7 +7,7 @@ use omokage_face_fit::{FitOptions, PointsFile, fit};
 use omokage_generic_model::GenericModel;
 use omokage_person::Texture;
 use omokage_person::synthetic::{
-    BackgroundKind, CameraShot, ShotView, background_rgb, photograph_shot,
+    BackgroundKind, CameraShot, MAX_HAIR_M, ShotView, background_rgb, hair_weights, photograph_shot,
 };
 
 fn generic_texture(model: &GenericModel) -> Texture {
@@ -431,6 +431,53 @@ fn in_a_profile_the_far_eye_is_hidden_and_the_near_one_seen() {
             }
         }
     }
+}
+
+#[test]
+fn hair_raises_the_photos_outline_and_leaves_the_skull_points() {
+    let model = GenericModel::load().unwrap();
+    let tex = generic_texture(&model);
+    let vertex = |n: &str| model.feature_point(n).unwrap().vertex as usize;
+    let weights = hair_weights(&model, &tex);
+    assert!(
+        weights[vertex("head_top")] > 0.9,
+        "{}",
+        weights[vertex("head_top")]
+    );
+    assert!(weights[vertex("back_of_head")] > 0.9);
+    for face in ["nose_tip", "brow_r_top", "eye_r_outer", "chin", "tragus"] {
+        assert_eq!(weights[vertex(face)], 0.0, "{face}");
+    }
+    let hair_m = 0.02;
+    for view in [ShotView::Front, ShotView::SideRight] {
+        let bald = clean(view, 300, 400);
+        let haired = CameraShot {
+            hair_m,
+            ..bald.clone()
+        };
+        let (_, p0, t0) = photograph_shot(&model, &model.positions, &tex, &bald).unwrap();
+        let (_, p1, t1) = photograph_shot(&model, &model.positions, &tex, &haired).unwrap();
+        // the points are the skull's, and count as seen as before
+        assert_eq!(p0.points, p1.points);
+        for (a, b) in t0.points.iter().zip(&t1.points) {
+            assert_eq!(a.visible, b.visible, "{view:?} {}", a.name);
+        }
+        // the photo's top rises by the hair (seen at the head's distance)
+        let top = |mask: &[u8]| mask.iter().position(|&m| m >= 128).unwrap() / 300;
+        let rise = top(&t0.person_mask) as f64 - top(&t1.person_mask) as f64;
+        let expected = hair_m as f64 * t1.focal_px / bald.distance_m as f64;
+        assert!(
+            (0.6 * expected..1.4 * expected).contains(&rise),
+            "{view:?}: the top rose {rise} px, the hair is {expected:.1} px"
+        );
+        // (the head's own mask is where its skin is seen: under the hair, not at all)
+        assert!(top(&t1.head_mask) >= top(&t0.head_mask), "{view:?}");
+    }
+    let too_much = CameraShot {
+        hair_m: MAX_HAIR_M + 0.01,
+        ..clean(ShotView::Front, 300, 400)
+    };
+    assert!(photograph_shot(&model, &model.positions, &tex, &too_much).is_err());
 }
 
 #[test]

@@ -185,6 +185,12 @@ pub struct CameraShot {
     pub noise_seed: u64,
     /// JPEG quality 1-100 of a compression round trip; `None`: no compression.
     pub jpeg_quality: Option<u8>,
+    /// Thickness of hair over the scalp, metres (0: the skull's own outline, as the generic
+    /// texture's painted hair shows it). The generic texture's scalp is drawn this far out
+    /// along the surface, thinning to nothing at the hairline ([`hair_weights`]), so the
+    /// photo's outline is the hair's while the true points (the skull's top, the back of
+    /// the head) stay on the skull, hidden under it.
+    pub hair_m: f32,
 }
 
 /// sRGB skin colours from light to dark (cheek, under white light), for
@@ -278,6 +284,7 @@ impl CameraShot {
             noise_sigma: 0.0,
             noise_seed: 0,
             jpeg_quality: None,
+            hair_m: 0.0,
         }
     }
 
@@ -408,6 +415,7 @@ impl CameraShot {
             noise_sigma,
             noise_seed: v.next_u64(),
             jpeg_quality,
+            hair_m: 0.0,
         }
     }
 
@@ -457,6 +465,9 @@ impl CameraShot {
         }
         if !(self.focal_35mm.is_finite() && self.focal_35mm > 1.0) {
             return bad(format!("focal length {} mm", self.focal_35mm));
+        }
+        if !(self.hair_m.is_finite() && (0.0..=MAX_HAIR_M).contains(&self.hair_m)) {
+            return bad(format!("hair {} m (0..={MAX_HAIR_M})", self.hair_m));
         }
         let l = &self.light;
         let finite = [
@@ -727,6 +738,102 @@ fn clear_distance(dist: &[f32], wh: usize, hh: usize, pixel: [f64; 2], z: f64, r
 }
 
 /// Area-weighted vertex normals, as the renderer computes them.
+/// Thickest hair [`CameraShot::hair_m`] takes, metres.
+pub const MAX_HAIR_M: f32 = 0.05;
+
+/// How much hair each vertex of the generic head carries, 0 to 1: how far its texel lies
+/// from the cheek's colour toward the scalp's (at `head_top`) in `texture`, on the scalp
+/// only (over the brows' tops by 1 cm, or behind the ears' front), smoothed over the mesh
+/// so the hair thins out over a few triangles at the hairline.
+pub fn hair_weights(model: &GenericModel, texture: &Texture) -> Vec<f32> {
+    let n = model.positions.len();
+    let at = |name: &str| model.feature_point(name).map(|f| f.vertex as usize);
+    let (Some(top), Some(cheek), Some(brow), Some(tragus)) = (
+        at("head_top"),
+        at("cheekbone_r"),
+        at("brow_r_top"),
+        at("tragus"),
+    ) else {
+        return vec![0.0; n];
+    };
+    let (tw, th) = (texture.width() as usize, texture.height() as usize);
+    let colour = |v: usize| -> [f32; 3] {
+        let uv = model.uvs[v];
+        let x = ((uv[0] * tw as f32) as usize).min(tw - 1);
+        let y = ((uv[1] * th as f32) as usize).min(th - 1);
+        let t = &texture.rgba()[(y * tw + x) * 4..];
+        [t[0], t[1], t[2]].map(srgb8_to_linear)
+    };
+    let (scalp, skin) = (colour(top), colour(cheek));
+    let axis: [f32; 3] = std::array::from_fn(|k| scalp[k] - skin[k]);
+    let len2: f32 = axis.iter().map(|a| a * a).sum();
+    if len2 < 1e-6 {
+        return vec![0.0; n];
+    }
+    let (brow_y, tragus_z) = (model.positions[brow][1] + 0.01, model.positions[tragus][2]);
+    let mut is_skin = vec![false; n];
+    for t in &model.triangles[model.part(Material::Skin)] {
+        for &v in t {
+            is_skin[v as usize] = true;
+        }
+    }
+    let mut w: Vec<f32> = (0..n)
+        .map(|v| {
+            let p = model.positions[v];
+            if !is_skin[v] || !(p[1] > brow_y || p[2] < tragus_z) {
+                return 0.0;
+            }
+            let c = colour(v);
+            let t = (0..3).map(|k| (c[k] - skin[k]) * axis[k]).sum::<f32>() / len2;
+            t.clamp(0.0, 1.0)
+        })
+        .collect();
+    // a few rounds of averaging with the neighbours: a smooth edge, no stray tufts
+    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for t in &model.triangles[model.part(Material::Skin)] {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            neighbours[a as usize].push(b);
+            neighbours[b as usize].push(a);
+        }
+    }
+    for _ in 0..3 {
+        w = (0..n)
+            .map(|v| {
+                let nb = &neighbours[v];
+                if nb.is_empty() {
+                    return w[v];
+                }
+                let s: f32 = nb.iter().map(|&u| w[u as usize]).sum();
+                0.5 * w[v] + 0.5 * s / nb.len() as f32
+            })
+            .collect();
+    }
+    // under a trace, none: the skull's own surface there, no shell to fight it
+    w.iter().map(|&x| if x < 0.05 { 0.0 } else { x }).collect()
+}
+
+/// [`smooth_normals`], shared by the vertices at one position (a UV seam's copies), so a
+/// surface moved along them does not open at the seam.
+fn welded_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
+    let normals = smooth_normals(positions, triangles);
+    let key = |p: [f32; 3]| p.map(|x| (x * 1e5).round() as i64);
+    let mut sum: std::collections::HashMap<[i64; 3], [f32; 3]> = Default::default();
+    for (p, n) in positions.iter().zip(&normals) {
+        let e = sum.entry(key(*p)).or_default();
+        for k in 0..3 {
+            e[k] += n[k];
+        }
+    }
+    positions
+        .iter()
+        .map(|p| {
+            let n = sum[&key(*p)];
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
+            n.map(|x| x / l)
+        })
+        .collect()
+}
+
 fn smooth_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
     let mut out = vec![[0.0f32; 3]; positions.len()];
     for t in triangles {
@@ -1106,6 +1213,36 @@ pub fn photograph_shot(
         )?;
     }
 
+    // hair over the scalp, last: the points' visibility is judged without it (they are
+    // the skull's, under the hair)
+    let seen_depth = r.depth().to_vec();
+    if shot.hair_m > 0.0 {
+        let weights = hair_weights(model, texture);
+        let normals = welded_normals(positions, &model.triangles);
+        let shell: Vec<[f32; 3]> = positions
+            .iter()
+            .zip(&normals)
+            .zip(&weights)
+            .map(|((p, n), &w)| std::array::from_fn(|k| p[k] + n[k] * shot.hair_m * w))
+            .collect();
+        let skin = model.part(Material::Skin);
+        let triangles: Vec<[u32; 3]> = model.triangles[skin]
+            .iter()
+            .filter(|t| t.iter().all(|&v| weights[v as usize] > 0.0))
+            .copied()
+            .collect();
+        let hair = Mesh {
+            positions: &shell,
+            normals: None,
+            uvs: &model.uvs,
+            triangles: &triangles,
+            material: None,
+            occlusion: None,
+            specular: None,
+        };
+        r.draw(&hair, &toned, &camera, &light, head_transform)?;
+    }
+
     // truth: depth, masks
     let near = camera.near as f64;
     let hi_depth = r.depth();
@@ -1117,6 +1254,7 @@ pub fn photograph_shot(
         }
     };
     let hi_dist: Vec<f32> = hi_depth.iter().map(|&z| dist(z)).collect();
+    let seen_dist: Vec<f32> = seen_depth.iter().map(|&z| dist(z)).collect();
     let mut depth_m = vec![f32::INFINITY; w * h];
     let mut head_mask = vec![0u8; w * h];
     let mut person_mask = vec![0u8; w * h];
@@ -1186,7 +1324,7 @@ pub fn photograph_shot(
         }
         let s = SUPERSAMPLE as f64;
         let b = behind(
-            &hi_dist,
+            &seen_dist,
             wh as i64,
             hh as i64,
             pixel[0] * s,
@@ -1197,7 +1335,7 @@ pub fn photograph_shot(
         let tol = VISIBILITY_TOLERANCE_M + 3.0 * z / (focal_px * s);
         let allowance = VISIBLE_WITHIN_PX.max(OUTLINE_ALLOWANCE_M * focal_px / z);
         let radius = CLEAR_SEARCH_PX.max(2.0 * allowance);
-        let clear_px = clear_distance(&hi_dist, wh, hh, pixel, z - tol, radius);
+        let clear_px = clear_distance(&seen_dist, wh, hh, pixel, z - tol, radius);
         truth.points.push(ShotPoint {
             name: f.name.clone(),
             vertex,
