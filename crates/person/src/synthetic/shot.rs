@@ -737,7 +737,6 @@ fn clear_distance(dist: &[f32], wh: usize, hh: usize, pixel: [f64; 2], z: f64, r
     if best <= radius { best } else { f64::INFINITY }
 }
 
-/// Area-weighted vertex normals, as the renderer computes them.
 /// Thickest hair [`CameraShot::hair_m`] takes, metres.
 pub const MAX_HAIR_M: f32 = 0.05;
 
@@ -834,6 +833,7 @@ fn welded_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3
         .collect()
 }
 
+/// Area-weighted vertex normals, as the renderer computes them.
 fn smooth_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
     let mut out = vec![[0.0f32; 3]; positions.len()];
     for t in triangles {
