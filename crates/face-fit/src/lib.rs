@@ -1479,6 +1479,32 @@ pub fn fit(
             // fit, a few rounds (see `camera`).
             let mut current = generic.clone();
             let mut result = None;
+            // The marked points both photos show: `(side index, front index, weight)`. The
+            // side camera's magnification follows the heights the front camera gives them;
+            // the pixel heights' ratio when they are too few. (Found points' heights
+            // disagree between the photos by a few millimetres, a few per cent over the
+            // short span from the nose to the chin that both find well: on the synthetic
+            // people of the landmarks crate, fits from found points came out 2.14 ->
+            // 2.38-2.54 mm with their heights.)
+            let shared: Vec<(usize, usize, f64)> = side_points
+                .as_ref()
+                .map(|(p, _)| {
+                    p.points
+                        .iter()
+                        .enumerate()
+                        .filter(|&(i, _)| !p.detected[i])
+                        .filter_map(|(i, (v, _, _))| {
+                            front_points
+                                .points
+                                .iter()
+                                .position(|(f, _, _)| f == v)
+                                .filter(|&j| !front_points.detected[j])
+                                .map(|j| (i, j, p.weights[i] * front_points.weights[j]))
+                        })
+                        .filter(|h| h.2 > 0.0)
+                        .collect()
+                })
+                .unwrap_or_default();
             for round in 0..CAMERA_ROUNDS {
                 // The front camera sees the current depths (z) at the generic x and y; the
                 // side camera the current widths (x) at the generic y and z.
@@ -1495,30 +1521,9 @@ pub fn fit(
                 let fc = front_points.camera(&front_view, None, &[]);
                 let front_targets = front_points.camera_targets(&fc, &front_view);
                 let side_seen = side_points.as_ref().map(|(p, fixed)| {
-                    // The side camera's magnification from the heights the front camera
-                    // gives the marked points both photos show; the pixel heights' ratio
-                    // when they share too few. (Found points' heights disagree between the
-                    // photos by a few millimetres, a few per cent over the short span from
-                    // the nose to the chin that both find well: on the synthetic people
-                    // of the landmarks crate, fits from found points came out 2.14 ->
-                    // 2.38-2.54 mm with their heights.)
-                    let heights: Vec<(usize, f64, f64)> = p
-                        .points
+                    let heights: Vec<(usize, f64, f64)> = shared
                         .iter()
-                        .enumerate()
-                        .filter(|&(i, _)| !p.detected[i])
-                        .filter_map(|(i, (v, _, _))| {
-                            front_points
-                                .points
-                                .iter()
-                                .position(|(f, _, _)| f == v)
-                                .filter(|&j| !front_points.detected[j])
-                                .map(|j| {
-                                    let w = p.weights[i] * front_points.weights[j];
-                                    (i, front_targets[j][1], w)
-                                })
-                        })
-                        .filter(|h| h.2 > 0.0)
+                        .map(|&(i, j, w)| (i, front_targets[j][1], w))
                         .collect();
                     let sc = if heights.len() >= MIN_SHARED_HEIGHTS {
                         p.camera(&side_view, None, &heights)

@@ -820,9 +820,9 @@ const MIN_GAIN_MM: f64 = 0.5;
 const TARGET_MEAN_KEPT: f64 = 0.8;
 /// Smallest accepted mean kept fraction over the people who count, with face fit's shape
 /// space off (as the fit was when the bar was set): a regression bar a little under what the
-/// points give now (80 %: 82 % before the side camera's magnification followed the front
+/// points give now (81 %; 82 % before the side camera's magnification followed the front
 /// camera's heights of marked points, which brought the exact fits closer and not the found
-/// ones; the mean of 10 people moves a few points with any change). With
+/// ones, 80 % after it; the mean of 10 people moves a few points with any change). With
 /// the shape space the exact fits gain far more and the found points keep less of it (see
 /// the table); the bars below hold those fits.
 const MIN_MEAN_KEPT: f64 = 0.77;
@@ -830,7 +830,7 @@ const MIN_MEAN_KEPT: f64 = 0.77;
 /// much closer, mm (measured: 2.01 -> 1.18 on the random shots, 2.05 -> 1.35 on the far ones).
 const MIN_SPACE_GAIN_MM: f64 = 0.4;
 /// ... and may cost the automatic fits' mean at most this much, mm (measured: it gains,
-/// 2.32 -> 2.14 on the random shots, 2.21 -> 1.96 on the far ones).
+/// 2.28 -> 2.10 on the random shots, 2.17 -> 1.90 on the far ones).
 const AUTO_SPACE_TOLERANCE_MM: f64 = 0.03;
 
 /// What one set of shots gives: the kept fractions (front + side) of the people who count

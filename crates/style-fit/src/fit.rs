@@ -105,6 +105,24 @@ impl Nonlin {
             lead_s: self.lead,
         }
     }
+
+    /// The rates and lead at unit-box coordinates `x` (the first three of [`axes`]).
+    fn at(ax: &[Axis; 4], x: &[f64]) -> Nonlin {
+        Nonlin {
+            w1: ax[0].value(x[0]),
+            w2: ax[1].value(x[1]),
+            lead: ax[2].value(x[2]),
+        }
+    }
+
+    /// Their unit-box coordinates (see [`Nonlin::at`]).
+    fn coords(&self, ax: &[Axis; 4]) -> [f64; 3] {
+        [
+            ax[0].coord(self.w1),
+            ax[1].coord(self.w2),
+            ax[2].coord(self.lead),
+        ]
+    }
 }
 
 /// A curve column at the rows: values for rows `[start, start + values.len())`, zero
@@ -526,16 +544,12 @@ pub fn fit_utterance(utt: &Utterance, opts: &FitOptions) -> Result<UtteranceFit,
     };
     let mut theta = theta0.clone();
     if !data[0].rows.is_empty() {
-        let start = [ax[0].coord(nl.w1), ax[1].coord(nl.w2), ax[2].coord(nl.lead)];
+        let start = nl.coords(&ax);
         let mut warm = theta0.clone();
         let mut failure = None;
         let (x, _) = search(
             |x| {
-                let cand = Nonlin {
-                    w1: ax[0].value(x[0]),
-                    w2: ax[1].value(x[1]),
-                    lead: ax[2].value(x[2]),
-                };
+                let cand = Nonlin::at(&ax, x);
                 match solve_linear(&data, &lin, cand, &warm, opts.irls_passes, opts.irls_floor) {
                     Ok((t, v)) => {
                         warm = t;
@@ -553,11 +567,7 @@ pub fn fit_utterance(utt: &Utterance, opts: &FitOptions) -> Result<UtteranceFit,
         if let Some(e) = failure {
             return Err(e);
         }
-        nl = Nonlin {
-            w1: ax[0].value(x[0]),
-            w2: ax[1].value(x[1]),
-            lead: ax[2].value(x[2]),
-        };
+        nl = Nonlin::at(&ax, &x);
         theta = solve_linear(
             &data,
             &lin,
@@ -746,11 +756,7 @@ pub fn fit_style(
     let mut failure = None;
     let decode = |x: &[f64]| -> (Nonlin, f64) {
         (
-            Nonlin {
-                w1: ax[0].value(x[0]),
-                w2: ax[1].value(x[1]),
-                lead: ax[2].value(x[2]),
-            },
+            Nonlin::at(&ax, x),
             x.get(3).map_or(qrs0, |&u| ax[3].value(u)),
         )
     };
@@ -967,15 +973,10 @@ fn search_phrase_rates(
     opts: &FitOptions,
 ) -> Result<Nonlin, FitError> {
     let ax = axes(&opts.ranges);
-    let decode = |x: &[f64]| Nonlin {
-        w1: ax[0].value(x[0]),
-        w2: ax[1].value(x[1]),
-        lead: ax[2].value(x[2]),
-    };
-    let start = [ax[0].coord(nl.w1), ax[1].coord(nl.w2), ax[2].coord(nl.lead)];
+    let start = nl.coords(&ax);
     let mut failure = None;
     let (x, _) = nelder_mead(
-        |x| match fit_phrases(data, base, decode(x), Some(shrinkage), opts) {
+        |x| match fit_phrases(data, base, Nonlin::at(&ax, x), Some(shrinkage), opts) {
             Ok((_, v)) => v,
             Err(e) => {
                 failure.get_or_insert(e);
@@ -989,7 +990,7 @@ fn search_phrase_rates(
     );
     match failure {
         Some(e) => Err(e),
-        None => Ok(decode(&x)),
+        None => Ok(Nonlin::at(&ax, &x)),
     }
 }
 
